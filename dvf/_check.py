@@ -1,0 +1,74 @@
+"""Small validators shared by the scene and profile readers.
+
+Each takes the value, the dotted key used in messages, and raises
+:class:`dvf.errors.InputError` with one line naming the key.
+"""
+
+import math
+import numbers
+
+from .errors import InputError
+
+
+def real(value, key, *, minimum=None, maximum=None, positive=False, strict_min=False):
+    """A finite real number (int or float, not bool), optionally bounded."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise InputError(key, f"must be a number, got {type(value).__name__} {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise InputError(key, f"must be finite, got {value!r}")
+    if positive and value <= 0:
+        raise InputError(key, f"must be > 0, got {value!r}")
+    if minimum is not None and (value < minimum or (strict_min and value == minimum)):
+        sign = ">" if strict_min else ">="
+        raise InputError(key, f"must be {sign} {minimum}, got {value!r}")
+    if maximum is not None and value > maximum:
+        raise InputError(key, f"must be <= {maximum}, got {value!r}")
+    return value
+
+
+def integer(value, key, *, minimum=None):
+    """An integer (not bool, not float), optionally bounded below."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise InputError(key, f"must be an integer, got {type(value).__name__} {value!r}")
+    value = int(value)
+    if minimum is not None and value < minimum:
+        raise InputError(key, f"must be >= {minimum}, got {value!r}")
+    return value
+
+
+def boolean(value, key):
+    if not isinstance(value, bool):
+        raise InputError(key, f"must be true or false, got {type(value).__name__} {value!r}")
+    return value
+
+
+def choice(value, key, options):
+    if not isinstance(value, str):
+        raise InputError(key, f"must be a string, one of {', '.join(options)}; got {value!r}")
+    if value not in options:
+        raise InputError(key, f"unknown value {value!r}; valid: {', '.join(options)}")
+    return value
+
+
+def table(value, key):
+    if not isinstance(value, dict):
+        raise InputError(key, f"must be a table, got {type(value).__name__}")
+    return value
+
+
+def real_list(value, key, length=None, **bounds):
+    """A list of finite reals (each checked with :func:`real`)."""
+    if not isinstance(value, (list, tuple)):
+        raise InputError(key, f"must be a list of numbers, got {type(value).__name__}")
+    if length is not None and len(value) != length:
+        raise InputError(key, f"must have {length} entries, got {len(value)}")
+    return [real(v, f"{key}[{i}]", **bounds) for i, v in enumerate(value)]
+
+
+def no_unknown(mapping, allowed, prefix, why=""):
+    """Refuse keys of ``mapping`` not in ``allowed`` (first one, sorted)."""
+    extra = sorted(set(mapping) - set(allowed))
+    if extra:
+        key = f"{prefix}.{extra[0]}" if prefix else extra[0]
+        raise InputError(key, f"unknown or unused key{why}; allowed here: {', '.join(sorted(allowed))}")

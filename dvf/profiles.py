@@ -1,0 +1,204 @@
+"""Initial velocity profiles, a registry by name, seeded per ensemble member.
+
+Layer ``i = 1..N`` sits at ``x_i = (i - 1/2) d`` from plate A; ``L = N d``;
+``xi_i`` are independent standard normal numbers. Every kind returns a
+``(members, N)`` array; member ``k`` draws from its own random stream,
+``numpy.random.SeedSequence(seed, spawn_key=(k,))`` (the ``k``-th child of
+``SeedSequence(seed)``), so a member's profile does not depend on how many
+members are generated with it.
+
+=============  ===============================================================
+kind           formula (keys, defaults)
+=============  ===============================================================
+``graded``     ``v_i = mean + amplitude*(s_i**power - 1/2)``, ``s_i = (i-1)/(N-1)``;
+               with ``random = true``, ``s`` is instead ``N`` sorted uniform
+               draws (``seed``) and ``power`` is not used. Increasing in ``i``.
+               (mean 0, amplitude 1 > 0, power 1, random false, seed 0)
+``parabola``   ``v_i = mean - curvature*|x_i - center|**power`` on plate A's side
+               of ``center``, ``curvature_b`` on plate B's side (physics.md E4).
+               (mean 0, curvature required, curvature_b = curvature,
+               center L/2, power 2)
+``white``      ``v_i = mean + amplitude*xi_i`` (mean 0, amplitude 1, seed 0)
+``random_walk``  ``W_i = sum_{k<=i} xi_k``; ``v_i = mean + amplitude*(W_i - <W>)``,
+               centred so the profile's average is ``mean`` (roughness H = 1/2).
+``fbm``        as ``random_walk`` with fractional Gaussian increments of Hurst
+               exponent ``hurst`` in (0, 1) (exact, Davies-Harte circulant
+               embedding); ``hurst = 0.5`` has the law of ``random_walk``.
+``smooth``     ``v_i = mean + amplitude*G(x_i)``, ``G`` a stationary Gaussian
+               field of unit variance and covariance ``exp(-dx**2/(2*correlation**2))``
+               (``correlation`` a length, like ``width``), made by convolving
+               white noise with ``exp(-x**2/correlation**2)``.
+``values``     ``v_i = values[i-1]``, an explicit list of ``N`` numbers.
+=============  ===============================================================
+"""
+
+import numpy as np
+from scipy.signal import fftconvolve
+
+from . import _check
+from .errors import InputError
+
+REQUIRED = object()
+
+
+def member_seeds(seed, members, first=0):
+    """Seed sequences of members ``first .. first+members-1`` of master ``seed``."""
+    return [np.random.SeedSequence(seed, spawn_key=(k,)) for k in range(first, first + members)]
+
+
+def _positions(n, width):
+    return (np.arange(n) + 0.5) * width
+
+
+def _graded(p, n, width, seeds):
+    if p["random"]:
+        out = np.empty((len(seeds), n))
+        for k, sq in enumerate(seeds):
+            out[k] = np.sort(np.random.default_rng(sq).uniform(size=n))
+    else:
+        frac = np.arange(n) / (n - 1) if n > 1 else np.zeros(1)
+        out = np.tile(frac ** p["power"], (len(seeds), 1))
+    return p["mean"] + p["amplitude"] * (out - 0.5)
+
+
+def _parabola(p, n, width, seeds):
+    x = _positions(n, width)
+    center = n * width / 2 if p["center"] is None else p["center"]
+    cb = p["curvature"] if p["curvature_b"] is None else p["curvature_b"]
+    dx = x - center
+    curv = np.where(dx < 0, p["curvature"], cb)
+    v = p["mean"] - curv * np.abs(dx) ** p["power"]
+    return np.tile(v, (len(seeds), 1))
+
+
+def _normals(seeds, n):
+    out = np.empty((len(seeds), n))
+    for k, sq in enumerate(seeds):
+        out[k] = np.random.default_rng(sq).standard_normal(n)
+    return out
+
+
+def _white(p, n, width, seeds):
+    return p["mean"] + p["amplitude"] * _normals(seeds, n)
+
+
+def _centred_walk(p, steps):
+    walk = np.cumsum(steps, axis=1)
+    return p["mean"] + p["amplitude"] * (walk - walk.mean(axis=1, keepdims=True))
+
+
+def _random_walk(p, n, width, seeds):
+    return _centred_walk(p, _normals(seeds, n))
+
+
+def fgn_eigenvalues(n, hurst):
+    """Eigenvalues of the circulant embedding of fractional Gaussian noise of length ``n``."""
+    k = np.arange(n, dtype=float)
+    h2 = 2.0 * hurst
+    gamma = 0.5 * (np.abs(k + 1) ** h2 - 2 * np.abs(k) ** h2 + np.abs(k - 1) ** h2)
+    row = np.concatenate([gamma, gamma[-2:0:-1]])
+    lam = np.fft.fft(row).real
+    return np.clip(lam, 0.0, None)  # non-negative for fGn (Craigmile 2003); clip rounding
+
+
+def _fbm(p, n, width, seeds):
+    if n == 1:
+        return np.full((len(seeds), 1), p["mean"])
+    lam = fgn_eigenvalues(n, p["hurst"])
+    size = lam.size
+    steps = np.empty((len(seeds), n))
+    for k, sq in enumerate(seeds):
+        rng = np.random.default_rng(sq)
+        z = rng.standard_normal(size) + 1j * rng.standard_normal(size)
+        steps[k] = np.fft.fft(np.sqrt(lam / size) * z).real[:n]
+    return _centred_walk(p, steps)
+
+
+def _smooth(p, n, width, seeds):
+    ell = p["correlation"] / width  # in layers
+    half = int(np.ceil(5.0 * ell))
+    x = np.arange(-half, half + 1, dtype=float)
+    kernel = np.exp(-(x**2) / ell**2) if ell > 0 else np.array([1.0])
+    kernel /= np.sqrt(np.sum(kernel**2))
+    noise = _normals(seeds, n + 2 * half)
+    field = fftconvolve(noise, kernel[None, :], mode="valid", axes=1)
+    return p["mean"] + p["amplitude"] * field
+
+
+def _values(p, n, width, seeds):
+    return np.tile(np.asarray(p["values"], dtype=float), (len(seeds), 1))
+
+
+def _num(**kw):
+    return lambda v, key: _check.real(v, key, **kw)
+
+
+_SEED = ("seed", lambda v, key: _check.integer(v, key, minimum=0), 0)
+_MEAN = ("mean", _num(), 0.0)
+_AMP = ("amplitude", _num(minimum=0.0), 1.0)
+
+#: kind -> (generator, ((key, validator, default), ...))
+KINDS = {
+    "graded": (_graded, (_MEAN, ("amplitude", _num(positive=True), 1.0),
+                         ("power", _num(positive=True), 1.0),
+                         ("random", _check.boolean, False), _SEED)),
+    "parabola": (_parabola, (_MEAN, ("curvature", _num(positive=True), REQUIRED),
+                             ("curvature_b", _num(positive=True), None),
+                             ("center", _num(), None), ("power", _num(positive=True), 2.0))),
+    "white": (_white, (_MEAN, _AMP, _SEED)),
+    "random_walk": (_random_walk, (_MEAN, _AMP, _SEED)),
+    "fbm": (_fbm, (_MEAN, _AMP, _SEED,
+                   ("hurst", _num(minimum=0.0, maximum=1.0, strict_min=True), REQUIRED))),
+    "smooth": (_smooth, (_MEAN, _AMP, _SEED, ("correlation", _num(positive=True), REQUIRED))),
+    "values": (_values, (("values", None, REQUIRED),)),
+}
+
+RANDOM_KINDS = ("white", "random_walk", "fbm", "smooth")
+
+
+def validate(table, layers, width, prefix="profile"):
+    """Check a ``[profile]`` table; return it complete with defaults.
+
+    Raises :class:`InputError` naming the key for unknown kinds, unknown or
+    unused keys, missing required keys and bad values.
+    """
+    _check.table(table, prefix)
+    if "kind" not in table:
+        raise InputError(f"{prefix}.kind", f"required; one of {', '.join(KINDS)}")
+    kind = _check.choice(table["kind"], f"{prefix}.kind", tuple(KINDS))
+    _, spec = KINDS[kind]
+    allowed = {"kind"} | {name for name, _, _ in spec}
+    _check.no_unknown(table, allowed, prefix, f" for profile kind {kind!r}")
+    out = {"kind": kind}
+    for name, check, default in spec:
+        key = f"{prefix}.{name}"
+        if name not in table:
+            if default is REQUIRED:
+                raise InputError(key, f"required for profile kind {kind!r}")
+            out[name] = default
+        elif name == "values":
+            out[name] = _check.real_list(table[name], key, length=layers)
+        else:
+            out[name] = check(table[name], key)
+    if kind == "graded":
+        if out["random"] and "power" in table:
+            raise InputError(f"{prefix}.power", "not used when random = true")
+        if not out["random"] and "seed" in table:
+            raise InputError(f"{prefix}.seed", "not used unless random = true")
+    if kind == "fbm" and out["hurst"] >= 1.0:
+        raise InputError(f"{prefix}.hurst", f"must be < 1, got {out['hurst']!r}")
+    return out
+
+
+def generate(profile, layers, width, seeds):
+    """Initial velocities ``(len(seeds), layers)`` of a validated profile table.
+
+    ``seeds`` are :class:`numpy.random.SeedSequence` objects, one per member
+    (see :func:`member_seeds`); deterministic kinds ignore them.
+    """
+    gen, _ = KINDS[profile["kind"]]
+    params = {k: v for k, v in profile.items() if k != "kind"}
+    v = gen(params, layers, width, list(seeds))
+    if not np.all(np.isfinite(v)):
+        raise InputError("profile", "produced non-finite velocities (check its parameters)")
+    return v

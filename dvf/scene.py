@@ -1,0 +1,230 @@
+"""Scenes: the parameters of one da Vinci fluid run, validated, with derived arrays.
+
+A scene is the TOML table described in ``design.md`` (keys below). Build one
+with :func:`load_scene` (a file), :meth:`Scene.from_dict` (a mapping) or
+``Scene.from_dict({...})`` in Python; every problem is reported as an
+:class:`~dvf.errors.InputError` naming the key, before anything runs.
+
+Derived quantities (physics.md section 1), interfaces ``j = 0..N``:
+
+* ``mass[i] = density_i * width`` (per unit area), ``body_force = mass*g*cos(tilt)``;
+* ``pressure[j] = P + sum_{k<=j} mass[k]*g*sin(tilt)`` (tilt loads towards plate B);
+* ``mu_s[j]``, ``mu_d[j]``: the given scalars or lists, zero at a smooth plate.
+"""
+
+import hashlib
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import _check, profiles
+from .errors import InputError
+
+SCENE_KEYS = ("layers", "width", "density", "gravity", "pressure", "mu_d", "mu_s", "tilt",
+              "plate_a", "plate_b", "onset", "profile", "run")
+PLATES = ("rough", "smooth")
+ONSETS = ("ratio", "shallowest")
+SPACINGS = ("linear", "log")
+#: solver name -> its own option keys in [run] (only registered solvers are accepted)
+SOLVER_OPTIONS = {"event": ()}
+RUN_KEYS = ("solver", "t_end", "times", "samples", "spacing", "t_first", "max_events")
+DEFAULT_SAMPLES = 61
+
+
+def _friction(value, key, n, plates):
+    """Per-interface array (N+1) from a scalar or a list; zero at smooth plates."""
+    if isinstance(value, (list, tuple)):
+        arr = np.array(_check.real_list(value, key, length=n + 1, minimum=0.0))
+        for j, smooth in ((0, plates[0] == "smooth"), (n, plates[1] == "smooth")):
+            if smooth and arr[j] != 0.0:
+                plate = "plate_a" if j == 0 else "plate_b"
+                raise InputError(f"{key}[{j}]", f"{plate} is smooth, so interface {j} has no "
+                                 "friction: set it to 0 or make the plate rough")
+        return arr
+    arr = np.full(n + 1, _check.real(value, key, minimum=0.0))
+    if plates[0] == "smooth":
+        arr[0] = 0.0
+    if plates[1] == "smooth":
+        arr[n] = 0.0
+    return arr
+
+
+def _times(run, prefix="run"):
+    """Output times from the [run] table (validated)."""
+    if "times" in run:
+        for other in ("samples", "spacing", "t_first"):
+            if other in run:
+                raise InputError(f"{prefix}.{other}", "not used when run.times is given")
+        times = np.array(_check.real_list(run["times"], f"{prefix}.times", minimum=0.0))
+        if times.size == 0:
+            raise InputError(f"{prefix}.times", "must not be empty")
+        if np.any(np.diff(times) <= 0):
+            raise InputError(f"{prefix}.times", "must be strictly increasing")
+        t_end = times[-1]
+        if "t_end" in run:
+            t_end = _check.real(run["t_end"], f"{prefix}.t_end", minimum=0.0)
+            if times[-1] > t_end:
+                raise InputError(f"{prefix}.times", f"last time {times[-1]} exceeds t_end {t_end}")
+        return times, t_end
+    if "t_end" not in run:
+        raise InputError(f"{prefix}.t_end", "required (or give run.times)")
+    t_end = _check.real(run["t_end"], f"{prefix}.t_end", positive=True)
+    samples = _check.integer(run.get("samples", DEFAULT_SAMPLES), f"{prefix}.samples", minimum=1)
+    spacing = _check.choice(run.get("spacing", "linear"), f"{prefix}.spacing", SPACINGS)
+    if spacing == "linear":
+        if "t_first" in run:
+            raise InputError(f"{prefix}.t_first", "only used with spacing = \"log\"")
+        return np.linspace(0.0, t_end, samples), t_end
+    t_first = _check.real(run.get("t_first", t_end * 1e-3), f"{prefix}.t_first", positive=True)
+    if t_first > t_end:
+        raise InputError(f"{prefix}.t_first", f"must be <= t_end ({t_end}), got {t_first}")
+    if samples == 1:
+        return np.array([t_end]), t_end
+    times = np.geomspace(t_first, t_end, samples)
+    times[-1] = t_end
+    return times, t_end
+
+
+def _run_table(run, n):
+    _check.table(run, "run")
+    solver = _check.choice(run.get("solver", "event"), "run.solver", tuple(SOLVER_OPTIONS))
+    allowed = set(RUN_KEYS) | set(SOLVER_OPTIONS[solver])
+    _check.no_unknown(run, allowed, "run", f" for solver {solver!r}")
+    times, t_end = _times(run)
+    max_events = _check.integer(run.get("max_events", 1000 * (n + 1) + 100_000),
+                                "run.max_events", minimum=1)
+    return {"solver": solver, "times": times, "t_end": t_end, "max_events": max_events}
+
+
+@dataclass(frozen=True, eq=False)
+class Scene:
+    """A validated scene. Use :meth:`from_dict` or :func:`load_scene`.
+
+    Attributes hold the scene keys as given (``source``) and the derived
+    arrays (``mass``, ``body_force``, ``pressure``, ``mu_s``, ``mu_d``,
+    ``times``), all SI units.
+    """
+
+    source: dict
+    layers: int
+    width: float
+    gravity: float
+    tilt: float
+    plate_a: str
+    plate_b: str
+    onset: str
+    profile: dict
+    solver: str
+    times: np.ndarray
+    t_end: float
+    max_events: int
+    mass: np.ndarray
+    pressure: np.ndarray
+    mu_s: np.ndarray
+    mu_d: np.ndarray
+    gz: float  # g*cos(tilt): body force per unit mass along the flow
+    extra: dict = field(default_factory=dict)
+
+    @classmethod
+    def from_dict(cls, d):
+        """Validate a scene mapping (the TOML table) and derive its arrays."""
+        _check.table(d, "scene")
+        _check.no_unknown(d, SCENE_KEYS, "")
+        for key in ("layers", "width", "density", "pressure", "mu_d", "mu_s", "profile", "run"):
+            if key not in d:
+                raise InputError(key, "required")
+        n = _check.integer(d["layers"], "layers", minimum=1)
+        width = _check.real(d["width"], "width", positive=True)
+        if isinstance(d["density"], (list, tuple)):
+            density = np.array(_check.real_list(d["density"], "density", length=n, positive=True))
+        else:
+            density = np.full(n, _check.real(d["density"], "density", positive=True))
+        gravity = _check.real(d.get("gravity", 9.81), "gravity")
+        pressure = _check.real(d["pressure"], "pressure", minimum=0.0)
+        tilt = _check.real(d.get("tilt", 0.0), "tilt", minimum=0.0, maximum=90.0)
+        plates = (_check.choice(d.get("plate_a", "rough"), "plate_a", PLATES),
+                  _check.choice(d.get("plate_b", "rough"), "plate_b", PLATES))
+        onset = _check.choice(d.get("onset", "ratio"), "onset", ONSETS)
+        mu_s = _friction(d["mu_s"], "mu_s", n, plates)
+        mu_d = _friction(d["mu_d"], "mu_d", n, plates)
+        bad = np.nonzero(mu_d > mu_s)[0]
+        if bad.size:
+            j = int(bad[0])
+            key = "mu_d" if not isinstance(d["mu_d"], (list, tuple)) else f"mu_d[{j}]"
+            raise InputError(key, f"mu_d = {mu_d[j]} exceeds mu_s = {mu_s[j]} at interface {j}")
+        profile = profiles.validate(d["profile"], n, width)
+        run = _run_table(d["run"], n)
+        mass = density * width
+        rad = math.radians(tilt)
+        cos_t = 0.0 if tilt == 90.0 else math.cos(rad)
+        sin_t = math.sin(rad)
+        load = np.concatenate([[0.0], np.cumsum(mass * gravity * sin_t)])
+        p_int = pressure + load
+        if np.any(p_int < 0):
+            j = int(np.nonzero(p_int < 0)[0][0])
+            raise InputError("gravity", f"with this tilt the pressure at interface {j} "
+                             f"would be negative ({p_int[j]:.3g})")
+        return cls(source=_plain(d), layers=n, width=width, gravity=gravity, tilt=tilt,
+                   plate_a=plates[0], plate_b=plates[1], onset=onset, profile=profile,
+                   solver=run["solver"], times=run["times"], t_end=run["t_end"],
+                   max_events=run["max_events"], mass=mass, pressure=p_int, mu_s=mu_s,
+                   mu_d=mu_d, gz=gravity * cos_t)
+
+    @property
+    def body_force(self):
+        """Body force per unit area on each layer along the flow, ``m_i g cos(tilt)``."""
+        return self.mass * self.gz
+
+    @property
+    def length(self):
+        """Channel width ``L = N d``."""
+        return self.layers * self.width
+
+    def initial_velocities(self, members=1, seed=None, first=0):
+        """Initial profiles ``(members, N)``; member ``k`` uses stream ``(seed, k)``.
+
+        ``seed`` defaults to the profile's own ``seed`` key (0 if it has none).
+        """
+        if seed is None:
+            seed = self.profile.get("seed", 0)
+        seeds = profiles.member_seeds(seed, members, first)
+        return profiles.generate(self.profile, self.layers, self.width, seeds)
+
+    def to_json(self):
+        """The scene as JSON text (the provenance record of what was run)."""
+        return json.dumps(self.source, sort_keys=True)
+
+    def digest(self):
+        return hashlib.sha256(self.to_json().encode()).hexdigest()
+
+
+def _plain(d):
+    """A JSON-friendly deep copy of a scene mapping."""
+    if isinstance(d, dict):
+        return {str(k): _plain(v) for k, v in d.items()}
+    if isinstance(d, (list, tuple)):
+        return [_plain(v) for v in d]
+    if isinstance(d, np.generic):
+        return d.item()
+    return d
+
+
+def read_toml(path):
+    """Parse a TOML file; unreadable or broken files are an :class:`InputError`."""
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise InputError(str(path), "no such file") from None
+    except tomllib.TOMLDecodeError as err:
+        raise InputError(str(path), f"not valid TOML: {err}") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise InputError(str(path), f"cannot read: {err}") from None
+
+
+def load_scene(path):
+    """Read and validate a scene file (TOML)."""
+    return Scene.from_dict(read_toml(path))

@@ -1,0 +1,192 @@
+"""Exact event-driven solver (physics.md section 3): front end of the numba kernel.
+
+Between events every cluster has a constant acceleration, so the solution is
+piecewise linear in time and every event time is closed-form. The kernel
+(:mod:`dvf.solvers._event_kernel`) runs a whole batch of members in one call,
+with no Python-level work per event.
+
+Scenes that provably cannot split (physics.md section 3, "Leave out what a
+scene does not need") skip the O(cluster size) split checks: only merges and
+plate stick/release happen, and the run costs O(N log N) with a heap keyed by
+cluster boundary. Other scenes get the full checks with the onset rule.
+"""
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import RunError
+from . import _event_kernel as K
+
+NAME = "event"
+
+
+def can_split(scene):
+    """False when no cluster of ``scene`` can ever split or cross (merge-only scene).
+
+    Internal forces of a cluster are convex combinations of its boundary
+    forces (body forces are proportional to mass); a boundary force is at most
+    ``max_j mu_d P`` when sliding, or a rough plate's ``mu_s P`` when held.
+    If both are within ``min mu_s P`` over the internal interfaces, nothing
+    inside a cluster can exceed its static bound.
+    """
+    cd = scene.mu_d * scene.pressure
+    cs = scene.mu_s * scene.pressure
+    n = scene.layers
+    if n == 1:
+        return False
+    weakest = cs[1:n].min()
+    rough = [j for j, plate in ((0, scene.plate_a), (n, scene.plate_b)) if plate == "rough"]
+    strongest_boundary = max([cd.max()] + [cs[j] for j in rough])
+    return not strongest_boundary <= weakest * (1.0 + K.STICK_TOL)
+
+
+@dataclass
+class EventResult:
+    """Output of :func:`solve` for a batch of ``members`` (shapes given per field).
+
+    ``velocity``: (members, time, layer) or None; ``interface_force``:
+    (members, time, interface) or None; count observables (members, time);
+    ``extremal_plug_width`` and ``max_plug_width`` in layers; per-member
+    ``convergence_time`` (NaN if not reached), ``event_count``,
+    ``ambiguous_onsets``; ``events`` maps ``time``, ``kind``, ``interface``,
+    ``member`` to 1-D arrays (empty unless asked for); ``diagnostics`` maps
+    ``time``, ``momentum``, ``external_force``, ``worst_static_ratio``,
+    ``member`` to arrays, one row per event time (only if asked for).
+    """
+
+    times: np.ndarray
+    velocity: object
+    interface_force: object
+    cluster_count: np.ndarray
+    plug_count: np.ndarray
+    max_plug_width: np.ndarray
+    extremal_plug_count: np.ndarray
+    extremal_plug_width: np.ndarray
+    convergence_time: np.ndarray
+    event_count: np.ndarray
+    ambiguous_onsets: np.ndarray
+    wall_time: np.ndarray
+    split_checks: bool
+    events: dict = field(default_factory=dict)
+    diagnostics: dict = field(default_factory=dict)
+
+
+def _work(n):
+    st = (np.full(n, -1, np.int32), np.full(n, -1, np.int32), np.zeros(n), np.zeros(n),
+          np.zeros(n), np.zeros(n), np.ones(n + 1, np.int8), np.zeros(n, np.int32),
+          np.zeros(K.N_CTR, np.int64))
+    heap = (np.zeros(n + 1), np.zeros(n + 1, np.int32), np.full(n + 1, -1, np.int32),
+            np.zeros(1, np.int64))
+    return st, heap
+
+
+def _empty_logs(capacity):
+    return (np.zeros(capacity), np.zeros(capacity, np.int8), np.zeros(capacity, np.int32),
+            np.zeros(capacity, np.int32))
+
+
+def _empty_diag(capacity):
+    return np.zeros(capacity), np.zeros((capacity, 3)), np.zeros(capacity, np.int32)
+
+
+def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=False,
+          split_checks=None, progress=None):
+    """Run the exact solver on initial profiles ``v0`` (members x N).
+
+    Parameters
+    ----------
+    scene : dvf.Scene
+    v0 : ndarray, shape (members, N) or (N,)
+        Initial velocities (m/s).
+    velocity, forces, events, diagnostics : bool
+        What to keep besides the count observables: velocities and interface
+        forces on the output times, the event log, and per-event-time
+        momentum / external force / worst static ratio (costs O(N) per event).
+    split_checks : bool or None
+        Force the full split checks on (True) or off (False; only valid for
+        merge-only scenes); None chooses from :func:`can_split`.
+    progress : callable or None
+        ``progress(done_members, total_members)``, called between chunks.
+
+    Returns
+    -------
+    EventResult
+    """
+    v0 = np.atleast_2d(np.ascontiguousarray(v0, dtype=float))
+    members, n = v0.shape
+    if n != scene.layers:
+        raise ValueError(f"v0 has {n} layers, the scene {scene.layers}")
+    if split_checks is None:
+        split_checks = can_split(scene)
+    times = np.asarray(scene.times, dtype=float)
+    nt = times.size
+    m = np.ascontiguousarray(scene.mass, dtype=float)
+    cd = scene.mu_d * scene.pressure
+    cs = scene.mu_s * scene.pressure
+    opt = np.zeros(K.N_OPT, np.int64)
+    opt[K.O_ROUGH_A] = scene.plate_a == "rough"
+    opt[K.O_ROUGH_B] = scene.plate_b == "rough"
+    opt[K.O_SPLITS] = bool(split_checks)
+    opt[K.O_RULE] = K.RULE_RATIO if scene.onset == "ratio" else K.RULE_SHALLOWEST
+    opt[K.O_VEL] = bool(velocity)
+    opt[K.O_EVENTS] = bool(events)
+    opt[K.O_FORCES] = bool(forces)
+    opt[K.O_DIAG] = bool(diagnostics)
+    opt[K.O_MAX_EVENTS] = scene.max_events
+
+    vel_out = np.full((members, nt, n) if velocity else (members, 1, 1), np.nan)
+    force_out = np.full((members, nt, n + 1) if forces else (members, 1, 1), np.nan)
+    counts = np.full((members, nt, 4), -1, np.int64)
+    extw = np.full((members, nt), np.nan)
+    scalars = np.zeros((members, 3))
+    status = np.zeros(members, np.int64)
+    wall = np.zeros(members)
+    st, heap = _work(n)
+    logs = _empty_logs(n + 16 if events else 1)
+    diag = _empty_diag(n + 16 if diagnostics else 1)
+
+    done = 0
+    chunk = 1
+    while done < members:
+        stop = min(members, done + chunk)
+        sl = slice(done, stop)
+        t0 = time.perf_counter()
+        logs, diag = K.run_batch(v0[sl], done, m, float(scene.gz), cd, cs, opt, times,
+                                 float(scene.t_end), st, heap, logs, diag, vel_out[sl],
+                                 force_out[sl], counts[sl], extw[sl], scalars[sl], status[sl])
+        per_member = (time.perf_counter() - t0) / (stop - done)
+        wall[sl] = per_member
+        done = stop
+        if progress is not None:
+            progress(done, members)
+        # chunks of about a quarter of a second keep progress reports live
+        chunk = int(min(max(1.0, 0.25 / max(per_member, 1e-9)), 1 << 20))
+
+    bad = np.nonzero(status != K.STATUS_OK)[0]
+    if bad.size:
+        i = int(bad[0])
+        raise RunError(f"member {i}: more than run.max_events = {scene.max_events} events "
+                       f"before t_end = {scene.t_end}; raise run.max_events if this scene "
+                       "really needs that many")
+    ctr = st[8]
+    nlog = int(ctr[K.C_LOGN])
+    ndg = int(ctr[K.C_DIAGN])
+    ev = {}
+    if events:
+        ev = {"time": logs[0][:nlog].copy(), "kind": logs[1][:nlog].copy(),
+              "interface": logs[2][:nlog].copy(), "member": logs[3][:nlog].copy()}
+    dg = {}
+    if diagnostics:
+        dg = {"time": diag[0][:ndg].copy(), "momentum": diag[1][:ndg, 0].copy(),
+              "external_force": diag[1][:ndg, 1].copy(),
+              "worst_static_ratio": diag[1][:ndg, 2].copy(), "member": diag[2][:ndg].copy()}
+    return EventResult(
+        times=times, velocity=vel_out if velocity else None,
+        interface_force=force_out if forces else None,
+        cluster_count=counts[:, :, 0], plug_count=counts[:, :, 1],
+        max_plug_width=counts[:, :, 2], extremal_plug_count=counts[:, :, 3],
+        extremal_plug_width=extw, convergence_time=scalars[:, 0],
+        event_count=scalars[:, 1].astype(np.int64), ambiguous_onsets=scalars[:, 2].astype(np.int64),
+        wall_time=wall, split_checks=bool(split_checks), events=ev, diagnostics=dg)
