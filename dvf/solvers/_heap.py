@@ -1,91 +1,99 @@
-"""Indexed binary min-heap of event times keyed by interface index (numba).
+"""Indexed 4-ary min-heap of event times keyed by interface index (numba).
 
-The heap holds at most one entry per interface ``j`` (0..N). ``key[p]`` and
-``ident[p]`` are the time and interface at heap position ``p``; ``pos[j]`` is
-the position of interface ``j`` or -1 if it has no pending event. Ties in time
-are broken by the smaller interface index, so the order of simultaneous events
-is deterministic. ``size`` is a one-element int64 array.
+The heap holds at most one entry per interface ``j`` (0..N): ``F[F_HKEY, p]``
+and ``I[I_HID, p]`` are the time and interface at heap position ``p``;
+``I[I_HPOS, j]`` is the position of interface ``j`` or -1 if it has no pending
+event; ``ctr[C_HSIZE]`` is the number of entries. Ties in time go to the
+smaller interface index, so simultaneous events are processed in a fixed order.
+
+Four children per node: half the depth of a binary heap, and the children of
+a node share a cache line; measured faster than binary on the event loop.
 """
 
-from numba import njit
+from ._layout import C_HSIZE, F_HKEY, I_HID, I_HPOS, jit_inline
 
 
-@njit(cache=True, inline="always")
-def _less(key, ident, i, j):
-    return key[i] < key[j] or (key[i] == key[j] and ident[i] < ident[j])
+@jit_inline
+def _less(F, I, p, q):
+    kp = F[F_HKEY, p]
+    kq = F[F_HKEY, q]
+    return kp < kq or (kp == kq and I[I_HID, p] < I[I_HID, q])
 
 
-@njit(cache=True, inline="always")
-def _swap(key, ident, pos, i, j):
-    ki = key[i]
-    key[i] = key[j]
-    key[j] = ki
-    ii = ident[i]
-    ident[i] = ident[j]
-    ident[j] = ii
-    pos[ident[i]] = i
-    pos[ident[j]] = j
+@jit_inline
+def _swap(F, I, p, q):
+    k = F[F_HKEY, p]
+    F[F_HKEY, p] = F[F_HKEY, q]
+    F[F_HKEY, q] = k
+    i = I[I_HID, p]
+    I[I_HID, p] = I[I_HID, q]
+    I[I_HID, q] = i
+    I[I_HPOS, I[I_HID, p]] = p
+    I[I_HPOS, I[I_HID, q]] = q
 
 
-@njit(cache=True, inline="always")
-def _sift_up(key, ident, pos, p):
+@jit_inline
+def _sift_up(F, I, p):
     while p > 0:
-        parent = (p - 1) >> 1
-        if _less(key, ident, p, parent):
-            _swap(key, ident, pos, p, parent)
+        parent = (p - 1) >> 2
+        if _less(F, I, p, parent):
+            _swap(F, I, p, parent)
             p = parent
         else:
             break
 
 
-@njit(cache=True, inline="always")
-def _sift_down(key, ident, pos, p, size):
+@jit_inline
+def _sift_down(F, I, p, size):
     while True:
-        c = 2 * p + 1
+        c = 4 * p + 1
         if c >= size:
             break
-        if c + 1 < size and _less(key, ident, c + 1, c):
-            c += 1
-        if _less(key, ident, c, p):
-            _swap(key, ident, pos, p, c)
-            p = c
+        best = c
+        last = min(c + 4, size)
+        for q in range(c + 1, last):
+            if _less(F, I, q, best):
+                best = q
+        if _less(F, I, best, p):
+            _swap(F, I, p, best)
+            p = best
         else:
             break
 
 
-@njit(cache=True, inline="always")
-def heap_set(key, ident, pos, size, j, t):
+@jit_inline
+def heap_set(F, I, ctr, j, t):
     """Insert interface ``j`` with time ``t``, or move it to time ``t``."""
-    p = pos[j]
+    p = I[I_HPOS, j]
     if p < 0:
-        p = size[0]
-        size[0] += 1
-        key[p] = t
-        ident[p] = j
-        pos[j] = p
-        _sift_up(key, ident, pos, p)
+        p = ctr[C_HSIZE]
+        ctr[C_HSIZE] = p + 1
+        F[F_HKEY, p] = t
+        I[I_HID, p] = j
+        I[I_HPOS, j] = p
+        _sift_up(F, I, p)
     else:
-        old = key[p]
-        key[p] = t
+        old = F[F_HKEY, p]
+        F[F_HKEY, p] = t
         if t < old:
-            _sift_up(key, ident, pos, p)
-        else:
-            _sift_down(key, ident, pos, p, size[0])
+            _sift_up(F, I, p)
+        elif t > old:
+            _sift_down(F, I, p, ctr[C_HSIZE])
 
 
-@njit(cache=True, inline="always")
-def heap_remove(key, ident, pos, size, j):
+@jit_inline
+def heap_remove(F, I, ctr, j):
     """Remove interface ``j`` if it has a pending event."""
-    p = pos[j]
+    p = I[I_HPOS, j]
     if p < 0:
         return
-    last = size[0] - 1
-    pos[j] = -1
-    size[0] = last
+    last = ctr[C_HSIZE] - 1
+    I[I_HPOS, j] = -1
+    ctr[C_HSIZE] = last
     if p != last:
-        moved = ident[last]
-        key[p] = key[last]
-        ident[p] = moved
-        pos[moved] = p
-        _sift_up(key, ident, pos, p)
-        _sift_down(key, ident, pos, pos[moved], last)
+        moved = I[I_HID, last]
+        F[F_HKEY, p] = F[F_HKEY, last]
+        I[I_HID, p] = moved
+        I[I_HPOS, moved] = p
+        _sift_up(F, I, p)
+        _sift_down(F, I, I[I_HPOS, moved], last)

@@ -18,6 +18,8 @@ import numpy as np
 
 from ..errors import RunError
 from . import _event_kernel as K
+from . import _event_run as R
+from . import _layout as L
 
 NAME = "event"
 
@@ -69,26 +71,28 @@ class EventResult:
     ambiguous_onsets: np.ndarray
     wall_time: np.ndarray
     split_checks: bool
+    initial_velocity: np.ndarray = None
     events: dict = field(default_factory=dict)
     diagnostics: dict = field(default_factory=dict)
+    event_kind_names: tuple = K.EVENT_KINDS
 
 
 def _work(n):
-    st = (np.full(n, -1, np.int32), np.full(n, -1, np.int32), np.zeros(n), np.zeros(n),
-          np.zeros(n), np.zeros(n), np.ones(n + 1, np.int8), np.zeros(n, np.int32),
-          np.zeros(K.N_CTR, np.int64))
-    heap = (np.zeros(n + 1), np.zeros(n + 1, np.int32), np.full(n + 1, -1, np.int32),
-            np.zeros(1, np.int64))
-    return st, heap
+    F = np.zeros((L.N_F, n + 1))
+    I = np.full((L.N_I, n + 1), -1, np.int32)
+    ctr = np.zeros(L.N_CTR, np.int64)
+    return F, I, ctr
 
 
-def _empty_logs(capacity):
-    return (np.zeros(capacity), np.zeros(capacity, np.int8), np.zeros(capacity, np.int32),
-            np.zeros(capacity, np.int32))
+def state_bytes_per_layer():
+    """Bytes of solver state per layer (beyond inputs and requested outputs)."""
+    return L.N_F * 8 + L.N_I * 4
 
 
-def _empty_diag(capacity):
-    return np.zeros(capacity), np.zeros((capacity, 3)), np.zeros(capacity, np.int32)
+def _grow(arr):
+    out = np.zeros((2 * arr.shape[0],) + arr.shape[1:], arr.dtype)
+    out[: arr.shape[0]] = arr
+    return out
 
 
 def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=False,
@@ -143,9 +147,11 @@ def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=Fa
     scalars = np.zeros((members, 3))
     status = np.zeros(members, np.int64)
     wall = np.zeros(members)
-    st, heap = _work(n)
-    logs = _empty_logs(n + 16 if events else 1)
-    diag = _empty_diag(n + 16 if diagnostics else 1)
+    F, I, ctr = _work(n)
+    cap = 2 * (n + 4) if events else 1
+    log_t, log_i = np.zeros(cap), np.zeros((cap, 3), np.int32)
+    cap = n + 16 if diagnostics else 1
+    dg, dg_m = np.zeros((cap, 4)), np.zeros(cap, np.int32)
 
     done = 0
     chunk = 1
@@ -153,9 +159,18 @@ def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=Fa
         stop = min(members, done + chunk)
         sl = slice(done, stop)
         t0 = time.perf_counter()
-        logs, diag = K.run_batch(v0[sl], done, m, float(scene.gz), cd, cs, opt, times,
-                                 float(scene.t_end), st, heap, logs, diag, vel_out[sl],
-                                 force_out[sl], counts[sl], extw[sl], scalars[sl], status[sl])
+        ctr[L.C_ROW] = 0
+        ctr[L.C_PHASE] = 0
+        while True:
+            R.run_batch(v0[sl], done, m, float(scene.gz), cd, cs, opt, times, float(scene.t_end),
+                        F, I, ctr, log_t, log_i, dg, dg_m, vel_out[sl], force_out[sl],
+                        counts[sl], extw[sl], scalars[sl], status[sl])
+            if ctr[L.C_RESULT] == R.NEED_LOG:
+                log_t, log_i = _grow(log_t), _grow(log_i)
+            elif ctr[L.C_RESULT] == R.NEED_DIAG:
+                dg, dg_m = _grow(dg), _grow(dg_m)
+            else:
+                break
         per_member = (time.perf_counter() - t0) / (stop - done)
         wall[sl] = per_member
         done = stop
@@ -164,24 +179,23 @@ def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=Fa
         # chunks of about a quarter of a second keep progress reports live
         chunk = int(min(max(1.0, 0.25 / max(per_member, 1e-9)), 1 << 20))
 
-    bad = np.nonzero(status != K.STATUS_OK)[0]
+    bad = np.nonzero(status != R.STATUS_OK)[0]
     if bad.size:
         i = int(bad[0])
         raise RunError(f"member {i}: more than run.max_events = {scene.max_events} events "
                        f"before t_end = {scene.t_end}; raise run.max_events if this scene "
                        "really needs that many")
-    ctr = st[8]
-    nlog = int(ctr[K.C_LOGN])
-    ndg = int(ctr[K.C_DIAGN])
+    nlog = int(ctr[L.C_LOGN])
+    ndg = int(ctr[L.C_DIAGN])
     ev = {}
     if events:
-        ev = {"time": logs[0][:nlog].copy(), "kind": logs[1][:nlog].copy(),
-              "interface": logs[2][:nlog].copy(), "member": logs[3][:nlog].copy()}
-    dg = {}
+        ev = {"time": log_t[:nlog].copy(), "kind": log_i[:nlog, 0].astype(np.int8),
+              "interface": log_i[:nlog, 1].copy(), "member": log_i[:nlog, 2].copy()}
+    dg_out = {}
     if diagnostics:
-        dg = {"time": diag[0][:ndg].copy(), "momentum": diag[1][:ndg, 0].copy(),
-              "external_force": diag[1][:ndg, 1].copy(),
-              "worst_static_ratio": diag[1][:ndg, 2].copy(), "member": diag[2][:ndg].copy()}
+        dg_out = {"time": dg[:ndg, 0].copy(), "momentum": dg[:ndg, 1].copy(),
+                  "external_force": dg[:ndg, 2].copy(),
+                  "worst_static_ratio": dg[:ndg, 3].copy(), "member": dg_m[:ndg].copy()}
     return EventResult(
         times=times, velocity=vel_out if velocity else None,
         interface_force=force_out if forces else None,
@@ -189,4 +203,4 @@ def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=Fa
         max_plug_width=counts[:, :, 2], extremal_plug_count=counts[:, :, 3],
         extremal_plug_width=extw, convergence_time=scalars[:, 0],
         event_count=scalars[:, 1].astype(np.int64), ambiguous_onsets=scalars[:, 2].astype(np.int64),
-        wall_time=wall, split_checks=bool(split_checks), events=ev, diagnostics=dg)
+        wall_time=wall, split_checks=bool(split_checks), events=ev, diagnostics=dg_out, initial_velocity=v0)

@@ -1,0 +1,107 @@
+"""Cluster and plug statistics of velocity profiles.
+
+These are the observables of ``design.md`` computed from velocities alone, for
+any solver. The exact solver computes the same numbers inside its kernel (it
+knows its clusters); this module is the reference they are tested against and
+what solvers without an explicit cluster structure use.
+
+Definitions (``design.md``):
+
+* a *cluster* is a maximal run of layers with equal velocity (within ``tol``);
+* a *plug* is a cluster of two or more layers;
+* an *extremal plug* is a plug whose velocity is a strict local extremum of
+  the cluster velocities, a rough plate counting as a neighbour at rest and a
+  smooth plate not counting (physics.md E3, E9). A plug with no neighbour at
+  all (the whole stack between smooth plates) is not extremal.
+"""
+
+import numpy as np
+from numba import njit
+
+#: names of the count observables, in the order of :func:`cluster_stats` columns
+COUNT_NAMES = ("cluster_count", "plug_count", "max_plug_width", "extremal_plug_count")
+
+
+@njit(cache=True)
+def _row_stats(v, rough_a, rough_b, tol, out, k):
+    n = v.shape[0]
+    n_clusters = 0
+    n_plugs = 0
+    max_w = 0
+    n_ext = 0
+    sum_ext = 0
+    has_l = rough_a
+    left = 0.0
+    a = 0
+    while a < n:
+        b = a
+        while b + 1 < n and abs(v[b + 1] - v[a]) <= tol:
+            b += 1
+        vc = v[a]
+        has_r = True
+        if b + 1 < n:
+            vn = v[b + 1]
+        else:
+            vn = 0.0
+            has_r = rough_b
+        n_clusters += 1
+        width = b - a + 1
+        if width >= 2:
+            n_plugs += 1
+            max_w = max(max_w, width)
+            if has_l or has_r:
+                is_max = (not has_l or vc > left) and (not has_r or vc > vn)
+                is_min = (not has_l or vc < left) and (not has_r or vc < vn)
+                if is_max or is_min:
+                    n_ext += 1
+                    sum_ext += width
+        has_l = True
+        left = vc
+        a = b + 1
+    out[k, 0] = n_clusters
+    out[k, 1] = n_plugs
+    out[k, 2] = max_w
+    out[k, 3] = n_ext
+    return sum_ext / n_ext if n_ext > 0 else np.nan
+
+
+@njit(cache=True)
+def _stats(v2, rough_a, rough_b, tol, counts, extw):
+    for k in range(v2.shape[0]):
+        extw[k] = _row_stats(v2[k], rough_a, rough_b, tol, counts, k)
+
+
+def cluster_stats(velocity, plate_a="rough", plate_b="rough", tol=0.0):
+    """Count observables of velocity profiles.
+
+    Parameters
+    ----------
+    velocity : array_like, shape (..., N)
+        Layer velocities (m/s); the last axis runs from plate A to plate B.
+    plate_a, plate_b : {"rough", "smooth"}
+        Whether each plate counts as a neighbour at rest for extremal plugs.
+    tol : float
+        Neighbouring layers whose velocities differ by at most ``tol`` (m/s)
+        belong to one cluster. 0 for the exact solver, whose plugs have exactly
+        one velocity.
+
+    Returns
+    -------
+    dict of ndarray, each of shape (...)
+        ``cluster_count``, ``plug_count``, ``max_plug_width`` (layers; 0 if
+        there is no plug), ``extremal_plug_count`` (int64) and
+        ``extremal_plug_width`` (mean width in layers, NaN if none; float).
+    """
+    v = np.asarray(velocity, dtype=float)
+    if v.ndim == 0 or v.shape[-1] < 1:
+        raise ValueError("velocity needs a last axis of at least one layer")
+    if not np.all(np.isfinite(v)):
+        raise ValueError("velocity contains NaN or inf")
+    lead = v.shape[:-1]
+    v2 = np.ascontiguousarray(v.reshape(-1, v.shape[-1]))
+    counts = np.zeros((v2.shape[0], 4), np.int64)
+    extw = np.zeros(v2.shape[0])
+    _stats(v2, plate_a == "rough", plate_b == "rough", float(tol), counts, extw)
+    out = {name: counts[:, i].reshape(lead) for i, name in enumerate(COUNT_NAMES)}
+    out["extremal_plug_width"] = extw.reshape(lead)
+    return out

@@ -1,0 +1,192 @@
+"""Batch driver of the exact solver: event loop, observables, diagnostics (numba).
+
+:func:`run_batch` runs members one after the other. The event log and the
+diagnostics go to fixed-capacity buffers; when one could overflow, the kernel
+returns with ``ctr[C_RESULT]`` set to ``NEED_LOG`` or ``NEED_DIAG`` and the
+caller grows the buffer and calls again: the state is all in arrays, so the
+run resumes exactly where it stopped. Nothing in the kernel allocates.
+"""
+
+import numpy as np
+
+from ._event_kernel import (O_DIAG, O_EVENTS, O_FORCES, O_MAX_EVENTS, O_ROUGH_A, O_ROUGH_B,
+                            O_VEL, RULE_RATIO, check_cluster, force_line, init_state, process,
+                            vel)
+from ._layout import (C_AMBIG, C_CLUSTERS, C_DIAGN, C_EVENTS, C_HSIZE, C_KOUT, C_LOGN, C_PHASE,
+                      C_RESULT, C_ROW, C_STATUS, F_HKEY, F_M, I_CEND, I_CSTART, I_HID, jit,
+                      unmanaged)
+
+DONE, NEED_LOG, NEED_DIAG = 0, 1, 2
+STATUS_OK, STATUS_MAX_EVENTS = 0, 1
+
+
+@jit
+def record(r, k, t, n, m, gz, cd, cs, opt, F, I, ctr, vel_out, force_out, counts, extw):
+    """Observables of row ``r`` at output index ``k`` (time ``t``)."""
+    rough_a = opt[O_ROUGH_A] == 1
+    rough_b = opt[O_ROUGH_B] == 1
+    n_clusters = 0
+    n_plugs = 0
+    max_w = 0
+    n_ext = 0
+    sum_ext = 0
+    has_l = rough_a
+    left = 0.0
+    a = 0
+    vc = vel(F, 0, t)
+    while True:
+        b = I[I_CEND, a]
+        has_r = True
+        if b + 1 < n:
+            vn = vel(F, b + 1, t)
+        else:
+            vn = 0.0
+            has_r = rough_b
+        width = b - a + 1
+        n_clusters += 1
+        if width >= 2:
+            n_plugs += 1
+            max_w = max(max_w, width)
+            if has_l or has_r:
+                is_max = (not has_l or vc > left) and (not has_r or vc > vn)
+                is_min = (not has_l or vc < left) and (not has_r or vc < vn)
+                if is_max or is_min:
+                    n_ext += 1
+                    sum_ext += width
+        if opt[O_VEL] == 1:
+            for i in range(a, b + 1):
+                vel_out[r, k, i] = vc
+        if opt[O_FORCES] == 1:
+            base, slope = force_line(a, b, n, m, gz, cd, cs, F, I, ctr)
+            mk = 0.0
+            for i in range(a, b + 2):
+                if i > a:
+                    mk += m[i - 1]
+                force_out[r, k, i] = base + slope * mk
+        if b + 1 >= n:
+            break
+        has_l = True
+        left = vc
+        vc = vn
+        a = b + 1
+    counts[r, k, 0] = n_clusters
+    counts[r, k, 1] = n_plugs
+    counts[r, k, 2] = max_w
+    counts[r, k, 3] = n_ext
+    extw[r, k] = sum_ext / n_ext if n_ext > 0 else np.nan
+
+
+@jit
+def diagnose(t, member, n, m, gz, cd, cs, F, I, ctr, dg, dg_m):
+    """Momentum, external force and worst static ratio of the state at time ``t``.
+
+    The external force is ``sum f + q_N - q_0`` (body forces and the two plate
+    interfaces), so between event times momentum changes by exactly its
+    integral; the worst ratio ``|q|/(mu_s P)`` is over every interface inside a
+    cluster and every plate interface holding a cluster.
+    """
+    i = ctr[C_DIAGN]
+    momentum = 0.0
+    worst = 0.0
+    total_mass = 0.0
+    a = 0
+    while a < n:
+        b = I[I_CEND, a]
+        momentum += F[F_M, a] * vel(F, a, t)
+        total_mass += F[F_M, a]
+        _, _, _, w = check_cluster(a, b, n, m, gz, cd, cs, F, I, ctr, True, RULE_RATIO)
+        worst = max(worst, w)
+        a = b + 1
+    q0, _ = force_line(0, I[I_CEND, 0], n, m, gz, cd, cs, F, I, ctr)
+    L = I[I_CSTART, n - 1]
+    base, slope = force_line(L, n - 1, n, m, gz, cd, cs, F, I, ctr)
+    qn = base + slope * F[F_M, L]
+    dg[i, 0] = t
+    dg[i, 1] = momentum
+    dg[i, 2] = total_mass * gz + qn - q0
+    dg[i, 3] = worst
+    dg_m[i] = member
+    ctr[C_DIAGN] = i + 1
+
+
+@jit
+def advance(r, member, t_out, t_end, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i, dg, dg_m,
+            vel_out, force_out, counts, extw, scalars):
+    """Run row ``r``'s events until every output time is recorded or ``t_end`` passes.
+
+    Returns False if it stopped early for a buffer (``ctr[C_RESULT]``).
+    """
+    # views without reference counting, made here so the compiler sees their
+    # NULL owners and drops the counting from the inlined per-event code
+    m, cd, cs, opt, t_out = unmanaged(m), unmanaged(cd), unmanaged(cs), unmanaged(opt), unmanaged(t_out)
+    F, I, ctr, log_t, log_i = unmanaged(F), unmanaged(I), unmanaged(ctr), unmanaged(log_t), unmanaged(log_i)
+    n = m.shape[0]
+    nt = t_out.shape[0]
+    log_room = n + 4
+    while True:
+        tnext = F[F_HKEY, 0] if ctr[C_HSIZE] > 0 else np.inf
+        while ctr[C_KOUT] < nt and t_out[ctr[C_KOUT]] < tnext:
+            record(r, ctr[C_KOUT], t_out[ctr[C_KOUT]], n, m, gz, cd, cs, opt, F, I, ctr,
+                   vel_out, force_out, counts, extw)
+            ctr[C_KOUT] += 1
+        if ctr[C_KOUT] >= nt or tnext > t_end:
+            return True
+        if ctr[C_EVENTS] >= opt[O_MAX_EVENTS]:
+            ctr[C_STATUS] = STATUS_MAX_EVENTS
+            return True
+        if opt[O_EVENTS] == 1 and ctr[C_LOGN] + log_room > log_t.shape[0]:
+            ctr[C_RESULT] = NEED_LOG
+            return False
+        if opt[O_DIAG] == 1 and ctr[C_DIAGN] + 1 > dg.shape[0]:
+            ctr[C_RESULT] = NEED_DIAG
+            return False
+        process(I[I_HID, 0], tnext, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i)
+        if ctr[C_CLUSTERS] == 1 and np.isnan(scalars[r, 0]):
+            scalars[r, 0] = tnext
+        if opt[O_DIAG] == 1 and (ctr[C_HSIZE] == 0 or F[F_HKEY, 0] > tnext):
+            diagnose(tnext, member, n, m, gz, cd, cs, F, I, ctr, dg, dg_m)
+
+
+@jit
+def run_batch(v0, first, m, gz, cd, cs, opt, t_out, t_end, F, I, ctr, log_t, log_i, dg, dg_m,
+              vel_out, force_out, counts, extw, scalars, status):
+    """Rows of ``v0`` (members x N), one after the other; row ``r`` is member ``first + r``.
+
+    Resumable: progress is kept in ``ctr`` (``C_ROW``, ``C_PHASE``); set both
+    to 0 for a new batch. ``scalars[r]`` receives (convergence_time,
+    event_count, ambiguous_onsets), ``status[r]`` the member's status code.
+    Returns with ``ctr[C_RESULT]`` = ``DONE`` or a buffer request.
+    """
+    v0, m, cd, cs, opt, t_out = (unmanaged(v0), unmanaged(m), unmanaged(cd), unmanaged(cs),
+                                 unmanaged(opt), unmanaged(t_out))
+    F, I, ctr, log_t, log_i = (unmanaged(F), unmanaged(I), unmanaged(ctr), unmanaged(log_t),
+                               unmanaged(log_i))
+    dg, dg_m, vel_out, force_out = unmanaged(dg), unmanaged(dg_m), unmanaged(vel_out), unmanaged(force_out)
+    counts, extw, scalars, status = unmanaged(counts), unmanaged(extw), unmanaged(scalars), unmanaged(status)
+    n = m.shape[0]
+    ctr[C_RESULT] = DONE
+    while ctr[C_ROW] < v0.shape[0]:
+        r = ctr[C_ROW]
+        member = first + r
+        if ctr[C_PHASE] == 0:
+            if opt[O_EVENTS] == 1 and ctr[C_LOGN] + n + 4 > log_t.shape[0]:
+                ctr[C_RESULT] = NEED_LOG
+                return
+            if opt[O_DIAG] == 1 and ctr[C_DIAGN] + 1 > dg.shape[0]:
+                ctr[C_RESULT] = NEED_DIAG
+                return
+            ctr[C_STATUS] = STATUS_OK
+            ctr[C_KOUT] = 0
+            init_state(v0[r], member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i)
+            scalars[r, 0] = 0.0 if ctr[C_CLUSTERS] == 1 else np.nan
+            if opt[O_DIAG] == 1:
+                diagnose(0.0, member, n, m, gz, cd, cs, F, I, ctr, dg, dg_m)
+            ctr[C_PHASE] = 1
+        if not advance(r, member, t_out, t_end, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i,
+                       dg, dg_m, vel_out, force_out, counts, extw, scalars):
+            return
+        scalars[r, 1] = ctr[C_EVENTS]
+        scalars[r, 2] = ctr[C_AMBIG]
+        status[r] = ctr[C_STATUS]
+        ctr[C_PHASE] = 0
+        ctr[C_ROW] = r + 1

@@ -1,0 +1,67 @@
+"""Memory layout of the exact solver's state (shared by its numba modules).
+
+One member's state lives in two arrays of ``N + 1`` columns, indexed by row
+constants, plus a small counter array, so the compiled functions pass a few
+borrowed arrays and never build tuples of arrays (which would cost reference
+counting on every call).
+
+``F`` (float64, rows ``F_*``): per cluster start ``a``, velocity ``V`` at time
+``T0``, constant acceleration ``A``, mass ``M``; ``HKEY``: heap keys.
+``I`` (int32, rows ``I_*``): ``CEND[a]`` / ``CSTART[b]`` (last layer of the
+cluster starting at ``a`` / first layer of the cluster ending at ``b``, -1
+elsewhere), ``S[j]`` sliding direction at interface ``j``, ``STACK`` (work
+stack of the onset rule), ``HID`` / ``HPOS`` (heap: interface at a heap
+position, heap position of an interface or -1).
+
+``ctr`` (int64, ``C_*``): counters, flags and the resume point of a batch.
+That is 5*8 + 6*4 = 64 bytes per layer.
+"""
+
+from numba import njit
+from numba.core import cgutils, types
+from numba.extending import intrinsic
+
+F_V, F_A, F_T0, F_M, F_HKEY = 0, 1, 2, 3, 4
+N_F = 5
+I_CEND, I_CSTART, I_S, I_STACK, I_HID, I_HPOS = 0, 1, 2, 3, 4, 5
+N_I = 6
+
+(C_CLUSTERS, C_PLUGS, C_AMBIG, C_EVENTS, C_STUCK_A, C_STUCK_B, C_LOGN, C_STATUS, C_KOUT,
+ C_DIAGN, C_HSIZE, C_ROW, C_PHASE, C_RESULT) = range(14)
+N_CTR = 14
+
+#: njit options for every kernel function: cached, no Python error checks on division
+JIT = dict(cache=True, error_model="numpy", nogil=True)
+
+
+def jit(fn):
+    return njit(**JIT)(fn)
+
+
+def jit_inline(fn):
+    """Helpers on the per-event path: inlined at numba level (measured faster
+    than leaving them to LLVM, which cannot inline across numba libraries)."""
+    return njit(inline="always", **JIT)(fn)
+
+
+@intrinsic
+def unmanaged(typingctx, arr):
+    """View of ``arr`` without a reference-counted owner (numba intrinsic).
+
+    Numba counts references on every array a compiled function binds, with an
+    atomic add and subtract on the owner; in an event loop that calls a few
+    functions per event this dominated the run time. A view whose owner
+    pointer is NULL makes those operations no-ops. Only valid while the
+    original array is alive: :func:`dvf.solvers._event_run.run_batch` makes
+    such views of its arguments, which its Python caller holds for the call.
+    """
+    if not isinstance(arr, types.Array):
+        return None
+
+    def codegen(context, builder, signature, args):
+        view = cgutils.create_struct_proxy(arr)(context, builder, value=args[0])
+        view.meminfo = cgutils.get_null_value(view.meminfo.type)
+        view.parent = cgutils.get_null_value(view.parent.type)
+        return view._getvalue()
+
+    return arr(arr), codegen

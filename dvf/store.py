@@ -1,0 +1,135 @@
+"""Datasets: building the ``dvf run`` dataset, provenance, atomic netCDF writes.
+
+The variable names, units and attributes are the contract of ``design.md``
+("``dvf run`` output"). Every dataset says how it was made: the dvf version,
+the command (``history``), the scene as run (JSON, with its SHA-256), the
+solver and its options, and the seed and member index of the initial profile.
+"""
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from . import __version__
+
+CONVENTIONS = "CF-1.10"
+SOURCE = f"dvf {__version__}: exact simulation of da Vinci fluids (layered Coulomb friction)"
+
+_COUNT_ATTRS = {
+    "cluster_count": ("number of clusters (maximal runs of layers moving together)", "1"),
+    "plug_count": ("number of plugs (clusters of two or more layers)", "1"),
+    "max_plug_width": ("width of the widest plug, in layers (0 if none)", "1"),
+    "extremal_plug_count": ("number of plugs at strict local extrema of the cluster "
+                            "velocities (rough plates count as neighbours at rest)", "1"),
+    "extremal_plug_width": ("mean width of extremal plugs, in layers (NaN if none)", "1"),
+}
+
+
+def _var(dims, data, long_name, units, **attrs):
+    return xr.Variable(dims, data, {"long_name": long_name, "units": units, **attrs})
+
+
+def run_dataset(scene, result, member=0, seed=None, history="", solver_options=None):
+    """The ``dvf run`` dataset of member ``member`` of a solver result.
+
+    Parameters
+    ----------
+    scene : dvf.Scene
+    result : dvf.solvers.event.EventResult
+        Result of a batch; ``member`` indexes its rows.
+    member : int
+        Row of ``result`` and the member index of the initial profile stream.
+    seed : int or None
+        Master seed of the profile (recorded as provenance).
+    history : str
+        The command that made the dataset.
+    solver_options : dict or None
+        Solver settings to record as ``solver_*`` attributes.
+    """
+    n = scene.layers
+    times = result.times
+    coords = {
+        "time": _var("time", times, "time since the start of the run", "s",
+                     standard_name="time", axis="T"),
+        "layer": _var("layer", np.arange(1, n + 1, dtype=np.int32),
+                      "layer index from plate A (1) to plate B (N)", "1"),
+        "interface": _var("interface", np.arange(0, n + 1, dtype=np.int32),
+                          "interface index (0: plate A / layer 1, N: layer N / plate B)", "1"),
+    }
+    data = {
+        "mass": _var("layer", scene.mass, "mass per unit area of the layer", "kg m-2"),
+        "body_force": _var("layer", scene.body_force,
+                           "body force per unit area along the flow, m g cos(tilt)", "Pa"),
+        "pressure": _var("interface", scene.pressure, "normal pressure at the interface", "Pa"),
+        "mu_s": _var("interface", scene.mu_s, "static friction coefficient", "1"),
+        "mu_d": _var("interface", scene.mu_d, "dynamic friction coefficient", "1"),
+        "initial_velocity": _var("layer", result.initial_velocity[member],
+                                 "velocity of the layer at time 0 along the flow", "m s-1"),
+    }
+    if result.velocity is not None:
+        data["velocity"] = _var(("time", "layer"), result.velocity[member],
+                                "velocity of the layer along the flow", "m s-1")
+    if result.interface_force is not None:
+        data["interface_force"] = _var(
+            ("time", "interface"), result.interface_force[member],
+            "tangential force per unit area of the B side of the interface on its A side", "Pa")
+    for name, (long_name, units) in _COUNT_ATTRS.items():
+        values = getattr(result, name)[member]
+        data[name] = _var("time", values.astype(np.float64 if name == "extremal_plug_width"
+                                                else np.int64), long_name, units)
+    if result.events:
+        sel = result.events["member"] == member
+        kinds = np.asarray(result.event_kind_names, dtype="U7")
+        data["event_time"] = _var("event", result.events["time"][sel], "time of the event", "s")
+        data["event_kind"] = _var("event", kinds[result.events["kind"][sel]],
+                                  "kind of event: merge, cross, split, stick or release", "1")
+        data["event_interface"] = _var("event", result.events["interface"][sel].astype(np.int32),
+                                       "interface where the event happened", "1")
+    attrs = {
+        "title": "da Vinci fluid run",
+        "Conventions": CONVENTIONS,
+        "source": SOURCE,
+        "history": history,
+        "dvf_version": __version__,
+        "solver": scene.solver,
+        "convergence_time": float(result.convergence_time[member]),
+        "convergence_time_units": "s",
+        "ambiguous_onsets": int(result.ambiguous_onsets[member]),
+        "event_count": int(result.event_count[member]),
+        "split_checks": int(result.split_checks),
+        "onset": scene.onset,
+        "member": int(member),
+        "seed": -1 if seed is None else int(seed),
+        "scene": scene.to_json(),
+        "scene_sha256": scene.digest(),
+    }
+    for key, value in (solver_options or {}).items():
+        attrs[f"solver_{key}"] = value
+    return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def write_netcdf(ds, path):
+    """Write ``ds`` to ``path`` atomically: a temporary file in the same folder, then rename.
+
+    A reader never sees a partial file; an interrupted write leaves no ``path``.
+    Numeric variables are compressed (zlib level 4).
+    """
+    path = Path(path)
+    folder = path.parent if str(path.parent) else Path(".")
+    encoding = {}
+    for name, var in ds.variables.items():
+        if var.dtype.kind in "fiu" and var.ndim > 0:
+            encoding[name] = {"zlib": True, "complevel": 4}
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=folder)
+    os.close(fd)
+    try:
+        ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
