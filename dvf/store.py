@@ -32,16 +32,18 @@ def _var(dims, data, long_name, units, **attrs):
     return xr.Variable(dims, data, {"long_name": long_name, "units": units, **attrs})
 
 
-def run_dataset(scene, result, member=0, seed=None, history="", solver_options=None):
-    """The ``dvf run`` dataset of member ``member`` of a solver result.
+def run_dataset(scene, result, row=0, member=0, seed=None, history="", solver_options=None):
+    """The ``dvf run`` dataset of row ``row`` of a solver result.
 
     Parameters
     ----------
     scene : dvf.Scene
     result : dvf.solvers.event.EventResult
-        Result of a batch; ``member`` indexes its rows.
+        Result of a batch of members.
+    row : int
+        Row of ``result`` (a batch may hold several members).
     member : int
-        Row of ``result`` and the member index of the initial profile stream.
+        Member index of the initial profile stream (recorded as provenance).
     seed : int or None
         Master seed of the profile (recorded as provenance).
     history : str
@@ -66,22 +68,22 @@ def run_dataset(scene, result, member=0, seed=None, history="", solver_options=N
         "pressure": _var("interface", scene.pressure, "normal pressure at the interface", "Pa"),
         "mu_s": _var("interface", scene.mu_s, "static friction coefficient", "1"),
         "mu_d": _var("interface", scene.mu_d, "dynamic friction coefficient", "1"),
-        "initial_velocity": _var("layer", result.initial_velocity[member],
+        "initial_velocity": _var("layer", result.initial_velocity[row],
                                  "velocity of the layer at time 0 along the flow", "m s-1"),
     }
     if result.velocity is not None:
-        data["velocity"] = _var(("time", "layer"), result.velocity[member],
+        data["velocity"] = _var(("time", "layer"), result.velocity[row],
                                 "velocity of the layer along the flow", "m s-1")
     if result.interface_force is not None:
         data["interface_force"] = _var(
-            ("time", "interface"), result.interface_force[member],
+            ("time", "interface"), result.interface_force[row],
             "tangential force per unit area of the B side of the interface on its A side", "Pa")
     for name, (long_name, units) in _COUNT_ATTRS.items():
-        values = getattr(result, name)[member]
+        values = getattr(result, name)[row]
         data[name] = _var("time", values.astype(np.float64 if name == "extremal_plug_width"
                                                 else np.int64), long_name, units)
     if result.events:
-        sel = result.events["member"] == member
+        sel = result.events["member"] == row
         kinds = np.asarray(result.event_kind_names, dtype="U7")
         data["event_time"] = _var("event", result.events["time"][sel], "time of the event", "s")
         data["event_kind"] = _var("event", kinds[result.events["kind"][sel]],
@@ -95,10 +97,10 @@ def run_dataset(scene, result, member=0, seed=None, history="", solver_options=N
         "history": history,
         "dvf_version": __version__,
         "solver": scene.solver,
-        "convergence_time": float(result.convergence_time[member]),
+        "convergence_time": float(result.convergence_time[row]),
         "convergence_time_units": "s",
-        "ambiguous_onsets": int(result.ambiguous_onsets[member]),
-        "event_count": int(result.event_count[member]),
+        "ambiguous_onsets": int(result.ambiguous_onsets[row]),
+        "event_count": int(result.event_count[row]),
         "split_checks": int(result.split_checks),
         "onset": scene.onset,
         "member": int(member),

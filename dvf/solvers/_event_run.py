@@ -3,8 +3,10 @@
 :func:`run_batch` runs members one after the other. The event log and the
 diagnostics go to fixed-capacity buffers; when one could overflow, the kernel
 returns with ``ctr[C_RESULT]`` set to ``NEED_LOG`` or ``NEED_DIAG`` and the
-caller grows the buffer and calls again: the state is all in arrays, so the
-run resumes exactly where it stopped. Nothing in the kernel allocates.
+caller grows the buffer and calls again; likewise ``PAUSE`` when the call's
+event budget ``ctr[C_BUDGET]`` is spent, so the caller can show progress. The
+state is all in arrays, so the run resumes exactly where it stopped. Nothing in
+the kernel allocates.
 """
 
 import numpy as np
@@ -12,11 +14,11 @@ import numpy as np
 from ._event_kernel import (O_DIAG, O_EVENTS, O_FORCES, O_MAX_EVENTS, O_ROUGH_A, O_ROUGH_B,
                             O_VEL, RULE_RATIO, check_cluster, force_line, init_state, process,
                             vel)
-from ._layout import (C_AMBIG, C_CLUSTERS, C_DIAGN, C_EVENTS, C_HSIZE, C_KOUT, C_LOGN, C_PHASE,
-                      C_RESULT, C_ROW, C_STATUS, F_HKEY, F_M, I_CEND, I_CSTART, I_HID, jit,
-                      unmanaged)
+from ._layout import (C_AMBIG, C_BUDGET, C_CLUSTERS, C_DIAGN, C_EVENTS, C_HSIZE, C_KOUT,
+                      C_LOGN, C_PHASE, C_RESULT, C_ROW, C_STATUS, F_HKEY, F_M, I_CEND, I_CSTART,
+                      I_HID, jit, unmanaged)
 
-DONE, NEED_LOG, NEED_DIAG = 0, 1, 2
+DONE, NEED_LOG, NEED_DIAG, PAUSE = 0, 1, 2, 3
 STATUS_OK, STATUS_MAX_EVENTS = 0, 1
 
 
@@ -140,6 +142,10 @@ def advance(r, member, t_out, t_end, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i
         if opt[O_DIAG] == 1 and ctr[C_DIAGN] + 1 > dg.shape[0]:
             ctr[C_RESULT] = NEED_DIAG
             return False
+        if ctr[C_BUDGET] <= 0:
+            ctr[C_RESULT] = PAUSE
+            return False
+        ctr[C_BUDGET] -= 1
         process(I[I_HID, 0], tnext, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i)
         if ctr[C_CLUSTERS] == 1 and np.isnan(scalars[r, 0]):
             scalars[r, 0] = tnext

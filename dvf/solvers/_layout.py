@@ -27,8 +27,8 @@ I_CEND, I_CSTART, I_S, I_STACK, I_HID, I_HPOS = 0, 1, 2, 3, 4, 5
 N_I = 6
 
 (C_CLUSTERS, C_PLUGS, C_AMBIG, C_EVENTS, C_STUCK_A, C_STUCK_B, C_LOGN, C_STATUS, C_KOUT,
- C_DIAGN, C_HSIZE, C_ROW, C_PHASE, C_RESULT) = range(14)
-N_CTR = 14
+ C_DIAGN, C_HSIZE, C_ROW, C_PHASE, C_RESULT, C_BUDGET) = range(15)
+N_CTR = 15
 
 #: njit options for every kernel function: cached, no Python error checks on division
 JIT = dict(cache=True, error_model="numpy", nogil=True)

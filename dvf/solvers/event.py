@@ -112,7 +112,9 @@ def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=Fa
         Force the full split checks on (True) or off (False; only valid for
         merge-only scenes); None chooses from :func:`can_split`.
     progress : callable or None
-        ``progress(done_members, total_members)``, called between chunks.
+        ``progress(done_members, total_members, sim_time, events)``, called
+        about every 0.2 s: members finished, the simulated time reached in the
+        member running now, and events so far.
 
     Returns
     -------
@@ -153,31 +155,39 @@ def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=Fa
     cap = n + 16 if diagnostics else 1
     dg, dg_m = np.zeros((cap, 4)), np.zeros(cap, np.int32)
 
-    done = 0
-    chunk = 1
-    while done < members:
-        stop = min(members, done + chunk)
-        sl = slice(done, stop)
+    first_row = 0
+    budget = 1 << 16  # events per kernel call; adapted to about 0.2 s
+    events_done = 0
+    ctr[L.C_ROW] = 0
+    ctr[L.C_PHASE] = 0
+    t_start = time.perf_counter()
+    t_row = t_start
+    while True:
+        ctr[L.C_BUDGET] = budget
         t0 = time.perf_counter()
-        ctr[L.C_ROW] = 0
-        ctr[L.C_PHASE] = 0
-        while True:
-            R.run_batch(v0[sl], done, m, float(scene.gz), cd, cs, opt, times, float(scene.t_end),
-                        F, I, ctr, log_t, log_i, dg, dg_m, vel_out[sl], force_out[sl],
-                        counts[sl], extw[sl], scalars[sl], status[sl])
-            if ctr[L.C_RESULT] == R.NEED_LOG:
-                log_t, log_i = _grow(log_t), _grow(log_i)
-            elif ctr[L.C_RESULT] == R.NEED_DIAG:
-                dg, dg_m = _grow(dg), _grow(dg_m)
-            else:
-                break
-        per_member = (time.perf_counter() - t0) / (stop - done)
-        wall[sl] = per_member
-        done = stop
+        R.run_batch(v0, 0, m, float(scene.gz), cd, cs, opt, times, float(scene.t_end),
+                    F, I, ctr, log_t, log_i, dg, dg_m, vel_out, force_out, counts, extw,
+                    scalars, status)
+        spent = time.perf_counter() - t0
+        result = ctr[L.C_RESULT]
+        if result == R.NEED_LOG:
+            log_t, log_i = _grow(log_t), _grow(log_i)
+        elif result == R.NEED_DIAG:
+            dg, dg_m = _grow(dg), _grow(dg_m)
+        used = budget - int(ctr[L.C_BUDGET])
+        events_done += used
+        if used == budget:
+            budget = int(min(max(1 << 10, budget * 0.2 / max(spent, 1e-6)), 1 << 26))
+        row = int(ctr[L.C_ROW])
+        if row > first_row:
+            now = time.perf_counter()
+            wall[first_row:row] = (now - t_row) / (row - first_row)
+            first_row, t_row = row, now
         if progress is not None:
-            progress(done, members)
-        # chunks of about a quarter of a second keep progress reports live
-        chunk = int(min(max(1.0, 0.25 / max(per_member, 1e-9)), 1 << 20))
+            sim_t = float(F[L.F_HKEY, 0]) if ctr[L.C_PHASE] == 1 and ctr[L.C_HSIZE] > 0 else 0.0
+            progress(row, members, min(sim_t, float(scene.t_end)), events_done)
+        if result == R.DONE:
+            break
 
     bad = np.nonzero(status != R.STATUS_OK)[0]
     if bad.size:

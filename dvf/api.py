@@ -1,0 +1,55 @@
+"""The Python entry points: :func:`simulate` and :func:`as_scene`."""
+
+import os
+import shlex
+import sys
+
+from . import solvers, store
+from .scene import Scene, load_scene
+
+
+def as_scene(scene):
+    """A :class:`Scene` from a Scene, a mapping (the TOML table) or a path to a TOML file."""
+    if isinstance(scene, Scene):
+        return scene
+    if isinstance(scene, (str, os.PathLike)):
+        return load_scene(scene)
+    return Scene.from_dict(scene)
+
+
+def simulate(scene, *, member=0, seed=None, velocity=True, forces=False, events=True,
+             progress=None, history=None):
+    """Run one member of a scene and return the ``dvf run`` dataset.
+
+    Parameters
+    ----------
+    scene : Scene, dict or path
+        The scene (validated here; bad input raises :class:`dvf.InputError`).
+    member : int
+        Which member of the profile's random stream to run (member ``k`` uses
+        the ``SeedSequence`` child ``k`` of ``seed``); deterministic profiles
+        ignore it.
+    seed : int or None
+        Master seed; default the profile's ``seed`` key (0 if it has none).
+    velocity, forces, events : bool
+        Keep ``velocity(time, layer)``, ``interface_force(time, interface)``
+        and the event log.
+    progress : callable or None
+        Passed to the solver (see :func:`dvf.solvers.event.solve`).
+    history : str or None
+        Recorded as the ``history`` attribute; default the Python call.
+
+    Returns
+    -------
+    xarray.Dataset
+        Variables and attributes as in ``design.md`` ("``dvf run`` output").
+    """
+    scene = as_scene(scene)
+    if seed is None:
+        seed = scene.profile.get("seed", 0)
+    v0 = scene.initial_velocities(1, seed=seed, first=member)
+    result = solvers.solve(scene, v0, velocity=velocity, forces=forces, events=events,
+                           progress=progress)
+    if history is None:
+        history = f"dvf.simulate(member={member}, seed={seed}) from {shlex.join(sys.argv)}"
+    return store.run_dataset(scene, result, row=0, member=member, seed=seed, history=history)

@@ -1,0 +1,161 @@
+"""The ``dvf`` command line (click).
+
+Exit codes (``design.md``): 0 success; 2 bad input, reported as one line
+naming the key or file, with nothing written; 1 a failure of the run itself.
+"""
+
+import os
+import shlex
+import sys
+import time
+from pathlib import Path
+
+import click
+
+from . import __version__
+from .errors import InputError, RunError
+
+
+def _fail_input(err):
+    click.echo(f"dvf: error: {err}", err=True)
+    sys.exit(2)
+
+
+def _fail_run(err):
+    click.echo(f"dvf: run failed: {err}", err=True)
+    sys.exit(1)
+
+
+def _history():
+    return "dvf " + shlex.join(sys.argv[1:])
+
+
+def check_output(path, option="-o"):
+    """Refuse an output path that cannot be written, before any work starts."""
+    path = Path(path)
+    if path.is_dir():
+        raise InputError(option, f"{path} is a directory; give a file name")
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise InputError(option, f"folder {folder} does not exist")
+    if not os.access(folder, os.W_OK):
+        raise InputError(option, f"folder {folder} is not writable")
+    return path
+
+
+class Progress:
+    """A click progress bar over simulated time that appears once work passes ``delay`` s."""
+
+    def __init__(self, t_end, members, delay=2.0, label="simulating"):
+        self.t_end = t_end
+        self.members = members
+        self.delay = delay
+        self.label = label
+        self.start = time.perf_counter()
+        self.bar = None
+        self.shown = 0
+
+    def __call__(self, done, total, sim_time, events):
+        if self.bar is None:
+            if time.perf_counter() - self.start < self.delay:
+                return
+            self.bar = click.progressbar(length=1000, label=self.label, file=sys.stderr,
+                                         show_eta=True, show_percent=True)
+            self.bar.__enter__()
+        frac = (done + (sim_time / self.t_end if self.t_end > 0 else 0.0)) / total
+        target = min(1000, int(1000 * frac))
+        if target > self.shown:
+            self.bar.update(target - self.shown)
+            self.shown = target
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.update(1000 - self.shown)
+            self.bar.__exit__(None, None, None)
+
+
+@click.group()
+@click.version_option(__version__, prog_name="dvf")
+def main():
+    """Exact simulation of da Vinci fluids: layers coupled by Coulomb friction."""
+
+
+@main.command()
+@click.argument("scene_file", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", required=True, type=click.Path(), help="netCDF file to write.")
+@click.option("--member", default=0, show_default=True, type=click.IntRange(min=0),
+              help="Member of the profile's random stream to run.")
+@click.option("--seed", default=None, type=click.IntRange(min=0),
+              help="Master seed (default: the profile's seed key).")
+@click.option("--velocity/--no-velocity", default=True, show_default=True,
+              help="Keep velocity(time, layer).")
+@click.option("--events/--no-events", default=True, show_default=True,
+              help="Keep the event log.")
+@click.option("--forces/--no-forces", default=False, show_default=True,
+              help="Keep interface_force(time, interface).")
+@click.option("-q", "--quiet", is_flag=True, help="No progress bar or summary.")
+def run(scene_file, output, member, seed, velocity, events, forces, quiet):
+    """Run SCENE_FILE (TOML) and write the dataset to OUTPUT."""
+    from . import api, store
+
+    try:
+        scene = api.as_scene(scene_file)
+        path = check_output(output)
+    except InputError as err:
+        _fail_input(err)
+    progress = None if quiet else Progress(scene.t_end, 1)
+    try:
+        ds = api.simulate(scene, member=member, seed=seed, velocity=velocity, forces=forces,
+                          events=events, progress=progress, history=_history())
+    except RunError as err:
+        _fail_run(err)
+    finally:
+        if progress is not None:
+            progress.close()
+    store.write_netcdf(ds, path)
+    if not quiet:
+        ct = ds.attrs["convergence_time"]
+        click.echo(f"{path}: {scene.layers} layers, {ds.attrs['event_count']} events, "
+                   f"convergence_time = {ct:.6g} s, ambiguous_onsets = "
+                   f"{ds.attrs['ambiguous_onsets']}", err=True)
+
+
+@main.command()
+@click.option("-o", "--output", default="dvf-demo", show_default=True, type=click.Path(),
+              help="Folder for the dataset and the report.")
+@click.option("--members", default=200, show_default=True, type=click.IntRange(min=2))
+@click.option("--layers", default=1000, show_default=True, type=click.IntRange(min=10))
+def demo(output, members, layers):
+    """The default job: a small built-in ensemble, its dataset and a Markdown report."""
+    from . import demo as demo_mod
+
+    try:
+        folder = demo_mod.prepare(output)
+    except InputError as err:
+        _fail_input(err)
+    report = demo_mod.run(folder, members=members, layers=layers, history=_history(),
+                          echo=lambda s: click.echo(s, err=True))
+    click.echo(str(report))
+
+
+@main.group()
+def bench():
+    """Benchmarks (they print figures; nothing is asserted)."""
+
+
+@bench.command("event")
+@click.option("--members", default=1000, show_default=True, type=click.IntRange(min=1))
+@click.option("--layers", default=1000, show_default=True, type=click.IntRange(min=2))
+@click.option("--big", default=1_000_000, show_default=True, type=click.IntRange(min=2),
+              help="Layers of the single large channel.")
+@click.option("--repeat", default=3, show_default=True, type=click.IntRange(min=1))
+def bench_event(members, layers, big, repeat):
+    """Events per second per core of the exact solver, and memory per layer."""
+    from . import bench as bench_mod
+
+    bench_mod.event_benchmark(members=members, layers=layers, big=big, repeat=repeat,
+                              echo=click.echo)
+
+
+if __name__ == "__main__":
+    main()
