@@ -27,7 +27,21 @@ def _fail_run(err):
 
 
 def _history():
-    return "dvf " + shlex.join(sys.argv[1:])
+    """The command as run, every option spelled out (defaults included)."""
+    ctx = click.get_current_context()
+    words = ["dvf", ctx.info_name]
+    for param in ctx.command.params:
+        value = ctx.params.get(param.name)
+        if isinstance(param, click.Argument):
+            words.append(str(value))
+        elif param.is_flag and param.secondary_opts:
+            words.append(param.opts[0] if value else param.secondary_opts[0])
+        elif param.is_flag:
+            if value:
+                words.append(param.opts[0])
+        elif value is not None:
+            words += [max(param.opts, key=len), str(value)]
+    return shlex.join(words)
 
 
 def check_output(path, option="-o"):

@@ -18,7 +18,7 @@ from . import __version__
 CONVENTIONS = "CF-1.10"
 SOURCE = f"dvf {__version__}: exact simulation of da Vinci fluids (layered Coulomb friction)"
 
-_COUNT_ATTRS = {
+COUNT_ATTRS = {
     "cluster_count": ("number of clusters (maximal runs of layers moving together)", "1"),
     "plug_count": ("number of plugs (clusters of two or more layers)", "1"),
     "max_plug_width": ("width of the widest plug, in layers (0 if none)", "1"),
@@ -78,7 +78,7 @@ def run_dataset(scene, result, row=0, member=0, seed=None, history="", solver_op
         data["interface_force"] = _var(
             ("time", "interface"), result.interface_force[row],
             "tangential force per unit area of the B side of the interface on its A side", "Pa")
-    for name, (long_name, units) in _COUNT_ATTRS.items():
+    for name, (long_name, units) in COUNT_ATTRS.items():
         values = getattr(result, name)[row]
         data[name] = _var("time", values.astype(np.float64 if name == "extremal_plug_width"
                                                 else np.int64), long_name, units)

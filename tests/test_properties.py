@@ -38,7 +38,10 @@ def scenes(draw, max_layers=12):
     density = draw(st.lists(st.floats(0.5, 3.0), min_size=n, max_size=n))
     scene = {
         "layers": n, "width": draw(st.floats(0.005, 0.05)), "density": density,
-        "pressure": draw(st.floats(0.0, 3.0)), "gravity": draw(st.floats(0.0, 15.0)),
+        # zero, or forces comparable to gravity: a pressure of 1e-150 gives accelerations that
+        # round to equal, so parts that slide apart keep equal velocities to the last bit
+        "pressure": draw(st.one_of(st.just(0.0), st.floats(1e-3, 3.0))),
+        "gravity": draw(st.one_of(st.just(0.0), st.floats(0.1, 15.0))),
         "tilt": draw(st.sampled_from([0.0, 10.0, 30.0, 60.0])),
         "mu_s": mu_s, "mu_d": mu_d, "plate_a": plate_a, "plate_b": plate_b,
         "onset": draw(st.sampled_from(["ratio", "shallowest"])),
@@ -65,7 +68,7 @@ def test_momentum_static_bounds_and_finiteness(sc):
     assert np.all(dg["worst_static_ratio"] <= 1 + 1e-9)
     t, p, f = dg["time"], dg["momentum"], dg["external_force"]
     dt = np.diff(t)
-    assert np.all(dt > 0)
+    assert np.all(dt >= 0)  # events at t = 0 after the initial consolidation give dt = 0
     scale = np.sum(sc.mass) * (np.abs(sc.initial_velocities(1)).max() + sc.gravity * 2.0 + 1.0)
     np.testing.assert_allclose(np.diff(p), f[:-1] * dt, rtol=0, atol=1e-9 * scale)
     # at the output times too, no interface carries more than mu_s P

@@ -157,12 +157,14 @@ def check_cluster(a, b, n, m, gz, cd, cs, F, I, ctr, internal, rule):
 
     Returns ``(n_over, k, q_k, worst)``: how many interfaces exceed their static
     bound, the one the onset rule picks, its force, and the worst ratio
-    ``|q|/(mu_s P)`` among the checked interfaces. Internal interfaces are
+    ``(|q| - slack)/(mu_s P)`` among the checked interfaces, where the slack is
+    ``ROUND_TOL`` times the forces that enter ``q``. Internal interfaces are
     checked only with ``internal``; plate interfaces only where stuck.
     """
     sa, sb = stuck(a, b, n, ctr)
     base, slope = force_line(a, b, n, m, gz, cd, cs, F, I, ctr)
-    tol = ROUND_TOL * (abs(base) + abs(slope) * F[F_M, a] + abs(gz) * F[F_M, a])
+    # rounding slack: the size of the forces that enter q_k (gravity only when held)
+    tol = ROUND_TOL * (abs(cd[a]) + abs(cd[b + 1]) + abs(base) + abs(slope) * F[F_M, a])
     n_over = 0
     k_first = -1
     q_first = 0.0
@@ -179,7 +181,7 @@ def check_cluster(a, b, n, m, gz, cd, cs, F, I, ctr, internal, rule):
             aq = abs(q)
             bound = cs[k]
             if bound > 0.0:
-                r = aq / bound
+                r = max(aq - tol, 0.0) / bound
             elif aq > tol:
                 r = np.inf
             else:
@@ -294,8 +296,10 @@ def _event_time(j, t, n, F, I):
     y = I[I_S, j] * da
     if y < 0.0:
         return t + max(x, 0.0) / (-y)
-    if y == 0.0 and x <= 0.0:
+    if y == 0.0 and x < 0.0:  # crossed by rounding: resolve now
         return t
+    # equal velocities and accelerations (x = y = 0) never meet: treating that as a
+    # meeting would merge and split the same pair forever at one instant
     return np.inf
 
 

@@ -1,0 +1,170 @@
+"""``dvf run``: the netCDF round trip, provenance, and refusal of bad input (exit 2)."""
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import xarray as xr
+from click.testing import CliRunner
+
+import dvf
+from dvf.cli import main
+
+GOOD = """\
+layers = 40
+width = 0.01
+density = 1500.0
+pressure = 100.0
+mu_d = 0.3
+mu_s = 0.5
+tilt = 5.0
+
+[profile]
+kind = "white"
+mean = 2.0
+amplitude = 1.0
+seed = 42
+
+[run]
+t_end = 5.0
+samples = 21
+spacing = "log"
+"""
+
+
+def _write(tmp_path, text, name="scene.toml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def _invoke(args):
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+def test_run_round_trip_equals_simulate(tmp_path):
+    scene = _write(tmp_path, GOOD)
+    out = tmp_path / "out.nc"
+    res = _invoke(["run", scene, "-o", out, "--member", 3, "--forces"])
+    assert res.exit_code == 0, res.output
+    with xr.open_dataset(out) as ds:
+        ds.load()
+    ref = dvf.simulate(scene, member=3, forces=True, history=ds.attrs["history"])
+    xr.testing.assert_identical(ds, ref)
+    # the contract of design.md: names, units, long names, provenance
+    for name in ("velocity", "mass", "body_force", "pressure", "mu_s", "mu_d", "cluster_count",
+                 "plug_count", "max_plug_width", "extremal_plug_count", "extremal_plug_width",
+                 "event_time", "event_kind", "event_interface", "time", "layer", "interface"):
+        assert name in ds.variables, name
+        assert "units" in ds[name].attrs and "long_name" in ds[name].attrs, name
+    assert ds.velocity.dims == ("time", "layer")
+    assert list(ds.layer.values) == list(range(1, 41))
+    assert list(ds.interface.values) == list(range(0, 41))
+    for key in ("convergence_time", "ambiguous_onsets", "solver", "dvf_version", "history",
+                "Conventions", "source", "scene", "seed", "member"):
+        assert key in ds.attrs, key
+    assert ds.attrs["Conventions"] == "CF-1.10"
+    assert ds.attrs["history"].startswith("dvf run")
+    assert ds.attrs["dvf_version"] == dvf.__version__
+    assert ds.attrs["seed"] == 42 and ds.attrs["member"] == 3
+    assert set(ds.event_kind.values) <= {"merge", "cross", "split", "stick", "release"}
+    assert not list(tmp_path.glob("*.part"))
+
+
+def test_console_script_runs(tmp_path):
+    scene = _write(tmp_path, GOOD)
+    out = tmp_path / "out.nc"
+    proc = subprocess.run([sys.executable, "-m", "dvf.cli", "run", str(scene), "-o", str(out),
+                           "-q"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert out.exists()
+
+
+BAD = [
+    ("layers = 40", "layers = 0", "layers"),
+    ("layers = 40", "layers = 4.5", "layers"),
+    ("width = 0.01", "width = -0.01", "width"),
+    ("width = 0.01", "width = nan", "width"),
+    ("density = 1500.0", "density = inf", "density"),
+    ("density = 1500.0", "density = [1.0, 2.0]", "density"),
+    ("pressure = 100.0", "pressure = -1.0", "pressure"),
+    ("mu_d = 0.3", "mu_d = 0.6", "mu_d"),
+    ("mu_d = 0.3", "mu_d = [0.1, 0.2]", "mu_d"),
+    ("mu_s = 0.5", 'mu_s = "high"', "mu_s"),
+    ("tilt = 5.0", "tilt = 95.0", "tilt"),
+    ("tilt = 5.0", "tilt = 5.0\ncolour = 1", "colour"),
+    ("seed = 42", "seed = 42\nhurst = 0.5", "profile.hurst"),
+    ('kind = "white"', 'kind = "pink"', "profile.kind"),
+    ("t_end = 5.0", "t_end = 0.0", "run.t_end"),
+    ('spacing = "log"', 'spacing = "log"\ndt = 0.1', "run.dt"),
+    ("samples = 21", "samples = 0", "run.samples"),
+    ("t_end = 5.0", 't_end = 5.0\nsolver = "magic"', "run.solver"),
+]
+
+
+@pytest.mark.parametrize("old,new,key", BAD, ids=[b[2] + ":" + b[1][:14] for b in BAD])
+def test_bad_scene_exits_2_naming_the_key_and_writes_nothing(tmp_path, old, new, key):
+    assert old in GOOD
+    scene = _write(tmp_path, GOOD.replace(old, new, 1))
+    out = tmp_path / "out.nc"
+    res = _invoke(["run", scene, "-o", out])
+    assert res.exit_code == 2, res.output
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1, res.stderr
+    assert key in lines[0], lines[0]
+    assert not out.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["scene.toml"]
+
+
+def test_mu_d_above_mu_s_at_one_interface_is_named(tmp_path):
+    mu_d = [0.3] * 41
+    mu_d[17] = 0.7
+    text = GOOD.replace("mu_d = 0.3", "mu_d = " + str(mu_d))
+    res = _invoke(["run", _write(tmp_path, text), "-o", tmp_path / "o.nc"])
+    assert res.exit_code == 2
+    assert "mu_d[17]" in res.stderr and "interface 17" in res.stderr
+
+
+def test_smooth_plate_with_friction_is_refused(tmp_path):
+    mu_s = [0.5] * 41
+    text = GOOD.replace("mu_s = 0.5", "mu_s = " + str(mu_s) + '\nplate_a = "smooth"')
+    res = _invoke(["run", _write(tmp_path, text), "-o", tmp_path / "o.nc"])
+    assert res.exit_code == 2
+    assert "mu_s[0]" in res.stderr
+
+
+@pytest.mark.parametrize("problem", ["missing", "broken", "outdir", "isdir"])
+def test_bad_files_exit_2(tmp_path, problem):
+    scene = _write(tmp_path, GOOD if problem != "broken" else "layers = = 3")
+    out = tmp_path / "out.nc"
+    if problem == "missing":
+        scene = tmp_path / "nope.toml"
+    if problem == "outdir":
+        out = tmp_path / "no" / "such" / "out.nc"
+    if problem == "isdir":
+        out = tmp_path
+    res = _invoke(["run", scene, "-o", out])
+    assert res.exit_code == 2, res.output
+    assert len(res.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "out.nc").exists()
+
+
+def test_runaway_event_count_is_a_clear_error(tmp_path):
+    text = GOOD.replace("samples = 21", "samples = 21\nmax_events = 10")
+    out = tmp_path / "out.nc"
+    res = _invoke(["run", _write(tmp_path, text), "-o", out])
+    assert res.exit_code == 1
+    assert "max_events" in res.stderr
+    assert not out.exists()
+
+
+def test_python_api_raises_input_error_naming_key():
+    with pytest.raises(dvf.InputError) as err:
+        dvf.Scene.from_dict({"layers": 3, "width": 1.0, "density": 1.0, "pressure": 1.0,
+                             "mu_d": 0.1, "mu_s": 0.2, "profile": {"kind": "values",
+                                                                   "values": [1.0, math.nan, 2.0]},
+                             "run": {"t_end": 1.0}})
+    assert err.value.key == "profile.values[1]"
+    assert np.isnan(float("nan"))
