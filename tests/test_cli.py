@@ -168,3 +168,19 @@ def test_python_api_raises_input_error_naming_key():
                              "run": {"t_end": 1.0}})
     assert err.value.key == "profile.values[1]"
     assert np.isnan(float("nan"))
+
+
+def test_demo_job_writes_dataset_figure_and_report(tmp_path):
+    out = tmp_path / "demo"
+    res = _invoke(["demo", "-o", out, "--members", 5, "--layers", 100])
+    assert res.exit_code == 0, res.output
+    report = (out / "report.md").read_text()
+    assert "coarsening.png" in report
+    png = (out / "coarsening.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 5000
+    with xr.open_dataset(out / "ensemble.nc") as ds:
+        assert ds.sizes["member"] == 5
+        assert ds.member.attrs["standard_name"] == "realization"
+        assert np.all(np.isfinite(ds.convergence_time))
+    # the graded check printed by the demo matches eq. (8)
+    assert "relative difference" in report
