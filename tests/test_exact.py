@@ -282,3 +282,49 @@ def test_e8_zero_pressure_edge_case(tilt, mu_s, onset):
     else:
         assert np.all(res.velocity[0] == 0.0)
     assert res.diagnostics["worst_static_ratio"].max() <= 1 + 1e-9
+
+
+# --- E6: no plates, mu_s = mu_d: total-variation denoising ----------------------------
+
+def tv_prox(v0, m, w):
+    """argmin_u 1/2 sum m_i (u_i - v0_i)^2 + sum_j w_j |u_{j+1} - u_j|, exactly (small N).
+
+    Dual: u = v0 - M^-1 D^T z with z = argmin ||M^-1/2 D^T z - M^1/2 v0|| over |z_j| <= w_j,
+    a bounded least-squares problem solved by scipy's active-set BVLS.
+    """
+    from scipy.optimize import lsq_linear
+
+    n = v0.size
+    if not np.any(w > 0):
+        return v0.copy()
+    D = np.diff(np.eye(n), axis=0)  # (n-1, n): (D u)_j = u_{j+1} - u_j
+    A = (D / np.sqrt(m)).T
+    z = lsq_linear(A, np.sqrt(m) * v0, bounds=(-w, w), method="bvls", tol=1e-15).x
+    return v0 - (D.T @ z) / m
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("masses", ["uniform", "random"])
+def test_e6_smooth_plates_equal_coefficients_is_tv_denoising(seed, masses):
+    """v(t) - g t equals the TV prox of v0 with weight t mu_d P (1e-9 relative).
+
+    Uniform mu_d P as in physics.md E6 (with per-interface coefficients a plug can split
+    at a weak interface, and the flow is no longer the prox).
+    """
+    rng = np.random.default_rng(seed)
+    n = 9
+    v0 = rng.normal(0.0, 1.0, n)
+    density = rng.uniform(0.5, 2.0, n) if masses == "random" else np.full(n, 1.3)
+    mu = np.full(n + 1, 0.35)
+    mu[0] = mu[n] = 0.0
+    d, p, g = 0.1, 0.7, 3.0
+    times = [0.0, 0.02, 0.05, 0.1, 0.2, 0.4]
+    scene = {"layers": n, "width": d, "density": list(density), "pressure": p, "gravity": g,
+             "mu_d": list(mu), "mu_s": list(mu), "plate_a": "smooth", "plate_b": "smooth",
+             "profile": values(v0), "run": {"t_end": times[-1], "times": times}}
+    sc, res = solve(scene)
+    for k, t in enumerate(times):
+        u = tv_prox(v0, density * d, t * mu[1:n] * p)
+        got = res.velocity[0, k] - g * t
+        np.testing.assert_allclose(got, u, rtol=1e-9, atol=1e-9 * np.abs(v0).max())
+    assert res.cluster_count[0, -1] < n  # plugs formed, so the test is not trivial
