@@ -21,7 +21,8 @@ import numpy as np
 
 from ._heap import heap_remove, heap_set
 from ._layout import (C_AMBIG, C_CLUSTERS, C_EVENTS, C_HSIZE, C_LOGN, C_PLUGS, C_STUCK_A,
-                      C_STUCK_B, F_A, F_M, F_T0, F_V, I_CEND, I_CSTART, I_HPOS, I_S, I_STACK,
+                      C_STUCK_B, F_A, F_HKEY, F_M, F_T0, F_TJOIN, F_TSPLIT, F_V, I_CEND, I_CSTART,
+                      I_HPOS, I_JOINS, I_S, I_STACK,
                       jit, jit_inline, unmanaged)
 
 MERGE, CROSS, SPLIT, STICK, RELEASE = 0, 1, 2, 3, 4
@@ -37,6 +38,7 @@ RULE_RATIO, RULE_SHALLOWEST = 0, 1
 STICK_TOL = 1e-12  # relative slack of the static bound, physics.md section 3
 TIE_TOL = 1e-9  # relative tie in the ratio onset rule
 ROUND_TOL = 1e-13  # absolute slack, relative to the forces acting on a cluster
+MEET_TOL = 1e-12  # relative velocity agreement of boundaries joined at one instant
 
 
 @jit_inline
@@ -220,7 +222,7 @@ def log_event(log_t, log_i, ctr, opt, t, kind, j, member):
 
 
 @jit
-def consolidate(a0, join, t, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i):
+def consolidate(a0, t, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i):
     """Apply the onset rule to cluster ``a0`` until every part is consistent.
 
     Logs at most ``N + 1`` events (every split creates a cluster, each plate
@@ -243,6 +245,7 @@ def consolidate(a0, join, t, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i
         if n_over > 1:
             ctr[C_AMBIG] += 1
         I[I_S, k] = 1 if q > 0.0 else -1
+        F[F_TSPLIT, k] = t
         if k == 0 or k == n:
             kind = RELEASE
             if k == 0:
@@ -273,8 +276,8 @@ def consolidate(a0, join, t, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i
             I[I_STACK, top] = a
             I[I_STACK, top + 1] = k
             top += 2
-        if k == join:
-            kind = CROSS
+        if kind == SPLIT and F[F_TJOIN, k] == t:
+            kind = CROSS  # joined at this instant and gives way at once: the pair passes
         log_event(log_t, log_i, ctr, opt, t, kind, k, member)
 
 
@@ -295,11 +298,14 @@ def _event_time(j, t, n, F, I):
     x = I[I_S, j] * dv
     y = I[I_S, j] * da
     if y < 0.0:
+        if x <= 0.0 and F[F_TSPLIT, j] == t:
+            return np.inf  # parts that rounding makes approach right after a split
         return t + max(x, 0.0) / (-y)
-    if y == 0.0 and x < 0.0:  # crossed by rounding: resolve now
-        return t
-    # equal velocities and accelerations (x = y = 0) never meet: treating that as a
-    # meeting would merge and split the same pair forever at one instant
+    if y == 0.0 and x <= 0.0:
+        # crossed by rounding, or moving together (equal velocities and accelerations):
+        # join now, unless this interface gave way at this very instant, which would
+        # merge and split the same pair forever
+        return t if F[F_TSPLIT, j] != t else np.inf
     return np.inf
 
 
@@ -346,6 +352,8 @@ def init_state(v0, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i):
         I[I_HPOS, j] = -1
         I[I_CEND, j] = -1
         I[I_CSTART, j] = -1
+        F[F_TSPLIT, j] = -1.0
+        F[F_TJOIN, j] = -1.0
     i = 0
     while i < n:
         j = i
@@ -380,28 +388,46 @@ def init_state(v0, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i):
         a = 0
         while a < n:
             b = I[I_CEND, a]
-            consolidate(a, -1, 0.0, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i)
+            consolidate(a, 0.0, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i)
             a = b + 1
     refresh(0, n - 1, 0.0, n, gz, cd, opt, F, I, ctr)
 
 
 @jit_inline
-def process(j, t, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i):
-    """Resolve the meeting at boundary interface ``j`` at time ``t``."""
-    n = m.shape[0]
-    heap_remove(F, I, ctr, j)
+def _stick_span(a, b, n, opt, F, I, ctr):
+    """A cluster at rest spanning the stack rests against both plates: stick to both.
+
+    Called when ``[a..b]`` has just come to rest against one plate. Without this
+    the other plate would go on pulling with dynamic friction on a cluster at
+    rest, until its own (simultaneous) stick event. Returns the interface newly
+    stuck, or -1.
+    """
+    if a != 0 or b != n - 1:
+        return -1
+    if ctr[C_STUCK_A] == 0 and opt[O_ROUGH_A] == 1:
+        ctr[C_STUCK_A] = 1
+        heap_remove(F, I, ctr, 0)
+        return 0
+    if ctr[C_STUCK_B] == 0 and opt[O_ROUGH_B] == 1:
+        ctr[C_STUCK_B] = 1
+        heap_remove(F, I, ctr, n)
+        return n
+    return -1
+
+
+@jit_inline
+def _join(j, t, n, F, I, ctr):
+    """Structural part of a meeting at boundary ``j``: stick to a plate or merge a pair.
+
+    Returns the start of the cluster that now contains interface ``j``.
+    """
+    F[F_TJOIN, j] = t
     if j == 0 or j == n:
         a = 0 if j == 0 else I[I_CSTART, n - 1]
-        b = I[I_CEND, a]
         F[F_V, a] = 0.0
         F[F_T0, a] = t
-        flag = C_STUCK_A if j == 0 else C_STUCK_B
-        ctr[flag] = 1
-        consolidate(a, j, t, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i)
-        if ctr[flag] == 1:
-            log_event(log_t, log_i, ctr, opt, t, STICK, j, member)
-        refresh(a, b, t, n, gz, cd, opt, F, I, ctr)
-        return
+        ctr[C_STUCK_A if j == 0 else C_STUCK_B] = 1
+        return a
     L = I[I_CSTART, j - 1]
     bR = I[I_CEND, j]
     vl = vel(F, L, t)
@@ -417,8 +443,87 @@ def process(j, t, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i):
     I[I_CSTART, bR] = L
     I[I_CEND, j] = -1
     I[I_CSTART, j - 1] = -1
+    return L
+
+
+@jit_inline
+def _meets_now(j, t, n, opt, F, I, ctr):
+    """Whether boundary ``j`` closes at time ``t``: the two sides have the same velocity
+    (to 1e-12 relative) and are not moving apart. Accelerations must be current.
+    """
+    if j == 0:
+        if opt[O_ROUGH_A] == 0 or ctr[C_STUCK_A] == 1:
+            return False
+        vl = 0.0
+        vr = vel(F, 0, t)
+        dv = vr
+        da = F[F_A, 0]
+    elif j == n:
+        if opt[O_ROUGH_B] == 0 or ctr[C_STUCK_B] == 1:
+            return False
+        L = I[I_CSTART, n - 1]
+        vl = vel(F, L, t)
+        vr = 0.0
+        dv = -vl
+        da = -F[F_A, L]
+    else:
+        L = I[I_CSTART, j - 1]
+        vl = vel(F, L, t)
+        vr = vel(F, j, t)
+        dv = vr - vl
+        da = F[F_A, j] - F[F_A, L]
+    x = I[I_S, j] * dv
+    y = I[I_S, j] * da
+    return x <= MEET_TOL * (abs(vl) + abs(vr)) and y <= 0.0 and F[F_TSPLIT, j] != t
+
+
+@jit_inline
+def process(j, t, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i):
+    """Resolve the meeting at boundary interface ``j`` at time ``t``.
+
+    Boundaries of the growing cluster that close at the same instant (same
+    velocity to 1e-12 relative, not moving apart) are joined first, a plug
+    coming to rest against a plate and a neighbour at once, say; then the onset
+    rule runs once on the result. Resolving them one at a time would let
+    dynamic friction act for an instant at interfaces with no relative velocity.
+    """
+    n = m.shape[0]
+    heap_remove(F, I, ctr, j)
+    a = _join(j, t, n, F, I, ctr)
+    I[I_JOINS, 0] = j
+    njoin = 1
+    while True:
+        b = I[I_CEND, a]
+        F[F_A, a] = _accel(a, b, n, gz, cd, F, I, ctr)
+        if _meets_now(a, t, n, opt, F, I, ctr):
+            k = a
+        elif _meets_now(b + 1, t, n, opt, F, I, ctr):
+            k = b + 1
+        else:
+            break
+        heap_remove(F, I, ctr, k)
+        a = _join(k, t, n, F, I, ctr)
+        I[I_JOINS, njoin] = k
+        njoin += 1
+    b = I[I_CEND, a]
+    sa, sb = stuck(a, b, n, ctr)
+    other = -1
+    if sa or sb:
+        other = _stick_span(a, b, n, opt, F, I, ctr)
+        if other >= 0:
+            F[F_TJOIN, other] = t
+            I[I_JOINS, njoin] = other
+            njoin += 1
     if opt[O_SPLITS] == 1 or sa or sb:
-        consolidate(L, j, t, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i)
-    if I[I_CEND, j] == -1:
-        log_event(log_t, log_i, ctr, opt, t, MERGE, j, member)
-    refresh(L, bR, t, n, gz, cd, opt, F, I, ctr)
+        consolidate(a, t, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i)
+    for i in range(njoin):
+        k = I[I_JOINS, i]
+        if k == 0:
+            if ctr[C_STUCK_A] == 1:
+                log_event(log_t, log_i, ctr, opt, t, STICK, k, member)
+        elif k == n:
+            if ctr[C_STUCK_B] == 1:
+                log_event(log_t, log_i, ctr, opt, t, STICK, k, member)
+        elif I[I_CEND, k] == -1:
+            log_event(log_t, log_i, ctr, opt, t, MERGE, k, member)
+    refresh(a, b, t, n, gz, cd, opt, F, I, ctr)

@@ -6,25 +6,28 @@ borrowed arrays and never build tuples of arrays (which would cost reference
 counting on every call).
 
 ``F`` (float64, rows ``F_*``): per cluster start ``a``, velocity ``V`` at time
-``T0``, constant acceleration ``A``, mass ``M``; ``HKEY``: heap keys.
+``T0``, constant acceleration ``A``, mass ``M``; ``HKEY``: heap keys;
+``TSPLIT[j]``: last time interface ``j`` gave way (split, cross or release);
+``TJOIN[j]``: last time it joined (merge or stick).
 ``I`` (int32, rows ``I_*``): ``CEND[a]`` / ``CSTART[b]`` (last layer of the
 cluster starting at ``a`` / first layer of the cluster ending at ``b``, -1
 elsewhere), ``S[j]`` sliding direction at interface ``j``, ``STACK`` (work
 stack of the onset rule), ``HID`` / ``HPOS`` (heap: interface at a heap
-position, heap position of an interface or -1).
+position, heap position of an interface or -1), ``JOINS`` (interfaces joined
+at the current event time).
 
 ``ctr`` (int64, ``C_*``): counters, flags and the resume point of a batch.
-That is 5*8 + 6*4 = 64 bytes per layer.
+That is 7*8 + 7*4 = 84 bytes per layer.
 """
 
 from numba import njit
 from numba.core import cgutils, types
 from numba.extending import intrinsic
 
-F_V, F_A, F_T0, F_M, F_HKEY = 0, 1, 2, 3, 4
-N_F = 5
-I_CEND, I_CSTART, I_S, I_STACK, I_HID, I_HPOS = 0, 1, 2, 3, 4, 5
-N_I = 6
+F_V, F_A, F_T0, F_M, F_HKEY, F_TSPLIT, F_TJOIN = 0, 1, 2, 3, 4, 5, 6
+N_F = 7
+I_CEND, I_CSTART, I_S, I_STACK, I_HID, I_HPOS, I_JOINS = 0, 1, 2, 3, 4, 5, 6
+N_I = 7
 
 (C_CLUSTERS, C_PLUGS, C_AMBIG, C_EVENTS, C_STUCK_A, C_STUCK_B, C_LOGN, C_STATUS, C_KOUT,
  C_DIAGN, C_HSIZE, C_ROW, C_PHASE, C_RESULT, C_BUDGET) = range(15)
