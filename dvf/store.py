@@ -113,6 +113,12 @@ def run_dataset(scene, result, row=0, member=0, seed=None, history="", solver_op
     return xr.Dataset(data, coords=coords, attrs=attrs)
 
 
+def _umask():
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def write_netcdf(ds, path):
     """Write ``ds`` to ``path`` atomically: a temporary file in the same folder, then rename.
 
@@ -129,6 +135,7 @@ def write_netcdf(ds, path):
     os.close(fd)
     try:
         ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual permissions
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

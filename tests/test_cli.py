@@ -184,3 +184,42 @@ def test_demo_job_writes_dataset_figure_and_report(tmp_path):
         assert np.all(np.isfinite(ds.convergence_time))
     # the graded check printed by the demo matches eq. (8)
     assert "relative difference" in report
+
+
+def test_progress_bar_appears_after_its_delay_and_completes(capsys):
+    from dvf.cli import Progress
+
+    quiet = Progress(t_end=10.0, members=2, delay=3600.0)
+    quiet(0, 2, 5.0, 100)
+    assert quiet.bar is None  # short work shows nothing
+    bar = Progress(t_end=10.0, members=2, delay=0.0)
+    bar(0, 2, 5.0, 100)
+    bar(1, 2, 5.0, 200)
+    assert bar.shown == 750
+    bar.close()
+    assert "simulating" in capsys.readouterr().err
+
+
+def test_solver_reports_progress_between_kernel_calls():
+    from dvf.solvers import event
+
+    sc = dvf.Scene.from_dict({"layers": 2000, "width": 1e-3, "density": 1.0, "pressure": 1.0,
+                              "mu_d": 0.3, "mu_s": 0.5, "profile": {"kind": "white", "mean": 3.0},
+                              "run": {"t_end": 50.0}})
+    calls = []
+    event.solve(sc, sc.initial_velocities(20), velocity=False,
+                progress=lambda *a: calls.append(a))
+    assert calls[-1][0] == 20 and calls[-1][1] == 20
+    assert all(c[0] <= 20 for c in calls)
+
+
+def test_written_file_has_the_usual_permissions(tmp_path):
+    import os
+    import stat
+
+    out = tmp_path / "out.nc"
+    res = _invoke(["run", _write(tmp_path, GOOD), "-o", out, "-q"])
+    assert res.exit_code == 0
+    mask = os.umask(0)
+    os.umask(mask)
+    assert stat.S_IMODE(out.stat().st_mode) == 0o666 & ~mask

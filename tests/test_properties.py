@@ -32,7 +32,10 @@ def scenes(draw, max_layers=12):
         mu_s[n] = mu_d[n] = 0.0
     levels = draw(st.lists(st.sampled_from([-2.0, -1.0, 0.0, 0.5, 1.0, 3.0]), min_size=n,
                            max_size=n))
-    jitter = draw(st.lists(st.floats(-0.3, 0.3), min_size=n, max_size=n))
+    # jitter of 0 (exact ties) or at least 1e-6: velocities 1e-30 apart are different
+    # clusters to the solver but equal to the last bit once g*t is added
+    jitter = draw(st.lists(st.floats(-0.3, 0.3).filter(lambda x: x == 0 or abs(x) > 1e-6),
+                           min_size=n, max_size=n))
     keep = draw(st.lists(st.booleans(), min_size=n, max_size=n))
     v0 = [lv + (j if k else 0.0) for lv, j, k in zip(levels, jitter, keep)]
     density = draw(st.lists(st.floats(0.5, 3.0), min_size=n, max_size=n))

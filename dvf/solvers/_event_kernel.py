@@ -21,7 +21,7 @@ import numpy as np
 
 from ._heap import heap_remove, heap_set
 from ._layout import (C_AMBIG, C_CLUSTERS, C_EVENTS, C_HSIZE, C_LOGN, C_PLUGS, C_STUCK_A,
-                      C_STUCK_B, F_A, F_HKEY, F_M, F_T0, F_TJOIN, F_TSPLIT, F_V, I_CEND, I_CSTART,
+                      C_STUCK_B, F_A, F_HKEY, F_M, F_T0, F_TSPLIT, F_V, I_CEND, I_CSTART,
                       I_HPOS, I_JOINS, I_S, I_STACK,
                       jit, jit_inline, unmanaged)
 
@@ -222,11 +222,13 @@ def log_event(log_t, log_i, ctr, opt, t, kind, j, member):
 
 
 @jit
-def consolidate(a0, t, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i):
+def consolidate(a0, t, njoin, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i):
     """Apply the onset rule to cluster ``a0`` until every part is consistent.
 
-    Logs at most ``N + 1`` events (every split creates a cluster, each plate
-    releases at most once).
+    The first ``njoin`` entries of ``I[I_JOINS]`` are the interfaces joined at
+    this instant; one of them giving way again is logged as a cross. Logs at
+    most ``N + 1`` events (every split creates a cluster, each plate releases
+    at most once).
     """
     n = m.shape[0]
     internal = opt[O_SPLITS] == 1
@@ -276,8 +278,10 @@ def consolidate(a0, t, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i):
             I[I_STACK, top] = a
             I[I_STACK, top + 1] = k
             top += 2
-        if kind == SPLIT and F[F_TJOIN, k] == t:
-            kind = CROSS  # joined at this instant and gives way at once: the pair passes
+        if kind == SPLIT:
+            for i in range(njoin):
+                if I[I_JOINS, i] == k:
+                    kind = CROSS  # joined at this instant and gives way at once: they pass
         log_event(log_t, log_i, ctr, opt, t, kind, k, member)
 
 
@@ -353,7 +357,6 @@ def init_state(v0, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i):
         I[I_CEND, j] = -1
         I[I_CSTART, j] = -1
         F[F_TSPLIT, j] = -1.0
-        F[F_TJOIN, j] = -1.0
     i = 0
     while i < n:
         j = i
@@ -388,7 +391,7 @@ def init_state(v0, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i):
         a = 0
         while a < n:
             b = I[I_CEND, a]
-            consolidate(a, 0.0, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i)
+            consolidate(a, 0.0, 0, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i)
             a = b + 1
     refresh(0, n - 1, 0.0, n, gz, cd, opt, F, I, ctr)
 
@@ -421,7 +424,6 @@ def _join(j, t, n, F, I, ctr):
 
     Returns the start of the cluster that now contains interface ``j``.
     """
-    F[F_TJOIN, j] = t
     if j == 0 or j == n:
         a = 0 if j == 0 else I[I_CSTART, n - 1]
         F[F_V, a] = 0.0
@@ -492,7 +494,9 @@ def process(j, t, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i):
     a = _join(j, t, n, F, I, ctr)
     I[I_JOINS, 0] = j
     njoin = 1
-    while True:
+    # (in merge-only scenes nothing is checked unless a plate is involved, and merges
+    # at one instant commute, so the search is skipped there)
+    while opt[O_SPLITS] == 1 or a == 0 or I[I_CEND, a] == n - 1:
         b = I[I_CEND, a]
         F[F_A, a] = _accel(a, b, n, gz, cd, F, I, ctr)
         if _meets_now(a, t, n, opt, F, I, ctr):
@@ -511,11 +515,10 @@ def process(j, t, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i):
     if sa or sb:
         other = _stick_span(a, b, n, opt, F, I, ctr)
         if other >= 0:
-            F[F_TJOIN, other] = t
             I[I_JOINS, njoin] = other
             njoin += 1
     if opt[O_SPLITS] == 1 or sa or sb:
-        consolidate(a, t, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i)
+        consolidate(a, t, njoin, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i)
     for i in range(njoin):
         k = I[I_JOINS, i]
         if k == 0:

@@ -7,8 +7,7 @@ counting on every call).
 
 ``F`` (float64, rows ``F_*``): per cluster start ``a``, velocity ``V`` at time
 ``T0``, constant acceleration ``A``, mass ``M``; ``HKEY``: heap keys;
-``TSPLIT[j]``: last time interface ``j`` gave way (split, cross or release);
-``TJOIN[j]``: last time it joined (merge or stick).
+``TSPLIT[j]``: last time interface ``j`` gave way (split, cross or release).
 ``I`` (int32, rows ``I_*``): ``CEND[a]`` / ``CSTART[b]`` (last layer of the
 cluster starting at ``a`` / first layer of the cluster ending at ``b``, -1
 elsewhere), ``S[j]`` sliding direction at interface ``j``, ``STACK`` (work
@@ -17,15 +16,15 @@ position, heap position of an interface or -1), ``JOINS`` (interfaces joined
 at the current event time).
 
 ``ctr`` (int64, ``C_*``): counters, flags and the resume point of a batch.
-That is 7*8 + 7*4 = 84 bytes per layer.
+That is 6*8 + 7*4 = 76 bytes per layer.
 """
 
 from numba import njit
 from numba.core import cgutils, types
 from numba.extending import intrinsic
 
-F_V, F_A, F_T0, F_M, F_HKEY, F_TSPLIT, F_TJOIN = 0, 1, 2, 3, 4, 5, 6
-N_F = 7
+F_V, F_A, F_T0, F_M, F_HKEY, F_TSPLIT = 0, 1, 2, 3, 4, 5
+N_F = 6
 I_CEND, I_CSTART, I_S, I_STACK, I_HID, I_HPOS, I_JOINS = 0, 1, 2, 3, 4, 5, 6
 N_I = 7
 
