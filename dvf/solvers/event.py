@@ -31,7 +31,9 @@ def can_split(scene):
     forces (body forces are proportional to mass); a boundary force is at most
     ``max_j mu_d P`` when sliding, or a rough plate's ``mu_s P`` when held.
     If both are within ``min mu_s P`` over the internal interfaces, nothing
-    inside a cluster can exceed its static bound.
+    inside a cluster can exceed its static bound, and where a plate hold fails
+    the ratio rule lets the plate go first (its ratio is the largest). Only with
+    ``onset = "ratio"`` and a positive internal strength.
     """
     cd = scene.mu_d * scene.pressure
     cs = scene.mu_s * scene.pressure
@@ -39,6 +41,11 @@ def can_split(scene):
     if n == 1:
         return False
     weakest = cs[1:n].min()
+    if scene.onset != "ratio" or weakest <= 0.0:
+        # the bound argument says nothing splits once a failing plate hold has let go,
+        # but which goes first is the onset rule's choice: the shallowest rule (and ties
+        # at zero strength) can pick an internal interface before the plate
+        return True
     rough = [j for j, plate in ((0, scene.plate_a), (n, scene.plate_b)) if plate == "rough"]
     strongest_boundary = max([cd.max()] + [cs[j] for j in rough])
     return not strongest_boundary <= weakest * (1.0 + K.STICK_TOL)
