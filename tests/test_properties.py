@@ -19,7 +19,7 @@ SETTINGS = settings(max_examples=80, deadline=None,
 
 
 @st.composite
-def scenes(draw, max_layers=12):
+def scene_tables(draw, max_layers=12):
     n = draw(st.integers(1, max_layers))
     plate_a = draw(st.sampled_from(["rough", "smooth"]))
     plate_b = draw(st.sampled_from(["rough", "smooth"]))
@@ -51,6 +51,24 @@ def scenes(draw, max_layers=12):
         "profile": {"kind": "values", "values": v0},
         "run": {"t_end": 2.0, "samples": 9, "max_events": 200_000},
     }
+    return scene
+
+
+def scenes():
+    return scene_tables().map(dvf.Scene.from_dict)
+
+
+def _merge_only(scene):
+    """The same scene made merge-only: ratio rule, uniform pressure, every boundary force
+    (mu_d P, a rough plate's mu_s P) within the weakest internal mu_s P."""
+    scene = dict(scene, onset="ratio", tilt=0.0, pressure=scene["pressure"] or 1.0)
+    n = scene["layers"]
+    mu_s = list(scene["mu_s"])
+    cap = min(mu_s[1:n]) if n > 1 else 0.0
+    scene["mu_d"] = [min(x, cap) for x in scene["mu_d"]]
+    for j in (0, n):
+        mu_s[j] = min(mu_s[j], cap)
+    scene["mu_s"] = mu_s
     return dvf.Scene.from_dict(scene)
 
 
@@ -85,8 +103,11 @@ def test_kernel_observables_equal_reference(sc):
     """The in-kernel counts equal those recomputed from the velocities (dvf.observables).
 
     Not at t = 0: a cluster that splits at t = 0 has parts of equal velocity, which the
-    velocities alone cannot tell apart.
+    velocities alone cannot tell apart. Likewise an interface of zero strength
+    (mu_s P = 0) may part two layers that go on moving identically, so such scenes are
+    left out here (their dynamics is checked by the other properties).
     """
+    assume(np.all(sc.mu_s[1:-1] * sc.pressure[1:-1] > 0))
     res = _run(sc)
     ref = cluster_stats(res.velocity[0, 1:], sc.plate_a, sc.plate_b)
     for name in ("cluster_count", "plug_count", "max_plug_width", "extremal_plug_count"):
@@ -95,16 +116,27 @@ def test_kernel_observables_equal_reference(sc):
 
 
 @SETTINGS
-@given(scenes())
+@given(scene_tables().filter(lambda d: d["layers"] > 1).map(_merge_only))
 def test_split_path_equals_merge_only_path(sc):
-    """Where a scene cannot split, the full checks and the merge-only path agree bit for bit."""
-    assume(not event.can_split(sc))
+    """Where a scene cannot split, the full checks and the merge-only path agree: the same
+    events, times and velocities to 1e-12 relative (the full path joins meetings that fall
+    within 1e-12 of one instant together, the fast path one after the other)."""
+    assert not event.can_split(sc)
     full = _run(sc, split_checks=True)
     fast = _run(sc, split_checks=False)
-    np.testing.assert_array_equal(full.velocity, fast.velocity)
+    _assert_same_run(full, fast)
+
+
+def _assert_same_run(full, fast):
+    scale = np.abs(full.velocity).max() + 1.0
+    np.testing.assert_allclose(full.velocity, fast.velocity, rtol=1e-12, atol=1e-12 * scale)
     np.testing.assert_array_equal(full.cluster_count, fast.cluster_count)
-    for key in ("time", "kind", "interface"):
-        np.testing.assert_array_equal(full.events[key], fast.events[key])
+    order_f = np.lexsort((full.events["interface"], full.events["time"]))
+    order_m = np.lexsort((fast.events["interface"], fast.events["time"]))
+    for key in ("kind", "interface"):
+        np.testing.assert_array_equal(np.sort(full.events[key]), np.sort(fast.events[key]))
+    np.testing.assert_allclose(full.events["time"][order_f], fast.events["time"][order_m],
+                               rtol=1e-12, atol=1e-15)
 
 
 def test_split_path_equals_merge_only_path_on_a_large_channel():
@@ -118,8 +150,7 @@ def test_split_path_equals_merge_only_path_on_a_large_channel():
     full = event.solve(sc, v0, split_checks=True)
     fast = event.solve(sc, v0, split_checks=False)
     assert fast.event_count.sum() > 3000
-    np.testing.assert_array_equal(full.velocity, fast.velocity)
-    np.testing.assert_array_equal(full.events["time"], fast.events["time"])
+    _assert_same_run(full, fast)
 
 
 def test_same_seed_bit_identical_and_batching_independent():

@@ -14,51 +14,56 @@ from ._layout import C_HSIZE, F_HKEY, I_HID, I_HPOS, jit_inline
 
 
 @jit_inline
-def _less(F, I, p, q):
-    kp = F[F_HKEY, p]
-    kq = F[F_HKEY, q]
-    return kp < kq or (kp == kq and I[I_HID, p] < I[I_HID, q])
-
-
-@jit_inline
-def _swap(F, I, p, q):
-    k = F[F_HKEY, p]
-    F[F_HKEY, p] = F[F_HKEY, q]
-    F[F_HKEY, q] = k
-    i = I[I_HID, p]
-    I[I_HID, p] = I[I_HID, q]
-    I[I_HID, q] = i
-    I[I_HPOS, I[I_HID, p]] = p
-    I[I_HPOS, I[I_HID, q]] = q
-
-
-@jit_inline
 def _sift_up(F, I, p):
+    # "hole" moves: the entry at p is written once, at its final position
+    kp = F[F_HKEY, p]
+    ip = I[I_HID, p]
     while p > 0:
         parent = (p - 1) >> 2
-        if _less(F, I, p, parent):
-            _swap(F, I, p, parent)
+        kq = F[F_HKEY, parent]
+        iq = I[I_HID, parent]
+        if (kp < kq) | ((kp == kq) & (ip < iq)):
+            F[F_HKEY, p] = kq
+            I[I_HID, p] = iq
+            I[I_HPOS, iq] = p
             p = parent
         else:
             break
+    F[F_HKEY, p] = kp
+    I[I_HID, p] = ip
+    I[I_HPOS, ip] = p
 
 
 @jit_inline
 def _sift_down(F, I, p, size):
+    # branch-free choice of the smallest child (the comparisons are unpredictable)
+    kp = F[F_HKEY, p]
+    ip = I[I_HID, p]
     while True:
         c = 4 * p + 1
         if c >= size:
             break
         best = c
+        kb = F[F_HKEY, c]
+        ib = I[I_HID, c]
         last = min(c + 4, size)
         for q in range(c + 1, last):
-            if _less(F, I, q, best):
-                best = q
-        if _less(F, I, best, p):
-            _swap(F, I, p, best)
+            kq = F[F_HKEY, q]
+            iq = I[I_HID, q]
+            better = (kq < kb) | ((kq == kb) & (iq < ib))
+            best = q if better else best
+            kb = kq if better else kb
+            ib = iq if better else ib
+        if (kb < kp) | ((kb == kp) & (ib < ip)):
+            F[F_HKEY, p] = kb
+            I[I_HID, p] = ib
+            I[I_HPOS, ib] = p
             p = best
         else:
             break
+    F[F_HKEY, p] = kp
+    I[I_HID, p] = ip
+    I[I_HPOS, ip] = p
 
 
 @jit_inline
