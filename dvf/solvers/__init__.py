@@ -5,7 +5,35 @@ module has ``NAME`` and ``solve``. The result carries the count observables on
 the output times and per-member scalars (see :class:`.event.EventResult`).
 """
 
-from . import event
+import hashlib
+from pathlib import Path
+
+
+def _drop_stale_kernel_cache():
+    """Delete numba's cached kernels when any kernel source changed.
+
+    Numba keys a cached function on its own file only; the event loop inlines
+    functions from the other kernel modules, so editing one of those would
+    otherwise leave a stale compiled loop in ``__pycache__``.
+    """
+    here = Path(__file__).parent
+    try:
+        digest = hashlib.sha256(b"".join(p.read_bytes() for p in sorted(here.glob("_*.py"))))
+        cache = here / "__pycache__"
+        stamp = cache / "dvf-kernels.sha256"
+        if stamp.is_file() and stamp.read_text() == digest.hexdigest():
+            return
+        for stale in cache.glob("_*.nb[ic]"):
+            stale.unlink(missing_ok=True)
+        cache.mkdir(exist_ok=True)
+        stamp.write_text(digest.hexdigest())
+    except OSError:  # a read-only install: numba then caches elsewhere or not at all
+        pass
+
+
+_drop_stale_kernel_cache()
+
+from . import event  # noqa: E402
 
 SOLVERS = {event.NAME: event}
 
