@@ -19,7 +19,7 @@ exerts on its A side, so layer ``i`` obeys ``m dv/dt = f + q_{i+1} - q_i``.
 
 import numpy as np
 
-from ._heap import heap_remove, heap_set
+from ._heap import heap_clear, heap_remove, heap_set
 from ._layout import (C_AMBIG, C_CLUSTERS, C_EVENTS, C_HSIZE, C_LOGN, C_PLUGS, C_STUCK_A,
                       C_STUCK_B, F_A, F_HKEY, F_M, F_T0, F_TSPLIT, F_V, I_CEND, I_CSTART,
                       I_HPOS, I_JOINS, I_S, I_STACK,
@@ -351,9 +351,8 @@ def init_state(v0, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i):
     ctr[C_EVENTS] = 0
     ctr[C_STUCK_A] = 0
     ctr[C_STUCK_B] = 0
-    ctr[C_HSIZE] = 0
+    heap_clear(I, ctr, n)
     for j in range(n + 1):
-        I[I_HPOS, j] = -1
         I[I_CEND, j] = -1
         I[I_CSTART, j] = -1
         F[F_TSPLIT, j] = -1.0

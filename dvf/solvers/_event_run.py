@@ -11,6 +11,7 @@ the kernel allocates.
 
 import numpy as np
 
+from ._heap import heap_min
 from ._event_kernel import (O_DIAG, O_EVENTS, O_FORCES, O_MAX_EVENTS, O_ROUGH_A, O_ROUGH_B,
                             O_VEL, RULE_RATIO, check_cluster, force_line, init_state, process,
                             vel)
@@ -126,7 +127,7 @@ def advance(r, member, t_out, t_end, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i
     nt = t_out.shape[0]
     log_room = 2 * n + 6  # joins at one instant (<= N + 1) and the onset rule's (<= N + 1)
     while True:
-        tnext = F[F_HKEY, 0] if ctr[C_HSIZE] > 0 else np.inf
+        tnext, jnext = heap_min(F, I, ctr)
         while ctr[C_KOUT] < nt and t_out[ctr[C_KOUT]] < tnext:
             record(r, ctr[C_KOUT], t_out[ctr[C_KOUT]], n, m, gz, cd, cs, opt, F, I, ctr,
                    vel_out, force_out, counts, extw)
@@ -146,10 +147,10 @@ def advance(r, member, t_out, t_end, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i
             ctr[C_RESULT] = PAUSE
             return False
         ctr[C_BUDGET] -= 1
-        process(I[I_HID, 0], tnext, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i)
+        process(jnext, tnext, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i)
         if ctr[C_CLUSTERS] == 1 and np.isnan(scalars[r, 0]):
             scalars[r, 0] = tnext
-        if opt[O_DIAG] == 1 and (ctr[C_HSIZE] == 0 or F[F_HKEY, 0] > tnext):
+        if opt[O_DIAG] == 1 and heap_min(F, I, ctr)[0] > tnext:
             diagnose(tnext, member, n, m, gz, cd, cs, F, I, ctr, dg, dg_m)
 
 

@@ -1,104 +1,121 @@
-"""Indexed 4-ary min-heap of event times keyed by interface index (numba).
+"""Monotone priority queue of event times keyed by interface index (numba): a radix heap.
 
-The heap holds at most one entry per interface ``j`` (0..N): ``F[F_HKEY, p]``
-and ``I[I_HID, p]`` are the time and interface at heap position ``p``;
-``I[I_HPOS, j]`` is the position of interface ``j`` or -1 if it has no pending
-event; ``ctr[C_HSIZE]`` is the number of entries. Ties in time go to the
-smaller interface index, so simultaneous events are processed in a fixed order.
+Event times never precede the current time, which is what a radix heap needs
+(Ahuja, Mehlhorn, Orlin and Tarjan, J. ACM 37 (1990) 213). Keys are
+non-negative doubles, ordered like the unsigned integers of their bits. An
+entry lives in bucket ``b = bit_length(bits(key) XOR bits(last))``, ``last``
+the last minimum taken; bucket 0 holds the keys equal to ``last``. Inserting,
+moving and removing an entry are O(1) (doubly linked lists); taking the
+minimum empties the lowest non-empty bucket into lower ones, and each entry
+falls at most 64 times, so every operation is O(1) amortized.
 
-Four children per node: half the depth of a binary heap, and the children of
-a node share a cache line; measured faster than binary on the event loop.
+Per interface ``j``: ``F[F_HKEY, j]`` its time, ``I[I_HPOS, j]`` its bucket or
+-1 if it has no pending event, ``I[I_HID, j]`` / ``I[I_HPREV, j]`` the next and
+previous entry of its bucket. ``ctr[C_BUCKET + b]``: first entry of bucket
+``b`` (-1 if empty); ``ctr[C_LAST]``: bits of ``last``; ``ctr[C_HSIZE]``:
+entries. Ties in time go to the smaller interface index.
 """
 
-from ._layout import C_HSIZE, F_HKEY, I_HID, I_HPOS, jit_inline
+import numpy as np
+from numba.core import types
+from numba.cpython.unsafe.numbers import leading_zeros, viewer
+
+from ._layout import C_BUCKET, C_HSIZE, C_LAST, F_HKEY, I_HID, I_HPOS, I_HPREV, jit_inline
+
+N_BUCKETS = 65
 
 
 @jit_inline
-def _sift_up(F, I, p):
-    # "hole" moves: the entry at p is written once, at its final position
-    kp = F[F_HKEY, p]
-    ip = I[I_HID, p]
-    while p > 0:
-        parent = (p - 1) >> 2
-        kq = F[F_HKEY, parent]
-        iq = I[I_HID, parent]
-        if (kp < kq) | ((kp == kq) & (ip < iq)):
-            F[F_HKEY, p] = kq
-            I[I_HID, p] = iq
-            I[I_HPOS, iq] = p
-            p = parent
-        else:
-            break
-    F[F_HKEY, p] = kp
-    I[I_HID, p] = ip
-    I[I_HPOS, ip] = p
+def key_bits(x):
+    """The bits of a float64 as an int64 (order-preserving for non-negative keys)."""
+    return viewer(x, types.int64)
 
 
 @jit_inline
-def _sift_down(F, I, p, size):
-    # branch-free choice of the smallest child (the comparisons are unpredictable)
-    kp = F[F_HKEY, p]
-    ip = I[I_HID, p]
-    while True:
-        c = 4 * p + 1
-        if c >= size:
-            break
-        best = c
-        kb = F[F_HKEY, c]
-        ib = I[I_HID, c]
-        last = min(c + 4, size)
-        for q in range(c + 1, last):
-            kq = F[F_HKEY, q]
-            iq = I[I_HID, q]
-            better = (kq < kb) | ((kq == kb) & (iq < ib))
-            best = q if better else best
-            kb = kq if better else kb
-            ib = iq if better else ib
-        if (kb < kp) | ((kb == kp) & (ib < ip)):
-            F[F_HKEY, p] = kb
-            I[I_HID, p] = ib
-            I[I_HPOS, ib] = p
-            p = best
-        else:
-            break
-    F[F_HKEY, p] = kp
-    I[I_HID, p] = ip
-    I[I_HPOS, ip] = p
+def bit_length(x):
+    """Number of significant bits of a non-negative int64 (0 for 0)."""
+    return 64 - leading_zeros(x)
+
+
+@jit_inline
+def _link(I, ctr, j, b):
+    head = ctr[C_BUCKET + b]
+    I[I_HID, j] = head
+    I[I_HPREV, j] = -1
+    if head >= 0:
+        I[I_HPREV, head] = j
+    ctr[C_BUCKET + b] = j
+    I[I_HPOS, j] = b
+
+
+@jit_inline
+def _unlink(I, ctr, j):
+    b = I[I_HPOS, j]
+    nxt = I[I_HID, j]
+    prv = I[I_HPREV, j]
+    if prv >= 0:
+        I[I_HID, prv] = nxt
+    else:
+        ctr[C_BUCKET + b] = nxt
+    if nxt >= 0:
+        I[I_HPREV, nxt] = prv
+    I[I_HPOS, j] = -1
+
+
+@jit_inline
+def heap_clear(I, ctr, n):
+    """Empty queue for interfaces ``0..n``, last minimum 0."""
+    for b in range(N_BUCKETS):
+        ctr[C_BUCKET + b] = -1
+    for j in range(n + 1):
+        I[I_HPOS, j] = -1
+    ctr[C_HSIZE] = 0
+    ctr[C_LAST] = 0
 
 
 @jit_inline
 def heap_set(F, I, ctr, j, t):
-    """Insert interface ``j`` with time ``t``, or move it to time ``t``."""
-    p = I[I_HPOS, j]
-    if p < 0:
-        p = ctr[C_HSIZE]
-        ctr[C_HSIZE] = p + 1
-        F[F_HKEY, p] = t
-        I[I_HID, p] = j
-        I[I_HPOS, j] = p
-        _sift_up(F, I, p)
+    """Insert interface ``j`` with time ``t`` (not before the last minimum), or move it."""
+    if I[I_HPOS, j] >= 0:
+        _unlink(I, ctr, j)
     else:
-        old = F[F_HKEY, p]
-        F[F_HKEY, p] = t
-        if t < old:
-            _sift_up(F, I, p)
-        elif t > old:
-            _sift_down(F, I, p, ctr[C_HSIZE])
+        ctr[C_HSIZE] += 1
+    F[F_HKEY, j] = t
+    _link(I, ctr, j, bit_length(key_bits(t) ^ ctr[C_LAST]))
 
 
 @jit_inline
 def heap_remove(F, I, ctr, j):
     """Remove interface ``j`` if it has a pending event."""
-    p = I[I_HPOS, j]
-    if p < 0:
-        return
-    last = ctr[C_HSIZE] - 1
-    I[I_HPOS, j] = -1
-    ctr[C_HSIZE] = last
-    if p != last:
-        moved = I[I_HID, last]
-        F[F_HKEY, p] = F[F_HKEY, last]
-        I[I_HID, p] = moved
-        I[I_HPOS, moved] = p
-        _sift_up(F, I, p)
-        _sift_down(F, I, I[I_HPOS, moved], last)
+    if I[I_HPOS, j] >= 0:
+        _unlink(I, ctr, j)
+        ctr[C_HSIZE] -= 1
+
+
+@jit_inline
+def heap_min(F, I, ctr):
+    """``(time, interface)`` of the earliest pending event; ``(inf, -1)`` if none."""
+    if ctr[C_HSIZE] == 0:
+        return np.inf, -1
+    if ctr[C_BUCKET] < 0:
+        b = 1
+        while ctr[C_BUCKET + b] < 0:
+            b += 1
+        j = ctr[C_BUCKET + b]
+        best = key_bits(F[F_HKEY, j])
+        while j >= 0:
+            best = min(best, key_bits(F[F_HKEY, j]))
+            j = I[I_HID, j]
+        ctr[C_LAST] = best
+        j = ctr[C_BUCKET + b]
+        ctr[C_BUCKET + b] = -1
+        while j >= 0:
+            nxt = I[I_HID, j]
+            _link(I, ctr, j, bit_length(key_bits(F[F_HKEY, j]) ^ best))
+            j = nxt
+    j = ctr[C_BUCKET]
+    best = j
+    while j >= 0:
+        best = min(best, j)
+        j = I[I_HID, j]
+    return F[F_HKEY, best], best

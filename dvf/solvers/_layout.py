@@ -6,17 +6,18 @@ borrowed arrays and never build tuples of arrays (which would cost reference
 counting on every call).
 
 ``F`` (float64, rows ``F_*``): per cluster start ``a``, velocity ``V`` at time
-``T0``, constant acceleration ``A``, mass ``M``; ``HKEY``: heap keys;
+``T0``, constant acceleration ``A``, mass ``M``; ``HKEY[j]``: event time of
+interface ``j`` (see :mod:`._heap`);
 ``TSPLIT[j]``: last time interface ``j`` gave way (split, cross or release).
 ``I`` (int32, rows ``I_*``): ``CEND[a]`` / ``CSTART[b]`` (last layer of the
 cluster starting at ``a`` / first layer of the cluster ending at ``b``, -1
 elsewhere), ``S[j]`` sliding direction at interface ``j``, ``STACK`` (work
-stack of the onset rule), ``HID`` / ``HPOS`` (heap: interface at a heap
-position, heap position of an interface or -1), ``JOINS`` (interfaces joined
-at the current event time).
+stack of the onset rule), ``HID`` / ``HPREV`` / ``HPOS`` (event queue: next
+and previous entry in a bucket, the bucket of an interface or -1), ``JOINS``
+(interfaces joined at the current event time).
 
 ``ctr`` (int64, ``C_*``): counters, flags and the resume point of a batch.
-That is 6*8 + 7*4 = 76 bytes per layer.
+That is 6*8 + 8*4 = 80 bytes per layer.
 """
 
 from numba import njit
@@ -25,12 +26,13 @@ from numba.extending import intrinsic
 
 F_V, F_A, F_T0, F_M, F_HKEY, F_TSPLIT = 0, 1, 2, 3, 4, 5
 N_F = 6
-I_CEND, I_CSTART, I_S, I_STACK, I_HID, I_HPOS, I_JOINS = 0, 1, 2, 3, 4, 5, 6
-N_I = 7
+I_CEND, I_CSTART, I_S, I_STACK, I_HID, I_HPOS, I_JOINS, I_HPREV = 0, 1, 2, 3, 4, 5, 6, 7
+N_I = 8
 
 (C_CLUSTERS, C_PLUGS, C_AMBIG, C_EVENTS, C_STUCK_A, C_STUCK_B, C_LOGN, C_STATUS, C_KOUT,
- C_DIAGN, C_HSIZE, C_ROW, C_PHASE, C_RESULT, C_BUDGET) = range(15)
-N_CTR = 15
+ C_DIAGN, C_HSIZE, C_ROW, C_PHASE, C_RESULT, C_BUDGET, C_LAST) = range(16)
+C_BUCKET = 16  # 65 bucket heads of the radix heap follow
+N_CTR = C_BUCKET + 65
 
 #: njit options for every kernel function: cached, no Python error checks on division
 JIT = dict(cache=True, error_model="numpy", nogil=True)

@@ -7,8 +7,10 @@ with no Python-level work per event.
 
 Scenes that provably cannot split (physics.md section 3, "Leave out what a
 scene does not need") skip the O(cluster size) split checks: only merges and
-plate stick/release happen, and the run costs O(N log N) with a heap keyed by
-cluster boundary. Other scenes get the full checks with the onset rule.
+plate stick/release happen, and each event costs O(1) amortized with the
+radix heap of event times keyed by cluster boundary (:mod:`._heap`; at most
+O(N log N) for a run, the bound of a binary heap). Other scenes get the full
+checks with the onset rule.
 """
 
 import time
@@ -191,7 +193,7 @@ def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=Fa
             wall[first_row:row] = (now - t_row) / (row - first_row)
             first_row, t_row = row, now
         if progress is not None:
-            sim_t = float(F[L.F_HKEY, 0]) if ctr[L.C_PHASE] == 1 and ctr[L.C_HSIZE] > 0 else 0.0
+            sim_t = float(np.array(ctr[L.C_LAST]).view(np.float64)) if ctr[L.C_PHASE] == 1 else 0.0
             progress(row, members, min(sim_t, float(scene.t_end)), events_done)
         if result == R.DONE:
             break
