@@ -105,10 +105,13 @@ def test_kernel_observables_equal_reference(sc):
     Not at t = 0: a cluster that splits at t = 0 has parts of equal velocity, which the
     velocities alone cannot tell apart. Likewise an interface of zero strength
     (mu_s P = 0) may part two layers that go on moving identically, so such scenes are
-    left out here (their dynamics is checked by the other properties).
+    left out here (their dynamics is checked by the other properties), and so are runs
+    with ambiguous onsets: an exact tie of ratios (P = 0 on an incline) can part layers
+    that then move identically, and which parts is the onset rule's choice.
     """
     assume(np.all(sc.mu_s[1:-1] * sc.pressure[1:-1] > 0))
     res = _run(sc)
+    assume(res.ambiguous_onsets[0] == 0 or np.all(res.cluster_count[0] == 1))
     ref = cluster_stats(res.velocity[0, 1:], sc.plate_a, sc.plate_b)
     for name in ("cluster_count", "plug_count", "max_plug_width", "extremal_plug_count"):
         np.testing.assert_array_equal(getattr(res, name)[0, 1:], ref[name], err_msg=name)

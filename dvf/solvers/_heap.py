@@ -80,8 +80,12 @@ def heap_set(F, I, ctr, j, t):
         _unlink(I, ctr, j)
     else:
         ctr[C_HSIZE] += 1
+    bits = key_bits(t)
+    if bits < ctr[C_LAST]:  # never by construction (event times are >= now); a guard
+        bits = ctr[C_LAST]
+        t = viewer(bits, types.float64)
     F[F_HKEY, j] = t
-    _link(I, ctr, j, bit_length(key_bits(t) ^ ctr[C_LAST]))
+    _link(I, ctr, j, bit_length(bits ^ ctr[C_LAST]))
 
 
 @jit_inline

@@ -8,8 +8,8 @@ with no Python-level work per event.
 Scenes that provably cannot split (physics.md section 3, "Leave out what a
 scene does not need") skip the O(cluster size) split checks: only merges and
 plate stick/release happen, and each event costs O(1) amortized with the
-radix heap of event times keyed by cluster boundary (:mod:`._heap`; at most
-O(N log N) for a run, the bound of a binary heap). Other scenes get the full
+radix heap of event times keyed by cluster boundary (:mod:`._heap`; each
+entry moves between buckets at most 64 times). Other scenes get the full
 checks with the onset rule.
 """
 

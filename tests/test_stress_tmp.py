@@ -1,0 +1,187 @@
+"""Properties of the exact solver over random scenes (hypothesis).
+
+Random layer counts, masses, tilts, plates, onset rules, per-interface
+frictions and initial profiles (with exact ties and layers at rest, so plugs,
+sticking and splits all occur).
+"""
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+import dvf
+from dvf.observables import cluster_stats
+from dvf.solvers import event
+
+SETTINGS = settings(max_examples=1500, deadline=None,
+                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+
+
+@st.composite
+def scene_tables(draw, max_layers=12):
+    n = draw(st.integers(1, max_layers))
+    plate_a = draw(st.sampled_from(["rough", "smooth"]))
+    plate_b = draw(st.sampled_from(["rough", "smooth"]))
+    mu_s = draw(st.lists(st.floats(0.05, 1.5), min_size=n + 1, max_size=n + 1))
+    frac = draw(st.lists(st.floats(0.0, 1.0), min_size=n + 1, max_size=n + 1))
+    mu_d = [s * f for s, f in zip(mu_s, frac)]
+    if plate_a == "smooth":
+        mu_s[0] = mu_d[0] = 0.0
+    if plate_b == "smooth":
+        mu_s[n] = mu_d[n] = 0.0
+    levels = draw(st.lists(st.sampled_from([-2.0, -1.0, 0.0, 0.5, 1.0, 3.0]), min_size=n,
+                           max_size=n))
+    # jitter of 0 (exact ties) or at least 1e-6: velocities 1e-30 apart are different
+    # clusters to the solver but equal to the last bit once g*t is added
+    jitter = draw(st.lists(st.floats(-0.3, 0.3).filter(lambda x: x == 0 or abs(x) > 1e-6),
+                           min_size=n, max_size=n))
+    keep = draw(st.lists(st.booleans(), min_size=n, max_size=n))
+    v0 = [lv + (j if k else 0.0) for lv, j, k in zip(levels, jitter, keep)]
+    density = draw(st.lists(st.floats(0.5, 3.0), min_size=n, max_size=n))
+    scene = {
+        "layers": n, "width": draw(st.floats(0.005, 0.05)), "density": density,
+        # zero, or forces comparable to gravity: a pressure of 1e-150 gives accelerations that
+        # round to equal, so parts that slide apart keep equal velocities to the last bit
+        "pressure": draw(st.one_of(st.just(0.0), st.floats(1e-3, 3.0))),
+        "gravity": draw(st.one_of(st.just(0.0), st.floats(0.1, 15.0))),
+        "tilt": draw(st.sampled_from([0.0, 10.0, 30.0, 60.0])),
+        "mu_s": mu_s, "mu_d": mu_d, "plate_a": plate_a, "plate_b": plate_b,
+        "onset": draw(st.sampled_from(["ratio", "shallowest"])),
+        "profile": {"kind": "values", "values": v0},
+        "run": {"t_end": 2.0, "samples": 9, "max_events": 200_000},
+    }
+    return scene
+
+
+def scenes():
+    return scene_tables().map(dvf.Scene.from_dict)
+
+
+def _merge_only(scene):
+    """The same scene made merge-only: ratio rule, uniform pressure, every boundary force
+    (mu_d P, a rough plate's mu_s P) within the weakest internal mu_s P."""
+    scene = dict(scene, onset="ratio", tilt=0.0, pressure=scene["pressure"] or 1.0)
+    n = scene["layers"]
+    mu_s = list(scene["mu_s"])
+    cap = min(mu_s[1:n]) if n > 1 else 0.0
+    scene["mu_d"] = [min(x, cap) for x in scene["mu_d"]]
+    for j in (0, n):
+        mu_s[j] = min(mu_s[j], cap)
+    scene["mu_s"] = mu_s
+    return dvf.Scene.from_dict(scene)
+
+
+def _run(sc, **kw):
+    v0 = sc.initial_velocities(1)
+    return event.solve(sc, v0, **kw)
+
+
+@SETTINGS
+@given(scenes())
+def test_momentum_static_bounds_and_finiteness(sc):
+    """Between event times momentum changes by exactly the external force times the interval;
+    every cluster's internal and plate-holding forces stay within mu_s P; no NaN."""
+    res = _run(sc, diagnostics=True, forces=True)
+    dg = res.diagnostics
+    assert np.all(np.isfinite(res.velocity))
+    assert np.all(np.isfinite(res.interface_force))
+    assert np.all(dg["worst_static_ratio"] <= 1 + 1e-9)
+    t, p, f = dg["time"], dg["momentum"], dg["external_force"]
+    dt = np.diff(t)
+    assert np.all(dt >= 0)  # events at t = 0 after the initial consolidation give dt = 0
+    scale = np.sum(sc.mass) * (np.abs(sc.initial_velocities(1)).max() + sc.gravity * 2.0 + 1.0)
+    np.testing.assert_allclose(np.diff(p), f[:-1] * dt, rtol=0, atol=1e-9 * scale)
+    # at the output times too, no interface carries more than mu_s P
+    bound = sc.mu_s * sc.pressure
+    assert np.all(np.abs(res.interface_force[0]) <= bound * (1 + 1e-9) + 1e-12 * scale)
+
+
+@SETTINGS
+@given(scenes())
+def test_kernel_observables_equal_reference(sc):
+    """The in-kernel counts equal those recomputed from the velocities (dvf.observables).
+
+    Not at t = 0: a cluster that splits at t = 0 has parts of equal velocity, which the
+    velocities alone cannot tell apart. Likewise an interface of zero strength
+    (mu_s P = 0) may part two layers that go on moving identically, so such scenes are
+    left out here (their dynamics is checked by the other properties), and so are runs
+    with ambiguous onsets: an exact tie of ratios (P = 0 on an incline) can part layers
+    that then move identically, and which parts is the onset rule's choice.
+    """
+    assume(np.all(sc.mu_s[1:-1] * sc.pressure[1:-1] > 0))
+    res = _run(sc)
+    assume(res.ambiguous_onsets[0] == 0 or np.all(res.cluster_count[0] == 1))
+    ref = cluster_stats(res.velocity[0, 1:], sc.plate_a, sc.plate_b)
+    for name in ("cluster_count", "plug_count", "max_plug_width", "extremal_plug_count"):
+        np.testing.assert_array_equal(getattr(res, name)[0, 1:], ref[name], err_msg=name)
+    np.testing.assert_array_equal(res.extremal_plug_width[0, 1:], ref["extremal_plug_width"])
+
+
+@SETTINGS
+@given(scene_tables().filter(lambda d: d["layers"] > 1).map(_merge_only))
+def test_split_path_equals_merge_only_path(sc):
+    """Where a scene cannot split, the full checks and the merge-only path agree: the same
+    events, times and velocities to 1e-12 relative (the full path joins meetings that fall
+    within 1e-12 of one instant together, the fast path one after the other)."""
+    assert not event.can_split(sc)
+    full = _run(sc, split_checks=True)
+    fast = _run(sc, split_checks=False)
+    _assert_same_run(full, fast)
+
+
+def _assert_same_run(full, fast):
+    scale = np.abs(full.velocity).max() + 1.0
+    np.testing.assert_allclose(full.velocity, fast.velocity, rtol=1e-12, atol=1e-12 * scale)
+    np.testing.assert_array_equal(full.cluster_count, fast.cluster_count)
+    order_f = np.lexsort((full.events["interface"], full.events["time"]))
+    order_m = np.lexsort((fast.events["interface"], fast.events["time"]))
+    for key in ("kind", "interface"):
+        np.testing.assert_array_equal(np.sort(full.events[key]), np.sort(fast.events[key]))
+    np.testing.assert_allclose(full.events["time"][order_f], fast.events["time"][order_m],
+                               rtol=1e-12, atol=1e-15)
+
+
+def test_split_path_equals_merge_only_path_on_a_large_channel():
+    """The same on a 3000-layer white-noise channel (thousands of merges)."""
+    sc = dvf.Scene.from_dict({
+        "layers": 3000, "width": 1e-3, "density": 1.0, "pressure": 1.0, "mu_d": 0.3,
+        "mu_s": 0.5, "profile": {"kind": "white", "mean": 0.5, "amplitude": 1.0, "seed": 3},
+        "run": {"t_end": 5.0, "samples": 21, "spacing": "log"}})
+    assert not event.can_split(sc)
+    v0 = sc.initial_velocities(2)
+    full = event.solve(sc, v0, split_checks=True)
+    fast = event.solve(sc, v0, split_checks=False)
+    assert fast.event_count.sum() > 3000
+    _assert_same_run(full, fast)
+
+
+def test_same_seed_bit_identical_and_batching_independent():
+    """Same seed, same bits; a member's result does not depend on the batch it ran in."""
+    sc = dvf.Scene.from_dict({
+        "layers": 300, "width": 1e-2, "density": 1.0, "pressure": 1.0, "mu_d": 0.2,
+        "mu_s": 0.6, "tilt": 10.0,
+        "profile": {"kind": "fbm", "hurst": 0.3, "amplitude": 2.0, "seed": 11},
+        "run": {"t_end": 3.0, "samples": 15}})
+    a = event.solve(sc, sc.initial_velocities(4))
+    b = event.solve(sc, sc.initial_velocities(4))
+    np.testing.assert_array_equal(a.velocity, b.velocity)
+    np.testing.assert_array_equal(a.events["time"], b.events["time"])
+    one = event.solve(sc, sc.initial_velocities(1, first=2))
+    np.testing.assert_array_equal(one.velocity[0], a.velocity[2])
+    np.testing.assert_array_equal(one.convergence_time[0], a.convergence_time[2])
+    d1 = dvf.simulate(sc, member=2, history="x")
+    d2 = dvf.simulate(sc, member=2, history="x")
+    assert d1.identical(d2)
+    np.testing.assert_array_equal(d1.velocity.values, a.velocity[2])
+
+
+@pytest.mark.parametrize("kind", ["graded", "white", "random_walk", "fbm", "smooth"])
+def test_every_profile_kind_runs_clean(kind):
+    extra = {"hurst": 0.7} if kind == "fbm" else {"correlation": 0.05} if kind == "smooth" else {}
+    sc = dvf.Scene.from_dict({
+        "layers": 200, "width": 1e-2, "density": 1.0, "pressure": 1.0, "mu_d": 0.3,
+        "mu_s": 0.5, "profile": {"kind": kind, **extra}, "run": {"t_end": 1.0}})
+    res = event.solve(sc, sc.initial_velocities(3), diagnostics=True)
+    assert np.all(np.isfinite(res.velocity))
+    assert res.diagnostics["worst_static_ratio"].max() <= 1 + 1e-9
