@@ -1,7 +1,8 @@
 """Compiled core of the exact event-driven solver (physics.md section 3).
 
 Pure numba functions over preallocated arrays (layout in :mod:`._layout`);
-observables and the batch driver are in :mod:`._event_run`, the Python front
+forces inside clusters and the static checks are in :mod:`._event_forces`,
+observables and the batch driver in :mod:`._event_run`, the Python front
 end is :mod:`dvf.solvers.event`.
 
 Indexing (0-based): layers ``0..N-1``; interface ``j`` (``0..N``) lies between
@@ -19,10 +20,10 @@ exerts on its A side, so layer ``i`` obeys ``m dv/dt = f + q_{i+1} - q_i``.
 
 import numpy as np
 
+from ._event_forces import check_cluster, stuck
 from ._heap import heap_clear, heap_remove, heap_set
-from ._layout import (C_AMBIG, C_CLUSTERS, C_EVENTS, C_HSIZE, C_LOGN, C_PLUGS, C_STUCK_A,
-                      C_STUCK_B, F_A, F_HKEY, F_M, F_T0, F_TSPLIT, F_V, I_CEND, I_CSTART,
-                      I_HPOS, I_JOINS, I_S, I_STACK,
+from ._layout import (C_AMBIG, C_CLUSTERS, C_EVENTS, C_LOGN, C_PLUGS, C_STUCK_A, C_STUCK_B,
+                      F_A, F_M, F_T0, F_TSPLIT, F_V, I_CEND, I_CSTART, I_JOINS, I_S, I_STACK,
                       jit, jit_inline, unmanaged)
 
 MERGE, CROSS, SPLIT, STICK, RELEASE = 0, 1, 2, 3, 4
@@ -33,11 +34,6 @@ O_ROUGH_A, O_ROUGH_B, O_SPLITS, O_RULE, O_VEL, O_EVENTS, O_FORCES = 0, 1, 2, 3, 
 O_DIAG, O_MAX_EVENTS = 7, 8
 N_OPT = 9
 
-RULE_RATIO, RULE_SHALLOWEST = 0, 1
-
-STICK_TOL = 1e-12  # relative slack of the static bound, physics.md section 3
-TIE_TOL = 1e-9  # relative tie in the ratio onset rule
-ROUND_TOL = 1e-13  # absolute slack, relative to the forces acting on a cluster
 MEET_TOL = 1e-12  # relative velocity agreement of boundaries joined at one instant
 
 
@@ -48,163 +44,11 @@ def vel(F, a, t):
 
 
 @jit_inline
-def stuck(a, b, n, ctr):
-    """Whether cluster ``[a..b]`` is held by plate A / plate B."""
-    return (a == 0 and ctr[C_STUCK_A] == 1), (b == n - 1 and ctr[C_STUCK_B] == 1)
-
-
-@jit_inline
 def _accel(a, b, n, gz, cd, F, I, ctr):
     sa, sb = stuck(a, b, n, ctr)
     if sa or sb:
         return 0.0
     return gz + (cd[b + 1] * I[I_S, b + 1] - cd[a] * I[I_S, a]) / F[F_M, a]
-
-
-@jit
-def hold_both(m, gz, cs):
-    """Plate-A hold ``q_0`` of a stack stuck to both plates.
-
-    The split of the load between the plates is not decided by the model; we
-    take the minimax choice (the smallest worst ratio ``|q_k|/(mu_s P)_k``),
-    which is consistent whenever any choice is. ``q_k = q_0 - gz*M_{<k}``.
-    """
-    n = m.shape[0]
-    lo_h = -np.inf
-    hi_h = np.inf
-    smin = 0.0
-    smax = 0.0
-    acc = 0.0
-    for k in range(n + 1):
-        if k > 0:
-            acc += m[k - 1] * gz
-        smin = min(smin, acc)
-        smax = max(smax, acc)
-        if cs[k] <= 0.0:
-            lo_h = max(lo_h, acc)
-            hi_h = min(hi_h, acc)
-    if lo_h > -np.inf:
-        return 0.5 * (lo_h + hi_h)
-    qmid = 0.5 * (smin + smax)
-    r_hi = 0.0
-    acc = 0.0
-    for k in range(n + 1):
-        if k > 0:
-            acc += m[k - 1] * gz
-        r_hi = max(r_hi, abs(qmid - acc) / cs[k])
-    r_lo = 0.0
-    for _ in range(80):
-        r = 0.5 * (r_lo + r_hi)
-        lo = -np.inf
-        hi = np.inf
-        acc = 0.0
-        for k in range(n + 1):
-            if k > 0:
-                acc += m[k - 1] * gz
-            lo = max(lo, acc - r * cs[k])
-            hi = min(hi, acc + r * cs[k])
-        if lo <= hi:
-            r_hi = r
-        else:
-            r_lo = r
-        if r_hi - r_lo <= 1e-15 * r_hi:
-            break
-    lo = -np.inf
-    hi = np.inf
-    acc = 0.0
-    for k in range(n + 1):
-        if k > 0:
-            acc += m[k - 1] * gz
-        lo = max(lo, acc - r_hi * cs[k])
-        hi = min(hi, acc + r_hi * cs[k])
-    if lo > hi:
-        return qmid
-    return 0.5 * (lo + hi)
-
-
-@jit
-def force_line(a, b, n, m, gz, cd, cs, F, I, ctr):
-    """Forces inside cluster ``[a..b]`` as ``q_k = base + slope * M_{a..k-1}``."""
-    sa, sb = stuck(a, b, n, ctr)
-    qL = cd[a] * I[I_S, a]
-    qR = cd[b + 1] * I[I_S, b + 1]
-    if sa and sb:
-        return hold_both(m, gz, cs), -gz
-    if sa:
-        return F[F_M, a] * gz + qR, -gz
-    if sb:
-        return qL, -gz
-    return qL, (qR - qL) / F[F_M, a]
-
-
-@jit_inline
-def _next_check(k, a, b, internal, mk, m, F):
-    """Next interface of ``[a..b]`` to check after ``k`` and the mass ``M_{a..k-1}`` there.
-
-    With ``internal`` every interface ``a..b+1``; otherwise only the two
-    boundary interfaces (the O(1) path of merge-only scenes).
-    """
-    if internal:
-        if k <= b:
-            return k + 1, mk + m[k]
-        return b + 2, mk
-    if k == a:
-        return b + 1, F[F_M, a]
-    return b + 2, mk
-
-
-@jit
-def check_cluster(a, b, n, m, gz, cd, cs, F, I, ctr, internal, rule):
-    """Overloaded interfaces of cluster ``[a..b]``.
-
-    Returns ``(n_over, k, q_k, worst)``: how many interfaces exceed their static
-    bound, the one the onset rule picks, its force, and the worst ratio
-    ``(|q| - slack)/(mu_s P)`` among the checked interfaces, where the slack is
-    ``ROUND_TOL`` times the forces that enter ``q``. Internal interfaces are
-    checked only with ``internal``; plate interfaces only where stuck.
-    """
-    sa, sb = stuck(a, b, n, ctr)
-    base, slope = force_line(a, b, n, m, gz, cd, cs, F, I, ctr)
-    # rounding slack: the size of the forces that enter q_k (gravity only when held)
-    tol = ROUND_TOL * (abs(cd[a]) + abs(cd[b + 1]) + abs(base) + abs(slope) * F[F_M, a])
-    n_over = 0
-    k_first = -1
-    q_first = 0.0
-    rmax = 0.0
-    worst = 0.0
-    for sweep in range(2):
-        k = a
-        mk = 0.0
-        while k <= b + 1:
-            if (k == a and not sa) or (k == b + 1 and not sb):
-                k, mk = _next_check(k, a, b, internal, mk, m, F)
-                continue
-            q = base + slope * mk
-            aq = abs(q)
-            bound = cs[k]
-            if bound > 0.0:
-                r = max(aq - tol, 0.0) / bound
-            elif aq > tol:
-                r = np.inf
-            else:
-                r = 0.0
-            if aq > bound * (1.0 + STICK_TOL) + tol:
-                if sweep == 0:
-                    n_over += 1
-                    if k_first < 0:
-                        k_first = k
-                        q_first = q
-                    rmax = max(rmax, r)
-                elif r >= rmax * (1.0 - TIE_TOL):
-                    return n_over, k, q, worst
-            if sweep == 0:
-                worst = max(worst, r)
-            k, mk = _next_check(k, a, b, internal, mk, m, F)
-        if n_over <= 1 or rule != RULE_RATIO:
-            break
-    if n_over == 0:
-        return 0, -1, 0.0, worst
-    return n_over, k_first, q_first, worst
 
 
 @jit_inline

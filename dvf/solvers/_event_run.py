@@ -12,12 +12,11 @@ the kernel allocates.
 import numpy as np
 
 from ._heap import heap_min
+from ._event_forces import RULE_RATIO, check_cluster, force_line
 from ._event_kernel import (O_DIAG, O_EVENTS, O_FORCES, O_MAX_EVENTS, O_ROUGH_A, O_ROUGH_B,
-                            O_VEL, RULE_RATIO, check_cluster, force_line, init_state, process,
-                            vel)
-from ._layout import (C_AMBIG, C_BUDGET, C_CLUSTERS, C_DIAGN, C_EVENTS, C_HSIZE, C_KOUT,
-                      C_LOGN, C_PHASE, C_RESULT, C_ROW, C_STATUS, F_HKEY, F_M, I_CEND, I_CSTART,
-                      I_HID, jit, unmanaged)
+                            O_VEL, init_state, process, vel)
+from ._layout import (C_AMBIG, C_BUDGET, C_CLUSTERS, C_DIAGN, C_EVENTS, C_KOUT, C_LOGN,
+                      C_PHASE, C_RESULT, C_ROW, C_STATUS, F_M, I_CEND, I_CSTART, jit, unmanaged)
 
 DONE, NEED_LOG, NEED_DIAG, PAUSE = 0, 1, 2, 3
 STATUS_OK, STATUS_MAX_EVENTS = 0, 1

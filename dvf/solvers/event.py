@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import RunError
+from . import _event_forces as FC
 from . import _event_kernel as K
 from . import _event_run as R
 from . import _layout as L
@@ -50,7 +51,7 @@ def can_split(scene):
         return True
     rough = [j for j, plate in ((0, scene.plate_a), (n, scene.plate_b)) if plate == "rough"]
     strongest_boundary = max([cd.max()] + [cs[j] for j in rough])
-    return not strongest_boundary <= weakest * (1.0 + K.STICK_TOL)
+    return not strongest_boundary <= weakest * (1.0 + FC.STICK_TOL)
 
 
 @dataclass
@@ -144,7 +145,7 @@ def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=Fa
     opt[K.O_ROUGH_A] = scene.plate_a == "rough"
     opt[K.O_ROUGH_B] = scene.plate_b == "rough"
     opt[K.O_SPLITS] = bool(split_checks)
-    opt[K.O_RULE] = K.RULE_RATIO if scene.onset == "ratio" else K.RULE_SHALLOWEST
+    opt[K.O_RULE] = FC.RULE_RATIO if scene.onset == "ratio" else FC.RULE_SHALLOWEST
     opt[K.O_VEL] = bool(velocity)
     opt[K.O_EVENTS] = bool(events)
     opt[K.O_FORCES] = bool(forces)
