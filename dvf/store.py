@@ -32,7 +32,7 @@ def _var(dims, data, long_name, units, **attrs):
     return xr.Variable(dims, data, {"long_name": long_name, "units": units, **attrs})
 
 
-def run_dataset(scene, result, row=0, member=0, seed=None, history="", solver_options=None):
+def run_dataset(scene, result, row=0, member=0, seed=None, history=""):
     """The ``dvf run`` dataset of row ``row`` of a solver result.
 
     Parameters
@@ -48,8 +48,6 @@ def run_dataset(scene, result, row=0, member=0, seed=None, history="", solver_op
         Master seed of the profile (recorded as provenance).
     history : str
         The command that made the dataset.
-    solver_options : dict or None
-        Solver settings to record as ``solver_*`` attributes.
     """
     n = scene.layers
     times = result.times
@@ -108,8 +106,6 @@ def run_dataset(scene, result, row=0, member=0, seed=None, history="", solver_op
         "scene": scene.to_json(),
         "scene_sha256": scene.digest(),
     }
-    for key, value in (solver_options or {}).items():
-        attrs[f"solver_{key}"] = value
     return xr.Dataset(data, coords=coords, attrs=attrs)
 
 

@@ -185,3 +185,13 @@ def test_every_profile_kind_runs_clean(kind):
     res = event.solve(sc, sc.initial_velocities(3), diagnostics=True)
     assert np.all(np.isfinite(res.velocity))
     assert res.diagnostics["worst_static_ratio"].max() <= 1 + 1e-9
+
+
+def test_merge_only_path_refused_where_splits_can_happen():
+    sc = dvf.Scene.from_dict({
+        "layers": 5, "width": 0.1, "density": 1.0, "pressure": 1.0, "mu_d": 0.3,
+        "mu_s": [0.5, 0.1, 0.5, 0.5, 0.5, 0.5], "profile": {"kind": "white"},
+        "run": {"t_end": 1.0}})
+    assert event.can_split(sc)
+    with pytest.raises(ValueError, match="split_checks"):
+        event.solve(sc, sc.initial_velocities(1), split_checks=False)

@@ -136,6 +136,11 @@ def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=Fa
         raise ValueError(f"v0 has {n} layers, the scene {scene.layers}")
     if split_checks is None:
         split_checks = can_split(scene)
+    elif not split_checks and can_split(scene):
+        raise ValueError("split_checks=False is only valid for scenes that cannot split "
+                         "(see can_split)")
+    if not np.all(np.isfinite(v0)):
+        raise ValueError("v0 contains NaN or inf")
     times = np.asarray(scene.times, dtype=float)
     nt = times.size
     m = np.ascontiguousarray(scene.mass, dtype=float)
