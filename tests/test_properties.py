@@ -189,7 +189,7 @@ def test_every_profile_kind_runs_clean(kind):
 
 def test_merge_only_path_refused_where_splits_can_happen():
     sc = dvf.Scene.from_dict({
-        "layers": 5, "width": 0.1, "density": 1.0, "pressure": 1.0, "mu_d": 0.3,
+        "layers": 5, "width": 0.1, "density": 1.0, "pressure": 1.0, "mu_d": 0.05,
         "mu_s": [0.5, 0.1, 0.5, 0.5, 0.5, 0.5], "profile": {"kind": "white"},
         "run": {"t_end": 1.0}})
     assert event.can_split(sc)
