@@ -152,6 +152,65 @@ def demo(output, members, layers):
     click.echo(str(report))
 
 
+@main.command()
+@click.argument("sweep_file", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", required=True, type=click.Path(), help="netCDF file to write.")
+@click.option("--workers", default=2, show_default=True, type=click.IntRange(min=1),
+              help="Worker processes of the local dask cluster.")
+@click.option("--threads-per-worker", default=1, show_default=True, type=click.IntRange(min=1))
+@click.option("--scheduler", default=None, help="Address of an existing dask scheduler "
+              "(tcp://HOST:PORT) instead of a local cluster.")
+@click.option("--restart", is_flag=True, help="Discard the parts of a different sweep.")
+def sweep(sweep_file, output, workers, threads_per_worker, scheduler, restart):
+    """Run the ensemble sweep SWEEP_FILE (TOML) and write OUTPUT; a rerun resumes."""
+    from dask.distributed import Client, LocalCluster
+
+    from . import sweep as sweep_mod
+
+    try:
+        sw = sweep_mod.load_sweep(sweep_file)
+        path = check_output(output)
+        sweep_mod.prepare(sw, path, restart=restart)
+    except InputError as err:
+        _fail_input(err)
+    if scheduler:
+        client = Client(scheduler)
+    else:
+        client = Client(LocalCluster(n_workers=workers, threads_per_worker=threads_per_worker,
+                                     processes=True, dashboard_address=None))
+    bar = click.progressbar(length=len(sw.tasks()), label=f"sweep {sw.name}", file=sys.stderr,
+                            show_eta=True, show_pos=True)
+    state = {"shown": 0}
+
+    def progress(done, total):
+        bar.update(done - state["shown"])
+        state["shown"] = done
+
+    with client, bar:
+        out, failures = sweep_mod.run(sw, path, client=client, history=_history(),
+                                      progress=progress)
+    for point, task, err in failures:
+        click.echo(f"dvf: task {task} at {point} failed: {err}", err=True)
+    if failures:
+        click.echo(f"dvf: {len(failures)} task(s) failed; the others are kept, rerun to retry",
+                   err=True)
+        sys.exit(1)
+    click.echo(str(out))
+
+
+@main.command("status")
+@click.argument("output", type=click.Path())
+def status_cmd(output):
+    """Done / pending / failed task counts of a sweep OUTPUT, from its parts."""
+    from . import sweep as sweep_mod
+
+    try:
+        done, pending, failed = sweep_mod.status(output)
+    except InputError as err:
+        _fail_input(err)
+    click.echo(f"done {done}  pending {pending}  failed {failed}")
+
+
 @main.group()
 def bench():
     """Benchmarks (they print figures; nothing is asserted)."""

@@ -8,6 +8,7 @@ solver and its options, and the seed and member index of the initial profile.
 
 import os
 import tempfile
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +17,9 @@ import xarray as xr
 from . import __version__
 
 CONVENTIONS = "CF-1.10"
+
+#: the netCDF-C / HDF5 libraries are not thread-safe: one file operation at a time per process
+NETCDF_LOCK = threading.Lock()
 SOURCE = f"dvf {__version__}: exact simulation of da Vinci fluids (layered Coulomb friction)"
 
 COUNT_ATTRS = {
@@ -130,7 +134,8 @@ def write_netcdf(ds, path):
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=folder)
     os.close(fd)
     try:
-        ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding)
+        with NETCDF_LOCK:
+            ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding)
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual permissions
         os.replace(tmp, path)
     except BaseException:

@@ -1,0 +1,336 @@
+"""Ensemble sweeps: a grid of scenes, many members each, run as dask tasks, stored as netCDF.
+
+A sweep file (TOML) has ``[sweep]`` (``name``, ``members`` per grid point,
+master ``seed``, optional ``members_per_task``), ``[base]`` (a scene table),
+``[grid]`` (scene keys, dotted for nested ones such as ``"profile.kind"``,
+each a non-empty list; the sweep is their Cartesian product) and optionally
+``[output]`` (``observables``: which count observables to keep, default all).
+The output times come from ``base.run`` and are the same at every grid point.
+
+Member ``k`` of grid point ``p`` (flat index, C order over the grid keys as
+written) draws its profile from ``SeedSequence(seed, spawn_key=(p, k))``, so a
+result depends only on the master seed, the grid point and the member index:
+not on workers, chunking or interruptions.
+
+Each task writes its own part (``OUT.parts/p<p>_m<first>.nc``, atomically);
+a rerun skips the parts that exist and open, so a killed sweep loses nothing
+finished. The parts are then combined into ``OUT``.
+"""
+
+import hashlib
+import itertools
+import json
+import shutil
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from . import __version__, profiles, store
+from .errors import InputError
+from .scene import Scene, read_toml
+from .solvers import solve
+
+SWEEP_KEYS = ("sweep", "base", "grid", "output")
+SWEEP_TABLE_KEYS = ("name", "members", "seed", "members_per_task")
+OUTPUT_KEYS = ("observables",)
+OBSERVABLES = tuple(store.COUNT_ATTRS)
+SCALARS = {
+    "convergence_time": ("first time the stack is one cluster (NaN: not by t_end)", "s"),
+    "event_count": ("events in the run", "1"),
+    "ambiguous_onsets": ("onset resolutions with more than one overloaded interface", "1"),
+    "wall_time": ("wall-clock time of the member's run", "s"),
+}
+
+
+def _set_dotted(table, key, value):
+    parts = key.split(".")
+    for part in parts[:-1]:
+        table = table.setdefault(part, {})
+        if not isinstance(table, dict):
+            raise InputError(f"grid.{key}", f"{part} is not a table in base")
+    table[parts[-1]] = value
+
+
+def _copy(d):
+    return json.loads(json.dumps(d))
+
+
+class Sweep:
+    """A validated sweep: grid points as scenes, task plan, provenance."""
+
+    def __init__(self, spec, text):
+        self.text = text
+        self.digest = hashlib.sha256(text.encode()).hexdigest()
+        for key in spec:
+            if key not in SWEEP_KEYS:
+                raise InputError(key, f"unknown table; expected one of {', '.join(SWEEP_KEYS)}")
+        for key in ("sweep", "base"):
+            if not isinstance(spec.get(key), dict):
+                raise InputError(key, "required table")
+        sw = spec["sweep"]
+        for key in sw:
+            if key not in SWEEP_TABLE_KEYS:
+                raise InputError(f"sweep.{key}", "unknown key")
+        self.name = str(sw.get("name", "sweep"))
+        self.members = _int(sw, "members", 1)
+        self.seed = _int(sw, "seed", 0, default=0)
+        self.members_per_task = _int(sw, "members_per_task", 1, default=None)
+        grid = spec.get("grid", {})
+        if not isinstance(grid, dict):
+            raise InputError("grid", "must be a table of lists")
+        self.keys = list(grid)
+        self.values = []
+        for key in self.keys:
+            vals = grid[key]
+            if not isinstance(vals, list) or not vals:
+                raise InputError(f"grid.{key}", "must be a non-empty list")
+            if len({json.dumps(v) for v in vals}) != len(vals):
+                raise InputError(f"grid.{key}", "has repeated values")
+            if key.startswith("run."):
+                raise InputError(f"grid.{key}", "the output times are shared by all grid "
+                                 "points: run keys cannot be swept")
+            self.values.append(vals)
+        out = spec.get("output", {})
+        for key in out:
+            if key not in OUTPUT_KEYS:
+                raise InputError(f"output.{key}", "unknown key")
+        self.observables = list(out.get("observables", OBSERVABLES))
+        for name in self.observables:
+            if name not in OBSERVABLES:
+                raise InputError("output.observables", f"unknown observable {name!r}; "
+                                 f"one of {', '.join(OBSERVABLES)}")
+        self.base = spec["base"]
+        self.scenes = [self._scene(point) for point in self.points()]
+        times = self.scenes[0].times
+        self.times = times
+
+    def points(self):
+        """Grid points as tuples of values, C order (last key fastest)."""
+        return list(itertools.product(*self.values)) if self.keys else [()]
+
+    @property
+    def shape(self):
+        return tuple(len(v) for v in self.values)
+
+    def _scene(self, point):
+        table = _copy(self.base)
+        for key, value in zip(self.keys, point):
+            _set_dotted(table, key, value)
+        # base profile keys that this point's profile kind does not use are dropped
+        prof = table.get("profile")
+        if isinstance(prof, dict) and prof.get("kind") in profiles.KINDS:
+            _, spec = profiles.KINDS[prof["kind"]]
+            allowed = {"kind"} | {name for name, _, _ in spec}
+            swept = {k.split(".", 1)[1] for k in self.keys if k.startswith("profile.")}
+            for name in list(prof):
+                if name not in allowed and name not in swept and name in self._base_profile():
+                    del prof[name]
+        try:
+            return Scene.from_dict(table)
+        except InputError as err:
+            where = ", ".join(f"{k} = {v!r}" for k, v in zip(self.keys, point))
+            raise InputError(f"base.{err.key}" if err.key else "base",
+                             f"{err.problem}" + (f" (at grid point {where})" if where else ""))
+
+    def _base_profile(self):
+        prof = self.base.get("profile", {})
+        return prof if isinstance(prof, dict) else {}
+
+    def check_base_keys_used(self):
+        """Every base profile key must be used by at least one grid point."""
+        used = set()
+        for sc in self.scenes:
+            used |= set(sc.source.get("profile", {}))
+        for name in self._base_profile():
+            if name not in used:
+                raise InputError(f"base.profile.{name}", "not used by any grid point")
+
+    def chunk(self):
+        if self.members_per_task:
+            return self.members_per_task
+        layers = max(sc.layers for sc in self.scenes)
+        return int(min(self.members, max(1, 2_000_000 // max(layers, 1))))
+
+    def tasks(self):
+        """``(point_index, first_member, count)`` for every task."""
+        size = self.chunk()
+        return [(p, first, min(size, self.members - first))
+                for p in range(len(self.scenes)) for first in range(0, self.members, size)]
+
+
+def _int(table, key, minimum, default=...):
+    if key not in table:
+        if default is ...:
+            raise InputError(f"sweep.{key}", "required")
+        return default
+    value = table[key]
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise InputError(f"sweep.{key}", f"must be an integer, got {value!r}")
+    if value < minimum:
+        raise InputError(f"sweep.{key}", f"must be >= {minimum}, got {value}")
+    return value
+
+
+def load_sweep(path):
+    """Read and validate a sweep file; every grid point is checked before anything runs."""
+    spec = read_toml(path)
+    text = Path(path).read_text()
+    sw = Sweep(spec, text)
+    sw.check_base_keys_used()
+    return sw
+
+
+def parts_dir(output):
+    return Path(str(output) + ".parts")
+
+
+def part_path(folder, task):
+    p, first, _ = task
+    return Path(folder) / f"p{p:05d}_m{first:07d}.nc"
+
+
+def part_ok(path):
+    """A part that exists and opens with its data (else it is recomputed)."""
+    try:
+        with store.NETCDF_LOCK, xr.open_dataset(path) as ds:
+            return ds.attrs.get("dvf_part") == "complete" and "convergence_time" in ds
+    except Exception:  # truncated, unreadable, half-written: recompute it
+        return False
+
+
+def run_task(text, task, folder):
+    """Run one task of the sweep ``text`` and write its part; returns the part's path."""
+    sw = Sweep(read_toml_text(text), text)
+    p, first, count = task
+    scene = sw.scenes[p]
+    seeds = [np.random.SeedSequence(sw.seed, spawn_key=(p, k))
+             for k in range(first, first + count)]
+    v0 = profiles.generate(scene.profile, scene.layers, scene.width, seeds)
+    res = solve(scene, v0, velocity=False, events=False)
+    data = {}
+    for name in sw.observables:
+        long_name, units = store.COUNT_ATTRS[name]
+        data[name] = (("member", "time"), getattr(res, name), {"long_name": long_name,
+                                                              "units": units})
+    for name, (long_name, units) in SCALARS.items():
+        data[name] = ("member", getattr(res, name), {"long_name": long_name, "units": units})
+    ds = xr.Dataset(data, coords={"member": np.arange(first, first + count, dtype=np.int32),
+                                  "time": sw.times},
+                    attrs={"dvf_part": "complete", "point": p})
+    return str(store.write_netcdf(ds, part_path(folder, task)))
+
+
+def read_toml_text(text):
+    return tomllib.loads(text)
+
+
+def prepare(sweep, output, restart=False):
+    """Make the parts folder; refuse a changed sweep for an existing output unless ``restart``."""
+    folder = parts_dir(output)
+    manifest = folder / "sweep.json"
+    if folder.exists():
+        try:
+            old = json.loads(manifest.read_text())
+        except (OSError, ValueError):
+            old = {}
+        if old.get("digest") != sweep.digest:
+            if not restart:
+                raise InputError(str(output), "exists for a different sweep file; use "
+                                 "--restart to discard it and start again")
+            shutil.rmtree(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    if not manifest.exists():
+        tmp = manifest.with_suffix(".tmp")
+        tmp.write_text(json.dumps({"digest": sweep.digest, "text": sweep.text,
+                                   "dvf_version": __version__}))
+        tmp.replace(manifest)
+    return folder
+
+
+def status(output):
+    """``(done, pending, failed)`` counts from the parts, without loading results."""
+    folder = parts_dir(output)
+    manifest = folder / "sweep.json"
+    if not manifest.exists():
+        raise InputError(str(output), "no sweep parts here (nothing started)")
+    text = json.loads(manifest.read_text())["text"]
+    sw = Sweep(read_toml_text(text), text)
+    tasks = sw.tasks()
+    done = sum(part_path(folder, t).exists() for t in tasks)
+    failed = sum((part_path(folder, t).with_suffix(".failed")).exists()
+                 and not part_path(folder, t).exists() for t in tasks)
+    return done, len(tasks) - done - failed, failed
+
+
+def combine(sweep, folder, output, history):
+    """Combine the parts into one dataset with dimensions (grid keys..., member, time)."""
+    shape = sweep.shape + (sweep.members,)
+    nt = sweep.times.size
+    arrays = {name: np.full(shape + (nt,), np.nan if name == "extremal_plug_width" else -1,
+                            np.float64 if name == "extremal_plug_width" else np.int64)
+              for name in sweep.observables}
+    scal = {name: np.full(shape, np.nan if name in ("convergence_time", "wall_time") else -1,
+                          np.float64 if name in ("convergence_time", "wall_time") else np.int64)
+            for name in SCALARS}
+    for task in sweep.tasks():
+        p, first, count = task
+        idx = np.unravel_index(p, sweep.shape) if sweep.keys else ()
+        with store.NETCDF_LOCK, xr.open_dataset(part_path(folder, task)) as ds:
+            for name in sweep.observables:
+                arrays[name][idx + (slice(first, first + count),)] = ds[name].values
+            for name in SCALARS:
+                scal[name][idx + (slice(first, first + count),)] = ds[name].values
+    dims = tuple(sweep.keys)
+    coords = {key: (key, np.array(vals), {"long_name": f"swept scene key {key}"})
+              for key, vals in zip(sweep.keys, sweep.values)}
+    coords["member"] = ("member", np.arange(sweep.members, dtype=np.int32),
+                        {"standard_name": "realization", "long_name": "ensemble member",
+                         "units": "1"})
+    coords["time"] = ("time", sweep.times, {"standard_name": "time", "long_name": "time",
+                                            "units": "s"})
+    data = {}
+    for name in sweep.observables:
+        long_name, units = store.COUNT_ATTRS[name]
+        data[name] = (dims + ("member", "time"), arrays[name],
+                      {"long_name": long_name, "units": units})
+    for name, (long_name, units) in SCALARS.items():
+        data[name] = (dims + ("member",), scal[name], {"long_name": long_name, "units": units})
+    attrs = {"title": f"dvf sweep {sweep.name}", "Conventions": store.CONVENTIONS,
+             "source": store.SOURCE, "history": history, "dvf_version": __version__,
+             "sweep": sweep.text, "sweep_sha256": sweep.digest, "seed": sweep.seed,
+             "members": sweep.members}
+    return store.write_netcdf(xr.Dataset(data, coords=coords, attrs=attrs), output)
+
+
+def run(sweep, output, *, client, history, progress=None, restart=False):
+    """Run the pending tasks on a dask ``client`` and combine; returns (path, failures)."""
+    from dask.distributed import as_completed
+
+    folder = prepare(sweep, output, restart=restart)
+    tasks = sweep.tasks()
+    pending = [t for t in tasks if not part_ok(part_path(folder, t))]
+    done = len(tasks) - len(pending)
+    if progress is not None:
+        progress(done, len(tasks))
+    futures = {client.submit(run_task, sweep.text, t, str(folder), retries=2, pure=False): t
+               for t in pending}
+    failures = []
+    for fut in as_completed(futures):
+        task = futures[fut]
+        fail = part_path(folder, task).with_suffix(".failed")
+        if fut.status == "error":
+            err = fut.exception()
+            point = dict(zip(sweep.keys, sweep.points()[task[0]]))
+            failures.append((point, task, repr(err)))
+            fail.write_text(json.dumps({"point": point, "task": task, "error": repr(err)}))
+        else:
+            fail.unlink(missing_ok=True)
+        done += 1
+        if progress is not None:
+            progress(done, len(tasks))
+    if failures:
+        return None, failures
+    return combine(sweep, folder, output, history), []
+

@@ -1,0 +1,150 @@
+"""``dvf sweep`` / ``dvf status``: grid, seeds, parts, resume, refusal of bad sweeps."""
+
+import numpy as np
+import pytest
+import xarray as xr
+from click.testing import CliRunner
+from dask.distributed import Client, LocalCluster
+
+from dvf import profiles
+from dvf import sweep as sweep_mod
+from dvf.cli import main
+from dvf.solvers import event
+
+SWEEP = """\
+[sweep]
+name = "tiny"
+members = 6
+seed = 3
+members_per_task = 4
+
+[base]
+layers = 40
+width = 0.01
+density = 1.0
+pressure = 1.0
+mu_d = 0.3
+mu_s = 0.5
+[base.profile]
+kind = "white"
+mean = 3.0
+hurst = 0.4
+[base.run]
+t_end = 10.0
+samples = 11
+spacing = "log"
+
+[grid]
+layers = [40, 80]
+"profile.kind" = ["white", "fbm"]
+"""
+
+
+@pytest.fixture(scope="module")
+def client():
+    with LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                      dashboard_address=None) as cluster, Client(cluster) as c:
+        yield c
+
+
+def _sweep(tmp_path, text=SWEEP, name="s.toml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return sweep_mod.load_sweep(path)
+
+
+def test_sweep_equals_direct_runs_member_by_member(tmp_path, client):
+    sw = _sweep(tmp_path)
+    out, failures = sweep_mod.run(sw, tmp_path / "out.nc", client=client, history="test")
+    assert not failures
+    with xr.open_dataset(out) as ds:
+        ds.load()
+    assert ds.sizes == {"layers": 2, "profile.kind": 2, "member": 6, "time": 11}
+    assert ds.member.attrs["standard_name"] == "realization"
+    for p, point in enumerate(sw.points()):
+        sc = sw.scenes[p]
+        seeds = [np.random.SeedSequence(3, spawn_key=(p, k)) for k in range(6)]
+        v0 = profiles.generate(sc.profile, sc.layers, sc.width, seeds)
+        ref = event.solve(sc, v0, velocity=False, events=False)
+        sel = dict(zip(sw.keys, point))
+        np.testing.assert_array_equal(ds.convergence_time.sel(sel).values, ref.convergence_time)
+        np.testing.assert_array_equal(ds.cluster_count.sel(sel).values, ref.cluster_count)
+    assert ds.attrs["sweep_sha256"] == sw.digest and ds.attrs["seed"] == 3
+
+
+def test_chunking_does_not_change_results(tmp_path, client):
+    a = _sweep(tmp_path, SWEEP, "a.toml")
+    b = _sweep(tmp_path, SWEEP.replace("members_per_task = 4", "members_per_task = 1"), "b.toml")
+    out_a, _ = sweep_mod.run(a, tmp_path / "a.nc", client=client, history="t")
+    out_b, _ = sweep_mod.run(b, tmp_path / "b.nc", client=client, history="t")
+    with xr.open_dataset(out_a) as da, xr.open_dataset(out_b) as db:
+        for name in ("convergence_time", "cluster_count", "extremal_plug_width"):
+            xr.testing.assert_identical(da[name], db[name])
+
+
+def test_resume_recomputes_only_missing_or_broken_parts(tmp_path, client):
+    sw = _sweep(tmp_path)
+    out = tmp_path / "out.nc"
+    sweep_mod.run(sw, out, client=client, history="t")
+    with xr.open_dataset(out) as ds:
+        first = ds.load()
+    folder = sweep_mod.parts_dir(out)
+    tasks = sw.tasks()
+    gone = sweep_mod.part_path(folder, tasks[1])
+    gone.unlink()
+    broken = sweep_mod.part_path(folder, tasks[2])
+    broken.write_bytes(broken.read_bytes()[:200])  # truncated
+    kept = sweep_mod.part_path(folder, tasks[0])
+    stamp = kept.stat().st_mtime_ns
+    assert sweep_mod.status(out) == (len(tasks) - 1, 1, 0)
+    sweep_mod.run(sw, out, client=client, history="t")
+    assert kept.stat().st_mtime_ns == stamp  # not recomputed
+    assert sweep_mod.part_ok(broken) and sweep_mod.part_ok(gone)
+    with xr.open_dataset(out) as ds:  # everything but the wall-clock times of the reruns
+        xr.testing.assert_identical(ds.load().drop_vars("wall_time"),
+                                    first.drop_vars("wall_time"))
+
+
+def test_changed_sweep_refused_without_restart(tmp_path, client):
+    sw = _sweep(tmp_path)
+    out = tmp_path / "out.nc"
+    sweep_mod.run(sw, out, client=client, history="t")
+    other = _sweep(tmp_path, SWEEP.replace("seed = 3", "seed = 4"), "other.toml")
+    with pytest.raises(sweep_mod.InputError):
+        sweep_mod.prepare(other, out)
+    sweep_mod.prepare(other, out, restart=True)
+
+
+BAD = [
+    ("members = 6", "members = 0", "sweep.members"),
+    ("members = 6", 'members = "six"', "sweep.members"),
+    ('name = "tiny"', 'name = "tiny"\ncolour = 1', "sweep.colour"),
+    ("layers = [40, 80]", "layers = []", "grid.layers"),
+    ("layers = [40, 80]", "layers = [40, 0]", "base.layers"),
+    ("hurst = 0.4", "hurst = 0.4\nspin = 2", "base.profile.spin"),
+    ('"profile.kind" = ["white", "fbm"]', '"profile.kind" = ["white"]', "base.profile.hurst"),
+    ("[grid]", "[output]\nobservables = [\"speed\"]\n[grid]", "output.observables"),
+]
+
+
+@pytest.mark.parametrize("old,new,key", BAD, ids=[b[2] for b in BAD])
+def test_bad_sweep_exits_2_and_writes_nothing(tmp_path, old, new, key):
+    assert old in SWEEP
+    path = tmp_path / "s.toml"
+    path.write_text(SWEEP.replace(old, new, 1))
+    res = CliRunner().invoke(main, ["sweep", str(path), "-o", str(tmp_path / "out.nc")])
+    assert res.exit_code == 2, res.output
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and key in lines[0], res.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
+
+
+def test_cli_sweep_on_a_process_cluster_and_status(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text(SWEEP)
+    out = tmp_path / "out.nc"
+    res = CliRunner().invoke(main, ["sweep", str(path), "-o", str(out), "--workers", "2"])
+    assert res.exit_code == 0, res.output
+    assert out.exists()
+    res = CliRunner().invoke(main, ["status", str(out)])
+    assert res.exit_code == 0 and "done 8" in res.output
