@@ -1,5 +1,7 @@
 """``dvf sweep`` / ``dvf status``: grid, seeds, parts, resume, refusal of bad sweeps."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import xarray as xr
@@ -148,3 +150,106 @@ def test_cli_sweep_on_a_process_cluster_and_status(tmp_path):
     assert out.exists()
     res = CliRunner().invoke(main, ["status", str(out)])
     assert res.exit_code == 0 and "done 8" in res.output
+
+
+def _drop_wall(ds):
+    return ds.drop_vars("wall_time")
+
+
+def _reference(tmp_path, text, client):
+    sw = _sweep(tmp_path, text, "ref.toml")
+    out, _ = sweep_mod.run(sw, tmp_path / "ref.nc", client=client, history="t")
+    with xr.open_dataset(out) as ds:
+        return _drop_wall(ds.load())
+
+
+def test_scheduler_and_two_workers_as_separate_processes(tmp_path, client):
+    import json
+    import subprocess
+    import sys
+    import time
+
+    bindir = Path(sys.executable).parent
+    dask = str(bindir / "dask") if (bindir / "dask").exists() else "dask"
+    sched_file = tmp_path / "scheduler.json"
+    procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", "0",
+                               "--no-dashboard", "--scheduler-file", str(sched_file)],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    try:
+        for _ in range(300):
+            if sched_file.exists() and sched_file.stat().st_size > 0:
+                break
+            time.sleep(0.1)
+        address = json.loads(sched_file.read_text())["address"]
+        for _ in range(2):
+            procs.append(subprocess.Popen(
+                [dask, "worker", address, "--nthreads", "1", "--no-dashboard"],
+                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        with Client(address) as remote:
+            remote.wait_for_workers(2, timeout=60)
+        path = tmp_path / "s.toml"
+        path.write_text(SWEEP)
+        out = tmp_path / "out.nc"
+        res = CliRunner().invoke(main, ["sweep", str(path), "-o", str(out),
+                                        "--scheduler", address])
+        assert res.exit_code == 0, res.output
+    finally:
+        for p in procs:
+            p.terminate()
+        for p in procs:
+            p.wait(timeout=30)
+    with xr.open_dataset(out) as ds:
+        # same bits (assert_equal compares values exactly; attributes hold the command)
+        xr.testing.assert_equal(_drop_wall(ds.load()), _reference(tmp_path, SWEEP, client))
+
+
+KILL_SWEEP = SWEEP.replace("members = 6", "members = 12").replace(
+    "members_per_task = 4", "members_per_task = 1")
+
+
+@pytest.mark.parametrize("kill_after", [1, 20])
+def test_sigkill_then_resume_is_bit_identical(tmp_path, client, kill_after):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    path = tmp_path / "s.toml"
+    path.write_text(KILL_SWEEP)
+    out = tmp_path / "out.nc"
+    cmd = [sys.executable, "-m", "dvf.cli", "sweep", str(path), "-o", str(out), "--workers", "2"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    folder = sweep_mod.parts_dir(out)
+    deadline = time.time() + 120
+    while time.time() < deadline and proc.poll() is None:
+        if folder.exists() and len(list(folder.glob("p*.nc"))) >= kill_after:
+            break
+        time.sleep(0.02)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    n_tasks = 4 * 12
+    done, pending, failed = sweep_mod.status(out)
+    assert done + pending + failed == n_tasks and done >= kill_after
+    assert not out.exists() or done == n_tasks
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    with xr.open_dataset(out) as ds:
+        got = _drop_wall(ds.load())
+    xr.testing.assert_equal(got, _reference(tmp_path, KILL_SWEEP, client))
+    assert sorted(got.member.values) == list(range(12))
+
+
+def test_failing_task_is_reported_and_the_rest_finishes(tmp_path, client):
+    text = SWEEP.replace("samples = 11", "samples = 11\nmax_events = 2000").replace(
+        "layers = [40, 80]", "layers = [40, 4000]").replace("t_end = 10.0", "t_end = 1000.0")
+    sw = _sweep(tmp_path, text)
+    out = tmp_path / "out.nc"
+    path, failures = sweep_mod.run(sw, out, client=client, history="t")
+    assert path is None and failures
+    assert all(point["layers"] == 4000 for point, _, _ in failures)
+    assert all("max_events" in err for _, _, err in failures)
+    done, pending, failed = sweep_mod.status(out)
+    assert failed == len(failures) and done == len(sw.tasks()) - failed and pending == 0
+    assert not out.exists()
