@@ -177,7 +177,7 @@ def sweep(sweep_file, output, workers, threads_per_worker, scheduler, restart):
         client = Client(scheduler)
     else:
         client = Client(LocalCluster(n_workers=workers, threads_per_worker=threads_per_worker,
-                                     processes=True, dashboard_address=None))
+                                     processes=True, dashboard_address=":0"))
     bar = click.progressbar(length=len(sw.tasks()), label=f"sweep {sw.name}", file=sys.stderr,
                             show_eta=True, show_pos=True)
     state = {"shown": 0}

@@ -45,7 +45,7 @@ layers = [40, 80]
 @pytest.fixture(scope="module")
 def client():
     with LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
-                      dashboard_address=None) as cluster, Client(cluster) as c:
+                      dashboard_address=":0") as cluster, Client(cluster) as c:
         yield c
 
 
@@ -253,3 +253,19 @@ def test_failing_task_is_reported_and_the_rest_finishes(tmp_path, client):
     done, pending, failed = sweep_mod.status(out)
     assert failed == len(failures) and done == len(sw.tasks()) - failed and pending == 0
     assert not out.exists()
+
+
+@pytest.mark.parametrize("path", sorted((Path(__file__).parent.parent / "sweeps").glob("*.toml")),
+                         ids=lambda p: p.name)
+def test_shipped_sweep_files_are_valid(path):
+    sw = sweep_mod.load_sweep(path)
+    assert sw.tasks()
+
+
+def test_readme_sweep_example_is_valid(tmp_path):
+    text = (Path(__file__).parent.parent / "README.md").read_text()
+    block = text.split("## Sweeps", 1)[1].split("```toml\n", 1)[1].split("```", 1)[0]
+    path = tmp_path / "readme.toml"
+    path.write_text(block)
+    sw = sweep_mod.load_sweep(path)
+    assert sw.keys == ["layers", "profile.kind"] and sw.members == 200
