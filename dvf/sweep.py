@@ -60,7 +60,7 @@ def _copy(d):
 class Sweep:
     """A validated sweep: grid points as scenes, task plan, provenance."""
 
-    def __init__(self, spec, text):
+    def __init__(self, spec, text, validate=True):
         self.text = text
         self.digest = hashlib.sha256(text.encode()).hexdigest()
         for key in spec:
@@ -102,9 +102,13 @@ class Sweep:
                 raise InputError("output.observables", f"unknown observable {name!r}; "
                                  f"one of {', '.join(OBSERVABLES)}")
         self.base = spec["base"]
-        self.scenes = [self._scene(point) for point in self.points()]
-        times = self.scenes[0].times
-        self.times = times
+        # every point is validated up front; a worker running one task builds one scene
+        self.scenes = [self._scene(point) for point in self.points()] if validate else None
+        self.times = self.scene(0).times
+
+    def scene(self, p):
+        """The scene of grid point ``p`` (flat index)."""
+        return self.scenes[p] if self.scenes is not None else self._scene(self.points()[p])
 
     def points(self):
         """Grid points as tuples of values, C order (last key fastest)."""
@@ -202,9 +206,9 @@ def part_ok(path):
 
 def run_task(text, task, folder):
     """Run one task of the sweep ``text`` and write its part; returns the part's path."""
-    sw = Sweep(read_toml_text(text), text)
+    sw = Sweep(read_toml_text(text), text, validate=False)
     p, first, count = task
-    scene = sw.scenes[p]
+    scene = sw.scene(p)
     seeds = [np.random.SeedSequence(sw.seed, spawn_key=(p, k))
              for k in range(first, first + count)]
     v0 = profiles.generate(scene.profile, scene.layers, scene.width, seeds)
