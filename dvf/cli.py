@@ -173,22 +173,28 @@ def sweep(sweep_file, output, workers, threads_per_worker, scheduler, restart):
         sweep_mod.prepare(sw, path, restart=restart)
     except InputError as err:
         _fail_input(err)
-    if scheduler:
-        client = Client(scheduler)
-    else:
-        client = Client(LocalCluster(n_workers=workers, threads_per_worker=threads_per_worker,
-                                     processes=True, dashboard_address=":0"))
-    bar = click.progressbar(length=len(sw.tasks()), label=f"sweep {sw.name}", file=sys.stderr,
-                            show_eta=True, show_pos=True)
+    cluster = None
+    if not scheduler:
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=threads_per_worker,
+                               processes=True, dashboard_address=":0")
+    client = Client(scheduler or cluster)
+    runs = len(sw.scenes) * sw.members
+    bar = click.progressbar(length=runs, label=f"sweep {sw.name} ({runs} runs)",
+                            file=sys.stderr, show_eta=True, show_pos=True)
     state = {"shown": 0}
 
-    def progress(done, total):
-        bar.update(done - state["shown"])
-        state["shown"] = done
+    def progress(done_runs, total_runs):
+        bar.update(done_runs - state["shown"])
+        state["shown"] = done_runs
 
-    with client, bar:
-        out, failures = sweep_mod.run(sw, path, client=client, history=_history(),
-                                      progress=progress)
+    try:
+        with bar:
+            out, failures = sweep_mod.run(sw, path, client=client, history=_history(),
+                                          progress=progress)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
     for point, task, err in failures:
         click.echo(f"dvf: task {task} at {point} failed: {err}", err=True)
     if failures:

@@ -309,15 +309,20 @@ def combine(sweep, folder, output, history):
 
 
 def run(sweep, output, *, client, history, progress=None, restart=False):
-    """Run the pending tasks on a dask ``client`` and combine; returns (path, failures)."""
+    """Run the pending tasks on a dask ``client`` and combine; returns (path, failures).
+
+    ``progress(finished_runs, total_runs)`` is called as tasks finish (failed ones
+    included, so the count reaches the total).
+    """
     from dask.distributed import as_completed
 
     folder = prepare(sweep, output, restart=restart)
     tasks = sweep.tasks()
     pending = [t for t in tasks if not part_ok(part_path(folder, t))]
-    done = len(tasks) - len(pending)
+    total = sum(t[2] for t in tasks)
+    done = total - sum(t[2] for t in pending)
     if progress is not None:
-        progress(done, len(tasks))
+        progress(done, total)
     futures = {client.submit(run_task, sweep.text, t, str(folder), retries=2, pure=False): t
                for t in pending}
     failures = []
@@ -331,9 +336,9 @@ def run(sweep, output, *, client, history, progress=None, restart=False):
             fail.write_text(json.dumps({"point": point, "task": task, "error": repr(err)}))
         else:
             fail.unlink(missing_ok=True)
-        done += 1
+        done += task[2]
         if progress is not None:
-            progress(done, len(tasks))
+            progress(done, total)
     if failures:
         return None, failures
     return combine(sweep, folder, output, history), []
