@@ -22,6 +22,27 @@ from numba import njit
 COUNT_NAMES = ("cluster_count", "plug_count", "max_plug_width", "extremal_plug_count")
 
 
+@njit(cache=True, inline="always")
+def add_cluster(width, v, has_l, left, has_r, right, n_plugs, max_w, n_ext, sum_ext):
+    """Add a cluster of ``width`` layers at velocity ``v`` to the plug counts.
+
+    ``left`` / ``right`` are the neighbouring cluster velocities, used only where
+    ``has_l`` / ``has_r`` (a smooth plate is no neighbour; a rough one is at rest).
+    Returns the updated ``(n_plugs, max_w, n_ext, sum_ext)``. Shared with the
+    exact solver's kernel.
+    """
+    if width >= 2:
+        n_plugs += 1
+        max_w = max(max_w, width)
+        if has_l or has_r:
+            is_max = (not has_l or v > left) and (not has_r or v > right)
+            is_min = (not has_l or v < left) and (not has_r or v < right)
+            if is_max or is_min:
+                n_ext += 1
+                sum_ext += width
+    return n_plugs, max_w, n_ext, sum_ext
+
+
 @njit(cache=True)
 def _row_stats(v, rough_a, rough_b, tol, out, k):
     n = v.shape[0]
@@ -45,16 +66,8 @@ def _row_stats(v, rough_a, rough_b, tol, out, k):
             vn = 0.0
             has_r = rough_b
         n_clusters += 1
-        width = b - a + 1
-        if width >= 2:
-            n_plugs += 1
-            max_w = max(max_w, width)
-            if has_l or has_r:
-                is_max = (not has_l or vc > left) and (not has_r or vc > vn)
-                is_min = (not has_l or vc < left) and (not has_r or vc < vn)
-                if is_max or is_min:
-                    n_ext += 1
-                    sum_ext += width
+        n_plugs, max_w, n_ext, sum_ext = add_cluster(b - a + 1, vc, has_l, left, has_r, vn,
+                                                     n_plugs, max_w, n_ext, sum_ext)
         has_l = True
         left = vc
         a = b + 1

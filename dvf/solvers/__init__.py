@@ -18,7 +18,8 @@ def _drop_stale_kernel_cache():
     """
     here = Path(__file__).parent
     try:
-        digest = hashlib.sha256(b"".join(p.read_bytes() for p in sorted(here.glob("_*.py"))))
+        sources = sorted(here.glob("_*.py")) + [here.parent / "observables.py"]  # inlined too
+        digest = hashlib.sha256(b"".join(p.read_bytes() for p in sources))
         cache = here / "__pycache__"
         stamp = cache / "dvf-kernels.sha256"
         if stamp.is_file() and stamp.read_text() == digest.hexdigest():

@@ -58,31 +58,31 @@ def hold_both(m, gz, cs):
     r_lo = 0.0
     for _ in range(80):
         r = 0.5 * (r_lo + r_hi)
-        lo = -np.inf
-        hi = np.inf
-        acc = 0.0
-        for k in range(n + 1):
-            if k > 0:
-                acc += m[k - 1] * gz
-            lo = max(lo, acc - r * cs[k])
-            hi = min(hi, acc + r * cs[k])
+        lo, hi = _holds_within(m, gz, cs, r)
         if lo <= hi:
             r_hi = r
         else:
             r_lo = r
         if r_hi - r_lo <= 1e-15 * r_hi:
             break
-    lo = -np.inf
-    hi = np.inf
-    acc = 0.0
-    for k in range(n + 1):
-        if k > 0:
-            acc += m[k - 1] * gz
-        lo = max(lo, acc - r_hi * cs[k])
-        hi = min(hi, acc + r_hi * cs[k])
+    lo, hi = _holds_within(m, gz, cs, r_hi)
     if lo > hi:
         return qmid
     return 0.5 * (lo + hi)
+
+
+@jit_inline
+def _holds_within(m, gz, cs, r):
+    """Interval of plate-A holds ``q_0`` keeping every ``|q_k| <= r * cs[k]`` (empty if lo > hi)."""
+    lo = -np.inf
+    hi = np.inf
+    acc = 0.0
+    for k in range(m.shape[0] + 1):
+        if k > 0:
+            acc += m[k - 1] * gz
+        lo = max(lo, acc - r * cs[k])
+        hi = min(hi, acc + r * cs[k])
+    return lo, hi
 
 
 @jit

@@ -11,10 +11,11 @@ the kernel allocates.
 
 import numpy as np
 
-from ._heap import heap_min
+from ..observables import add_cluster
 from ._event_forces import RULE_RATIO, check_cluster, force_line
 from ._event_kernel import (O_DIAG, O_EVENTS, O_FORCES, O_MAX_EVENTS, O_ROUGH_A, O_ROUGH_B,
                             O_VEL, init_state, process, vel)
+from ._heap import heap_min
 from ._layout import (C_AMBIG, C_BUDGET, C_CLUSTERS, C_DIAGN, C_EVENTS, C_KOUT, C_LOGN,
                       C_PHASE, C_RESULT, C_ROW, C_STATUS, F_M, I_CEND, I_CSTART, jit, unmanaged)
 
@@ -44,17 +45,9 @@ def record(r, k, t, n, m, gz, cd, cs, opt, F, I, ctr, vel_out, force_out, counts
         else:
             vn = 0.0
             has_r = rough_b
-        width = b - a + 1
         n_clusters += 1
-        if width >= 2:
-            n_plugs += 1
-            max_w = max(max_w, width)
-            if has_l or has_r:
-                is_max = (not has_l or vc > left) and (not has_r or vc > vn)
-                is_min = (not has_l or vc < left) and (not has_r or vc < vn)
-                if is_max or is_min:
-                    n_ext += 1
-                    sum_ext += width
+        n_plugs, max_w, n_ext, sum_ext = add_cluster(b - a + 1, vc, has_l, left, has_r, vn,
+                                                     n_plugs, max_w, n_ext, sum_ext)
         if opt[O_VEL] == 1:
             for i in range(a, b + 1):
                 vel_out[r, k, i] = vc
