@@ -1,0 +1,61 @@
+"""The event queue (radix heap) against a plain reference under random operations."""
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from numba import njit
+
+from dvf.solvers import _heap as H
+from dvf.solvers import _layout as L
+
+
+@njit
+def _apply(F, I, ctr, n, ops):
+    """ops rows: (kind, j, dt): 0 = set j to last + dt, 1 = remove j, 2 = pop min.
+    Returns the popped (time, interface) pairs."""
+    H.heap_clear(I, ctr, n)
+    out = np.full((ops.shape[0], 2), -1.0)
+    now = 0.0
+    for i in range(ops.shape[0]):
+        kind = int(ops[i, 0])
+        j = int(ops[i, 1])
+        if kind == 0:
+            H.heap_set(F, I, ctr, j, now + ops[i, 2])
+        elif kind == 1:
+            H.heap_remove(F, I, ctr, j)
+        else:
+            t, k = H.heap_min(F, I, ctr)
+            if k >= 0:
+                now = t
+                H.heap_remove(F, I, ctr, k)
+                out[i, 0] = t
+                out[i, 1] = k
+    return out
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(1, 30).flatmap(lambda n: st.tuples(st.just(n), st.lists(
+    st.tuples(st.sampled_from([0, 0, 1, 2, 2]), st.integers(0, n),
+              st.sampled_from([0.0, 1e-300, 1e-9, 0.5, 1.0, 3.0, 1e6])),
+    min_size=1, max_size=200))))
+def test_radix_heap_pops_like_a_sorted_reference(case):
+    n, ops = case
+    arr = np.array(ops, dtype=float)
+    F = np.zeros((L.N_F, n + 1))
+    I = np.full((L.N_I, n + 1), -1, np.int32)
+    ctr = np.zeros(L.N_CTR, np.int64)
+    got = _apply(F, I, ctr, n, arr)
+    pending = {}
+    now = 0.0
+    for i, (kind, j, dt) in enumerate(ops):
+        if kind == 0:
+            pending[j] = now + dt
+        elif kind == 1:
+            pending.pop(j, None)
+        elif pending:
+            k = min(pending, key=lambda x: (pending[x], x))  # ties: smaller interface
+            now = pending.pop(k)
+            assert (got[i, 0], got[i, 1]) == (now, k), (i, got[i], now, k)
+        else:
+            assert got[i, 1] == -1
+    assert ctr[L.C_HSIZE] == len(pending)
