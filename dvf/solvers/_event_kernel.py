@@ -21,10 +21,10 @@ exerts on its A side, so layer ``i`` obeys ``m dv/dt = f + q_{i+1} - q_i``.
 import numpy as np
 
 from ._event_forces import check_cluster, stuck
-from ._heap import heap_clear, heap_remove, heap_set
-from ._layout import (C_AMBIG, C_CLUSTERS, C_EVENTS, C_LOGN, C_PLUGS, C_STUCK_A, C_STUCK_B,
-                      F_A, F_M, F_T0, F_TSPLIT, F_V, I_CEND, I_CSTART, I_JOINS, I_S, I_STACK,
-                      jit, jit_inline, unmanaged)
+from ._heap import heap_clear, heap_remove, heap_set, key_bits
+from ._layout import (C_AMBIG, C_CLUSTERS, C_EVENTS, C_LAST, C_LOGN, C_PLUGS, C_STUCK_A,
+                      C_STUCK_B, F_A, F_HKEY, F_M, F_T0, F_TSPLIT, F_V, I_CEND, I_CSTART,
+                      I_JOINS, I_S, I_STACK, jit, jit_inline, unmanaged)
 
 MERGE, CROSS, SPLIT, STICK, RELEASE = 0, 1, 2, 3, 4
 EVENT_KINDS = ("merge", "cross", "split", "stick", "release")
@@ -158,6 +158,17 @@ def _event_time(j, t, n, F, I):
 
 
 @jit_inline
+def _plate_active(j, n, opt, ctr):
+    """Whether boundary ``j`` can have a meeting: always inside, at a plate only if it is
+    rough and not holding the cluster already."""
+    if j == 0:
+        return opt[O_ROUGH_A] == 1 and ctr[C_STUCK_A] == 0
+    if j == n:
+        return opt[O_ROUGH_B] == 1 and ctr[C_STUCK_B] == 0
+    return True
+
+
+@jit_inline
 def refresh(a0, b0, t, n, gz, cd, opt, F, I, ctr):
     """New accelerations in ``[a0..b0]`` and new event times on its boundaries."""
     a = a0
@@ -167,13 +178,7 @@ def refresh(a0, b0, t, n, gz, cd, opt, F, I, ctr):
         a = b + 1
     j = a0
     while True:
-        if j == 0:
-            active = opt[O_ROUGH_A] == 1 and ctr[C_STUCK_A] == 0
-        elif j == n:
-            active = opt[O_ROUGH_B] == 1 and ctr[C_STUCK_B] == 0
-        else:
-            active = True
-        te = _event_time(j, t, n, F, I) if active else np.inf
+        te = _event_time(j, t, n, F, I) if _plate_active(j, n, opt, ctr) else np.inf
         if te < np.inf:
             heap_set(F, I, ctr, j, te)
         else:
@@ -236,7 +241,28 @@ def init_state(v0, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i):
             b = I[I_CEND, a]
             consolidate(a, 0.0, 0, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i)
             a = b + 1
-    refresh(0, n - 1, 0.0, n, gz, cd, opt, F, I, ctr)
+    # accelerations and first meeting times; the queue is then built relative to the
+    # earliest of them (a radix heap filled relative to 0 would redistribute them all
+    # at the first pop)
+    a = 0
+    while a < n:
+        b = I[I_CEND, a]
+        F[F_A, a] = _accel(a, b, n, gz, cd, F, I, ctr)
+        a = b + 1
+    t_first = np.inf
+    j = 0
+    while j <= n:
+        te = _event_time(j, 0.0, n, F, I) if _plate_active(j, n, opt, ctr) else np.inf
+        F[F_HKEY, j] = te
+        t_first = min(t_first, te)
+        j = n + 1 if j == n else I[I_CEND, j] + 1
+    if t_first < np.inf:
+        ctr[C_LAST] = key_bits(t_first)
+    j = 0
+    while j <= n:
+        if F[F_HKEY, j] < np.inf:
+            heap_set(F, I, ctr, j, F[F_HKEY, j])
+        j = n + 1 if j == n else I[I_CEND, j] + 1
 
 
 @jit_inline
