@@ -18,7 +18,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import xarray as xr
 
 from . import __version__, store
 from .errors import InputError
@@ -49,34 +48,6 @@ def prepare(output):
     if not parent.is_dir():
         raise InputError("-o", f"folder {parent} does not exist")
     return folder
-
-
-def ensemble_dataset(scene, result, seed, history):
-    """A dataset of a batch run: per-member scalars and count observables on the times."""
-    members = result.cluster_count.shape[0]
-    coords = {
-        "member": ("member", np.arange(members, dtype=np.int32),
-                   {"standard_name": "realization", "long_name": "ensemble member", "units": "1"}),
-        "time": ("time", result.times, {"standard_name": "time", "long_name": "time", "units": "s"}),
-    }
-    data = {}
-    for name, (long_name, units) in store.COUNT_ATTRS.items():
-        data[name] = (("member", "time"), getattr(result, name),
-                      {"long_name": long_name, "units": units})
-    data["convergence_time"] = ("member", result.convergence_time,
-                                {"long_name": "first time the stack is one cluster (NaN: not "
-                                 "reached by t_end)", "units": "s"})
-    data["event_count"] = ("member", result.event_count, {"long_name": "events", "units": "1"})
-    data["ambiguous_onsets"] = ("member", result.ambiguous_onsets,
-                                {"long_name": "onset resolutions with more than one overloaded "
-                                 "interface", "units": "1"})
-    data["wall_time"] = ("member", result.wall_time,
-                         {"long_name": "wall-clock time of the member's run", "units": "s"})
-    attrs = {"title": "dvf demo ensemble", "Conventions": store.CONVENTIONS,
-             "source": store.SOURCE, "history": history, "dvf_version": __version__,
-             "solver": scene.solver, "seed": int(seed), "scene": scene.to_json(),
-             "scene_sha256": scene.digest()}
-    return xr.Dataset(data, coords=coords, attrs=attrs)
 
 
 def _figure(ds, path):
@@ -129,7 +100,10 @@ def run(folder, members=200, layers=1000, history=None, echo=print):
     wall = time.perf_counter() - t0
     n_events = int(res.event_count.sum())
     echo(f"ensemble: {members} members x {layers} layers, {n_events} events in {wall:.2f} s")
-    ds = ensemble_dataset(scene, res, seed, history)
+    ds = store.ensemble_dataset(res, np.arange(members), attrs={
+        "title": "dvf demo ensemble", "Conventions": store.CONVENTIONS, "source": store.SOURCE,
+        "history": history, "dvf_version": __version__, "solver": scene.solver,
+        "seed": int(seed), "scene": scene.to_json(), "scene_sha256": scene.digest()})
     store.write_netcdf(ds, folder / "ensemble.nc")
     _figure(ds, folder / "coarsening.png")
 

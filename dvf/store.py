@@ -32,8 +32,37 @@ COUNT_ATTRS = {
 }
 
 
+#: per-run scalars of an ensemble: name -> (long_name, units)
+SCALAR_ATTRS = {
+    "convergence_time": ("first time the stack is one cluster (NaN: not by t_end)", "s"),
+    "event_count": ("events in the run", "1"),
+    "ambiguous_onsets": ("onset resolutions with more than one overloaded interface", "1"),
+    "wall_time": ("wall-clock time of the member's run", "s"),
+}
+
+
 def _var(dims, data, long_name, units, **attrs):
     return xr.Variable(dims, data, {"long_name": long_name, "units": units, **attrs})
+
+
+def ensemble_dataset(result, members, observables=None, attrs=None):
+    """Count observables ``(member, time)`` and per-run scalars ``(member)`` of a batch result.
+
+    ``members`` are the member indices of the result's rows; ``observables``
+    a subset of :data:`COUNT_ATTRS` (default all).
+    """
+    names = list(COUNT_ATTRS) if observables is None else list(observables)
+    data = {name: _var(("member", "time"), getattr(result, name), *COUNT_ATTRS[name])
+            for name in names}
+    for name, (long_name, units) in SCALAR_ATTRS.items():
+        data[name] = _var("member", getattr(result, name), long_name, units)
+    coords = {
+        "member": _var("member", np.asarray(members, dtype=np.int32), "ensemble member", "1",
+                       standard_name="realization"),
+        "time": _var("time", result.times, "time since the start of the run", "s",
+                     standard_name="time", axis="T"),
+    }
+    return xr.Dataset(data, coords=coords, attrs=attrs or {})
 
 
 def run_dataset(scene, result, row=0, member=0, seed=None, history=""):

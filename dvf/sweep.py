@@ -36,12 +36,7 @@ SWEEP_KEYS = ("sweep", "base", "grid", "output")
 SWEEP_TABLE_KEYS = ("name", "members", "seed", "members_per_task")
 OUTPUT_KEYS = ("observables",)
 OBSERVABLES = tuple(store.COUNT_ATTRS)
-SCALARS = {
-    "convergence_time": ("first time the stack is one cluster (NaN: not by t_end)", "s"),
-    "event_count": ("events in the run", "1"),
-    "ambiguous_onsets": ("onset resolutions with more than one overloaded interface", "1"),
-    "wall_time": ("wall-clock time of the member's run", "s"),
-}
+
 
 
 def _set_dotted(table, key, value):
@@ -213,16 +208,8 @@ def run_task(text, task, folder):
              for k in range(first, first + count)]
     v0 = profiles.generate(scene.profile, scene.layers, scene.width, seeds)
     res = solve(scene, v0, velocity=False, events=False)
-    data = {}
-    for name in sw.observables:
-        long_name, units = store.COUNT_ATTRS[name]
-        data[name] = (("member", "time"), getattr(res, name), {"long_name": long_name,
-                                                              "units": units})
-    for name, (long_name, units) in SCALARS.items():
-        data[name] = ("member", getattr(res, name), {"long_name": long_name, "units": units})
-    ds = xr.Dataset(data, coords={"member": np.arange(first, first + count, dtype=np.int32),
-                                  "time": sw.times},
-                    attrs={"dvf_part": "complete", "point": p})
+    ds = store.ensemble_dataset(res, np.arange(first, first + count), sw.observables,
+                                attrs={"dvf_part": "complete", "point": p})
     return str(store.write_netcdf(ds, part_path(folder, task)))
 
 
@@ -270,42 +257,27 @@ def status(output):
 
 def combine(sweep, folder, output, history):
     """Combine the parts into one dataset with dimensions (grid keys..., member, time)."""
-    shape = sweep.shape + (sweep.members,)
-    nt = sweep.times.size
-    arrays = {name: np.full(shape + (nt,), np.nan if name == "extremal_plug_width" else -1,
-                            np.float64 if name == "extremal_plug_width" else np.int64)
-              for name in sweep.observables}
-    scal = {name: np.full(shape, np.nan if name in ("convergence_time", "wall_time") else -1,
-                          np.float64 if name in ("convergence_time", "wall_time") else np.int64)
-            for name in SCALARS}
+    parts = [[] for _ in sweep.scenes]
     for task in sweep.tasks():
-        p, first, count = task
-        idx = np.unravel_index(p, sweep.shape) if sweep.keys else ()
         with store.NETCDF_LOCK, xr.open_dataset(part_path(folder, task)) as ds:
-            for name in sweep.observables:
-                arrays[name][idx + (slice(first, first + count),)] = ds[name].values
-            for name in SCALARS:
-                scal[name][idx + (slice(first, first + count),)] = ds[name].values
-    dims = tuple(sweep.keys)
-    coords = {key: (key, np.array(vals), {"long_name": f"swept scene key {key}"})
-              for key, vals in zip(sweep.keys, sweep.values)}
-    coords["member"] = ("member", np.arange(sweep.members, dtype=np.int32),
-                        {"standard_name": "realization", "long_name": "ensemble member",
-                         "units": "1"})
-    coords["time"] = ("time", sweep.times, {"standard_name": "time", "long_name": "time",
-                                            "units": "s"})
-    data = {}
-    for name in sweep.observables:
-        long_name, units = store.COUNT_ATTRS[name]
-        data[name] = (dims + ("member", "time"), arrays[name],
-                      {"long_name": long_name, "units": units})
-    for name, (long_name, units) in SCALARS.items():
-        data[name] = (dims + ("member",), scal[name], {"long_name": long_name, "units": units})
-    attrs = {"title": f"dvf sweep {sweep.name}", "Conventions": store.CONVENTIONS,
-             "source": store.SOURCE, "history": history, "dvf_version": __version__,
-             "sweep": sweep.text, "sweep_sha256": sweep.digest, "seed": sweep.seed,
-             "members": sweep.members}
-    return store.write_netcdf(xr.Dataset(data, coords=coords, attrs=attrs), output)
+            parts[task[0]].append(ds.load())
+    points = np.empty(len(parts), dtype=object)
+    for p, point in enumerate(sweep.points()):
+        ds = xr.concat(parts[p], dim="member")
+        for key, value in reversed(list(zip(sweep.keys, point))):
+            ds = ds.expand_dims({key: [value]})  # the first grid key ends outermost
+        points[p] = ds
+    combined = (xr.combine_nested(points.reshape(sweep.shape).tolist(), concat_dim=sweep.keys)
+                if sweep.keys else points[0])
+    for key in sweep.keys:
+        combined[key].attrs["long_name"] = f"swept scene key {key}"
+    for var in combined.variables.values():
+        var.encoding = {}  # the parts' chunking does not fit the whole
+    combined.attrs = {"title": f"dvf sweep {sweep.name}", "Conventions": store.CONVENTIONS,
+                      "source": store.SOURCE, "history": history, "dvf_version": __version__,
+                      "sweep": sweep.text, "sweep_sha256": sweep.digest, "seed": sweep.seed,
+                      "members": sweep.members}
+    return store.write_netcdf(combined, output)
 
 
 def run(sweep, output, *, client, history, progress=None, restart=False):
