@@ -130,21 +130,34 @@ def consolidate(a0, t, njoin, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_
 
 
 @jit_inline
-def _event_time(j, t, n, F, I):
-    """Absolute time of the next meeting at boundary interface ``j`` (inf if none)."""
+def _gap(j, t, n, F, I):
+    """Closing state of boundary ``j`` at time ``t``: ``(x, y, speed)``.
+
+    ``x`` and ``y`` are the velocity and acceleration gaps in the sliding direction
+    ``S[j]`` (they meet when ``x`` reaches 0 with ``y < 0``); ``speed`` is
+    ``|v_left| + |v_right|``, a plate counting as at rest.
+    """
     if j == 0:
-        dv = vel(F, 0, t)
+        vl = 0.0
+        vr = vel(F, 0, t)
         da = F[F_A, 0]
     elif j == n:
         L = I[I_CSTART, n - 1]
-        dv = -vel(F, L, t)
+        vl = vel(F, L, t)
+        vr = 0.0
         da = -F[F_A, L]
     else:
         L = I[I_CSTART, j - 1]
-        dv = vel(F, j, t) - vel(F, L, t)
+        vl = vel(F, L, t)
+        vr = vel(F, j, t)
         da = F[F_A, j] - F[F_A, L]
-    x = I[I_S, j] * dv
-    y = I[I_S, j] * da
+    return I[I_S, j] * (vr - vl), I[I_S, j] * da, abs(vl) + abs(vr)
+
+
+@jit_inline
+def _event_time(j, t, n, F, I):
+    """Absolute time of the next meeting at boundary interface ``j`` (inf if none)."""
+    x, y, _ = _gap(j, t, n, F, I)
     if y < 0.0:
         if x <= 0.0 and F[F_TSPLIT, j] == t:
             return np.inf  # parts that rounding makes approach right after a split
@@ -155,6 +168,16 @@ def _event_time(j, t, n, F, I):
         # merge and split the same pair forever
         return t if F[F_TSPLIT, j] != t else np.inf
     return np.inf
+
+
+@jit_inline
+def _set_accels(a0, b0, n, gz, cd, F, I, ctr):
+    """Accelerations of the clusters starting in ``[a0..b0]``."""
+    a = a0
+    while a <= b0:
+        b = I[I_CEND, a]
+        F[F_A, a] = _accel(a, b, n, gz, cd, F, I, ctr)
+        a = b + 1
 
 
 @jit_inline
@@ -171,11 +194,7 @@ def _plate_active(j, n, opt, ctr):
 @jit_inline
 def refresh(a0, b0, t, n, gz, cd, opt, F, I, ctr):
     """New accelerations in ``[a0..b0]`` and new event times on its boundaries."""
-    a = a0
-    while a <= b0:
-        b = I[I_CEND, a]
-        F[F_A, a] = _accel(a, b, n, gz, cd, F, I, ctr)
-        a = b + 1
+    _set_accels(a0, b0, n, gz, cd, F, I, ctr)
     j = a0
     while True:
         te = _event_time(j, t, n, F, I) if _plate_active(j, n, opt, ctr) else np.inf
@@ -244,11 +263,7 @@ def init_state(v0, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i):
     # accelerations and first meeting times; the queue is then built relative to the
     # earliest of them (a radix heap filled relative to 0 would redistribute them all
     # at the first pop)
-    a = 0
-    while a < n:
-        b = I[I_CEND, a]
-        F[F_A, a] = _accel(a, b, n, gz, cd, F, I, ctr)
-        a = b + 1
+    _set_accels(0, n - 1, n, gz, cd, F, I, ctr)
     t_first = np.inf
     j = 0
     while j <= n:
@@ -322,30 +337,10 @@ def _meets_now(j, t, n, opt, F, I, ctr):
     """Whether boundary ``j`` closes at time ``t``: the two sides have the same velocity
     (to 1e-12 relative) and are not moving apart. Accelerations must be current.
     """
-    if j == 0:
-        if opt[O_ROUGH_A] == 0 or ctr[C_STUCK_A] == 1:
-            return False
-        vl = 0.0
-        vr = vel(F, 0, t)
-        dv = vr
-        da = F[F_A, 0]
-    elif j == n:
-        if opt[O_ROUGH_B] == 0 or ctr[C_STUCK_B] == 1:
-            return False
-        L = I[I_CSTART, n - 1]
-        vl = vel(F, L, t)
-        vr = 0.0
-        dv = -vl
-        da = -F[F_A, L]
-    else:
-        L = I[I_CSTART, j - 1]
-        vl = vel(F, L, t)
-        vr = vel(F, j, t)
-        dv = vr - vl
-        da = F[F_A, j] - F[F_A, L]
-    x = I[I_S, j] * dv
-    y = I[I_S, j] * da
-    return x <= MEET_TOL * (abs(vl) + abs(vr)) and y <= 0.0 and F[F_TSPLIT, j] != t
+    if not _plate_active(j, n, opt, ctr):
+        return False
+    x, y, speed = _gap(j, t, n, F, I)
+    return x <= MEET_TOL * speed and y <= 0.0 and F[F_TSPLIT, j] != t
 
 
 @jit_inline
