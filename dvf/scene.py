@@ -16,7 +16,7 @@ import hashlib
 import json
 import math
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -126,7 +126,6 @@ class Scene:
     mu_s: np.ndarray
     mu_d: np.ndarray
     gz: float  # g*cos(tilt): body force per unit mass along the flow
-    extra: dict = field(default_factory=dict)
 
     @classmethod
     def from_dict(cls, d):
