@@ -167,7 +167,6 @@ def test_python_api_raises_input_error_naming_key():
                                                                    "values": [1.0, math.nan, 2.0]},
                              "run": {"t_end": 1.0}})
     assert err.value.key == "profile.values[1]"
-    assert np.isnan(float("nan"))
 
 
 def test_demo_job_writes_dataset_figure_and_report(tmp_path):
