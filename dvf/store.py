@@ -31,6 +31,7 @@ COUNT_ATTRS = {
     "extremal_plug_width": ("mean width of extremal plugs, in layers (NaN if none)", "1"),
 }
 
+VELOCITY_ATTRS = ("velocity of the layer along the flow", "m s-1")
 
 #: per-run scalars of an ensemble: name -> (long_name, units)
 SCALAR_ATTRS = {
@@ -49,7 +50,8 @@ def ensemble_dataset(result, members, observables=None, attrs=None):
     """Count observables ``(member, time)`` and per-run scalars ``(member)`` of a batch result.
 
     ``members`` are the member indices of the result's rows; ``observables``
-    a subset of :data:`COUNT_ATTRS` (default all).
+    a subset of :data:`COUNT_ATTRS` (default all). If the result kept
+    velocities, they are added as ``velocity`` ``(member, time, layer)``.
     """
     names = list(COUNT_ATTRS) if observables is None else list(observables)
     data = {name: _var(("member", "time"), getattr(result, name), *COUNT_ATTRS[name])
@@ -62,7 +64,16 @@ def ensemble_dataset(result, members, observables=None, attrs=None):
         "time": _var("time", result.times, "time since the start of the run", "s",
                      standard_name="time", axis="T"),
     }
+    if result.velocity is not None:
+        n = result.velocity.shape[2]
+        coords["layer"] = _layer_coord(n)
+        data["velocity"] = _var(("member", "time", "layer"), result.velocity, *VELOCITY_ATTRS)
     return xr.Dataset(data, coords=coords, attrs=attrs or {})
+
+
+def _layer_coord(n):
+    return _var("layer", np.arange(1, n + 1, dtype=np.int32),
+                "layer index from plate A (1) to plate B (N)", "1")
 
 
 def run_dataset(scene, result, row=0, member=0, seed=None, history=""):
@@ -87,8 +98,7 @@ def run_dataset(scene, result, row=0, member=0, seed=None, history=""):
     coords = {
         "time": _var("time", times, "time since the start of the run", "s",
                      standard_name="time", axis="T"),
-        "layer": _var("layer", np.arange(1, n + 1, dtype=np.int32),
-                      "layer index from plate A (1) to plate B (N)", "1"),
+        "layer": _layer_coord(n),
         "interface": _var("interface", np.arange(0, n + 1, dtype=np.int32),
                           "interface index (0: plate A / layer 1, N: layer N / plate B)", "1"),
     }
@@ -103,8 +113,7 @@ def run_dataset(scene, result, row=0, member=0, seed=None, history=""):
                                  "velocity of the layer at time 0 along the flow", "m s-1"),
     }
     if result.velocity is not None:
-        data["velocity"] = _var(("time", "layer"), result.velocity[row],
-                                "velocity of the layer along the flow", "m s-1")
+        data["velocity"] = _var(("time", "layer"), result.velocity[row], *VELOCITY_ATTRS)
     if result.interface_force is not None:
         data["interface_force"] = _var(
             ("time", "interface"), result.interface_force[row],

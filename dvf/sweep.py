@@ -4,8 +4,10 @@ A sweep file (TOML) has ``[sweep]`` (``name``, ``members`` per grid point,
 master ``seed``, optional ``members_per_task``), ``[base]`` (a scene table),
 ``[grid]`` (scene keys, dotted for nested ones such as ``"profile.kind"``,
 each a non-empty list; the sweep is their Cartesian product) and optionally
-``[output]`` (``observables``: which count observables to keep, default all).
-The output times come from ``base.run`` and are the same at every grid point.
+``[output]`` (``observables``: which count observables to keep, default all;
+``velocity = true`` to keep every member's velocity profile at every output
+time as well). The output times come from ``base.run`` and are the same at
+every grid point.
 
 Member ``k`` of grid point ``p`` (flat index, C order over the grid keys as
 written) draws its profile from ``SeedSequence(seed, spawn_key=(p, k))``, so a
@@ -14,9 +16,11 @@ not on workers, chunking or interruptions.
 
 Each task writes its own part (``OUT.parts/p<p>_m<first>.nc``, atomically);
 a rerun skips the parts that exist and open, so a killed sweep loses nothing
-finished. The parts are then combined into ``OUT``.
+finished. The parts are then combined into ``OUT``, streaming one part at a
+time, so the memory needed does not grow with the size of the sweep.
 """
 
+import functools
 import hashlib
 import itertools
 import json
@@ -34,7 +38,7 @@ from .solvers import solve
 
 SWEEP_KEYS = ("sweep", "base", "grid", "output")
 SWEEP_TABLE_KEYS = ("name", "members", "seed", "members_per_task")
-OUTPUT_KEYS = ("observables",)
+OUTPUT_KEYS = ("observables", "velocity")
 OBSERVABLES = tuple(store.COUNT_ATTRS)
 
 
@@ -96,6 +100,9 @@ class Sweep:
             if name not in OBSERVABLES:
                 raise InputError("output.observables", f"unknown observable {name!r}; "
                                  f"one of {', '.join(OBSERVABLES)}")
+        self.velocity = out.get("velocity", False)
+        if not isinstance(self.velocity, bool):
+            raise InputError("output.velocity", f"must be true or false, got {self.velocity!r}")
         self.base = spec["base"]
         # every point is validated up front; a worker running one task builds one scene
         self.scenes = [self._scene(point) for point in self.points()] if validate else None
@@ -147,10 +154,15 @@ class Sweep:
                 raise InputError(f"base.profile.{name}", "not used by any grid point")
 
     def chunk(self):
+        """Members per task: about 2 million layer-runs (a few tenths of a second of
+        solver time for white noise), and at most 64 MB of velocity history."""
         if self.members_per_task:
             return self.members_per_task
         layers = max(sc.layers for sc in self.scenes)
-        return int(min(self.members, max(1, 2_000_000 // max(layers, 1))))
+        size = 2_000_000 // max(layers, 1)
+        if self.velocity:
+            size = min(size, 64 * 2**20 // (8 * layers * len(self.times)))
+        return int(min(self.members, max(1, size)))
 
     def tasks(self):
         """``(point_index, first_member, count)`` for every task."""
@@ -199,15 +211,21 @@ def part_ok(path):
         return False
 
 
+@functools.lru_cache(maxsize=4)
+def _worker_sweep(text):
+    """The sweep of ``text``, parsed once per worker process (tasks carry only the text)."""
+    return Sweep(read_toml_text(text), text, validate=False)
+
+
 def run_task(text, task, folder):
     """Run one task of the sweep ``text`` and write its part; returns the part's path."""
-    sw = Sweep(read_toml_text(text), text, validate=False)
+    sw = _worker_sweep(text)
     p, first, count = task
     scene = sw.scene(p)
     seeds = [np.random.SeedSequence(sw.seed, spawn_key=(p, k))
              for k in range(first, first + count)]
     v0 = profiles.generate(scene.profile, scene.layers, scene.width, seeds)
-    res = solve(scene, v0, velocity=False, events=False)
+    res = solve(scene, v0, velocity=sw.velocity, events=False)
     ds = store.ensemble_dataset(res, np.arange(first, first + count), sw.observables,
                                 attrs={"dvf_part": "complete", "point": p})
     return str(store.write_netcdf(ds, part_path(folder, task)))
@@ -256,28 +274,48 @@ def status(output):
 
 
 def combine(sweep, folder, output, history):
-    """Combine the parts into one dataset with dimensions (grid keys..., member, time)."""
-    parts = [[] for _ in sweep.scenes]
-    for task in sweep.tasks():
-        with store.NETCDF_LOCK, xr.open_dataset(part_path(folder, task)) as ds:
-            parts[task[0]].append(ds.load())
-    points = np.empty(len(parts), dtype=object)
-    for p, point in enumerate(sweep.points()):
-        ds = xr.concat(parts[p], dim="member")
-        for key, value in reversed(list(zip(sweep.keys, point))):
-            ds = ds.expand_dims({key: [value]})  # the first grid key ends outermost
-        points[p] = ds
-    combined = (xr.combine_nested(points.reshape(sweep.shape).tolist(), concat_dim=sweep.keys)
-                if sweep.keys else points[0])
-    for key in sweep.keys:
-        combined[key].attrs["long_name"] = f"swept scene key {key}"
-    for var in combined.variables.values():
-        var.encoding = {}  # the parts' chunking does not fit the whole
-    combined.attrs = {"title": f"dvf sweep {sweep.name}", "Conventions": store.CONVENTIONS,
-                      "source": store.SOURCE, "history": history, "dvf_version": __version__,
-                      "sweep": sweep.text, "sweep_sha256": sweep.digest, "seed": sweep.seed,
-                      "members": sweep.members}
-    return store.write_netcdf(combined, output)
+    """Combine the parts into one dataset with dimensions (grid keys..., member, time).
+
+    The parts are opened lazily (dask) and copied into ``output`` one block at
+    a time in this process, so memory does not grow with the number of parts.
+    Where the layer count is swept, ``velocity`` is padded with NaN beyond a
+    point's last layer.
+    """
+    import dask
+
+    opened = []
+    points = np.empty(len(sweep.scenes), dtype=object)
+    by_point = [[] for _ in sweep.scenes]
+    try:
+        for task in sweep.tasks():
+            with store.NETCDF_LOCK:
+                ds = xr.open_dataset(part_path(folder, task), chunks={})
+            opened.append(ds)
+            by_point[task[0]].append(ds)
+        for p, point in enumerate(sweep.points()):
+            ds = xr.concat(by_point[p], dim="member", data_vars="all", coords="minimal",
+                           join="outer", combine_attrs="override")
+            for key, value in reversed(list(zip(sweep.keys, point))):
+                ds = ds.expand_dims({key: [value]})  # the first grid key ends outermost
+            points[p] = ds
+        combined = (xr.combine_nested(points.reshape(sweep.shape).tolist(),
+                                      concat_dim=sweep.keys, join="outer",
+                                      combine_attrs="override")
+                    if sweep.keys else points[0])
+        for key in sweep.keys:
+            combined[key].attrs["long_name"] = f"swept scene key {key}"
+        for var in combined.variables.values():
+            var.encoding = {}  # the parts' chunking does not fit the whole
+        combined.attrs = {"title": f"dvf sweep {sweep.name}", "Conventions": store.CONVENTIONS,
+                          "source": store.SOURCE, "history": history,
+                          "dvf_version": __version__, "sweep": sweep.text,
+                          "sweep_sha256": sweep.digest, "seed": sweep.seed,
+                          "members": sweep.members}
+        with dask.config.set(scheduler="synchronous"):
+            return store.write_netcdf(combined, output)
+    finally:
+        for ds in opened:
+            ds.close()
 
 
 def run(sweep, output, *, client, history, progress=None, restart=False):

@@ -1,13 +1,24 @@
 """Overhead of the sweep layer: N runs through `dvf sweep` against one direct solver call.
 
-    python scripts/bench_sweep.py [--runs 10000] [--layers 1000]
+    python scripts/bench_sweep.py [--runs 10000] [--layers 1000] [--no-memory]
 
-Both sides run the same members (same seeds) on one core: the sweep on a local
-dask cluster of one worker process with one thread, the direct call in this
-process. Prints both times and their ratio, and the sweep's peak memory.
+All in one script run, the same members (same seeds) of a white-noise channel:
+
+1. the direct solver call in this process (profiles included; kernel loaded
+   beforehand), one core;
+2. the sweep layer (`dvf.sweep.run`, what `dvf sweep` calls: planning,
+   tasks on a dask worker process, a netCDF part per task, combining into one
+   file) on a running local cluster of one worker process with one thread
+   whose kernel is loaded: the ratio to (1) is the overhead of the sweep layer;
+   the same on two workers for the speed-up;
+3. the `dvf sweep` command end to end in a fresh process (Python start-up,
+   imports, cluster start-up and kernel loading in the worker included);
+4. peak resident memory of the process running the sweep and of its worker,
+   each in a fresh process, for the same runs cut into more and more tasks.
 """
 
 import argparse
+import json
 import resource
 import subprocess
 import sys
@@ -26,6 +37,7 @@ TEMPLATE = """\
 name = "bench"
 members = {runs}
 seed = 1
+{chunk}
 [base]
 layers = {layers}
 width = 0.001
@@ -44,36 +56,111 @@ observables = ["cluster_count"]
 """
 
 
+def _warm():
+    """Start-up of a worker: import the sweep layer and load the kernel (what the
+    first task would otherwise pay once per worker; measured in (3))."""
+    from dvf import bench
+    from dvf import sweep  # noqa: F401  (xarray, netCDF4)
+
+    scene = bench.white_channel(10)
+    event.solve(scene, scene.initial_velocities(1), velocity=False, events=False)
+    return True
+
+
+def _cluster(workers):
+    from dask.distributed import Client, LocalCluster
+
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                           dashboard_address=":0")
+    client = Client(cluster)
+    client.run(_warm)
+    return cluster, client
+
+
+def _sweep_file(folder, runs, layers, per_task=None, name="bench.toml"):
+    path = Path(folder) / name
+    chunk = f"members_per_task = {per_task}" if per_task else ""
+    path.write_text(TEMPLATE.format(runs=runs, layers=layers, chunk=chunk))
+    return path
+
+
+def _timed_sweep(path, out, workers):
+    sw = sweep_mod.load_sweep(path)
+    cluster, client = _cluster(workers)
+    try:
+        t0 = time.perf_counter()
+        _, failures = sweep_mod.run(sw, out, client=client, history="bench_sweep")
+        seconds = time.perf_counter() - t0
+        assert not failures, failures
+    finally:
+        client.close()
+        cluster.close()
+    return seconds, len(sw.tasks())
+
+
+def memory_probe(path, out):
+    """Run one sweep here; print peak RSS (MiB) of this process and of its worker as JSON."""
+    sw = sweep_mod.load_sweep(path)
+    cluster, client = _cluster(1)
+    try:
+        sweep_mod.run(sw, out, client=client, history="bench_sweep")
+        worker = max(client.run(lambda: resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+                     .values())
+    finally:
+        client.close()
+        cluster.close()
+    own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    print(json.dumps({"tasks": len(sw.tasks()), "client": own / 1024, "worker": worker / 1024}))
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=10_000)
     ap.add_argument("--layers", type=int, default=1000)
+    ap.add_argument("--no-memory", action="store_true", help="skip the memory figures")
+    ap.add_argument("--memory-probe", nargs=2, help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.memory_probe:
+        memory_probe(*args.memory_probe)
+        return
     with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "bench.toml"
-        path.write_text(TEMPLATE.format(runs=args.runs, layers=args.layers))
-        sw = sweep_mod.load_sweep(path)
-        scene = sw.scenes[0]
+        path = _sweep_file(tmp, args.runs, args.layers)
+        scene = sweep_mod.load_sweep(path).scenes[0]
         seeds = [np.random.SeedSequence(1, spawn_key=(0, k)) for k in range(args.runs)]
-        event.solve(scene, profiles.generate(scene.profile, scene.layers, scene.width,
-                                             seeds[:2]), velocity=False, events=False)
+        _warm()
         t0 = time.perf_counter()
         v0 = profiles.generate(scene.profile, scene.layers, scene.width, seeds)
         res = event.solve(scene, v0, velocity=False, events=False)
         direct = time.perf_counter() - t0
-        out = Path(tmp) / "bench.nc"
+        del v0
+        layer1, tasks = _timed_sweep(path, Path(tmp) / "one.nc", 1)
+        layer2, _ = _timed_sweep(path, Path(tmp) / "two.nc", 2)
         t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "dvf.cli", "sweep", str(path), "-o", str(out),
-                        "--workers", "1", "--threads-per-worker", "1"], check=True,
-                       stderr=subprocess.DEVNULL)
-        swept = time.perf_counter() - t0
-        peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-    print(f"{args.runs} runs of {args.layers} layers ({int(res.event_count.sum())} events), "
-          f"{len(sw.tasks())} tasks")
-    print(f"direct solver call (profiles included): {direct:.2f} s")
-    print(f"dvf sweep, 1 worker x 1 thread, start-up and combining included: {swept:.2f} s")
-    print(f"ratio sweep / direct: {swept / direct:.2f}")
-    print(f"peak resident memory of a sweep process: {peak:.0f} MiB")
+        subprocess.run([sys.executable, "-m", "dvf.cli", "sweep", str(path), "-o",
+                        str(Path(tmp) / "cli.nc"), "--workers", "1", "--threads-per-worker",
+                        "1"], check=True, stderr=subprocess.DEVNULL, stdout=subprocess.DEVNULL)
+        cli = time.perf_counter() - t0
+        print(f"{args.runs} runs of {args.layers} layers "
+              f"({int(res.event_count.sum())} events), {tasks} tasks")
+        print(f"(1) direct solver call, one core (profiles included):   {direct:6.2f} s")
+        print(f"(2) sweep layer, 1 worker x 1 thread, warm cluster:     {layer1:6.2f} s"
+              f"   ratio to (1): {layer1 / direct:.2f}")
+        print(f"    sweep layer, 2 workers x 1 thread, warm cluster:    {layer2:6.2f} s"
+              f"   ratio to (1): {layer2 / direct:.2f}")
+        print(f"(3) `dvf sweep --workers 1` end to end, fresh process: {cli:6.2f} s"
+              f"   (fixed start-up: {cli - layer1:.2f} s)")
+        if args.no_memory:
+            return
+        print("(4) peak resident memory, same runs, each in a fresh process:")
+        runs_per_task = [args.runs // t for t in (5, 50, 500) if args.runs // t >= 1]
+        for per_task in runs_per_task:
+            probe = _sweep_file(tmp, args.runs, args.layers, per_task, f"m{per_task}.toml")
+            out = subprocess.run([sys.executable, __file__, "--memory-probe", str(probe),
+                                  str(Path(tmp) / f"m{per_task}.nc")], check=True,
+                                 capture_output=True, text=True).stdout
+            fig = json.loads(out.strip().splitlines()[-1])
+            print(f"    {fig['tasks']:5d} tasks of {per_task:5d} runs: sweep process "
+                  f"{fig['client']:6.0f} MiB, worker {fig['worker']:6.0f} MiB")
 
 
 if __name__ == "__main__":

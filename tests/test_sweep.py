@@ -74,6 +74,28 @@ def test_sweep_equals_direct_runs_member_by_member(tmp_path, client):
     assert ds.attrs["sweep_sha256"] == sw.digest and ds.attrs["seed"] == 3
 
 
+def test_velocity_histories_kept_when_asked_and_padded_where_layers_differ(tmp_path, client):
+    sw = _sweep(tmp_path, SWEEP + "\n[output]\nvelocity = true\n")
+    out, failures = sweep_mod.run(sw, tmp_path / "v.nc", client=client, history="test")
+    assert not failures
+    with xr.open_dataset(out) as ds:
+        ds.load()
+    assert ds.velocity.dims == ("layers", "profile.kind", "member", "time", "layer")
+    assert ds.sizes["layer"] == 80 and ds.velocity.attrs["units"] == "m s-1"
+    for p, point in enumerate(sw.points()):
+        sc = sw.scenes[p]
+        seeds = [np.random.SeedSequence(3, spawn_key=(p, k)) for k in range(6)]
+        v0 = profiles.generate(sc.profile, sc.layers, sc.width, seeds)
+        ref = event.solve(sc, v0, velocity=True, events=False)
+        got = ds.velocity.sel(dict(zip(sw.keys, point))).values
+        np.testing.assert_array_equal(got[:, :, : sc.layers], ref.velocity)
+        assert np.isnan(got[:, :, sc.layers:]).all()
+    # without the key there is no velocity variable
+    with xr.open_dataset(sweep_mod.run(_sweep(tmp_path, SWEEP, "n.toml"), tmp_path / "n.nc",
+                                       client=client, history="t")[0]) as ds:
+        assert "velocity" not in ds
+
+
 def test_chunking_does_not_change_results(tmp_path, client):
     a = _sweep(tmp_path, SWEEP, "a.toml")
     b = _sweep(tmp_path, SWEEP.replace("members_per_task = 4", "members_per_task = 1"), "b.toml")
@@ -126,6 +148,7 @@ BAD = [
     ("hurst = 0.4", "hurst = 0.4\nspin = 2", "base.profile.spin"),
     ('"profile.kind" = ["white", "fbm"]', '"profile.kind" = ["white"]', "base.profile.hurst"),
     ("[grid]", "[output]\nobservables = [\"speed\"]\n[grid]", "output.observables"),
+    ("[grid]", "[output]\nvelocity = 1\n[grid]", "output.velocity"),
 ]
 
 
