@@ -136,20 +136,50 @@ def run(scene_file, output, member, seed, velocity, events, forces, quiet):
 
 @main.command()
 @click.option("-o", "--output", default="dvf-demo", show_default=True, type=click.Path(),
-              help="Folder for the dataset and the report.")
-@click.option("--members", default=200, show_default=True, type=click.IntRange(min=2))
-@click.option("--layers", default=1000, show_default=True, type=click.IntRange(min=10))
-def demo(output, members, layers):
-    """The default job: a small built-in ensemble, its dataset and a Markdown report."""
+              help="Folder for the sweep, its fits and the report.")
+@click.option("--members", default=100, show_default=True, type=click.IntRange(min=2),
+              help="Members per grid point.")
+@click.option("--layers", default=3000, show_default=True, type=click.IntRange(min=10),
+              help="Largest layer count (the grid has N/10, N/3 and N).")
+@click.option("--workers", default=2, show_default=True, type=click.IntRange(min=1),
+              help="Worker processes of the local dask cluster.")
+def demo(output, members, layers, workers):
+    """The default job: a small built-in sweep, its fit and its Markdown report."""
     from . import demo as demo_mod
 
     try:
         folder = demo_mod.prepare(output)
     except InputError as err:
         _fail_input(err)
-    report = demo_mod.run(folder, members=members, layers=layers, history=_history(),
-                          echo=lambda s: click.echo(s, err=True))
+    with _RunBar("demo sweep") as progress:
+        report = demo_mod.run(folder, members=members, layers=layers, history=_history(),
+                              echo=lambda s: click.echo(s, err=True), workers=workers,
+                              progress=progress)
     click.echo(str(report))
+
+
+class _RunBar:
+    """Progress bar over finished runs of a sweep (``progress(done, total)``)."""
+
+    def __init__(self, label):
+        self.label = label
+        self.bar = None
+        self.shown = 0
+
+    def __call__(self, done, total):
+        if self.bar is None:
+            self.bar = click.progressbar(length=total, label=f"{self.label} ({total} runs)",
+                                         file=sys.stderr, show_eta=True, show_pos=True)
+            self.bar.__enter__()
+        self.bar.update(done - self.shown)
+        self.shown = done
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        if self.bar is not None:
+            self.bar.__exit__(*exc)
 
 
 @main.command()
@@ -178,17 +208,8 @@ def sweep(sweep_file, output, workers, threads_per_worker, scheduler, restart):
         cluster = LocalCluster(n_workers=workers, threads_per_worker=threads_per_worker,
                                processes=True, dashboard_address=":0")
     client = Client(scheduler or cluster)
-    runs = len(sw.scenes) * sw.members
-    bar = click.progressbar(length=runs, label=f"sweep {sw.name} ({runs} runs)",
-                            file=sys.stderr, show_eta=True, show_pos=True)
-    state = {"shown": 0}
-
-    def progress(done_runs, total_runs):
-        bar.update(done_runs - state["shown"])
-        state["shown"] = done_runs
-
     try:
-        with bar:
+        with _RunBar(f"sweep {sw.name}") as progress:
             out, failures = sweep_mod.run(sw, path, client=client, history=_history(),
                                           progress=progress)
     finally:
@@ -215,6 +236,104 @@ def status_cmd(output):
     except InputError as err:
         _fail_input(err)
     click.echo(f"done {done}  pending {pending}  failed {failed}")
+
+
+def _fit_options(observable, window, confidence, resamples):
+    from . import fit as fit_mod
+
+    opts = fit_mod.FitOptions(observable=observable, window=tuple(window) if window else None,
+                              confidence=confidence, resamples=resamples)
+    try:
+        opts.check()
+    except InputError as err:  # name the option as the user typed it
+        raise InputError(f"--{err.key}", err.problem)
+    return opts
+
+
+def _open_sweep_dataset(path):
+    import xarray as xr
+
+    if not Path(path).is_file():
+        raise InputError(str(path), "no such file")
+    try:
+        with xr.open_dataset(path) as ds:
+            ds = ds.load()
+    except Exception as err:  # not netCDF, truncated
+        raise InputError(str(path), f"cannot be read as netCDF ({type(err).__name__})")
+    if "sweep" not in ds.attrs:
+        raise InputError(str(path), "is not a dvf sweep dataset (no 'sweep' attribute)")
+    return ds
+
+
+def _fit_click_options(fn):
+    from .fit import LENGTHS
+
+    fn = click.option("--resamples", default=2000, show_default=True,
+                      type=click.IntRange(min=100), help="Bootstrap resamples.")(fn)
+    fn = click.option("--confidence", default=0.95, show_default=True,
+                      type=click.FloatRange(0, 1, min_open=True, max_open=True),
+                      help="Level of every interval.")(fn)
+    fn = click.option("--window", nargs=2, type=float, default=None, metavar="START END",
+                      help="Fit window in seconds (default: found from flat local slopes).")(fn)
+    fn = click.option("--observable", default="extremal_plug_width", show_default=True,
+                      type=click.Choice(list(LENGTHS)), help="Length to fit against time.")(fn)
+    return fn
+
+
+@main.command("fit")
+@click.argument("dataset", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", default=None, type=click.Path(),
+              help="Fits dataset to write [default: DATASET with .fits.nc].")
+@_fit_click_options
+def fit_cmd(dataset, output, observable, window, confidence, resamples):
+    """Growth exponents and convergence times of a sweep DATASET, with intervals."""
+    from . import fit as fit_mod
+    from . import store
+
+    out = output or str(Path(dataset).with_suffix("")) + ".fits.nc"
+    try:
+        opts = _fit_options(observable, window, confidence, resamples)
+        path = check_output(out)
+        ds = _open_sweep_dataset(dataset)
+    except InputError as err:
+        _fail_input(err)
+    fits = fit_mod.fit_dataset(ds, opts)
+    fits.attrs["history"] = _history()
+    store.write_netcdf(fits, path)
+    click.echo(fit_mod.format_table(fits))
+    click.echo(f"fits: {path}", err=True)
+
+
+@main.command("report")
+@click.argument("dataset", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", required=True, type=click.Path(file_okay=False),
+              help="Folder for report.md and its figures.")
+@click.option("--fits", "fits_path", default=None, type=click.Path(dir_okay=False),
+              help="Fits from `dvf fit` [default: fit now with the options below].")
+@_fit_click_options
+def report_cmd(dataset, output, fits_path, observable, window, confidence, resamples):
+    """A Markdown report with PNG figures of a sweep DATASET and its fits."""
+    import xarray as xr
+
+    from . import fit as fit_mod
+    from . import report as report_mod
+
+    try:
+        opts = _fit_options(observable, window, confidence, resamples)
+        ds = _open_sweep_dataset(dataset)
+        if Path(output).exists() and not Path(output).is_dir():
+            raise InputError("-o", f"{output} exists and is not a folder")
+        if fits_path is not None and not Path(fits_path).is_file():
+            raise InputError("--fits", f"{fits_path}: no such file")
+    except InputError as err:
+        _fail_input(err)
+    if fits_path is not None:
+        with xr.open_dataset(fits_path) as f:
+            fits = f.load()
+    else:
+        fits = fit_mod.fit_dataset(ds, opts)
+    path = report_mod.write_report(ds, fits, output, echo=lambda s: click.echo(s, err=True))
+    click.echo(str(path))
 
 
 @main.group()

@@ -169,19 +169,22 @@ def test_python_api_raises_input_error_naming_key():
     assert err.value.key == "profile.values[1]"
 
 
-def test_demo_job_writes_dataset_figure_and_report(tmp_path):
+def test_demo_job_runs_a_sweep_fits_it_and_reports(tmp_path):
     out = tmp_path / "demo"
-    res = _invoke(["demo", "-o", out, "--members", 5, "--layers", 100])
+    res = _invoke(["demo", "-o", out, "--members", 5, "--layers", 100, "--workers", 1])
     assert res.exit_code == 0, res.output
     report = (out / "report.md").read_text()
-    assert "coarsening.png" in report
-    png = (out / "coarsening.png").read_bytes()
-    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 5000
-    with xr.open_dataset(out / "ensemble.nc") as ds:
-        assert ds.sizes["member"] == 5
+    for name in ("growth.png", "convergence.png", "scaling.png"):
+        assert f"]({name})" in report
+        png = (out / name).read_bytes()
+        assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 5000
+    with xr.open_dataset(out / "sweep.nc") as ds:
+        assert ds.sizes["member"] == 5 and ds.sizes["layers"] == 3
         assert ds.member.attrs["standard_name"] == "realization"
-        assert np.all(np.isfinite(ds.convergence_time))
-    # the graded check printed by the demo matches eq. (8)
+    with xr.open_dataset(out / "sweep.fits.nc") as fits:
+        assert fits["beta"].dims == ("profile.kind", "layers")
+        assert fits["beta_predicted"].sel({"profile.kind": "white"}).values.tolist() == [2.0] * 3
+    # the graded check in the report matches eq. (8)
     assert "relative difference" in report
 
 

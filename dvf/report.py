@@ -1,0 +1,258 @@
+"""Markdown reports with PNG figures from a sweep dataset and its fits (``dvf report``).
+
+Figures: log-log growth curves of the fitted length with a bootstrap band
+(percentile, over members) and the fit window and line drawn; the local
+slopes with the window and the prediction; convergence-time distributions;
+median ``T`` against ``N`` where ``layers`` is swept. Then a table of every
+fitted number with its interval, window, member count and prediction.
+"""
+
+import itertools
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from . import fit as fit_mod
+
+MAX_CURVES = 24  # grid points drawn per figure (the table always has them all)
+
+
+def _label(keys, point):
+    return ", ".join(f"{k}={v}" for k, v in zip(keys, point)) or "all"
+
+
+def _band(y, confidence, resamples, seed):
+    """Percentile bootstrap band of the ensemble mean at every time (members resampled)."""
+    rng = np.random.default_rng(seed)
+    n = y.shape[0]
+    if n < 2:
+        return None
+    means = np.empty((min(resamples, 500), y.shape[1]))
+    for r in range(means.shape[0]):
+        means[r] = fit_mod.ensemble_mean(y[rng.integers(0, n, n)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # times where no member has the length
+        lo = np.nanpercentile(means, 50 * (1 - confidence), axis=0)
+        hi = np.nanpercentile(means, 50 * (1 + confidence), axis=0)
+    return lo, hi
+
+
+def _figures(ds, fits, sw, folder, echo):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    obs = fits.attrs["observable"]
+    conf = float(fits.attrs["confidence"])
+    t = ds["time"].values
+    points = sw.points()[:MAX_CURVES]
+    keys = sw.keys
+    files = {}
+    colors = plt.cm.viridis(np.linspace(0, 0.9, max(len(points), 1)))
+
+    fig, (ax, axs) = plt.subplots(2, 1, figsize=(8, 9), sharex=True)
+    for p, point in enumerate(points):
+        sel = dict(zip(keys, point))
+        sub = ds.sel(sel) if sel else ds
+        scene = sw.scene(p)
+        y = fit_mod.lengths(sub, obs, scene.layers)
+        ybar = fit_mod.ensemble_mean(y)
+        ok = (t > 0) & (ybar > 0)
+        c = colors[p]
+        ax.loglog(t[ok], ybar[ok], color=c, lw=1.2, label=_label(keys, point))
+        band = _band(y, conf, int(fits.attrs["resamples"]), p)
+        if band is not None:
+            lo, hi = band
+            good = ok & (lo > 0)
+            ax.fill_between(t[good], lo[good], hi[good], color=c, alpha=0.25, lw=0)
+        f = fits.sel(sel) if sel else fits
+        beta = f["beta"].item()
+        if np.isfinite(beta):
+            t0, t1 = f["window_start"].item(), f["window_end"].item()
+            inwin = (t >= t0) & (t <= t1) & ok
+            a = np.exp(np.mean(np.log(ybar[inwin]) - beta * np.log(t[inwin])))
+            tt = np.array([t0, t1])
+            ax.loglog(tt, a * tt ** beta, color=c, lw=3, alpha=0.5)
+            axs.axvspan(t0, t1, color=c, alpha=0.03)
+        slopes = fit_mod.local_slopes(t, np.where(ok, ybar, np.nan))
+        axs.semilogx(t, slopes, color=c, lw=1)
+        pred = f["beta_predicted"].item()
+        if np.isfinite(pred):
+            axs.axhline(pred, color=c, ls=":", lw=1)
+    ax.set_ylabel(f"{obs} (layers), ensemble mean")
+    ax.set_title(f"growth of {obs}: {int(100 * conf)}% bootstrap band, thick line = fit in its window")
+    if len(points) <= 12:
+        ax.legend(fontsize=7)
+    axs.set_xlabel("time (s)")
+    axs.set_ylabel("local slope d log y / d log t")
+    axs.set_title("local slopes; shaded: fit windows; dotted: predictions")
+    fig.tight_layout()
+    files["growth"] = "growth.png"
+    fig.savefig(folder / files["growth"], dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    drawn = 0
+    for p, point in enumerate(points):
+        sel = dict(zip(keys, point))
+        T = (ds.sel(sel) if sel else ds)["convergence_time"].values
+        T = T[np.isfinite(T)]
+        if T.size:
+            ax.hist(T, bins=min(40, max(5, T.size // 5)), histtype="step", color=colors[p],
+                    label=_label(keys, point))
+            drawn += 1
+    ax.set_xlabel("convergence time T (s)")
+    ax.set_ylabel("members")
+    ax.set_title("distribution of the time to a single cluster (converged members)")
+    if drawn and drawn <= 12:
+        ax.legend(fontsize=7)
+    if drawn:
+        positive = ds["convergence_time"].values
+        positive = positive[np.isfinite(positive) & (positive > 0)]
+        if positive.size and positive.max() / positive.min() > 100:
+            ax.set_xscale("log")
+    fig.tight_layout()
+    files["convergence"] = "convergence.png"
+    fig.savefig(folder / files["convergence"], dpi=110)
+    plt.close(fig)
+
+    if "convergence_exponent" in fits:
+        others = [k for k in keys if k != "layers"]
+        ns = np.asarray(sw.values[keys.index("layers")], float)
+        fig, ax = plt.subplots(figsize=(7, 4.5))
+        med = fits["convergence_time_median"]
+        lo, hi = fits["convergence_time_ci_low"], fits["convergence_time_ci_high"]
+        for combo in itertools.product(*[sw.values[keys.index(k)] for k in others]):
+            sel = dict(zip(others, combo))
+            m = med.sel(sel).values if sel else med.values
+            err = np.array([m - (lo.sel(sel).values if sel else lo.values),
+                            (hi.sel(sel).values if sel else hi.values) - m])
+            a = fits["convergence_exponent"].sel(sel).item() if sel else \
+                fits["convergence_exponent"].item()
+            err = np.where(np.isfinite(err), err, 0.0)  # an end beyond t_end is not drawn
+            ax.errorbar(ns, m, yerr=err, marker="o", capsize=3,
+                        label=f"{_label(others, combo)}: T ~ N^{a:.3g}")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("layers N")
+        ax.set_ylabel("median convergence time (s)")
+        ax.set_title(f"median T against N ({int(100 * conf)}% intervals)")
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        files["scaling"] = "scaling.png"
+        fig.savefig(folder / files["scaling"], dpi=110)
+        plt.close(fig)
+    echo(f"figures: {', '.join(files.values())}")
+    return files
+
+
+def _g(x, digits=4):
+    return fit_mod._fmt(x, digits)
+
+
+def write_report(ds, fits, folder, title=None, echo=print, intro=""):
+    """Write ``report.md`` and its PNG figures into ``folder``; returns the report's path."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    sw = fit_mod._sweep_of(ds)
+    files = _figures(ds, fits, sw, folder, echo)
+    conf = int(round(100 * float(fits.attrs["confidence"])))
+    obs = fits.attrs["observable"]
+    runs = len(sw.points()) * sw.members
+    lines = [f"# {title or 'dvf report: sweep ' + sw.name}", ""]
+    if intro:
+        lines += [intro, ""]
+    lines += [
+        "## What was run", "",
+        f"Sweep `{sw.name}`: {len(sw.points())} grid point(s) x {sw.members} member(s) = "
+        f"{runs} runs of the exact event-driven solver, master seed {sw.seed}; dvf "
+        f"{ds.attrs.get('dvf_version', '?')}; command `{ds.attrs.get('history', '?')}`.",
+        "Grid: " + ("; ".join(f"`{k}` = {v}" for k, v in zip(sw.keys, sw.values)) or "none")
+        + ".", "",
+        "Sweep file (its SHA-256 is `" + sw.digest + "`):", "", "```toml",
+        sw.text.rstrip(), "```", "",
+        "## Plug growth", "",
+        f"Fitted length: `{obs}` ({fit_mod.LENGTHS[obs]}), ensemble mean over members, "
+        "fitted in log-log over the window shown (found from flat local slopes away from "
+        "the lattice scale and from saturation, unless given). Intervals: bootstrap over "
+        f"members ({fits.attrs['resamples']} resamples, BCa) at {conf}%; with one member "
+        "(a deterministic profile) the least-squares interval from the residual scatter.", "",
+        f"![growth curves and local slopes]({files['growth']})", "",
+        "## Convergence time", "",
+        "Time until the stack is a single cluster; members that are not by `t_end` are "
+        "counted in `not conv.` and left out of the statistics.", "",
+        f"![convergence-time distributions]({files['convergence']})", ""]
+    if "scaling" in files:
+        lines += [f"![median T against N]({files['scaling']})", ""]
+    lines += ["## Every fitted number", "",
+              _markdown_table(fits, conf), ""]
+    notes = _notes(fits)
+    if notes:
+        lines += ["## Notes", ""] + notes + [""]
+    path = folder / "report.md"
+    path.write_text("\n".join(lines))
+    return path
+
+
+def _markdown_table(fits, conf):
+    keys = list(fits["beta"].dims)
+    rows = fit_mod.table_rows(fits)
+    has_pref = any(np.isfinite(r["prefactor"]) for r in rows)
+    has_e2 = any(np.isfinite(r["convergence_time_predicted"]) for r in rows)
+    head = keys + ["beta", f"{conf}% CI", "predicted", "window (s)", "members"]
+    if has_pref:
+        head += ["w^3/t (m^3/s)", f"{conf}% CI", "12 lambda/C", "paper 2 lambda/(3C)"]
+    head += ["T median (s)", f"{conf}% CI", "not conv."]
+    if has_e2:
+        head += ["T from E2 (median)", "max rel. diff."]
+    out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        flat = "" if r["window_flat"] else " (not flat)"
+        cells = [str(r[k]) for k in keys] + [
+            _g(r["beta"]), f"[{_g(r['beta_ci_low'])}, {_g(r['beta_ci_high'])}]",
+            _g(r["beta_predicted"]),
+            f"{_g(r['window_start'], 3)} - {_g(r['window_end'], 3)}{flat}",
+            str(int(r["members_used"]))]
+        if has_pref:
+            cells += [_g(r["prefactor"]), f"[{_g(r['prefactor_ci_low'])}, "
+                      f"{_g(r['prefactor_ci_high'])}]", _g(r["prefactor_predicted"]),
+                      _g(r["prefactor_paper"])]
+        cells += [_g(r["convergence_time_median"]),
+                  f"[{_g(r['convergence_time_ci_low'])}, {_g(r['convergence_time_ci_high'])}]",
+                  _g(r["nonconverged_fraction"], 3)]
+        if has_e2:
+            cells += [_g(r["convergence_time_predicted"]),
+                      _g(r["convergence_time_max_rel_error"], 2)]
+        out.append("| " + " | ".join(cells) + " |")
+    if "convergence_exponent" in fits:
+        ce = fits["convergence_exponent"]
+        out.append("")
+        for point in itertools.product(*[fits[k].values.tolist() for k in ce.dims]):
+            sel = dict(zip(ce.dims, point))
+            where = ", ".join(f"{k} = {v}" for k, v in sel.items())
+            c = fits.sel(sel) if sel else fits
+            out.append(f"- median T ~ N^a{' at ' + where if where else ''}: a = "
+                       f"{_g(c['convergence_exponent'].item())} "
+                       f"[{_g(c['convergence_exponent_ci_low'].item())}, "
+                       f"{_g(c['convergence_exponent_ci_high'].item())}]")
+    return "\n".join(out)
+
+
+def _notes(fits):
+    notes = []
+    if "prefactor_paper" in fits and np.isfinite(fits["prefactor_paper"].values).any():
+        notes.append("- The paper's eq. (15) prefactor `2 lambda/(3C)` is 18 times smaller "
+                     "than `12 lambda/C` in `w^3/t` (18^(1/3) = 2.62 in `w`): physics.md E4 "
+                     "corrects a dropped factor 2 and a wrong integration of `w^2 dw = K dt`.")
+    if (fits["window_flat"].values == 0).any():
+        notes.append("- Rows marked (not flat) had no window where the local slopes are "
+                     "flat within tolerance: their beta is an effective slope over the "
+                     "longest admissible range, not a scaling exponent.")
+    if "convergence_time_predicted" in fits and np.isfinite(
+            fits["convergence_time_predicted"].values).any():
+        notes.append("- `T from E2`: physics.md eq. (8), `rho d/(2 mu_d P) sum_m (v0_m - v0_1)`, "
+                     "recomputed member by member from the seeds (the paper's eq. 7 prints "
+                     "the velocity difference with the wrong sign; eq. 8 is right).")
+    return notes

@@ -1,0 +1,179 @@
+"""``dvf fit`` / ``dvf report``: exponent fits and their intervals, on synthetic data with a
+known answer and on the paper's sweeps (physics.md E2, E4)."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+from click.testing import CliRunner
+from dask.distributed import Client, LocalCluster
+
+from dvf import fit, report
+from dvf import sweep as sweep_mod
+from dvf.cli import main
+
+SWEEPS = Path(__file__).resolve().parent.parent / "sweeps"
+T = np.logspace(-3, 2, 31)
+
+
+def _synthetic(rng, beta, members, amplitude=2.0, member_sd=0.3, time_sd=0.2):
+    """Members ``a_k t^beta (1 + noise)``: the ensemble mean is ``E[a] t^beta`` exactly."""
+    a = amplitude * rng.lognormal(-member_sd ** 2 / 2, member_sd, size=(members, 1))
+    noise = rng.lognormal(-time_sd ** 2 / 2, time_sd, size=(members, T.size))
+    return a * T ** beta * noise
+
+
+def test_bootstrap_interval_covers_the_true_exponent_about_95_percent():
+    """200 trials of 40 members with a known exponent: the fit is unbiased (mean within 3
+    standard errors of the truth) and the 95% BCa interval covers the truth in 90%-99% of
+    trials (a binomial 95% rate gives 92%-98% with probability 0.999)."""
+    rng = np.random.default_rng(11)
+    opts = fit.FitOptions(window=(T[0], T[-1]), resamples=400, lattice=0.0)
+    beta, trials = 0.4, 200
+    got, covered = [], 0
+    for _ in range(trials):
+        y = _synthetic(rng, beta, 40)
+        out, _ = fit.fit_growth(T, y, layers=1e9, opts=opts)
+        got.append(out["beta"])
+        covered += out["beta_ci_low"] <= beta <= out["beta_ci_high"]
+        assert out["ci_method"] == "bca" and out["members_used"] == 40
+    got = np.array(got)
+    assert abs(got.mean() - beta) < 3 * got.std(ddof=1) / np.sqrt(trials), got.mean()
+    assert 0.90 <= covered / trials <= 0.99, covered
+
+
+def test_window_found_away_from_the_lattice_scale_and_saturation():
+    """One layer until the power law t^0.5 takes over, saturated at 100 of 200 layers: the
+    window found lies in the scaling range (3 <= y <= saturation * N) and gives 0.5 to
+    1e-9; a given window is used as given."""
+    y = np.clip(10.0 * T ** 0.5, 1.0, 100.0)[None, :] * [[1.0], [1.01], [0.99]]
+    out, (i, j) = fit.fit_growth(T, y, layers=200, opts=fit.FitOptions())
+    assert out["window_flat"] == 1 and out["window_points"] == j - i + 1 >= 5
+    assert np.all(y.mean(axis=0)[i:j + 1] >= 3.0) and np.all(y.mean(axis=0)[i:j + 1] <= 50.0)
+    assert abs(out["beta"] - 0.5) < 1e-9
+    given, (i2, j2) = fit.fit_growth(T, y, 200, fit.FitOptions(window=(0.1, 1.0)))
+    assert given["window_start"] >= 0.1 and given["window_end"] <= 1.0
+    assert abs(given["beta"] - 0.5) < 1e-9
+    flat, _ = fit.fit_growth(T, np.full((2, T.size), 2.0), 200, fit.FitOptions())
+    assert np.isnan(flat["beta"]) and flat["window_points"] == 0  # below the lattice scale
+
+
+def test_censored_median_counts_nonconverged_members_as_later():
+    t = np.array([1.0, 2.0, np.nan, 4.0, np.nan])
+    assert fit.censored_median(t) == 4.0
+    assert np.isnan(fit.censored_median(np.array([1.0, np.nan, np.nan])))
+    out = fit.convergence_stats(t, fit.FitOptions(resamples=200))
+    assert out["nonconverged_fraction"] == pytest.approx(0.4)
+    assert out["convergence_time_mean"] == pytest.approx(7.0 / 3)
+
+
+@pytest.fixture(scope="module")
+def client():
+    with LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                      dashboard_address=":0") as cluster, Client(cluster) as c:
+        yield c
+
+
+def _run(name, tmp_path, client):
+    sw = sweep_mod.load_sweep(SWEEPS / f"{name}.toml")
+    out, failures = sweep_mod.run(sw, tmp_path / f"{name}.nc", client=client, history="test")
+    assert not failures
+    with xr.open_dataset(out) as ds:
+        return out, ds.load()
+
+
+def test_parabola_sweep_gives_one_third_and_the_corrected_prefactor(tmp_path, client):
+    """sweeps/paper_parabola.toml (physics.md E4): at every (mu_d, C) the 95% interval of
+    beta contains 1/3 and that of w^3/t contains 12 lambda/C, 18 times the paper's value,
+    which every interval excludes."""
+    out, ds = _run("paper_parabola", tmp_path, client)
+    fits = fit.fit_dataset(ds)
+    assert fits["beta"].dims == ("mu_d", "profile.curvature")
+    assert (fits.ci_method == "ols").all()  # one member: residual-scatter intervals
+    assert ((fits.beta_ci_low <= 1 / 3) & (1 / 3 <= fits.beta_ci_high)).all()
+    assert (fits.beta_predicted == 1 / 3).all()
+    pred = fits.prefactor_predicted
+    lam = fits.mu_d * 1.0 / 1.0  # mu_d P / rho with P = rho = 1 in the sweep file
+    np.testing.assert_allclose(pred, 12 * lam / fits["profile.curvature"], rtol=1e-12)
+    assert ((fits.prefactor_ci_low <= pred) & (pred <= fits.prefactor_ci_high)).all()
+    np.testing.assert_allclose(pred / fits.prefactor_paper, 18.0, rtol=1e-12)
+    assert (fits.prefactor_paper < fits.prefactor_ci_low).all()
+    assert (fits.window_points >= 20).all()
+    folder = report.write_report(ds, fits, tmp_path / "rep", echo=lambda s: None).parent
+    _check_report(folder, ["growth.png", "convergence.png"])
+    assert "18 times smaller" in (folder / "report.md").read_text()
+
+
+def test_graded_sweep_gives_the_e2_time_member_by_member(tmp_path, client):
+    """sweeps/paper_graded.toml (physics.md E2, eq. 8): every member's T equals
+    rho d/(2 mu_d P) sum_m (v0_m - v0_1) recomputed from its seed, to 1e-10 relative;
+    T grows about linearly with N (the sum has N terms of the same order)."""
+    out, ds = _run("paper_graded", tmp_path, client)
+    fits = fit.fit_dataset(ds, fit.FitOptions(observable="max_plug_width", resamples=500))
+    assert (fits.convergence_time_max_rel_error < 1e-10).all()
+    np.testing.assert_allclose(fits.convergence_time_predicted, fits.convergence_time_median,
+                               rtol=1e-10)
+    assert (fits.nonconverged_fraction == 0).all()
+    a = fits.convergence_exponent.item()
+    assert fits.convergence_exponent_ci_low <= a <= fits.convergence_exponent_ci_high
+    assert 0.9 < a < 1.1
+    folder = report.write_report(ds, fits, tmp_path / "rep", echo=lambda s: None).parent
+    _check_report(folder, ["growth.png", "convergence.png", "scaling.png"])
+    text = (folder / "report.md").read_text()
+    assert "T from E2" in text and "median T ~ N^a" in text
+
+
+def _check_report(folder, figures):
+    import matplotlib.image as mpimg
+
+    text = (folder / "report.md").read_text()
+    for name in figures:
+        assert f"]({name})" in text
+        img = mpimg.imread(folder / name)
+        assert img.ndim == 3 and img.shape[0] > 200 and img.shape[1] > 200
+        assert img[..., :3].std() > 0.01  # not a blank image
+
+
+def test_cli_fit_writes_the_named_variables_and_report_uses_them(tmp_path, client):
+    out, _ = _run("paper_parabola", tmp_path, client)
+    res = CliRunner().invoke(main, ["fit", str(out), "--confidence", "0.9",
+                                    "--resamples", "200"])
+    assert res.exit_code == 0, res.output
+    fits_path = Path(str(out).replace(".nc", ".fits.nc"))
+    with xr.open_dataset(fits_path) as f:
+        for name in ("beta", "beta_ci_low", "beta_ci_high", "window_start", "window_end",
+                     "members_used", "convergence_time_median", "convergence_time_ci_low",
+                     "convergence_time_ci_high", "nonconverged_fraction", "beta_predicted",
+                     "prefactor_predicted"):
+            assert name in f, name
+        assert f.attrs["confidence"] == 0.9 and "dvf fit" in f.attrs["history"]
+    assert "beta" in res.stdout and "90% interval" in res.stdout
+    res = CliRunner().invoke(main, ["report", str(out), "-o", str(tmp_path / "r"),
+                                    "--fits", str(fits_path)])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "r" / "report.md").exists()
+
+
+@pytest.mark.parametrize("args,key", [
+    (["--window", "2", "1"], "--window"),
+    (["--observable", "speed"], "--observable"),
+    (["--confidence", "1.5"], "--confidence"),
+])
+def test_cli_fit_refuses_bad_options(tmp_path, args, key):
+    path = tmp_path / "x.nc"
+    xr.Dataset(attrs={"sweep": "x"}).to_netcdf(path)
+    res = CliRunner().invoke(main, ["fit", str(path)] + args)
+    assert res.exit_code == 2 and key in res.stderr, res.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["x.nc"]
+
+
+def test_cli_fit_refuses_a_dataset_that_is_not_a_sweep(tmp_path):
+    path = tmp_path / "run.nc"
+    xr.Dataset({"a": ("x", [1.0])}).to_netcdf(path)
+    for cmd in (["fit", str(path)], ["report", str(path), "-o", str(tmp_path / "r")]):
+        res = CliRunner().invoke(main, cmd)
+        assert res.exit_code == 2, res.output
+        lines = res.stderr.strip().splitlines()
+        assert len(lines) == 1 and "not a dvf sweep dataset" in lines[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.nc"]
