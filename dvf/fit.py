@@ -8,7 +8,9 @@ For every grid point of a ``dvf sweep`` dataset:
   ``log ybar = log a + beta log t`` by least squares over a window of output
   times. The window is either given or found: among the times where
   ``ybar >= lattice`` layers (away from the lattice scale) and
-  ``ybar <= saturation * N`` (away from the system size), the longest run of
+  ``ybar <= saturation * N`` (away from the system size), from the time of
+  its smallest value on (where growth starts: the spacing of extremal plugs
+  first falls while plugs nucleate), the longest run of
   at least ``min_points`` consecutive times whose local slopes (a least-squares
   slope over 5 neighbouring points) stay within ``slope_tolerance * |median|``
   of their median. If no run is that flat, the longest admissible run is used
@@ -162,6 +164,9 @@ def find_window(t, ybar, layers, opts):
         if sel.size < 3:
             return -1, -1, False
         return int(sel[0]), int(sel[-1]), True
+    finite = np.nonzero(np.isfinite(ybar))[0]
+    if finite.size:  # growth starts at the smallest value (e.g. after plugs nucleate)
+        ok &= np.arange(t.size) >= finite[np.argmin(ybar[finite])]
     slopes = local_slopes(t, ybar)
     runs = []  # maximal runs of admissible times
     k = 0

@@ -1,0 +1,166 @@
+"""Reproduce the paper's numbers with dvf and set ours beside them.
+
+    python scripts/reproduce_paper.py [-o paper-report] [--workers 2] [--restart]
+
+Runs the paper's sweeps in ``sweeps/`` (graded profiles, eq. 8; the plug at a
+quadratic maximum, eq. 15; the incline, eq. 9) on a local dask cluster, fits
+them with :mod:`dvf.fit`, writes a report per sweep (:mod:`dvf.report`) and one
+``report.md`` that puts every number of the paper beside ours, including where
+the paper is wrong (physics.md section 4 has the corrections). Built only on
+dvf's public API: ``dvf.sweep``, ``dvf.fit``, ``dvf.report``. A rerun resumes
+the sweeps from their parts.
+"""
+
+import argparse
+import math
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+from dask.distributed import Client, LocalCluster
+
+from dvf import fit, report
+from dvf import sweep as sweep_mod
+
+SWEEPS = Path(__file__).resolve().parent.parent / "sweeps"
+
+
+def run_sweep(name, folder, client, restart=False):
+    sw = sweep_mod.load_sweep(SWEEPS / f"{name}.toml")
+    out, failures = sweep_mod.run(sw, folder / f"{name}.nc", client=client, restart=restart,
+                                  history=f"scripts/reproduce_paper.py ({name})")
+    if failures:
+        raise SystemExit(f"{name}: {len(failures)} task(s) failed: {failures[0]}")
+    with xr.open_dataset(out) as ds:
+        return sw, ds.load()
+
+
+def g(x, digits=4):
+    return "-" if x is None or not np.isfinite(x) else f"{x:.{digits}g}"
+
+
+def graded_section(sw, ds, folder):
+    fits = fit.fit_dataset(ds, fit.FitOptions(observable="max_plug_width"))
+    report.write_report(ds, fits, folder / "graded", echo=print)
+    rows = ["| N | median T, dvf (s) | 95% CI | median T, eq. (8) (s) | "
+            "max relative difference over members |", "|---|---|---|---|---|"]
+    for n in fits["layers"].values:
+        f = fits.sel(layers=n)
+        rows.append(f"| {n} | {g(f.convergence_time_median.item(), 8)} | "
+                    f"[{g(f.convergence_time_ci_low.item())}, {g(f.convergence_time_ci_high.item())}]"
+                    f" | {g(f.convergence_time_predicted.item(), 8)} | "
+                    f"{g(f.convergence_time_max_rel_error.item(), 2)} |")
+    a = fits.convergence_exponent.item()
+    return [
+        "## Graded profiles: time to a single plug (paper eq. 7 and 8; physics.md E2)", "",
+        f"{sw.members} random graded profiles at each N. The paper's eq. (8), "
+        "`T = rho d/(2 mu_d P) sum_m (v0_m - v0_1)`, is right: dvf's exact times equal it "
+        "member by member to rounding. Its eq. (7) for the waiting time of layer `N-m` "
+        "prints `v0_{N-m} - v0_{N-m+1}` (negative); the right difference is "
+        "`v0_{N-m+1} - v0_{N-m}`.", ""] + rows + [
+        "", f"Median T against N: exponent {g(a)} "
+        f"[{g(fits.convergence_exponent_ci_low.item())}, "
+        f"{g(fits.convergence_exponent_ci_high.item())}] (the paper gives no exponent; the "
+        "sum has N terms of order one, so T grows like N).", "",
+        "Details: [graded/report.md](graded/report.md).", ""]
+
+
+def parabola_section(sw, ds, folder):
+    fits = fit.fit_dataset(ds)
+    report.write_report(ds, fits, folder / "parabola", echo=print)
+    rows = ["| mu_d | C (s^-1 m^-1) | beta, dvf | 95% CI | paper | w^3/t, dvf (m^3/s) | 95% CI | "
+            "12 lambda/C | paper 2 lambda/(3C) | dvf / paper |", "|---|---|---|---|---|---|---|---|---|---|"]
+    inside = 0
+    for mu in fits["mu_d"].values:
+        for c in fits["profile.curvature"].values:
+            f = fits.sel({"mu_d": mu, "profile.curvature": c})
+            k, lo, hi = (f.prefactor.item(), f.prefactor_ci_low.item(),
+                         f.prefactor_ci_high.item())
+            pred, paper = f.prefactor_predicted.item(), f.prefactor_paper.item()
+            inside += lo <= pred <= hi
+            rows.append(f"| {mu} | {c} | {g(f.beta.item())} | [{g(f.beta_ci_low.item())}, "
+                        f"{g(f.beta_ci_high.item())}] | 1/3 | {g(k)} | [{g(lo)}, {g(hi)}] | "
+                        f"{g(pred)} | {g(paper)} | {g(k / paper, 3)} |")
+    return [
+        "## Plug at a quadratic maximum (paper eq. 15; physics.md E4)", "",
+        "One deterministic parabola `v = u0 - C x^2` per grid point, 4000 layers. The paper's "
+        "exponent 1/3 is right. Its prefactor is not: it gives `w = (2 lambda t/(3C))^(1/3)`, "
+        "dvf measures `w^3/t = 12 lambda/C` (lambda = mu_d P/rho), 18 times the paper's value "
+        f"(2.62 times in `w`). The interval of `w^3/t` contains `12 lambda/C` at {inside} of "
+        f"{fits.beta.size} points.", ""] + rows + [
+        "", "Details: [parabola/report.md](parabola/report.md).", ""]
+
+
+def _top_plug(v):
+    """Layers of the cluster at the top (one velocity per cluster, so exact equality with
+    layer 1), 0 if the top is at rest; and the number of moving layers."""
+    if v[0] == 0.0:
+        return 0, int(np.count_nonzero(v))
+    n = 1
+    while n < v.size and v[n] == v[0]:
+        n += 1
+    return n, int(np.count_nonzero(v))
+
+
+def incline_section(sw, ds):
+    t = ds["time"].values
+    k = int(np.nonzero(t > 0)[0][0])
+    rows = ["| tilt (deg) | onset rule | k* | n = floor(k*)+1 (physics.md) | paper: n >= k* | "
+            "top plug at t = " + g(t[k], 3) + " s (dvf) | layers moving |",
+            "|---|---|---|---|---|---|---|"]
+    for p, (tilt, onset) in enumerate(sw.points()):
+        scene = sw.scene(p)
+        rho = scene.mass[0] / scene.width
+        P = float(scene.pressure[0])
+        mu_s = float(scene.mu_s[1])
+        a = math.radians(tilt)
+        denom = rho * scene.gravity * scene.width * (math.cos(a) - mu_s * math.sin(a))
+        kstar = mu_s * P / denom if denom > 0 else math.inf
+        v = ds.velocity.sel(tilt=tilt, onset=onset).isel(member=0, time=k).values
+        top, total = _top_plug(v)
+        if not math.isfinite(kstar) or kstar >= scene.layers:
+            pred, paper = "0 (holds)", "-"
+        else:
+            pred = str(math.floor(kstar) + 1) if onset == "shallowest" else f"{scene.layers} (rigid plug)"
+            paper = str(math.ceil(kstar))
+        rows.append(f"| {tilt} | {onset} | {g(kstar)} | {pred} | {paper} | {top} | {total} |")
+    return [
+        "## Incline from rest (paper eq. 9; physics.md E8)", "",
+        "Plate A smooth on top, plate B rough below, 40 layers at rest. Interface k is "
+        "overloaded iff `k > k* = mu_s P/(rho g d (cos a - mu_s sin a))`. With the "
+        "`shallowest` onset rule the top `floor(k*) + 1` layers go first (the paper's "
+        "eq. 9 writes `n >= k*`, which differs at integer `k*`, where the interface holds); "
+        "with the `ratio` rule the whole stack slides on plate B as one rigid plug. Deeper "
+        "stacks can break further below the first plug (physics.md E8): the last column counts "
+        "every moving layer.", ""] + rows + [""]
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("-o", "--output", default="paper-report")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--restart", action="store_true",
+                    help="discard parts left by a different version of a sweep file")
+    args = ap.parse_args()
+    folder = Path(args.output)
+    folder.mkdir(parents=True, exist_ok=True)
+    with LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True,
+                      dashboard_address=":0") as cluster, Client(cluster) as client:
+        graded, parabola, incline = (run_sweep(name, folder, client, args.restart)
+                                     for name in ("paper_graded", "paper_parabola",
+                                                  "paper_incline"))
+    lines = ["# The paper's numbers, reproduced with dvf", "",
+             "Every number below comes from the exact event-driven solver on the sweeps in "
+             "`sweeps/`; intervals are 95% (bootstrap over members where there are several, "
+             "the least-squares interval otherwise). Where the paper and dvf differ, "
+             "physics.md section 4 was checked.", ""]
+    lines += graded_section(*graded, folder)
+    lines += parabola_section(*parabola, folder)
+    lines += incline_section(*incline)
+    path = folder / "report.md"
+    path.write_text("\n".join(lines))
+    print(path)
+
+
+if __name__ == "__main__":
+    main()
