@@ -34,7 +34,10 @@ For every grid point of a ``dvf sweep`` dataset:
   (m^3 s^-1, exponent fixed at 1/3) against ``12 lambda / C`` (asymmetric:
   ``3 lambda (C_l^-1/2 + C_r^-1/2)^2``) and the paper's ``2 lambda / (3 C)``;
   on graded profiles in a channel every member's ``T`` against eq. (8) of E2,
-  recomputed from its seed.
+  recomputed from its seed; on an incline from rest (E8) the depth ``k*`` and
+  the layers that go first, ``floor(k*) + 1`` with the ``shallowest`` rule
+  (the paper's eq. 9: ``ceil(k*)``), against the top cluster at the first
+  output time when the sweep kept velocities.
 """
 
 import itertools
@@ -80,6 +83,13 @@ FIT_VARS = {
     "convergence_time_mean": ("mean time to a single cluster (converged members)", "s"),
     "convergence_time_std": ("standard deviation of the convergence time", "s"),
     "nonconverged_fraction": ("fraction of members not one cluster by t_end", "1"),
+    "onset_layers": ("layers of the top cluster at the first output time after 0 "
+                     "(incline from rest; needs velocity in the sweep)", "1"),
+    "onset_layers_predicted": ("physics.md E8: floor(k*) + 1 (shallowest rule), N (ratio "
+                               "rule, rigid plug), 0 if the stack holds", "1"),
+    "onset_layers_paper": ("the paper's eq. (9), n >= k*: ceil(k*)", "1"),
+    "critical_depth": ("k* = mu_s P / (rho g d (cos a - mu_s sin a)), in layers "
+                       "(inf: every depth holds)", "1"),
     "convergence_time_predicted": ("median of the members' E2 times, eq. (8)", "s"),
     "convergence_time_max_rel_error": ("largest |T - T_E2| / T_E2 over members", "1"),
 }
@@ -340,6 +350,35 @@ def predictions(scene, observable):
     return out
 
 
+def incline_onset(scene):
+    """physics.md E8 for an incline from rest (plate A smooth, plate B rough, uniform
+    layers, pressure and mu_s): ``(k*, n predicted, n of the paper)``; None otherwise."""
+    prof = scene.profile
+    v0 = np.asarray(prof.get("values") or [1.0])
+    if (scene.plate_a != "smooth" or scene.plate_b != "rough" or scene.tilt <= 0.0
+            or prof["kind"] != "values" or np.any(v0 != 0.0) or np.ptp(scene.mass) > 0
+            or np.ptp(scene.mu_s[1:]) > 0):
+        return None
+    a = np.radians(scene.tilt)
+    mu_s, P = float(scene.mu_s[1]), float(scene.pressure[0])  # P: at the free top
+    denom = scene.mass[0] * scene.gravity * (np.cos(a) - mu_s * np.sin(a))
+    kstar = mu_s * P / denom if denom > 0 else np.inf
+    if kstar >= scene.layers:
+        return kstar, 0, 0
+    n = np.floor(kstar) + 1 if scene.onset == "shallowest" else scene.layers
+    return kstar, int(n), int(np.ceil(kstar))
+
+
+def top_cluster(v):
+    """Layers of the cluster next to plate A moving with layer 1 (0 if layer 1 is at rest)."""
+    if v[0] == 0.0:
+        return 0
+    n = 1
+    while n < v.size and v[n] == v[0]:
+        n += 1
+    return n
+
+
 def e2_times(scene, seeds):
     """physics.md E2, eq. (8), per member: ``rho d / (2 mu_d P) * sum_m (v0_m - v0_1)``;
     None unless the point is a graded profile in a channel with uniform ``mu_d P``."""
@@ -395,6 +434,14 @@ def fit_dataset(ds, opts=None, progress=None):
         if pred is not None:
             row["convergence_time_predicted"] = float(np.median(pred))
             row["convergence_time_max_rel_error"] = float(np.nanmax(np.abs(T - pred) / pred))
+        onset = incline_onset(scene)
+        if onset is not None:
+            row.update(critical_depth=onset[0], onset_layers_predicted=onset[1],
+                       onset_layers_paper=onset[2])
+            first = np.nonzero(t > 0)[0]
+            if "velocity" in sub and first.size:
+                v = sub["velocity"].isel(member=0, time=first[0]).values[: scene.layers]
+                row["onset_layers"] = top_cluster(v)
         for name, value in row.items():
             cols[name][at] = value
         if progress is not None:
@@ -486,7 +533,9 @@ def table_rows(fits):
                      "prefactor_ci_low", "prefactor_ci_high", "prefactor_predicted",
                      "prefactor_paper", "convergence_time_median", "convergence_time_ci_low",
                      "convergence_time_ci_high", "nonconverged_fraction",
-                     "convergence_time_predicted", "convergence_time_max_rel_error"):
+                     "convergence_time_predicted", "convergence_time_max_rel_error",
+                     "critical_depth", "onset_layers", "onset_layers_predicted",
+                     "onset_layers_paper"):
             row[name] = sub[name].item()
         row["ci_method"] = str(sub["ci_method"].item())
         rows.append(row)

@@ -201,12 +201,15 @@ def _markdown_table(fits, conf):
     rows = fit_mod.table_rows(fits)
     has_pref = any(np.isfinite(r["prefactor"]) for r in rows)
     has_e2 = any(np.isfinite(r["convergence_time_predicted"]) for r in rows)
+    has_e8 = any(np.isfinite(r["onset_layers_predicted"]) for r in rows)
     head = keys + ["beta", f"{conf}% CI", "predicted", "window (s)", "members"]
     if has_pref:
         head += ["w^3/t (m^3/s)", f"{conf}% CI", "12 lambda/C", "paper 2 lambda/(3C)"]
     head += ["T median (s)", f"{conf}% CI", "not conv."]
     if has_e2:
         head += ["T from E2 (median)", "max rel. diff."]
+    if has_e8:
+        head += ["k* (layers)", "n, E8", "n, paper eq. 9", "n, dvf (top cluster)"]
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         flat = "" if r["window_flat"] else " (not flat)"
@@ -225,6 +228,9 @@ def _markdown_table(fits, conf):
         if has_e2:
             cells += [_g(r["convergence_time_predicted"]),
                       _g(r["convergence_time_max_rel_error"], 2)]
+        if has_e8:
+            cells += [_g(r["critical_depth"]), _g(r["onset_layers_predicted"]),
+                      _g(r["onset_layers_paper"]), _g(r["onset_layers"])]
         out.append("| " + " | ".join(cells) + " |")
     if "convergence_exponent" in fits:
         ce = fits["convergence_exponent"]

@@ -12,7 +12,6 @@ the sweeps from their parts.
 """
 
 import argparse
-import math
 from pathlib import Path
 
 import numpy as np
@@ -91,39 +90,23 @@ def parabola_section(sw, ds, folder):
         "", "Details: [parabola/report.md](parabola/report.md).", ""]
 
 
-def _top_plug(v):
-    """Layers of the cluster at the top (one velocity per cluster, so exact equality with
-    layer 1), 0 if the top is at rest; and the number of moving layers."""
-    if v[0] == 0.0:
-        return 0, int(np.count_nonzero(v))
-    n = 1
-    while n < v.size and v[n] == v[0]:
-        n += 1
-    return n, int(np.count_nonzero(v))
-
-
-def incline_section(sw, ds):
+def incline_section(sw, ds, folder):
+    fits = fit.fit_dataset(ds)
     t = ds["time"].values
-    k = int(np.nonzero(t > 0)[0][0])
-    rows = ["| tilt (deg) | onset rule | k* | n = floor(k*)+1 (physics.md) | paper: n >= k* | "
-            "top plug at t = " + g(t[k], 3) + " s (dvf) | layers moving |",
+    first = t[np.nonzero(t > 0)[0][0]]
+    rows = ["| tilt (deg) | onset rule | k* | n, physics.md E8 | paper: n >= k* | "
+            f"top plug at t = {g(first, 3)} s (dvf) | layers moving |",
             "|---|---|---|---|---|---|---|"]
-    for p, (tilt, onset) in enumerate(sw.points()):
-        scene = sw.scene(p)
-        rho = scene.mass[0] / scene.width
-        P = float(scene.pressure[0])
-        mu_s = float(scene.mu_s[1])
-        a = math.radians(tilt)
-        denom = rho * scene.gravity * scene.width * (math.cos(a) - mu_s * math.sin(a))
-        kstar = mu_s * P / denom if denom > 0 else math.inf
-        v = ds.velocity.sel(tilt=tilt, onset=onset).isel(member=0, time=k).values
-        top, total = _top_plug(v)
-        if not math.isfinite(kstar) or kstar >= scene.layers:
-            pred, paper = "0 (holds)", "-"
-        else:
-            pred = str(math.floor(kstar) + 1) if onset == "shallowest" else f"{scene.layers} (rigid plug)"
-            paper = str(math.ceil(kstar))
-        rows.append(f"| {tilt} | {onset} | {g(kstar)} | {pred} | {paper} | {top} | {total} |")
+    for tilt, onset in sw.points():
+        sel = {"tilt": tilt, "onset": onset}
+        f = fits.sel(sel)
+        v = ds.velocity.sel(sel).isel(member=0).sel(time=first).values
+        pred = int(f.onset_layers_predicted.item())
+        note = " (holds)" if pred == 0 else (" (rigid plug)" if onset == "ratio" else "")
+        paper = int(f.onset_layers_paper.item())
+        rows.append(f"| {tilt} | {onset} | {g(f.critical_depth.item())} | {pred}{note} | "
+                    f"{paper if pred else '-'} | {int(f.onset_layers.item())} | "
+                    f"{int(np.count_nonzero(v))} |")
     return [
         "## Incline from rest (paper eq. 9; physics.md E8)", "",
         "Plate A smooth on top, plate B rough below, 40 layers at rest. Interface k is "
@@ -156,7 +139,7 @@ def main():
              "physics.md section 4 was checked.", ""]
     lines += graded_section(*graded, folder)
     lines += parabola_section(*parabola, folder)
-    lines += incline_section(*incline)
+    lines += incline_section(*incline, folder)
     path = folder / "report.md"
     path.write_text("\n".join(lines))
     print(path)

@@ -124,6 +124,24 @@ def test_graded_sweep_gives_the_e2_time_member_by_member(tmp_path, client):
     assert "T from E2" in text and "median T ~ N^a" in text
 
 
+def test_incline_sweep_gives_the_e8_onset_layers(tmp_path, client):
+    """sweeps/paper_incline.toml (physics.md E8): the top cluster after the onset has
+    floor(k*) + 1 layers with the shallowest rule, the whole stack with the ratio rule,
+    none where k* exceeds the stack; the paper's ceil(k*) agrees where k* is not whole."""
+    out, ds = _run("paper_incline", tmp_path, client)
+    fits = fit.fit_dataset(ds, fit.FitOptions(resamples=200))
+    np.testing.assert_array_equal(fits.onset_layers, fits.onset_layers_predicted)
+    k = fits.critical_depth.sel(onset="shallowest").values
+    inside = k < 40
+    shallow = fits.onset_layers.sel(onset="shallowest").values
+    ratio = fits.onset_layers.sel(onset="ratio").values
+    np.testing.assert_array_equal(shallow[inside], np.floor(k[inside]) + 1)
+    assert (ratio[inside] == 40).all()
+    assert (shallow[~inside] == 0).all() and (ratio[~inside] == 0).all() and (~inside).sum() >= 1
+    folder = report.write_report(ds, fits, tmp_path / "rep", echo=lambda s: None).parent
+    assert "n, paper eq. 9" in (folder / "report.md").read_text()
+
+
 def _check_report(folder, figures):
     import matplotlib.image as mpimg
 
