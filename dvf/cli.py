@@ -129,7 +129,9 @@ def run(scene_file, output, member, seed, velocity, events, forces, quiet):
     store.write_netcdf(ds, path)
     if not quiet:
         ct = ds.attrs["convergence_time"]
-        click.echo(f"{path}: {scene.layers} layers, {ds.attrs['event_count']} events, "
+        what = {"stepping": "steps", "regularized": "right-hand-side evaluations"}.get(
+            scene.solver, "events")
+        click.echo(f"{path}: {scene.layers} layers, {ds.attrs['event_count']} {what}, "
                    f"convergence_time = {ct:.6g} s, ambiguous_onsets = "
                    f"{ds.attrs['ambiguous_onsets']}", err=True)
 

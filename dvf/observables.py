@@ -7,7 +7,8 @@ what solvers without an explicit cluster structure use.
 
 Definitions (``design.md``):
 
-* a *cluster* is a maximal run of layers with equal velocity (within ``tol``);
+* a *cluster* is a maximal run of layers with equal velocity (with a
+  tolerance ``tol``: neighbouring layers within ``tol`` of each other);
 * a *plug* is a cluster of two or more layers;
 * an *extremal plug* is a plug whose velocity is a strict local extremum of
   the cluster velocities, a rough plate counting as a neighbour at rest and a
@@ -56,7 +57,7 @@ def _row_stats(v, rough_a, rough_b, tol, out, k):
     a = 0
     while a < n:
         b = a
-        while b + 1 < n and abs(v[b + 1] - v[a]) <= tol:
+        while b + 1 < n and abs(v[b + 1] - v[b]) <= tol:
             b += 1
         vc = v[a]
         has_r = True

@@ -29,7 +29,9 @@ PLATES = ("rough", "smooth")
 ONSETS = ("ratio", "shallowest")
 SPACINGS = ("linear", "log")
 #: solver name -> its own option keys in [run] (only registered solvers are accepted)
-SOLVER_OPTIONS = {"event": ()}
+SOLVER_OPTIONS = {"event": (), "stepping": ("dt",),
+                  "regularized": ("eps", "method", "rtol", "atol", "plug_tol")}
+REGULARIZED_METHODS = ("RK45", "LSODA", "Radau", "BDF")
 RUN_KEYS = ("solver", "t_end", "times", "samples", "spacing", "t_first", "max_events")
 DEFAULT_SAMPLES = 61
 
@@ -96,7 +98,26 @@ def _run_table(run, n):
     times, t_end = _times(run)
     max_events = _check.integer(run.get("max_events", 1000 * (n + 1) + 100_000),
                                 "run.max_events", minimum=1)
-    return {"solver": solver, "times": times, "t_end": t_end, "max_events": max_events}
+    return {"solver": solver, "times": times, "t_end": t_end, "max_events": max_events,
+            "options": _solver_options(solver, run, t_end)}
+
+
+def _solver_options(solver, run, t_end):
+    """The [run] options of the time-stepping and regularised solvers, with defaults."""
+    if solver == "stepping":
+        dt = _check.real(run.get("dt", t_end / 1000 if t_end > 0 else 1.0), "run.dt",
+                         positive=True)
+        return {"dt": dt}
+    if solver == "regularized":
+        eps = _check.real(run.get("eps", 1e-3), "run.eps", positive=True)
+        return {"eps": eps,
+                "method": _check.choice(run.get("method", "Radau"), "run.method",
+                                        REGULARIZED_METHODS),
+                "rtol": _check.real(run.get("rtol", 1e-6), "run.rtol", positive=True),
+                "atol": _check.real(run.get("atol", 1e-9), "run.atol", positive=True),
+                "plug_tol": _check.real(run.get("plug_tol", 10 * eps), "run.plug_tol",
+                                        minimum=0.0)}
+    return {}
 
 
 @dataclass(frozen=True, eq=False)
@@ -126,6 +147,7 @@ class Scene:
     mu_s: np.ndarray
     mu_d: np.ndarray
     gz: float  # g*cos(tilt): body force per unit mass along the flow
+    solver_options: dict = None  # [run] options of the chosen solver, defaults filled in
 
     @classmethod
     def from_dict(cls, d):
@@ -170,7 +192,7 @@ class Scene:
                    plate_a=plates[0], plate_b=plates[1], onset=onset, profile=profile,
                    solver=run["solver"], times=run["times"], t_end=run["t_end"],
                    max_events=run["max_events"], mass=mass, pressure=p_int, mu_s=mu_s,
-                   mu_d=mu_d, gz=gravity * cos_t)
+                   mu_d=mu_d, gz=gravity * cos_t, solver_options=run["options"])
 
     @property
     def body_force(self):

@@ -6,6 +6,7 @@ the command (``history``), the scene as run (JSON, with its SHA-256), the
 solver and its options, and the seed and member index of the initial profile.
 """
 
+import json
 import os
 import tempfile
 import threading
@@ -36,7 +37,8 @@ VELOCITY_ATTRS = ("velocity of the layer along the flow", "m s-1")
 #: per-run scalars of an ensemble: name -> (long_name, units)
 SCALAR_ATTRS = {
     "convergence_time": ("first time the stack is one cluster (NaN: not by t_end)", "s"),
-    "event_count": ("events in the run", "1"),
+    "event_count": ("events in the run (stepping solver: steps; regularized: "
+                    "right-hand-side evaluations)", "1"),
     "ambiguous_onsets": ("onset resolutions with more than one overloaded interface", "1"),
     "wall_time": ("wall-clock time of the member's run", "s"),
 }
@@ -137,6 +139,7 @@ def run_dataset(scene, result, row=0, member=0, seed=None, history=""):
         "history": history,
         "dvf_version": __version__,
         "solver": scene.solver,
+        "solver_options": json.dumps(scene.solver_options or {}, sort_keys=True),
         "convergence_time": float(result.convergence_time[row]),
         "convergence_time_units": "s",
         "ambiguous_onsets": int(result.ambiguous_onsets[row]),

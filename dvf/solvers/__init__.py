@@ -34,9 +34,9 @@ def _drop_stale_kernel_cache():
 
 _drop_stale_kernel_cache()
 
-from . import event  # noqa: E402
+from . import event, regularized, stepping  # noqa: E402
 
-SOLVERS = {event.NAME: event}
+SOLVERS = {module.NAME: module for module in (event, stepping, regularized)}
 
 
 def get(name):

@@ -1,0 +1,156 @@
+"""Regularised friction through scipy: ``[run] solver = "regularized"``.
+
+The baseline most users write first (physics.md section 6): ``sign(dv)``
+replaced by ``tanh(dv/eps)``, so every interface carries ``mu_d P tanh(dv/eps)``
+and the model becomes a smooth ODE, integrated by
+:func:`scipy.integrate.solve_ivp` (``method`` = ``RK45``, ``LSODA``, ``Radau``
+or ``BDF``, tolerances ``rtol`` / ``atol``). It is given its best chance: the
+implicit methods get the analytic tridiagonal Jacobian (sparse for ``Radau`` /
+``BDF``, banded for ``LSODA``).
+
+What it cannot do, by construction:
+
+* there is **no static coefficient**: ``mu_s`` is ignored (a stuck interface is
+  one where ``tanh`` has not saturated), so nothing holds a load between
+  ``mu_d P`` and ``mu_s P``;
+* stuck plugs **creep**: layers of a plug differ by velocities of order
+  ``eps``, and a plug held by a plate slides at order ``eps``, so the error is
+  of order ``eps`` however tight the tolerances;
+* plugs are **found with a tolerance**: neighbouring layers within
+  ``plug_tol`` are one cluster (default ``10 eps``: inside a plug carrying a
+  force ``q`` the velocity steps are ``eps atanh(q / mu_d P)``, a few ``eps``
+  near the plates), and
+  ``convergence_time`` is the first time every neighbouring pair is within it.
+
+``event_count`` of the result counts right-hand-side evaluations.
+"""
+
+import time
+
+import numpy as np
+from scipy import sparse
+from scipy.integrate import solve_ivp
+
+from ..errors import RunError
+from ..observables import cluster_stats
+from .event import EventResult
+
+NAME = "regularized"
+METHODS = ("RK45", "LSODA", "Radau", "BDF")
+
+
+class _WallLimit(Exception):
+    pass
+
+
+def _system(scene, eps):
+    m = np.asarray(scene.mass, float)
+    cd = np.asarray(scene.mu_d * scene.pressure, float)
+    n = m.size
+    rough_a = scene.plate_a == "rough"
+    rough_b = scene.plate_b == "rough"
+    gz = float(scene.gz)
+    dv = np.empty(n + 1)
+
+    def gaps(v):
+        dv[1:n] = v[1:] - v[:-1]
+        dv[0] = v[0] if rough_a else 0.0
+        dv[n] = -v[-1] if rough_b else 0.0
+        return dv
+
+    def rhs(t, v):
+        q = cd * np.tanh(gaps(v) / eps)
+        return gz + (q[1:] - q[:-1]) / m
+
+    def slopes(v):
+        th = np.tanh(gaps(v) / eps)
+        return cd * (1.0 - th * th) / eps  # d q_j / d (gap_j)
+
+    def jac_sparse(t, v):
+        s = slopes(v)
+        diag = -(s[:-1] + s[1:]) / m
+        upper = s[1:n] / m[:-1]
+        lower = s[1:n] / m[1:]
+        return sparse.diags([lower, diag, upper], [-1, 0, 1], format="csc")
+
+    def jac_banded(t, v):
+        s = slopes(v)
+        ab = np.zeros((3, n))
+        ab[0, 1:] = s[1:n] / m[:-1]  # J[i-1, i]
+        ab[1] = -(s[:-1] + s[1:]) / m
+        ab[2, :-1] = s[1:n] / m[1:]  # J[i+1, i]
+        return ab
+
+    return rhs, jac_sparse, jac_banded
+
+
+def solve(scene, v0, *, velocity=True, forces=False, events=False, diagnostics=False,
+          eps=None, method=None, rtol=None, atol=None, plug_tol=None, wall_limit=None,
+          progress=None, **_ignored):
+    """Integrate the regularised model for every member of ``v0`` (members x N).
+
+    Options default to the scene's ``[run]`` values. ``wall_limit`` (s): give up
+    on a member after that much wall time (:class:`dvf.errors.RunError`).
+    """
+    v0 = np.atleast_2d(np.ascontiguousarray(v0, dtype=float))
+    members, n = v0.shape
+    if n != scene.layers:
+        raise ValueError(f"v0 has {n} layers, the scene {scene.layers}")
+    opts = dict(scene.solver_options or {})
+    eps = float(eps if eps is not None else opts.get("eps", 1e-3))
+    method = method or opts.get("method", "Radau")
+    if method not in METHODS:
+        raise ValueError(f"unknown method {method!r}; valid: {', '.join(METHODS)}")
+    rtol = float(rtol if rtol is not None else opts.get("rtol", 1e-6))
+    atol = float(atol if atol is not None else opts.get("atol", 1e-9))
+    plug_tol = float(plug_tol if plug_tol is not None else opts.get("plug_tol", 10 * eps))
+    times = np.asarray(scene.times, dtype=float)
+    rhs, jac_sparse, jac_banded = _system(scene, eps)
+    kw = {}
+    if method in ("Radau", "BDF"):
+        kw["jac"] = jac_sparse
+    elif method == "LSODA":
+        kw.update(jac=jac_banded, lband=1, uband=1)
+    vel = np.empty((members, times.size, n))
+    conv = np.full(members, np.nan)
+    nfev = np.zeros(members, np.int64)
+    wall = np.zeros(members)
+
+    def merged(t, v):
+        return np.max(np.abs(np.diff(v))) - plug_tol if n > 1 else -1.0
+
+    merged.direction = -1.0
+    for r in range(members):
+        t0 = time.perf_counter()
+        fun = rhs
+        if wall_limit is not None:
+            def fun(t, v, _t0=t0):
+                if time.perf_counter() - _t0 > wall_limit:
+                    raise _WallLimit
+                return rhs(t, v)
+        try:
+            sol = solve_ivp(fun, (0.0, float(scene.t_end)), v0[r], method=method,
+                            t_eval=times, rtol=rtol, atol=atol, events=merged, **kw)
+        except _WallLimit:
+            raise RunError(f"member {r}: regularized {method} at eps = {eps:g} took more than "
+                           f"wall_limit = {wall_limit:g} s") from None
+        if sol.status < 0:
+            raise RunError(f"member {r}: regularized {method} failed: {sol.message}")
+        vel[r] = sol.y.T
+        if merged(0.0, v0[r]) <= 0:
+            conv[r] = 0.0
+        elif sol.t_events[0].size:
+            conv[r] = sol.t_events[0][0]
+        nfev[r] = sol.nfev
+        wall[r] = time.perf_counter() - t0
+        if progress is not None:
+            progress(r + 1, members, float(scene.t_end), int(nfev[: r + 1].sum()))
+    stats = cluster_stats(vel, scene.plate_a, scene.plate_b, tol=plug_tol)
+    return EventResult(
+        times=times, velocity=vel if velocity else None, interface_force=None,
+        cluster_count=stats["cluster_count"], plug_count=stats["plug_count"],
+        max_plug_width=stats["max_plug_width"],
+        extremal_plug_count=stats["extremal_plug_count"],
+        extremal_plug_width=stats["extremal_plug_width"], convergence_time=conv,
+        event_count=nfev, ambiguous_onsets=np.zeros(members, np.int64), wall_time=wall,
+        split_checks=False, initial_velocity=v0)
