@@ -299,7 +299,10 @@ def fit_cmd(dataset, output, observable, window, confidence, resamples):
         ds = _open_sweep_dataset(dataset)
     except InputError as err:
         _fail_input(err)
-    fits = fit_mod.fit_dataset(ds, opts)
+    try:
+        fits = fit_mod.fit_dataset(ds, opts)  # e.g. an observable the sweep did not keep
+    except InputError as err:
+        _fail_input(err)
     fits.attrs["history"] = _history()
     store.write_netcdf(fits, path)
     click.echo(fit_mod.format_table(fits))
@@ -327,13 +330,13 @@ def report_cmd(dataset, output, fits_path, observable, window, confidence, resam
             raise InputError("-o", f"{output} exists and is not a folder")
         if fits_path is not None and not Path(fits_path).is_file():
             raise InputError("--fits", f"{fits_path}: no such file")
+        if fits_path is not None:
+            with xr.open_dataset(fits_path) as f:
+                fits = f.load()
+        else:
+            fits = fit_mod.fit_dataset(ds, opts)
     except InputError as err:
         _fail_input(err)
-    if fits_path is not None:
-        with xr.open_dataset(fits_path) as f:
-            fits = f.load()
-    else:
-        fits = fit_mod.fit_dataset(ds, opts)
     path = report_mod.write_report(ds, fits, output, echo=lambda s: click.echo(s, err=True))
     click.echo(str(path))
 
@@ -355,6 +358,32 @@ def bench_event(members, layers, big, repeat):
 
     bench_mod.event_benchmark(members=members, layers=layers, big=big, repeat=repeat,
                               echo=click.echo)
+
+
+@bench.command("work-precision")
+@click.option("-o", "--output", default="work-precision", show_default=True,
+              type=click.Path(file_okay=False), help="Folder for the dataset, figure and table.")
+@click.option("--limit", default=60.0, show_default=True, type=click.FloatRange(min=0.1),
+              help="Wall-clock seconds allowed to each regularised run.")
+@click.option("--repeat", default=3, show_default=True, type=click.IntRange(min=1))
+@click.option("--quick", is_flag=True, help="Three scenes and a shorter ladder.")
+def bench_work_precision(output, limit, repeat, quick):
+    """Error against run time of every solver on fixed scenes, against the exact solution."""
+    from . import store
+    from . import workprec
+
+    folder = Path(output)
+    if folder.exists() and not folder.is_dir():
+        _fail_input(InputError("-o", f"{folder} exists and is not a folder"))
+    folder.mkdir(parents=True, exist_ok=True)
+    ds, condat = workprec.run(limit=limit, repeat=repeat, quick=quick,
+                              echo=lambda s: click.echo(s, err=True))
+    ds.attrs["history"] = _history()
+    store.write_netcdf(ds, folder / "work_precision.nc")
+    workprec.figure(ds, folder / "work_precision.png")
+    text = workprec.report(ds, condat, limit)
+    (folder / "report.md").write_text(text)
+    click.echo(text)
 
 
 if __name__ == "__main__":

@@ -16,8 +16,8 @@ not on workers, chunking or interruptions.
 
 Each task writes its own part (``OUT.parts/p<p>_m<first>.nc``, atomically);
 a rerun skips the parts that exist and open, so a killed sweep loses nothing
-finished. The parts are then combined into ``OUT``, streaming one part at a
-time, so the memory needed does not grow with the size of the sweep.
+finished. The parts are then combined into ``OUT`` (see :func:`combine`: the
+memory it needs does not grow with the number of parts).
 """
 
 import functools
@@ -276,10 +276,11 @@ def status(output):
 def combine(sweep, folder, output, history):
     """Combine the parts into one dataset with dimensions (grid keys..., member, time).
 
-    The parts are opened lazily (dask) and copied into ``output`` one block at
-    a time in this process, so memory does not grow with the number of parts.
-    Where the layer count is swept, ``velocity`` is padded with NaN beyond a
-    point's last layer.
+    Count observables and scalars are read part by part and each file closed
+    at once (memory: the output's own size, whatever the number of parts);
+    velocity histories, which can be far larger, are opened lazily (dask) and
+    copied into ``output`` one block at a time. Where the layer count is swept,
+    ``velocity`` is padded with NaN beyond a point's last layer.
     """
     import dask
 
@@ -289,8 +290,12 @@ def combine(sweep, folder, output, history):
     try:
         for task in sweep.tasks():
             with store.NETCDF_LOCK:
-                ds = xr.open_dataset(part_path(folder, task), chunks={})
-            opened.append(ds)
+                if sweep.velocity:
+                    ds = xr.open_dataset(part_path(folder, task), chunks={})
+                    opened.append(ds)
+                else:
+                    with xr.open_dataset(part_path(folder, task)) as part:
+                        ds = part.load()
             by_point[task[0]].append(ds)
         for p, point in enumerate(sweep.points()):
             ds = xr.concat(by_point[p], dim="member", data_vars="all", coords="minimal",

@@ -195,3 +195,18 @@ def test_cli_fit_refuses_a_dataset_that_is_not_a_sweep(tmp_path):
         lines = res.stderr.strip().splitlines()
         assert len(lines) == 1 and "not a dvf sweep dataset" in lines[0]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.nc"]
+
+
+def test_cli_fit_refuses_an_observable_the_sweep_did_not_keep(tmp_path, client):
+    text = (SWEEPS / "paper_parabola.toml").read_text()
+    text = text.replace("[grid]", '[output]\nobservables = ["cluster_count"]\n\n[grid]')
+    text = text.replace("layers = 4000", "layers = 200")
+    path = tmp_path / "few.toml"
+    path.write_text(text)
+    sw = sweep_mod.load_sweep(path)
+    out, _ = sweep_mod.run(sw, tmp_path / "few.nc", client=client, history="test")
+    before = sorted(p.name for p in tmp_path.iterdir())
+    res = CliRunner().invoke(main, ["fit", str(out)])
+    assert res.exit_code == 2 and "extremal_plug_width is not in the dataset" in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == before

@@ -222,3 +222,22 @@ def test_every_solver_through_simulate_gives_the_same_dataset_layout():
         assert ds.attrs["solver"] == solver
         sets.append(set(ds.variables))
     assert sets[0] == sets[1] == sets[2]
+
+
+def test_work_precision_bench_writes_dataset_figure_and_report(tmp_path):
+    from click.testing import CliRunner
+
+    from dvf.cli import main
+
+    out = tmp_path / "wp"
+    res = CliRunner().invoke(main, ["bench", "work-precision", "-o", str(out), "--quick",
+                                    "--limit", "5", "--repeat", "1"])
+    assert res.exit_code == 0, res.output
+    import xarray as xr
+
+    with xr.open_dataset(out / "work_precision.nc") as ds:
+        assert set(ds.solver.values) == {"event", "stepping", "regularized"}
+        exact = ds.where(ds.solver == "event", drop=True)
+        assert (exact.velocity_error_max < 1e-12).all() and exact.sizes["run"] == 6
+    assert (out / "work_precision.png").read_bytes()[:4] == b"\x89PNG"
+    assert "fastest regularized / exact" in (out / "report.md").read_text()

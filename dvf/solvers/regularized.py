@@ -43,6 +43,15 @@ class _WallLimit(Exception):
     pass
 
 
+def _limited(rhs, t0, limit):
+    """``rhs`` that gives up (raises) once ``limit`` seconds have passed since ``t0``."""
+    def fun(t, v):
+        if time.perf_counter() - t0 > limit:
+            raise _WallLimit
+        return rhs(t, v)
+    return fun
+
+
 def _system(scene, eps):
     m = np.asarray(scene.mass, float)
     cd = np.asarray(scene.mu_d * scene.pressure, float)
@@ -122,12 +131,7 @@ def solve(scene, v0, *, velocity=True, forces=False, events=False, diagnostics=F
     merged.direction = -1.0
     for r in range(members):
         t0 = time.perf_counter()
-        fun = rhs
-        if wall_limit is not None:
-            def fun(t, v, _t0=t0):
-                if time.perf_counter() - _t0 > wall_limit:
-                    raise _WallLimit
-                return rhs(t, v)
+        fun = rhs if wall_limit is None else _limited(rhs, t0, wall_limit)
         try:
             sol = solve_ivp(fun, (0.0, float(scene.t_end)), v0[r], method=method,
                             t_eval=times, rtol=rtol, atol=atol, events=merged, **kw)

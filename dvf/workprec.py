@@ -1,0 +1,320 @@
+"""Work-precision benchmark (``dvf bench work-precision``): error against run time.
+
+On a fixed set of scenes, each solver runs over a ladder of resolutions and is
+compared with the exact event-driven solution of the same scene:
+
+* ``stepping``: Moreau-Jean with ``dt`` from ``t_end/30`` down by factors of 10;
+* ``regularized``: ``tanh(dv/eps)`` with ``eps`` = 1e-2, 1e-3, 1e-4 m/s through
+  ``RK45``, ``LSODA`` and ``Radau`` (analytic Jacobians), ``rtol = eps/100``,
+  ``atol = rtol/1000``, each run given at most ``limit`` seconds of wall time;
+* ``event``: the exact solver itself, checked against its own full-split-check
+  code path (an independent route through the kernel wherever the scene is
+  merge-only; elsewhere both are the same and the error is 0), timed for one
+  call and per member of a batch of 64 (the cost of a run in an ensemble).
+
+Errors: maximum and RMS velocity error over the output times relative to the
+largest exact speed (``velocity_error_max``, ``velocity_error_rms``), the final
+time alone (``final_error_max``), relative error of ``convergence_time`` (inf
+if one converged and the other did not), mean absolute error of the
+``cluster_count`` history relative to N, and the fraction of interfaces (at
+the output times) wrongly classified as stuck or sliding. Run time: the
+minimum of ``repeat`` runs after a warm-up run (one run if it takes more than
+2 s). The prox step is also timed against Condat's TV denoising
+(``tvdcondat2013``) where weights are uniform, on random data and on the slow
+case of Condat's 2013 algorithm.
+"""
+
+import math
+import time
+
+import numpy as np
+import xarray as xr
+
+from . import __version__, store
+from .errors import RunError
+from .scene import Scene
+from .solvers import event, regularized, stepping
+
+REG_METHODS = ("RK45", "LSODA", "Radau")
+EPS = (1e-2, 1e-3, 1e-4)
+BATCH = 64
+
+
+def _base(n, **kw):
+    d = {"layers": n, "width": 1e-3, "density": 1500.0, "pressure": 100.0, "mu_d": 0.3,
+         "mu_s": 0.5, "profile": {"kind": "white", "mean": 5.0, "amplitude": 1.0, "seed": 7},
+         "run": {"t_end": 1.0, "samples": 21}}
+    d.update(kw)
+    return d
+
+
+def scenes():
+    """The benchmark scenes: name -> scene table."""
+    rng = np.random.default_rng(2026)
+    mu_d = rng.uniform(0.2, 0.4, 101)
+    mu_s = mu_d + rng.uniform(0.05, 0.3, 101)
+    return {
+        "white_100": _base(100),
+        "white_1000": _base(1000),
+        "parabola": _base(400, width=1.0 / 400, density=1.0, pressure=1.0,
+                          profile={"kind": "parabola", "mean": 10.0, "curvature": 1.0},
+                          run={"t_end": 0.004, "samples": 21}),
+        "incline": _base(40, width=0.01, pressure=2000.0, mu_d=0.25, mu_s=0.4,
+                         plate_a="smooth", tilt=30.0, onset="ratio",
+                         profile={"kind": "values", "values": [0.0] * 40},
+                         run={"t_end": 0.5, "samples": 21}),
+        "random_friction": _base(100, mu_d=mu_d.round(6).tolist(), mu_s=mu_s.round(6).tolist()),
+        "jammed": _base(20, width=0.01, pressure=200.0, mu_d=0.3, mu_s=0.5,
+                        profile={"kind": "values", "values": [1.0] * 20},
+                        run={"t_end": 2.0, "samples": 21}),
+    }
+
+
+def _timed(fn, repeat):
+    fn()  # warm-up (compilation, caches)
+    best, out = math.inf, None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        spent = time.perf_counter() - t0
+        best = min(best, spent)
+        if spent > 2.0:
+            break
+    return best, out
+
+
+def _stuck(v, tol):
+    """Interfaces 1..N-1 whose two layers move together (within ``tol``)."""
+    return np.abs(np.diff(v, axis=-1)) <= tol
+
+
+def errors(res, ref, tol=0.0):
+    """Error measures of ``res`` against the exact ``ref`` (both one member)."""
+    v, vr = res.velocity[0], ref.velocity[0]
+    scale = max(np.abs(vr).max(), 1e-300)
+    diff = np.abs(v - vr) / scale
+    t, tr = res.convergence_time[0], ref.convergence_time[0]
+    if np.isnan(t) and np.isnan(tr):
+        ct = 0.0
+    elif np.isnan(t) or np.isnan(tr):
+        ct = np.inf
+    else:
+        ct = abs(t - tr) / max(tr, 1e-300)
+    n = v.shape[-1]
+    return {
+        "velocity_error_max": float(diff.max()),
+        "velocity_error_rms": float(np.sqrt(np.mean(diff ** 2))),
+        "final_error_max": float(diff[-1].max()),
+        "convergence_time_error": float(ct),
+        "cluster_count_error": float(np.mean(np.abs(res.cluster_count[0]
+                                                    - ref.cluster_count[0])) / n),
+        "misclassified_fraction": float(np.mean(_stuck(v, tol) != _stuck(vr, 0.0)))
+        if n > 1 else 0.0,
+    }
+
+
+def run(limit=60.0, repeat=3, quick=False, echo=print):
+    """Run the benchmark; returns ``(dataset, condat_rows)``."""
+    rows = []
+    tables = scenes()
+    if quick:
+        tables = {k: tables[k] for k in ("white_100", "incline", "jammed")}
+    for name, table in tables.items():
+        scene = Scene.from_dict(table)
+        v0 = scene.initial_velocities(1)
+        t_ref, ref = _timed(lambda: event.solve(scene, v0, events=False), repeat)
+        full = event.solve(scene, v0, events=False, split_checks=True)
+        err = errors(full, ref)
+        rows.append(dict(scene=name, solver="event", method="exact", resolution=0.0,
+                         seconds=t_ref, status="ok", **err))
+        # the cost of one run in an ensemble: a batch in one call, per member (one call
+        # for a single member is mostly the Python front end at these sizes)
+        vb = scene.initial_velocities(BATCH)
+        t_batch, _ = _timed(lambda: event.solve(scene, vb, events=False), repeat)
+        rows.append(dict(scene=name, solver="event", method=f"exact, per member of {BATCH}",
+                         resolution=0.0, seconds=t_batch / BATCH, status="ok", **err))
+        echo(f"{name}: exact {t_ref:.2e} s for one call, {t_batch / BATCH:.2e} s per member "
+             f"of a batch of {BATCH}; {int(ref.event_count[0])} events")
+        ladder = [scene.t_end / 30 * 10.0 ** -k for k in range(4 if not quick else 3)]
+        for dt in ladder:
+            steps = scene.t_end / dt
+            if steps * scene.layers > 5e8:
+                continue
+            sec, res = _timed(lambda: stepping.solve(scene, v0, dt=dt), repeat)
+            rows.append(dict(scene=name, solver="stepping", method="moreau-jean",
+                             resolution=dt, seconds=sec, status="ok", **errors(res, ref)))
+            echo(f"  stepping dt={dt:.1e}: {sec:.2e} s, velocity error "
+                 f"{rows[-1]['velocity_error_max']:.1e}")
+        for method in REG_METHODS:
+            for eps in (EPS if not quick else EPS[:2]):
+                rtol = eps / 100
+                kw = dict(eps=eps, method=method, rtol=rtol, atol=rtol / 1000, wall_limit=limit)
+                try:
+                    sec, res = _timed(lambda: regularized.solve(scene, v0, **kw), 1)
+                    err, status = errors(res, ref, tol=10 * eps), "ok"
+                except RunError:
+                    sec, status = limit, "over time limit"
+                    err = dict.fromkeys(("velocity_error_max", "velocity_error_rms",
+                                         "final_error_max", "convergence_time_error",
+                                         "cluster_count_error", "misclassified_fraction"),
+                                        np.nan)
+                rows.append(dict(scene=name, solver="regularized", method=method,
+                                 resolution=eps, seconds=sec, status=status, **err))
+                echo(f"  regularized {method} eps={eps:.0e}: {status}, {sec:.2e} s, "
+                     f"velocity error {rows[-1]['velocity_error_max']:.1e}")
+    ds = _dataset(rows, limit)
+    return ds, condat_comparison(echo)
+
+
+def _dataset(rows, limit):
+    n = len(rows)
+    data = {}
+    for key in ("scene", "solver", "method", "status"):
+        data[key] = ("run", np.array([r[key] for r in rows], dtype=str))
+    for key in ("resolution", "seconds", "velocity_error_max", "velocity_error_rms",
+                "final_error_max", "convergence_time_error", "cluster_count_error",
+                "misclassified_fraction"):
+        data[key] = ("run", np.array([r[key] for r in rows], dtype=float))
+    ds = xr.Dataset(data, coords={"run": np.arange(n)})
+    units = {"resolution": "s (stepping: dt) or m s-1 (regularized: eps)", "seconds": "s"}
+    for key in ds.data_vars:
+        ds[key].attrs["units"] = units.get(key, "1")
+    ds.attrs = {"title": "dvf work-precision benchmark", "Conventions": store.CONVENTIONS,
+                "source": store.SOURCE, "dvf_version": __version__, "wall_limit": limit}
+    return ds
+
+
+def condat_comparison(echo=print, sizes=(4000, 16000, 64000)):
+    """Our prox step against tvdcondat2013 (uniform weights): seconds on random-walk data
+    and on the steep ramp that is slow for Condat's 2013 algorithm."""
+    try:
+        import TVDCondat2013 as tvd
+    except ImportError:
+        echo("tvdcondat2013 not installed (pip install dvf[bench]): Condat comparison skipped")
+        return []
+    from .solvers._tv import tv_prox, tv_work
+
+    out = []
+    rng = np.random.default_rng(1)
+    for case in ("random walk, lambda = 2", "ramp, lambda = (0.3 N)^2/2 (slow for 2013)"):
+        for n in sizes:
+            y = np.cumsum(rng.normal(size=n)) if case.startswith("random") else np.arange(n, dtype=float)
+            lam = 2.0 if case.startswith("random") else (0.3 * n) ** 2 / 2
+            edges = np.full(n + 1, lam)
+            edges[0] = edges[-1] = 0.0
+            w = tv_work(n)
+            res = np.empty(n)
+            ours, _ = _timed(lambda: tv_prox(y, np.ones(n), edges, res, *w), 3)
+            c13, r13 = _timed(lambda: tvd.tvd_2013(y, lam), 3)
+            c17, r17 = _timed(lambda: tvd.tvd_2017(y, lam), 3)
+            diff = max(np.abs(res - r13).max(), np.abs(res - r17).max()) / max(np.abs(y).max(), 1)
+            out.append(dict(case=case, n=n, dvf=ours, condat2013=c13, condat2017=c17, diff=diff))
+            echo(f"prox {case}, N = {n}: dvf {ours:.2e} s, Condat 2013 {c13:.2e} s, "
+                 f"2017 {c17:.2e} s (max difference {diff:.1e})")
+    return out
+
+
+def figure(ds, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(dict.fromkeys(ds.scene.values.tolist()))
+    cols = 3
+    rows = math.ceil(len(names) / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(5 * cols, 4 * rows), squeeze=False)
+    styles = {("event", "exact"): ("k", "*"),
+              ("event", f"exact, per member of {BATCH}"): ("0.5", "*"),
+              ("stepping", "moreau-jean"): ("C0", "o"),
+              ("regularized", "RK45"): ("C1", "s"), ("regularized", "LSODA"): ("C2", "^"),
+              ("regularized", "Radau"): ("C3", "D")}
+    for ax, name in zip(axes.flat, names):
+        sub = ds.where(ds.scene == name, drop=True)
+        for (solver, method), (c, mk) in styles.items():
+            sel = (sub.solver == solver) & (sub.method == method) & (sub.status == "ok")
+            if not bool(sel.any()):
+                continue
+            err = np.maximum(sub.velocity_error_max.values[sel.values], 1e-16)
+            sec = sub.seconds.values[sel.values]
+            order = np.argsort(sec)
+            ax.loglog(sec[order], err[order], color=c, marker=mk, label=f"{solver} {method}")
+        ax.set_title(name)
+        ax.set_xlabel("run time (s)")
+        ax.set_ylabel("max relative velocity error (floor 1e-16)")
+        ax.grid(True, which="major", alpha=0.3)
+    for ax in list(axes.flat)[len(names):]:
+        ax.axis("off")
+    axes.flat[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def summary(ds):
+    """Per scene: the smallest run-time ratio regularized / exact over the regularized runs
+    that finished, and the best error the regularized runs reached."""
+    out = []
+    for name in dict.fromkeys(ds.scene.values.tolist()):
+        sub = ds.where(ds.scene == name, drop=True)
+        ev = (sub.solver == "event").values
+        exact = float(sub.seconds.values[ev][0])
+        member = float(sub.seconds.values[ev][1])
+        exact_err = float(sub.velocity_error_max.values[ev][0])
+        reg = (sub.solver == "regularized").values & (sub.status == "ok").values
+        ratio = float(np.min(sub.seconds.values[reg]) / exact) if reg.any() else np.nan
+        ratio_m = float(np.min(sub.seconds.values[reg]) / member) if reg.any() else np.nan
+        best = float(np.nanmin(sub.velocity_error_max.values[reg])) if reg.any() else np.nan
+        step = (sub.solver == "stepping").values
+        best_step = float(np.nanmin(sub.velocity_error_max.values[step])) if step.any() else np.nan
+        out.append(dict(scene=name, exact_seconds=exact, exact_member_seconds=member,
+                        exact_error=exact_err, min_ratio=ratio, min_ratio_member=ratio_m,
+                        best_regularized_error=best,
+                        best_stepping_error=best_step))
+    return out
+
+
+def table(ds):
+    lines = ["| scene | solver | method | dt or eps | run time (s) | max vel. error | "
+             "RMS | final | T error | clusters err. | misclassified | status |",
+             "|" + "---|" * 12]
+    for i in range(ds.sizes["run"]):
+        r = ds.isel(run=i)
+        lines.append("| " + " | ".join([
+            str(r.scene.item()), str(r.solver.item()), str(r.method.item()),
+            f"{r.resolution.item():.1e}" if r.resolution.item() else "-",
+            f"{r.seconds.item():.2e}"] + [f"{r[k].item():.1e}" for k in (
+                "velocity_error_max", "velocity_error_rms", "final_error_max",
+                "convergence_time_error", "cluster_count_error", "misclassified_fraction")]
+            + [str(r.status.item())]) + " |")
+    return "\n".join(lines)
+
+
+def report(ds, condat, limit):
+    """Markdown: the summary against the targets, the Condat comparison, the full table."""
+    lines = ["# dvf work-precision benchmark", "",
+             f"dvf {__version__}. Errors against the exact event-driven solution of each scene; "
+             f"regularized runs were given {limit:g} s each. ![work-precision]"
+             "(work_precision.png)", "",
+             "## Exact solver against the regularised baseline", "",
+             "Fastest regularized / exact: the quickest regularized run of the scene (its "
+             "largest error) over the exact solver's time, for one call and per member of "
+             f"a batch of {BATCH} (the cost of a run in an ensemble; the regularized "
+             "solver integrates members one by one).", "",
+             "| scene | exact, one call (s) | exact, per member (s) | exact error | "
+             "fastest regularized / exact (one call) | (per member) | "
+             "best regularized error | best stepping error |", "|" + "---|" * 8]
+    for r in summary(ds):
+        lines.append(f"| {r['scene']} | {r['exact_seconds']:.2e} | "
+                     f"{r['exact_member_seconds']:.2e} | {r['exact_error']:.1e} | "
+                     f"{r['min_ratio']:.3g} | {r['min_ratio_member']:.3g} | "
+                     f"{r['best_regularized_error']:.1e} | {r['best_stepping_error']:.1e} |")
+    if condat:
+        lines += ["", "## Prox step against Condat's TV denoising (tvdcondat2013)", "",
+                  "| data | N | dvf (s) | Condat 2013 (s) | Condat 2017 (s) | max difference |",
+                  "|---|---|---|---|---|---|"]
+        for c in condat:
+            lines.append(f"| {c['case']} | {c['n']} | {c['dvf']:.2e} | {c['condat2013']:.2e} | "
+                         f"{c['condat2017']:.2e} | {c['diff']:.1e} |")
+    lines += ["", "## Every run", "", table(ds), ""]
+    return "\n".join(lines)
