@@ -45,7 +45,9 @@ def add_cluster(width, v, has_l, left, has_r, right, n_plugs, max_w, n_ext, sum_
 
 
 @njit(cache=True)
-def _row_stats(v, rough_a, rough_b, tol, out, k):
+def row_stats(v, rough_a, rough_b, tol, out, k):
+    """Counts of profile ``v`` into ``out[k]`` (columns of :data:`COUNT_NAMES`); returns the
+    mean extremal plug width. Shared with the time-stepping kernel."""
     n = v.shape[0]
     n_clusters = 0
     n_plugs = 0
@@ -82,7 +84,7 @@ def _row_stats(v, rough_a, rough_b, tol, out, k):
 @njit(cache=True)
 def _stats(v2, rough_a, rough_b, tol, counts, extw):
     for k in range(v2.shape[0]):
-        extw[k] = _row_stats(v2[k], rough_a, rough_b, tol, counts, k)
+        extw[k] = row_stats(v2[k], rough_a, rough_b, tol, counts, k)
 
 
 def cluster_stats(velocity, plate_a="rough", plate_b="rough", tol=0.0):

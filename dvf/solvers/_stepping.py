@@ -10,46 +10,18 @@ steps, so the last one lands exactly on the output time.
 
 import numpy as np
 
-from ..observables import add_cluster
+from ..observables import row_stats
 from ._layout import jit
 from ._tv import tv_prox
 
 
 @jit
 def _record(v, rough_a, rough_b, r, k, vel_out, keep_vel, counts, extw):
-    n = v.shape[0]
-    n_clusters = 0
-    n_plugs = 0
-    max_w = 0
-    n_ext = 0
-    sum_ext = 0
-    has_l = rough_a
-    left = 0.0
-    a = 0
-    while a < n:
-        b = a
-        while b + 1 < n and v[b + 1] == v[a]:
-            b += 1
-        has_r = True
-        if b + 1 < n:
-            vn = v[b + 1]
-        else:
-            vn = 0.0
-            has_r = rough_b
-        n_clusters += 1
-        n_plugs, max_w, n_ext, sum_ext = add_cluster(b - a + 1, v[a], has_l, left, has_r, vn,
-                                                     n_plugs, max_w, n_ext, sum_ext)
-        has_l = True
-        left = v[a]
-        a = b + 1
     if keep_vel:
-        for i in range(n):
+        for i in range(v.shape[0]):
             vel_out[r, k, i] = v[i]
-    counts[r, k, 0] = n_clusters
-    counts[r, k, 1] = n_plugs
-    counts[r, k, 2] = max_w
-    counts[r, k, 3] = n_ext
-    extw[r, k] = sum_ext / n_ext if n_ext > 0 else np.nan
+    # clusters are runs of exactly equal velocities: the prox copies them exactly
+    extw[r, k] = row_stats(v, rough_a, rough_b, 0.0, counts[r], k)
 
 
 @jit
