@@ -4,8 +4,11 @@ import os
 import shlex
 import sys
 
+import numpy as np
+
 from . import solvers, store
-from .scene import Scene, load_scene
+from .errors import InputError
+from .scene import MAX_SPEED, Scene, load_scene
 
 
 def as_scene(scene):
@@ -15,6 +18,14 @@ def as_scene(scene):
     if isinstance(scene, (str, os.PathLike)):
         return load_scene(scene)
     return Scene.from_dict(scene)
+
+
+def check_initial(v0):
+    """Refuse initial profiles that overflow (huge amplitudes) before anything runs."""
+    with np.errstate(invalid="ignore"):
+        if not np.all(np.isfinite(v0)) or np.abs(v0).max() > MAX_SPEED:
+            raise InputError("profile", f"initial velocities beyond {MAX_SPEED:g} m/s "
+                             "(or overflowing float64): scale the amplitude or mean down")
 
 
 def simulate(scene, *, member=0, seed=None, velocity=True, forces=False, events=True,
@@ -48,6 +59,7 @@ def simulate(scene, *, member=0, seed=None, velocity=True, forces=False, events=
     if seed is None:
         seed = scene.profile.get("seed", 0)
     v0 = scene.initial_velocities(1, seed=seed, first=member)
+    check_initial(v0)
     result = solvers.solve(scene, v0, velocity=velocity, forces=forces, events=events,
                            progress=progress)
     if history is None:

@@ -115,6 +115,7 @@ def run(scene_file, output, member, seed, velocity, events, forces, quiet):
     try:
         scene = api.as_scene(scene_file)
         path = check_output(output)
+        api.check_initial(scene.initial_velocities(1, seed=seed, first=member))
     except InputError as err:
         _fail_input(err)
     progress = None if quiet else Progress(scene.t_end, 1)
@@ -339,6 +340,29 @@ def report_cmd(dataset, output, fits_path, observable, window, confidence, resam
         _fail_input(err)
     path = report_mod.write_report(ds, fits, output, echo=lambda s: click.echo(s, err=True))
     click.echo(str(path))
+
+
+@main.command("check")
+@click.option("--quick", is_flag=True, help="Only the cases CI runs (all but N = 10^6).")
+@click.option("-o", "--output", default="check.nc", show_default=True, type=click.Path(),
+              help="netCDF file for the table.")
+def check_cmd(quick, output):
+    """Run the catalogue of stiff and extreme cases with every solver; exit 1 on a failure."""
+    from . import check as check_mod
+    from . import store
+
+    try:
+        path = check_output(output)
+    except InputError as err:
+        _fail_input(err)
+    ds = check_mod.run(quick=quick, echo=lambda s: click.echo(s, err=True))
+    ds.attrs["history"] = _history()
+    store.write_netcdf(ds, path)
+    click.echo(check_mod.table(ds))
+    failed = int((ds.passed == 0).sum())
+    click.echo(f"{ds.sizes['row'] - failed} passed, {failed} failed; table: {path}", err=True)
+    if failed:
+        sys.exit(1)
 
 
 @main.group()

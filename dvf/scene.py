@@ -90,6 +90,28 @@ def _times(run, prefix="run"):
     return times, t_end
 
 
+#: largest speed (m/s) a run may reach: far inside float64, so that gaps and times of
+#: events keep their meaning
+MAX_SPEED = 1e150
+
+
+def _check_magnitudes(mass, gravity, pressure, mu_s, t_end):
+    """Refuse scenes whose derived quantities overflow float64, or whose accelerations
+    over ``t_end`` could carry velocities beyond :data:`MAX_SPEED`."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        if not np.all(np.isfinite(mass)):
+            raise InputError("width", "density x width overflows float64")
+        if not np.all(np.isfinite(pressure)):
+            raise InputError("pressure", "the pressure (with the tilt's load) overflows float64")
+        force = mu_s * pressure
+        if not np.all(np.isfinite(force)):
+            raise InputError("mu_s", "mu_s x pressure overflows float64")
+        acc = abs(gravity) + 2.0 * force.max() / mass.min()
+        if not np.isfinite(acc) or acc * t_end > MAX_SPEED:
+            raise InputError("run.t_end", f"accelerations up to {acc:.3g} m/s2 over t_end = "
+                             f"{t_end:.3g} s could reach speeds beyond {MAX_SPEED:g} m/s")
+
+
 def _run_table(run, n):
     _check.table(run, "run")
     solver = _check.choice(run.get("solver", "event"), "run.solver", tuple(SOLVER_OPTIONS))
@@ -178,16 +200,20 @@ class Scene:
             raise InputError(key, f"mu_d = {mu_d[j]} exceeds mu_s = {mu_s[j]} at interface {j}")
         profile = profiles.validate(d["profile"], n, width)
         run = _run_table(d["run"], n)
-        mass = density * width
         rad = math.radians(tilt)
         cos_t = 0.0 if tilt == 90.0 else math.cos(rad)
         sin_t = math.sin(rad)
-        load = np.concatenate([[0.0], np.cumsum(mass * gravity * sin_t)])
-        p_int = pressure + load
+        with np.errstate(over="ignore", invalid="ignore"):  # overflow is refused below
+            mass = density * width
+            load = np.concatenate([[0.0], np.cumsum(mass * gravity * sin_t)])
+            p_int = pressure + load
+        if not np.all(np.isfinite(mass)):
+            raise InputError("width", "density x width overflows float64")
         if np.any(p_int < 0):
             j = int(np.nonzero(p_int < 0)[0][0])
             raise InputError("gravity", f"with this tilt the pressure at interface {j} "
                              f"would be negative ({p_int[j]:.3g})")
+        _check_magnitudes(mass, gravity, p_int, mu_s, run["t_end"])
         return cls(source=_plain(d), layers=n, width=width, gravity=gravity, tilt=tilt,
                    plate_a=plates[0], plate_b=plates[1], onset=onset, profile=profile,
                    solver=run["solver"], times=run["times"], t_end=run["t_end"],

@@ -95,7 +95,11 @@ class Sweep:
         for key in out:
             if key not in OUTPUT_KEYS:
                 raise InputError(f"output.{key}", "unknown key")
-        self.observables = list(out.get("observables", OBSERVABLES))
+        observables = out.get("observables", list(OBSERVABLES))
+        if not isinstance(observables, list) or not observables:
+            raise InputError("output.observables", "must be a non-empty list of names, one of "
+                             f"{', '.join(OBSERVABLES)}")
+        self.observables = list(observables)
         for name in self.observables:
             if name not in OBSERVABLES:
                 raise InputError("output.observables", f"unknown observable {name!r}; "

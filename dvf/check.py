@@ -1,0 +1,292 @@
+"""The catalogue of stiff and extreme cases (physics.md section 7), run by ``dvf check``.
+
+Every case is a scene with the behaviour it must show: an exact result, or an
+invariant. Every solver that applies runs it:
+
+* ``event`` (exact): the case's own check, plus the invariants of its
+  diagnostics at every event time: momentum changes by exactly the external
+  force times the time between events (residual relative to the momentum and
+  impulse involved), and every cluster's internal forces stay within
+  ``mu_s P`` (worst ratio ``|q| / (mu_s P)``, at most ``1 + 1e-9``); no NaN.
+* ``stepping``: its velocities at the output times against the exact ones,
+  within ``STEPPING_TOL`` of the largest speed (it is first order; ``dt`` is
+  ``t_end / 2000``), and no NaN.
+* ``regularized``: only where the case has no static friction to hold
+  (``mu_s = mu_d`` everywhere), against the exact velocities within
+  ``REGULARIZED_TOL``; elsewhere it is skipped, because it has no static
+  coefficient (documented in :mod:`dvf.solvers.regularized`).
+
+``--quick`` runs the cases marked quick (the subset CI runs).
+"""
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import xarray as xr
+
+from . import __version__, store
+from .scene import Scene
+from .solvers import event, regularized, stepping
+
+STEPPING_TOL = 2e-2
+REGULARIZED_TOL = 5e-2
+MOMENTUM_TOL = 1e-9
+STATIC_TOL = 1e-9
+
+
+def _scene(n=20, **kw):
+    d = {"layers": n, "width": 0.01, "density": 1500.0, "pressure": 100.0, "mu_d": 0.3,
+         "mu_s": 0.5, "profile": {"kind": "white", "mean": 5.0, "amplitude": 1.0, "seed": 3},
+         "run": {"t_end": 1.0, "samples": 11}}
+    d.update(kw)
+    return d
+
+
+def _values(v):
+    return {"kind": "values", "values": [float(x) for x in v]}
+
+
+@dataclass
+class Case:
+    name: str
+    table: dict
+    check: object  # check(scene, result) -> (ok, detail), on the exact result
+    quick: bool = True
+    what: str = ""
+    compare: bool = True  # compare the other solvers with the exact result
+
+
+def _ok(cond, detail):
+    return bool(cond), detail
+
+
+def _rigid(scene, res):
+    """One plug between rough plates: V(t) = V0 + (g - 2 mu_d P / (rho L)) t (E1, E7)."""
+    v0 = res.initial_velocity[0, 0]
+    acc = scene.gz - 2 * scene.mu_d[1] * scene.pressure[1] / scene.mass.sum()
+    t = res.times
+    expect = np.where(v0 + acc * t > 0, v0 + acc * t, 0.0) if acc < 0 else v0 + acc * t
+    err = np.abs(res.velocity[0] - expect[:, None]).max() / max(abs(v0), 1e-300)
+    return _ok(err < 1e-12 and (res.cluster_count[0] == 1).all(),
+               f"rigid plug, max relative error {err:.1e}")
+
+
+def _at_rest(scene, res):
+    return _ok((res.velocity[0] == 0).all(), "stays exactly at rest")
+
+
+def _moves(scene, res):
+    return _ok(np.abs(res.velocity[0, -1]).max() > 0, "starts moving")
+
+
+def _free_fall(scene, res):
+    v0 = res.initial_velocity[0]
+    expect = v0[None, :] + scene.gz * res.times[:, None]
+    err = np.abs(res.velocity[0] - expect).max() / max(np.abs(expect).max(), 1e-300)
+    return _ok(err < 1e-12, f"no friction: free fall, max relative error {err:.1e}")
+
+
+def _stops(scene, res):
+    """g = 0: a plug at V0 stops at T = N rho d V0 / (2 mu_d P) and stays stuck (E7)."""
+    v0 = res.initial_velocity[0, 0]
+    T = scene.mass.sum() * v0 / (2 * scene.mu_d[1] * scene.pressure[1])
+    t = res.times
+    expect = np.maximum(v0 * (1 - t / T), 0.0)
+    err = np.abs(res.velocity[0] - expect[:, None]).max() / v0
+    return _ok(err < 1e-12 and (res.velocity[0, -1] == 0).all(),
+               f"stops at T = {T:.6g} s and stays, max relative error {err:.1e}")
+
+
+def _symmetric(scene, res):
+    """A mirror-symmetric profile between equal plates stays mirror-symmetric."""
+    v = res.velocity[0]
+    err = np.abs(v - v[:, ::-1]).max() / max(np.abs(v).max(), 1e-300)
+    return _ok(err < 1e-12, f"mirror symmetry kept to {err:.1e}")
+
+
+def _one_plug_eventually(scene, res):
+    return _ok(np.isfinite(res.convergence_time[0]), "ends as one plug")
+
+
+def _invariants_only(scene, res):
+    return True, "invariants"
+
+
+def catalogue():
+    """The cases, in the order of physics.md section 7."""
+    rng = np.random.default_rng(7)
+    gaps = np.cumsum(np.r_[0.0, np.array([1e-15, 1e-9, 1e-3, 1.0, 1e3, 1e6] * 3)])
+    sym = np.r_[np.linspace(1, 4, 10), np.linspace(4, 1, 10)]
+    crit = math.degrees(math.atan(1 / 0.4))  # cot(a) = mu_s: a deep enough stack slides
+    return [
+        Case("mu_d = mu_s", _scene(mu_d=0.4, mu_s=0.4, run={"t_end": 50.0, "samples": 11}),
+             _one_plug_eventually,
+             what="static and dynamic friction equal"),
+        Case("mu_d = 1e-12", _scene(mu_d=1e-12, mu_s=0.5, run=_log(1e13)), _one_plug_eventually,
+             what="almost no dynamic friction: merges take 1e11 s"),
+        Case("mu_s / mu_d = 1e6", _scene(mu_d=1e-7, mu_s=0.1, run=_log(1e8)),
+             _one_plug_eventually),
+        Case("N = 1", _scene(1, profile=_values([2.0])), _rigid),
+        Case("N = 10^6", _scene(1_000_000, width=1e-6, run={"t_end": 1.0, "samples": 3}),
+             _invariants_only, quick=False),
+        Case("gaps 1e-15 .. 1e6", _scene(19, profile=_values(gaps), run=_log(1e9)),
+             _one_plug_eventually, what="velocity gaps from 1e-15 to 1e6 in one profile"),
+        Case("already one plug", _scene(profile=_values([3.0] * 20)), _rigid),
+        Case("all at rest, held", _scene(profile=_values([0.0] * 20), pressure=5000.0),
+             _at_rest, what="weight 2943 Pa below 2 mu_s P = 5000 Pa: jammed from the start"),
+        Case("all at rest, not held", _scene(profile=_values([0.0] * 20), pressure=2000.0),
+             _moves, what="weight 2943 Pa above 2 mu_s P = 2000 Pa"),
+        Case("arrest after motion", _scene(profile=_values([1.0] * 20), gravity=0.0,
+                                           run={"t_end": 10.0, "samples": 21}),
+             _stops, what="g = 0: E7 stopping time"),
+        Case("jam after motion", _scene(profile=_values([1.0] * 20), pressure=6000.0,
+                                        run={"t_end": 2.0, "samples": 21}), _stops_or_jams,
+             what="2 mu_d P above the weight: decelerates, stops, and the plates hold it"),
+        Case("upward velocities", _scene(profile={"kind": "white", "mean": -5.0,
+                                                  "amplitude": 1.0, "seed": 4}),
+             _invariants_only),
+        # P = 0 on an incline: every interface is at the same ratio, critical where
+        # cot(a) = mu_s; a smaller tilt drives harder (body force g cos a) and slides
+        Case("tilt 5 deg into sliding", _incline(crit - 5), _moves),
+        Case("tilt just into sliding", _incline(crit - 0.01), _moves, compare=False,
+             what="every interface overloaded by the same tiny ratio: the onset is "
+                  "ambiguous, and another solver may pick another consistent answer"),
+        Case("tilt at critical", _incline(crit), _invariants_only, compare=False,
+             what="cot(a) = mu_s exactly: every interface at its bound; which way it goes "
+                  "is rounding, so other solvers are not compared"),
+        Case("tilt just short of critical", _incline(crit + 0.01), _at_rest),
+        Case("tilt 5 deg short of critical", _incline(crit + 5), _at_rest),
+        Case("P = 0", _scene(pressure=0.0), _free_fall),
+        Case("random per-interface friction", _scene(
+            mu_d=rng.uniform(0.1, 0.3, 21).round(6).tolist(),
+            mu_s=rng.uniform(0.35, 0.6, 21).round(6).tolist()), _invariants_only),
+        Case("P = 1e-9", _scene(pressure=1e-9), _invariants_only),
+        Case("P = 1e9", _scene(pressure=1e9, run={"t_end": 1e-6, "samples": 11}),
+             _invariants_only),
+        Case("symmetric, simultaneous events", _scene(profile=_values(sym)), _symmetric),
+    ]
+
+
+def _log(t_end):
+    return {"t_end": t_end, "samples": 21, "spacing": "log", "t_first": t_end * 1e-9}
+
+
+def _incline(tilt):
+    return _scene(40, plate_a="smooth", plate_b="rough", tilt=float(tilt), pressure=0.0,
+                  mu_d=0.25, mu_s=0.4, profile=_values([0.0] * 40),
+                  run={"t_end": 0.2, "samples": 5})
+
+
+def _stops_or_jams(scene, res):
+    ok, detail = _rigid(scene, res)
+    return _ok(ok and (res.velocity[0, -1] == 0).all(), detail + ", then held at rest")
+
+
+def _momentum_residual(dg):
+    """Largest |dp - F dt| between consecutive event times, relative to |p| + |F dt|."""
+    t, p, f = dg["time"], dg["momentum"], dg["external_force"]
+    if t.size < 2:
+        return 0.0
+    dt = np.diff(t)
+    dp = np.diff(p)
+    impulse = f[:-1] * dt
+    scale = np.abs(p[:-1]) + np.abs(p[1:]) + np.abs(impulse) + 1e-300
+    return float(np.max(np.abs(dp - impulse) / scale))
+
+
+def run_case(case, solvers=("event", "stepping", "regularized")):
+    """Rows (dicts) of the check table for one case."""
+    scene = Scene.from_dict(case.table)
+    v0 = scene.initial_velocities(1)
+    rows = []
+    t0 = time.perf_counter()
+    diag = scene.layers <= 10_000
+    ref = event.solve(scene, v0, events=False, diagnostics=diag)
+    seconds = time.perf_counter() - t0
+    finite = bool(np.isfinite(ref.velocity).all())
+    ok, detail = case.check(scene, ref)
+    mom = _momentum_residual(ref.diagnostics) if diag else np.nan
+    worst = float(ref.diagnostics["worst_static_ratio"].max()) if diag else np.nan
+    good = ok and finite and (not diag or (mom <= MOMENTUM_TOL and worst <= 1 + STATIC_TOL))
+    rows.append(dict(case=case.name, solver="event", passed=good, detail=detail,
+                     momentum_residual=mom, static_violation=max(0.0, worst - 1.0),
+                     count=int(ref.event_count[0]), seconds=seconds))
+    # errors relative to the largest speed, or to g t_end where the exact answer is rest
+    scale = max(np.abs(ref.velocity).max(), abs(scene.gz) * scene.t_end, 1e-300)
+    no_static = bool(np.all(scene.mu_s == scene.mu_d))
+    for name in solvers:
+        if name == "event":
+            continue
+        if not case.compare:
+            rows.append(dict(case=case.name, solver=name, passed=True,
+                             detail="skipped: knife-edge case (see the case)",
+                             momentum_residual=np.nan, static_violation=np.nan, count=0,
+                             seconds=0.0))
+            continue
+        if name == "stepping":
+            if scene.layers > 10_000:
+                continue
+            t0 = time.perf_counter()
+            res = stepping.solve(scene, v0, dt=scene.t_end / 2000)
+            tol, what = STEPPING_TOL, "dt = t_end/2000"
+        else:
+            if not no_static or scene.layers > 1000:
+                rows.append(dict(case=case.name, solver=name, passed=True,
+                                 detail="skipped: no static coefficient in this model",
+                                 momentum_residual=np.nan, static_violation=np.nan, count=0,
+                                 seconds=0.0))
+                continue
+            t0 = time.perf_counter()
+            res = regularized.solve(scene, v0, eps=1e-4, method="LSODA", rtol=1e-8,
+                                    atol=1e-12, wall_limit=60.0)
+            tol, what = REGULARIZED_TOL, "eps = 1e-4"
+        seconds = time.perf_counter() - t0
+        err = float(np.abs(res.velocity - ref.velocity).max() / scale)
+        good = bool(np.isfinite(res.velocity).all()) and err <= tol
+        rows.append(dict(case=case.name, solver=name, passed=good,
+                         detail=f"{what}: velocity error {err:.1e} of the largest speed",
+                         momentum_residual=np.nan, static_violation=np.nan,
+                         count=int(res.event_count[0]), seconds=seconds))
+    return rows
+
+
+def run(quick=False, echo=print):
+    """Run the catalogue; returns the table as a dataset (one row per case and solver)."""
+    rows = []
+    for case in catalogue():
+        if quick and not case.quick:
+            continue
+        for row in run_case(case):
+            rows.append(row)
+            echo(f"{'pass' if row['passed'] else 'FAIL'}  {row['case']:32s} {row['solver']:12s} "
+                 f"{row['detail']}")
+    data = {k: ("row", np.array([r[k] for r in rows], dtype=str)) for k in ("case", "solver",
+                                                                          "detail")}
+    data["passed"] = ("row", np.array([r["passed"] for r in rows], dtype=np.int8))
+    for k in ("momentum_residual", "static_violation", "seconds"):
+        data[k] = ("row", np.array([r[k] for r in rows], dtype=float))
+    data["count"] = ("row", np.array([r["count"] for r in rows], dtype=np.int64))
+    ds = xr.Dataset(data, coords={"row": np.arange(len(rows))})
+    ds["momentum_residual"].attrs["long_name"] = "largest |dp - F dt| / (|p| + |F dt|)"
+    ds["static_violation"].attrs["long_name"] = "largest |q| / (mu_s P) - 1 inside clusters"
+    ds["count"].attrs["long_name"] = "events (exact), steps or right-hand-side evaluations"
+    ds["seconds"].attrs["units"] = "s"
+    ds.attrs = {"title": "dvf check: stiff and extreme cases", "Conventions": store.CONVENTIONS,
+                "source": store.SOURCE, "dvf_version": __version__, "quick": int(quick)}
+    return ds
+
+
+def table(ds):
+    lines = ["| case | solver | result | momentum residual | static violation | count | "
+             "time (s) | detail |", "|" + "---|" * 8]
+    for i in range(ds.sizes["row"]):
+        r = ds.isel(row=i)
+        mom, sv = r.momentum_residual.item(), r.static_violation.item()
+        lines.append(f"| {r.case.item()} | {r.solver.item()} | "
+                     f"{'pass' if r.passed.item() else 'FAIL'} | "
+                     f"{'-' if np.isnan(mom) else f'{mom:.1e}'} | "
+                     f"{'-' if np.isnan(sv) else f'{sv:.1e}'} | {r['count'].item()} | "
+                     f"{r.seconds.item():.2e} | {r.detail.item()} |")
+    return "\n".join(lines)
