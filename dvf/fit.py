@@ -88,6 +88,8 @@ FIT_VARS = {
     "onset_layers_predicted": ("physics.md E8: floor(k*) + 1 (shallowest rule), N (ratio "
                                "rule, rigid plug), 0 if the stack holds", "1"),
     "onset_layers_paper": ("the paper's eq. (9), n >= k*: ceil(k*)", "1"),
+    "onset_rest_holds": ("1 if the stack below the first plug holds (physics.md E8); "
+                         "else it breaks too and the top cluster grows", "1"),
     "critical_depth": ("k* = mu_s P / (rho g d (cos a - mu_s sin a)), in layers "
                        "(inf: every depth holds)", "1"),
     "convergence_time_predicted": ("median of the members' E2 times, eq. (8)", "s"),
@@ -352,7 +354,8 @@ def predictions(scene, observable):
 
 def incline_onset(scene):
     """physics.md E8 for an incline from rest (plate A smooth, plate B rough, uniform
-    layers, pressure and mu_s): ``(k*, n predicted, n of the paper)``; None otherwise."""
+    layers and mu_s): ``(k*, n predicted, n of the paper, whether the rest holds)``;
+    None otherwise."""
     prof = scene.profile
     v0 = np.asarray(prof.get("values") or [1.0])
     if (scene.plate_a != "smooth" or scene.plate_b != "rough" or scene.tilt <= 0.0
@@ -364,9 +367,14 @@ def incline_onset(scene):
     denom = scene.mass[0] * scene.gravity * (np.cos(a) - mu_s * np.sin(a))
     kstar = mu_s * P / denom if denom > 0 else np.inf
     if kstar >= scene.layers:
-        return kstar, 0, 0
-    n = np.floor(kstar) + 1 if scene.onset == "shallowest" else scene.layers
-    return kstar, int(n), int(np.ceil(kstar))
+        return kstar, 0, 0, 1
+    n = int(np.floor(kstar) + 1) if scene.onset == "shallowest" else scene.layers
+    # the stack below the first plug holds iff (k - n) m g cos a + mu_d P_n <= mu_s P_k
+    # for every deeper interface k (plate B included)
+    k = np.arange(n + 1, scene.layers + 1)
+    load = (k - n) * scene.mass[0] * scene.gz + scene.mu_d[n] * scene.pressure[n]
+    holds = int(np.all(load <= scene.mu_s[k] * scene.pressure[k])) if k.size else 1
+    return kstar, n, int(np.ceil(kstar)), holds
 
 
 def top_cluster(v):
@@ -437,7 +445,7 @@ def fit_dataset(ds, opts=None, progress=None):
         onset = incline_onset(scene)
         if onset is not None:
             row.update(critical_depth=onset[0], onset_layers_predicted=onset[1],
-                       onset_layers_paper=onset[2])
+                       onset_layers_paper=onset[2], onset_rest_holds=onset[3])
             first = np.nonzero(t > 0)[0]
             if "velocity" in sub and first.size:
                 v = sub["velocity"].isel(member=0, time=first[0]).values[: scene.layers]
@@ -535,7 +543,7 @@ def table_rows(fits):
                      "convergence_time_ci_high", "nonconverged_fraction",
                      "convergence_time_predicted", "convergence_time_max_rel_error",
                      "critical_depth", "onset_layers", "onset_layers_predicted",
-                     "onset_layers_paper"):
+                     "onset_layers_paper", "onset_rest_holds"):
             row[name] = sub[name].item()
         row["ci_method"] = str(sub["ci_method"].item())
         rows.append(row)

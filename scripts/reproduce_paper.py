@@ -95,8 +95,8 @@ def incline_section(sw, ds, folder):
     t = ds["time"].values
     first = t[np.nonzero(t > 0)[0][0]]
     rows = ["| tilt (deg) | onset rule | k* | n, physics.md E8 | paper: n >= k* | "
-            f"top plug at t = {g(first, 3)} s (dvf) | layers moving |",
-            "|---|---|---|---|---|---|---|"]
+            f"rest holds (E8) | top plug at t = {g(first, 3)} s (dvf) | layers moving |",
+            "|---|---|---|---|---|---|---|---|"]
     for tilt, onset in sw.points():
         sel = {"tilt": tilt, "onset": onset}
         f = fits.sel(sel)
@@ -105,7 +105,9 @@ def incline_section(sw, ds, folder):
         note = " (holds)" if pred == 0 else (" (rigid plug)" if onset == "ratio" else "")
         paper = int(f.onset_layers_paper.item())
         rows.append(f"| {tilt} | {onset} | {g(f.critical_depth.item())} | {pred}{note} | "
-                    f"{paper if pred else '-'} | {int(f.onset_layers.item())} | "
+                    f"{paper if pred else '-'} | "
+                    f"{'yes' if f.onset_rest_holds.item() == 1 else 'no'} | "
+                    f"{int(f.onset_layers.item())} | "
                     f"{int(np.count_nonzero(v))} |")
     return [
         "## Incline from rest (paper eq. 9; physics.md E8)", "",
@@ -113,9 +115,10 @@ def incline_section(sw, ds, folder):
         "overloaded iff `k > k* = mu_s P/(rho g d (cos a - mu_s sin a))`. With the "
         "`shallowest` onset rule the top `floor(k*) + 1` layers go first (the paper's "
         "eq. 9 writes `n >= k*`, which differs at integer `k*`, where the interface holds); "
-        "with the `ratio` rule the whole stack slides on plate B as one rigid plug. Deeper "
-        "stacks can break further below the first plug (physics.md E8): the last column counts "
-        "every moving layer.", ""] + rows + [""]
+        "with the `ratio` rule the whole stack slides on plate B as one rigid plug. Where the "
+        "stack below the first plug cannot hold (physics.md E8: `(k-n) m g cos a + mu_d P_n > "
+        "mu_s P_k` for some deeper k) it breaks too, and the parts that would then run into "
+        "the first plug move with it, so the top cluster is larger than n.", ""] + rows + [""]
 
 
 def main():

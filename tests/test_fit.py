@@ -125,17 +125,21 @@ def test_graded_sweep_gives_the_e2_time_member_by_member(tmp_path, client):
 
 
 def test_incline_sweep_gives_the_e8_onset_layers(tmp_path, client):
-    """sweeps/paper_incline.toml (physics.md E8): the top cluster after the onset has
-    floor(k*) + 1 layers with the shallowest rule, the whole stack with the ratio rule,
-    none where k* exceeds the stack; the paper's ceil(k*) agrees where k* is not whole."""
+    """sweeps/paper_incline.toml (physics.md E8): with the shallowest rule the top
+    floor(k*) + 1 layers go first and, where the stack below holds, stay the top cluster;
+    where it does not, the deeper part breaks too and joins them (the top cluster is
+    larger). The ratio rule slides the whole stack; nothing moves where k* > N."""
     out, ds = _run("paper_incline", tmp_path, client)
     fits = fit.fit_dataset(ds, fit.FitOptions(resamples=200))
-    np.testing.assert_array_equal(fits.onset_layers, fits.onset_layers_predicted)
     k = fits.critical_depth.sel(onset="shallowest").values
     inside = k < 40
     shallow = fits.onset_layers.sel(onset="shallowest").values
+    holds = fits.onset_rest_holds.sel(onset="shallowest").values == 1
     ratio = fits.onset_layers.sel(onset="ratio").values
-    np.testing.assert_array_equal(shallow[inside], np.floor(k[inside]) + 1)
+    n = np.floor(k) + 1
+    assert (inside & holds).sum() >= 2 and (inside & ~holds).sum() >= 2
+    np.testing.assert_array_equal(shallow[inside & holds], n[inside & holds])
+    assert (shallow[inside & ~holds] > n[inside & ~holds]).all()
     assert (ratio[inside] == 40).all()
     assert (shallow[~inside] == 0).all() and (ratio[~inside] == 0).all() and (~inside).sum() >= 1
     folder = report.write_report(ds, fits, tmp_path / "rep", echo=lambda s: None).parent

@@ -80,7 +80,8 @@ def _run(sc, **kw):
 @SETTINGS
 @given(scenes())
 def test_momentum_static_bounds_and_finiteness(sc):
-    """Between event times momentum changes by exactly the external force times the interval;
+    """Between event times momentum changes by exactly the external force times the interval
+    (to 1e-12 of the momentum scale: total mass times the largest speed reachable);
     every cluster's internal and plate-holding forces stay within mu_s P; no NaN."""
     res = _run(sc, diagnostics=True, forces=True)
     dg = res.diagnostics
@@ -91,7 +92,7 @@ def test_momentum_static_bounds_and_finiteness(sc):
     dt = np.diff(t)
     assert np.all(dt >= 0)  # events at t = 0 after the initial consolidation give dt = 0
     scale = np.sum(sc.mass) * (np.abs(sc.initial_velocities(1)).max() + sc.gravity * 2.0 + 1.0)
-    np.testing.assert_allclose(np.diff(p), f[:-1] * dt, rtol=0, atol=1e-9 * scale)
+    np.testing.assert_allclose(np.diff(p), f[:-1] * dt, rtol=0, atol=1e-12 * scale)
     # at the output times too, no interface carries more than mu_s P
     bound = sc.mu_s * sc.pressure
     assert np.all(np.abs(res.interface_force[0]) <= bound * (1 + 1e-9) + 1e-12 * scale)
@@ -195,3 +196,58 @@ def test_merge_only_path_refused_where_splits_can_happen():
     assert event.can_split(sc)
     with pytest.raises(ValueError, match="split_checks"):
         event.solve(sc, sc.initial_velocities(1), split_checks=False)
+
+
+def _at_event_times(sc, table):
+    """The scene re-run with its output times at every event time (and 0 and t_end), so
+    that between two output times every layer's velocity is linear in time."""
+    first = _run(sc, events=True, velocity=False)
+    times = np.unique(np.r_[0.0, first.events["time"], sc.t_end])
+    run = {"times": times.tolist(), "t_end": sc.t_end, "max_events": 200_000}
+    return dvf.Scene.from_dict(dict(table, run=run))
+
+
+@SETTINGS
+@given(scene_tables())
+def test_energy_balance_closes_and_no_interface_gains_energy(table):
+    """Between event times accelerations are constant, so with the output times at every
+    event the work integrals are exact: the change of kinetic energy equals the work of
+    gravity minus the friction dissipation (interfaces and plates) to 1e-12 of the energy
+    turned over, and at every event time each sliding interface's friction force opposes
+    its relative velocity (dissipation >= 0)."""
+    sc = dvf.Scene.from_dict(table)
+    fine = _at_event_times(sc, table)
+    assume(fine.times.size >= 4)  # at least two events: something to balance
+    res = _run(fine, events=False, forces=True)
+    v, q, t = res.velocity[0], res.interface_force[0], res.times
+    m = fine.mass
+    zero = np.zeros((t.size, 1))
+    rel = np.diff(np.hstack([zero if fine.plate_a == "rough" else v[:, :1], v,
+                             zero if fine.plate_b == "rough" else v[:, -1:]]), axis=1)
+    cd = fine.mu_d * fine.pressure
+    dt = np.diff(t)
+    ke = 0.5 * (m * v ** 2).sum(axis=1)
+    gravity_work = (m * fine.gz * 0.5 * (v[1:] + v[:-1]) * dt[:, None]).sum()
+    # |relative velocity| is linear between events (a sign change would be an event)
+    dissipation = (cd * np.abs(0.5 * (rel[1:] + rel[:-1])) * dt[:, None]).sum()
+    turnover = abs(ke).max() + abs(gravity_work) + dissipation + 1e-300
+    assert abs(ke[-1] - ke[0] - gravity_work + dissipation) <= 1e-12 * turnover
+    if dissipation > 1e-3 * turnover:  # the balance above would fail without it
+        assert abs(ke[-1] - ke[0] - gravity_work) > 1e-6 * turnover
+    sliding = np.abs(rel) > 1e-9 * (np.abs(v).max() + 1e-300)
+    power_scale = (np.abs(q).max() + cd.max()) * np.abs(rel).max() + 1e-300
+    # (a force that should be 0 comes out of the force line as 1e-17)
+    assert np.all(q[sliding] * rel[sliding] >= -1e-12 * power_scale)
+
+
+@SETTINGS
+@given(scene_tables(), st.integers(2, 5))
+def test_results_do_not_depend_on_the_order_members_run_in(table, members):
+    table = dict(table, profile={"kind": "random_walk", "mean": 0.5, "amplitude": 0.5,
+                                 "seed": 3})
+    sc = dvf.Scene.from_dict(table)
+    v0 = sc.initial_velocities(members)
+    ahead = event.solve(sc, v0, events=False)
+    behind = event.solve(sc, v0[::-1], events=False)
+    np.testing.assert_array_equal(ahead.velocity, behind.velocity[::-1])
+    np.testing.assert_array_equal(ahead.convergence_time, behind.convergence_time[::-1])

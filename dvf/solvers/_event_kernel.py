@@ -259,6 +259,20 @@ def init_state(v0, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i):
         while a < n:
             b = I[I_CEND, a]
             consolidate(a, 0.0, 0, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i)
+            njoin = rejoin(a, b, 0.0, 0, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i)
+            for i in range(njoin):
+                k = I[I_JOINS, i]
+                twice = False
+                for i2 in range(i + 1, njoin):
+                    if I[I_JOINS, i2] == k:
+                        twice = True
+                if twice:
+                    continue
+                if k == 0 or k == n:
+                    if ctr[C_STUCK_A if k == 0 else C_STUCK_B] == 1:
+                        log_event(log_t, log_i, ctr, opt, 0.0, STICK, k, member)
+                elif I[I_CEND, k] == -1:
+                    log_event(log_t, log_i, ctr, opt, 0.0, MERGE, k, member)
             a = b + 1
     # accelerations and first meeting times; the queue is then built relative to the
     # earliest of them (a radix heap filled relative to 0 would redistribute them all
@@ -343,6 +357,48 @@ def _meets_now(j, t, n, opt, F, I, ctr):
     return x <= MEET_TOL * speed and y <= 0.0 and F[F_TSPLIT, j] != t
 
 
+@jit
+def rejoin(a0, b0, t, njoin, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i):
+    """Undo splits and releases of this instant whose two sides would at once move
+    together again.
+
+    The onset rule frees one interface at a time; when a plate hold fails at the
+    same instant, the parts of an earlier split can end up accelerating towards
+    each other, or a plate that let go of a cluster now too heavy for it may be
+    left with a part it can hold, so that friction at that boundary would push the
+    faster side (it would gain energy). Such a boundary is joined (or stuck)
+    again and the onset rule rerun on the merged cluster. Each interface is rejoined at most once per
+    instant (it is added to ``I[I_JOINS]``, so giving way again is a cross).
+    Returns the new ``njoin``.
+    """
+    n = m.shape[0]
+    while True:
+        _set_accels(a0, b0, n, gz, cd, F, I, ctr)
+        # boundaries of the range: a plate that let go at this instant too (the cluster
+        # it could not hold may have lost layers since), and the internal ones
+        k = a0 if a0 == 0 else I[I_CEND, a0] + 1
+        last = b0 + 1 if b0 == n - 1 else b0
+        found = -1
+        while k <= last:
+            if F[F_TSPLIT, k] == t and _plate_active(k, n, opt, ctr) and njoin <= n:
+                times = 0
+                for i in range(njoin):
+                    if I[I_JOINS, i] == k:
+                        times += 1
+                if times < 2:  # joined at most twice per instant: the loop ends
+                    x, y, speed = _gap(k, t, n, F, I)
+                    if x <= MEET_TOL * speed and y < 0.0:
+                        found = k
+                        break
+            k = I[I_CEND, a0] + 1 if k == 0 else (n + 1 if k == n else I[I_CEND, k] + 1)
+        if found < 0:
+            return njoin
+        a = _join(found, t, n, F, I, ctr)
+        I[I_JOINS, njoin] = found
+        njoin += 1
+        consolidate(a, t, njoin, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i)
+
+
 @jit_inline
 def process(j, t, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i):
     """Resolve the meeting at boundary interface ``j`` at time ``t``.
@@ -383,8 +439,15 @@ def process(j, t, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i):
             njoin += 1
     if opt[O_SPLITS] == 1 or sa or sb:
         consolidate(a, t, njoin, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i)
+        njoin = rejoin(a, b, t, njoin, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i)
     for i in range(njoin):
         k = I[I_JOINS, i]
+        later = False  # an interface joined twice at this instant is logged once
+        for i2 in range(i + 1, njoin):
+            if I[I_JOINS, i2] == k:
+                later = True
+        if later:
+            continue
         if k == 0:
             if ctr[C_STUCK_A] == 1:
                 log_event(log_t, log_i, ctr, opt, t, STICK, k, member)

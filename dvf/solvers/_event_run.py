@@ -117,7 +117,9 @@ def advance(r, member, t_out, t_end, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i
     F, I, ctr, log_t, log_i = unmanaged(F), unmanaged(I), unmanaged(ctr), unmanaged(log_t), unmanaged(log_i)
     n = m.shape[0]
     nt = t_out.shape[0]
-    log_room = 2 * n + 6  # joins at one instant (<= N + 1) and the onset rule's (<= N + 1)
+    # joins at one instant (<= N + 1), the onset rule's (<= N + 1), rejoins and what
+    # giving way again logs (<= 2N)
+    log_room = 4 * n + 8
     while True:
         tnext, jnext = heap_min(F, I, ctr)
         while ctr[C_KOUT] < nt and t_out[ctr[C_KOUT]] < tnext:
@@ -168,7 +170,7 @@ def run_batch(v0, first, m, gz, cd, cs, opt, t_out, t_end, F, I, ctr, log_t, log
         r = ctr[C_ROW]
         member = first + r
         if ctr[C_PHASE] == 0:
-            if opt[O_EVENTS] == 1 and ctr[C_LOGN] + 2 * n + 6 > log_t.shape[0]:
+            if opt[O_EVENTS] == 1 and ctr[C_LOGN] + 4 * n + 8 > log_t.shape[0]:
                 ctr[C_RESULT] = NEED_LOG
                 return
             if opt[O_DIAG] == 1 and ctr[C_DIAGN] + 1 > dg.shape[0]:

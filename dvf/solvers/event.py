@@ -165,7 +165,7 @@ def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=Fa
     status = np.zeros(members, np.int64)
     wall = np.zeros(members)
     F, I, ctr = _work(n)
-    cap = 2 * (n + 4) if events else 1
+    cap = 4 * (n + 4) if events else 1
     log_t, log_i = np.zeros(cap), np.zeros((cap, 3), np.int32)
     cap = n + 16 if diagnostics else 1
     dg, dg_m = np.zeros((cap, 4)), np.zeros(cap, np.int32)
