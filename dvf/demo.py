@@ -19,7 +19,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import xarray as xr
 
 from . import fit, report, store
 from . import sweep as sweep_mod
@@ -102,8 +101,6 @@ def layer_grid(layers):
 def run(folder, members=100, layers=3000, history=None, echo=print, workers=2,
         progress=None):
     """Run the demo into ``folder``; return the path of the report."""
-    from dask.distributed import Client, LocalCluster
-
     history = history or "dvf demo from " + shlex.join(sys.argv)
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -111,18 +108,11 @@ def run(folder, members=100, layers=3000, history=None, echo=print, workers=2,
 
     path = folder / "demo_sweep.toml"
     path.write_text(SWEEP.format(members=members, layers=layers, grid=layer_grid(layers)))
-    sw = sweep_mod.load_sweep(path)
     out = folder / "sweep.nc"
-    echo(f"sweep: {len(sw.points())} grid points x {members} members on a local dask cluster "
-         f"of {workers} worker(s)")
-    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                      dashboard_address=":0") as cluster, Client(cluster) as client:
-        out, failures = sweep_mod.run(sw, out, client=client, history=history,
-                                      progress=progress, restart=True)
-    if failures:
-        raise RuntimeError(f"demo sweep: {len(failures)} task(s) failed: {failures[0]}")
-    with xr.open_dataset(out) as ds:
-        ds = ds.load()
+    echo(f"sweep: {len(sweep_mod.load_sweep(path).points())} grid points x {members} members "
+         f"on a local dask cluster of {workers} worker(s)")
+    sw, ds = sweep_mod.run_file(path, out, workers=workers, restart=True, history=history,
+                                progress=progress)
     fits = fit.fit_dataset(ds)
     fits.attrs["history"] = history
     store.write_netcdf(fits, folder / "sweep.fits.nc")

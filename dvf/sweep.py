@@ -362,3 +362,32 @@ def run(sweep, output, *, client, history, progress=None, restart=False):
         return None, failures
     return combine(sweep, folder, output, history), []
 
+
+
+def run_file(path, output, *, client=None, workers=2, restart=False, history=None,
+             progress=None):
+    """Run the sweep file ``path`` into ``output`` and return ``(sweep, dataset)``.
+
+    The Python entry point for studies: on ``client`` (a ``dask.distributed``
+    client), or on a local cluster of ``workers`` processes started and stopped
+    here. Resumes like ``dvf sweep``; raises :class:`RuntimeError` if a task keeps
+    failing.
+    """
+    from dask.distributed import Client, LocalCluster
+
+    sw = load_sweep(path)
+    history = history or f"dvf.sweep.run_file({str(path)!r})"
+    if client is None:
+        with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                          dashboard_address=":0") as cluster, Client(cluster) as own:
+            out, failures = run(sw, output, client=own, history=history, progress=progress,
+                                restart=restart)
+    else:
+        out, failures = run(sw, output, client=client, history=history, progress=progress,
+                            restart=restart)
+    if failures:
+        point, task, err = failures[0]
+        raise RuntimeError(f"sweep {sw.name}: {len(failures)} task(s) failed; first at "
+                           f"{point}: {err}")
+    with xr.open_dataset(out) as ds:
+        return sw, ds.load()

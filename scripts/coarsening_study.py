@@ -17,24 +17,12 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-import xarray as xr
-from dask.distributed import Client, LocalCluster
 
 from dvf import fit, report
 from dvf import sweep as sweep_mod
 
 SWEEPS = Path(__file__).resolve().parent.parent / "sweeps"
 OBSERVABLES = ("extremal_plug_width", "extremal_plug_spacing")
-
-
-def run_sweep(name, folder, client, restart):
-    sw = sweep_mod.load_sweep(SWEEPS / f"{name}.toml")
-    out, failures = sweep_mod.run(sw, folder / f"{name}.nc", client=client, restart=restart,
-                                  history=f"scripts/coarsening_study.py ({name})")
-    if failures:
-        raise SystemExit(f"{name}: {len(failures)} task(s) failed: {failures[0]}")
-    with xr.open_dataset(out) as ds:
-        return sw, ds.load()
 
 
 def hurst_of(sw, p):
@@ -104,10 +92,10 @@ def main():
     args = ap.parse_args()
     folder = Path(args.output)
     folder.mkdir(parents=True, exist_ok=True)
-    with LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True,
-                      dashboard_address=":0") as cluster, Client(cluster) as client:
-        runs = [run_sweep(name, folder, client, args.restart)
-                for name in ("coarsening", "coarsening_fbm")]
+    runs = [sweep_mod.run_file(SWEEPS / f"{name}.toml", folder / f"{name}.nc",
+                               workers=args.workers, restart=args.restart,
+                               history=f"scripts/coarsening_study.py ({name})")
+            for name in ("coarsening", "coarsening_fbm")]
     rows = []
     for (sw, ds) in runs:
         fits = {}

@@ -15,23 +15,11 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-import xarray as xr
-from dask.distributed import Client, LocalCluster
 
 from dvf import fit, report
 from dvf import sweep as sweep_mod
 
 SWEEPS = Path(__file__).resolve().parent.parent / "sweeps"
-
-
-def run_sweep(name, folder, client, restart=False):
-    sw = sweep_mod.load_sweep(SWEEPS / f"{name}.toml")
-    out, failures = sweep_mod.run(sw, folder / f"{name}.nc", client=client, restart=restart,
-                                  history=f"scripts/reproduce_paper.py ({name})")
-    if failures:
-        raise SystemExit(f"{name}: {len(failures)} task(s) failed: {failures[0]}")
-    with xr.open_dataset(out) as ds:
-        return sw, ds.load()
 
 
 def g(x, digits=4):
@@ -130,11 +118,10 @@ def main():
     args = ap.parse_args()
     folder = Path(args.output)
     folder.mkdir(parents=True, exist_ok=True)
-    with LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True,
-                      dashboard_address=":0") as cluster, Client(cluster) as client:
-        graded, parabola, incline = (run_sweep(name, folder, client, args.restart)
-                                     for name in ("paper_graded", "paper_parabola",
-                                                  "paper_incline"))
+    graded, parabola, incline = (
+        sweep_mod.run_file(SWEEPS / f"{name}.toml", folder / f"{name}.nc", workers=args.workers,
+                           restart=args.restart, history=f"scripts/reproduce_paper.py ({name})")
+        for name in ("paper_graded", "paper_parabola", "paper_incline"))
     lines = ["# The paper's numbers, reproduced with dvf", "",
              "Every number below comes from the exact event-driven solver on the sweeps in "
              "`sweeps/`; intervals are 95% (bootstrap over members where there are several, "
