@@ -124,6 +124,8 @@ def run(scene_file, output, member, seed, velocity, events, forces, quiet):
                           events=events, progress=progress, history=_history())
     except RunError as err:
         _fail_run(err)
+    except InputError as err:  # a limit only the solver can check (e.g. regularized eps)
+        _fail_input(err)
     finally:
         if progress is not None:
             progress.close()

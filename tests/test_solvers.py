@@ -241,3 +241,36 @@ def test_work_precision_bench_writes_dataset_figure_and_report(tmp_path):
         assert (exact.velocity_error_max < 1e-12).all() and exact.sizes["run"] == 6
     assert (out / "work_precision.png").read_bytes()[:4] == b"\x89PNG"
     assert "fastest regularized / exact" in (out / "report.md").read_text()
+
+
+def test_regularized_refuses_an_eps_that_is_not_small_against_the_speeds(tmp_path):
+    """eps above a tenth of the run's largest speed makes tanh friction a viscosity: refused
+    with a message naming run.eps and the limit; dvf run exits 2 and writes nothing."""
+    from click.testing import CliRunner
+
+    from dvf.cli import main
+
+    path = tmp_path / "s.toml"
+    path.write_text("""layers = 10
+width = 0.01
+density = 1.0
+pressure = 1.0
+mu_d = 0.3
+mu_s = 0.3
+gravity = 0.0
+[profile]
+kind = "values"
+values = [1.0, 2.0, 1.0, 2.0, 1.0, 2.0, 1.0, 2.0, 1.0, 2.0]
+[run]
+t_end = 1.0
+solver = "regularized"
+eps = 0.5
+""")
+    res = CliRunner().invoke(main, ["run", str(path), "-o", str(tmp_path / "o.nc")])
+    assert res.exit_code == 2, res.output
+    line = res.stderr.strip()
+    assert "run.eps" in line and "eps <= 0.1 x that speed" in line and "2 m/s" in line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
+    path.write_text(path.read_text().replace("eps = 0.5", "eps = 0.2"))
+    res = CliRunner().invoke(main, ["run", str(path), "-o", str(tmp_path / "o.nc"), "-q"])
+    assert res.exit_code == 0, res.output

@@ -22,7 +22,9 @@ What it cannot do, by construction:
   near the plates), and
   ``convergence_time`` is the first time every neighbouring pair is within it.
 
-``event_count`` of the result counts right-hand-side evaluations.
+``event_count`` of the result counts right-hand-side evaluations. An ``eps``
+above a tenth of the run's largest speed (``max |v0|`` or ``g t_end``) is
+refused (:data:`EPS_LIMIT`).
 """
 
 import time
@@ -31,12 +33,15 @@ import numpy as np
 from scipy import sparse
 from scipy.integrate import solve_ivp
 
-from ..errors import RunError
+from ..errors import InputError, RunError
 from ..observables import cluster_stats
 from .event import EventResult
 
 NAME = "regularized"
 METHODS = ("RK45", "LSODA", "Radau", "BDF")
+#: eps must be at most this fraction of the largest speed of the run (initial speeds and
+#: g t_end), or the regularised friction is a viscosity and the answer means nothing
+EPS_LIMIT = 0.1
 
 
 class _WallLimit(Exception):
@@ -114,6 +119,11 @@ def solve(scene, v0, *, velocity=True, forces=False, events=False, diagnostics=F
     atol = float(atol if atol is not None else opts.get("atol", 1e-9))
     plug_tol = float(plug_tol if plug_tol is not None else opts.get("plug_tol", 10 * eps))
     times = np.asarray(scene.times, dtype=float)
+    speed = max(float(np.abs(v0).max()), abs(float(scene.gz)) * float(scene.t_end))
+    if speed > 0.0 and eps > EPS_LIMIT * speed:  # (nothing moves at all: nothing to judge)
+        raise InputError("run.eps", f"eps = {eps:g} m/s is not small against the flow's speeds "
+                         f"(up to {speed:.3g} m/s): tanh(dv/eps) would act as a viscosity, not as "
+                         f"friction; the limit is eps <= {EPS_LIMIT:g} x that speed")
     rhs, jac_sparse, jac_banded = _system(scene, eps)
     kw = {}
     if method in ("Radau", "BDF"):
