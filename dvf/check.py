@@ -226,8 +226,6 @@ def run_case(case, solvers=("event", "stepping", "regularized")):
                              seconds=0.0))
             continue
         if name == "stepping":
-            if scene.layers > 10_000:
-                continue
             t0 = time.perf_counter()
             res = stepping.solve(scene, v0, dt=scene.t_end / 2000)
             tol, what = STEPPING_TOL, "dt = t_end/2000"

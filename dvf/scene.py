@@ -129,6 +129,9 @@ def _solver_options(solver, run, t_end):
     if solver == "stepping":
         dt = _check.real(run.get("dt", t_end / 1000 if t_end > 0 else 1.0), "run.dt",
                          positive=True)
+        if t_end > 0 and dt > t_end:
+            raise InputError("run.dt", f"dt = {dt:g} s exceeds t_end = {t_end:g} s: one step "
+                             "would be the whole run (the limit is dt <= t_end)")
         return {"dt": dt}
     if solver == "regularized":
         eps = _check.real(run.get("eps", 1e-3), "run.eps", positive=True)

@@ -201,6 +201,9 @@ def test_solver_options_are_validated_and_named():
         channel(run={"t_end": 1.0, "solver": "stepping", "dt": -1.0})
     assert err.value.key == "run.dt"
     with pytest.raises(InputError) as err:
+        channel(run={"t_end": 1.0, "solver": "stepping", "dt": 2.0})
+    assert err.value.key == "run.dt" and "the limit is dt <= t_end" in str(err.value)
+    with pytest.raises(InputError) as err:
         channel(run={"t_end": 1.0, "solver": "event", "dt": 0.1})
     assert err.value.key == "run.dt"  # not an option of the exact solver
     with pytest.raises(InputError) as err:

@@ -367,8 +367,9 @@ def rejoin(a0, b0, t, njoin, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i
     each other, or a plate that let go of a cluster now too heavy for it may be
     left with a part it can hold, so that friction at that boundary would push the
     faster side (it would gain energy). Such a boundary is joined (or stuck)
-    again and the onset rule rerun on the merged cluster. Each interface is rejoined at most once per
-    instant (it is added to ``I[I_JOINS]``, so giving way again is a cross).
+    again and the onset rule rerun on the merged cluster. Every join is added to
+    ``I[I_JOINS]`` (so giving way again is a cross); an interface joins at most
+    twice per instant and the list holds at most N + 1 entries, so this ends.
     Returns the new ``njoin``.
     """
     n = m.shape[0]
