@@ -115,7 +115,6 @@ def run(scene_file, output, member, seed, velocity, events, forces, quiet):
     try:
         scene = api.as_scene(scene_file)
         path = check_output(output)
-        api.check_initial(scene.initial_velocities(1, seed=seed, first=member))
     except InputError as err:
         _fail_input(err)
     progress = None if quiet else Progress(scene.t_end, 1)
@@ -124,8 +123,8 @@ def run(scene_file, output, member, seed, velocity, events, forces, quiet):
                           events=events, progress=progress, history=_history())
     except RunError as err:
         _fail_run(err)
-    except InputError as err:  # a limit only the solver can check (e.g. regularized eps)
-        _fail_input(err)
+    except InputError as err:  # found once the profile exists: overflowing initial
+        _fail_input(err)       # velocities, or a solver limit (regularized eps)
     finally:
         if progress is not None:
             progress.close()

@@ -109,9 +109,9 @@ def run(folder, members=100, layers=3000, history=None, echo=print, workers=2,
     path = folder / "demo_sweep.toml"
     path.write_text(SWEEP.format(members=members, layers=layers, grid=layer_grid(layers)))
     out = folder / "sweep.nc"
-    echo(f"sweep: {len(sweep_mod.load_sweep(path).points())} grid points x {members} members "
-         f"on a local dask cluster of {workers} worker(s)")
-    sw, ds = sweep_mod.run_file(path, out, workers=workers, restart=True, history=history,
+    echo(f"sweep: {members} members at each point of {path.name}, on a local dask cluster of "
+         f"{workers} worker(s)")
+    _, ds = sweep_mod.run_file(path, out, workers=workers, restart=True, history=history,
                                 progress=progress)
     fits = fit.fit_dataset(ds)
     fits.attrs["history"] = history

@@ -18,19 +18,18 @@ time alone (``final_error_max``), relative error of ``convergence_time`` (inf
 if one converged and the other did not), mean absolute error of the
 ``cluster_count`` history relative to N, and the fraction of interfaces (at
 the output times) wrongly classified as stuck or sliding. Run time: the
-minimum of ``repeat`` runs after a warm-up run (one run if it takes more than
-2 s). The prox step is also timed against Condat's TV denoising
+minimum of ``repeat`` runs after a warm-up run (the regularized runs: one). The prox step is also timed against Condat's TV denoising
 (``tvdcondat2013``) where weights are uniform, on random data and on the slow
 case of Condat's 2013 algorithm.
 """
 
 import math
-import time
 
 import numpy as np
 import xarray as xr
 
 from . import __version__, store
+from .bench import _best
 from .errors import RunError
 from .scene import Scene
 from .solvers import event, regularized, stepping
@@ -71,16 +70,9 @@ def scenes():
 
 
 def _timed(fn, repeat):
-    fn()  # warm-up (compilation, caches)
-    best, out = math.inf, None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        spent = time.perf_counter() - t0
-        best = min(best, spent)
-        if spent > 2.0:
-            break
-    return best, out
+    """Best of ``repeat`` runs after a warm-up run (compilation, caches)."""
+    fn()
+    return _best(fn, repeat)
 
 
 def _stuck(v, tol):
