@@ -228,14 +228,14 @@ def _ols_interval(x, y, confidence):
     return res.slope, res.slope - half, res.slope + half, float(np.std(resid, ddof=min(2, dof)))
 
 
-def _bootstrap(statistic, n, opts, allow_inf=False):
-    """BCa interval of ``statistic(indices)`` over ``n`` members (percentile if BCa fails;
-    with ``allow_inf`` an end may be +-inf, e.g. a median beyond ``t_end``)."""
-    idx = np.arange(n)
+def _interval(statistic, samples, opts, allow_inf=False):
+    """Bootstrap interval of ``statistic(*samples)`` (each sample resampled on its own):
+    BCa, or percentile where BCa fails; with ``allow_inf`` an end may be +-inf (e.g. a
+    median beyond ``t_end``). Returns ``(low, high, method)``."""
     for method in ("BCa", "percentile"):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            res = stats.bootstrap((idx,), lambda i: statistic(i.astype(int)), vectorized=False,
+            res = stats.bootstrap(samples, statistic, vectorized=False,
                                   confidence_level=opts.confidence, n_resamples=opts.resamples,
                                   method=method, rng=np.random.default_rng(opts.seed))
         lo, hi = res.confidence_interval
@@ -243,6 +243,11 @@ def _bootstrap(statistic, n, opts, allow_inf=False):
                 allow_inf and method == "percentile" and not (np.isnan(lo) or np.isnan(hi))):
             return float(lo), float(hi), method.lower()
     return np.nan, np.nan, "none"
+
+
+def _bootstrap(statistic, n, opts, allow_inf=False):
+    """:func:`_interval` of ``statistic(indices)`` over ``n`` members resampled."""
+    return _interval(lambda i: statistic(i.astype(int)), (np.arange(n),), opts, allow_inf)
 
 
 def fit_growth(t, y, layers, opts):
@@ -500,17 +505,7 @@ def convergence_scaling(ds, sw, opts):
             return np.polyfit(ln, med, 1)[0] if np.all(np.isfinite(med)) else np.nan
 
         est = slope(*samples)
-        lo = hi = np.nan
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            for method in ("BCa", "percentile"):
-                res = stats.bootstrap(tuple(samples), slope, vectorized=False,
-                                      confidence_level=opts.confidence,
-                                      n_resamples=opts.resamples, method=method,
-                                      rng=np.random.default_rng(opts.seed))
-                lo, hi = res.confidence_interval
-                if np.isfinite(lo) and np.isfinite(hi):
-                    break
+        lo, hi, _ = _interval(slope, tuple(samples), opts, allow_inf=True)
         cols["convergence_exponent"][at] = est
         cols["convergence_exponent_ci_low"][at] = lo
         cols["convergence_exponent_ci_high"][at] = hi

@@ -12,6 +12,7 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+from scipy import stats
 
 from . import fit as fit_mod
 
@@ -24,18 +25,14 @@ def _label(keys, point):
 
 def _band(y, confidence, resamples, seed):
     """Percentile bootstrap band of the ensemble mean at every time (members resampled)."""
-    rng = np.random.default_rng(seed)
-    n = y.shape[0]
-    if n < 2:
+    if y.shape[0] < 2:
         return None
-    means = np.empty((min(resamples, 500), y.shape[1]))
-    for r in range(means.shape[0]):
-        means[r] = fit_mod.ensemble_mean(y[rng.integers(0, n, n)])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # times where no member has the length
-        lo = np.nanpercentile(means, 50 * (1 - confidence), axis=0)
-        hi = np.nanpercentile(means, 50 * (1 + confidence), axis=0)
-    return lo, hi
+        res = stats.bootstrap((y,), np.nanmean, axis=0, vectorized=True, method="percentile",
+                              confidence_level=confidence, n_resamples=min(resamples, 500),
+                              rng=np.random.default_rng(seed))
+    return res.confidence_interval.low, res.confidence_interval.high
 
 
 def _figures(ds, fits, sw, folder, echo):
