@@ -87,6 +87,17 @@ class EventResult:
     event_kind_names: tuple = K.EVENT_KINDS
 
 
+def initial_batch(scene, v0):
+    """``v0`` as a C-contiguous (members x N) float array, checked against the scene and
+    for NaN / inf (every solver's first step)."""
+    v0 = np.atleast_2d(np.ascontiguousarray(v0, dtype=float))
+    if v0.shape[1] != scene.layers:
+        raise ValueError(f"v0 has {v0.shape[1]} layers, the scene {scene.layers}")
+    if not np.all(np.isfinite(v0)):
+        raise ValueError("v0 contains NaN or inf")
+    return v0
+
+
 def _work(n):
     F = np.zeros((L.N_F, n + 1))
     I = np.full((L.N_I, n + 1), -1, np.int32)
@@ -130,17 +141,13 @@ def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=Fa
     -------
     EventResult
     """
-    v0 = np.atleast_2d(np.ascontiguousarray(v0, dtype=float))
+    v0 = initial_batch(scene, v0)
     members, n = v0.shape
-    if n != scene.layers:
-        raise ValueError(f"v0 has {n} layers, the scene {scene.layers}")
     if split_checks is None:
         split_checks = can_split(scene)
     elif not split_checks and can_split(scene):
         raise ValueError("split_checks=False is only valid for scenes that cannot split "
                          "(see can_split)")
-    if not np.all(np.isfinite(v0)):
-        raise ValueError("v0 contains NaN or inf")
     times = np.asarray(scene.times, dtype=float)
     nt = times.size
     m = np.ascontiguousarray(scene.mass, dtype=float)

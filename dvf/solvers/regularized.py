@@ -35,7 +35,7 @@ from scipy.integrate import solve_ivp
 
 from ..errors import InputError, RunError
 from ..observables import cluster_stats
-from .event import EventResult
+from .event import EventResult, initial_batch
 
 NAME = "regularized"
 METHODS = ("RK45", "LSODA", "Radau", "BDF")
@@ -106,10 +106,8 @@ def solve(scene, v0, *, velocity=True, forces=False, events=False, diagnostics=F
     Options default to the scene's ``[run]`` values. ``wall_limit`` (s): give up
     on a member after that much wall time (:class:`dvf.errors.RunError`).
     """
-    v0 = np.atleast_2d(np.ascontiguousarray(v0, dtype=float))
+    v0 = initial_batch(scene, v0)
     members, n = v0.shape
-    if n != scene.layers:
-        raise ValueError(f"v0 has {n} layers, the scene {scene.layers}")
     opts = dict(scene.solver_options or {})
     eps = float(eps if eps is not None else opts.get("eps", 1e-3))
     method = method or opts.get("method", "Radau")

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..errors import RunError
 from . import _stepping as S
-from .event import EventResult
+from .event import EventResult, initial_batch
 
 NAME = "stepping"
 
@@ -27,12 +27,8 @@ def solve(scene, v0, *, velocity=True, forces=False, events=False, diagnostics=F
     ``dt`` overrides ``[run] dt``. Forces, event logs and diagnostics are not
     available (their arrays stay empty).
     """
-    v0 = np.atleast_2d(np.ascontiguousarray(v0, dtype=float))
+    v0 = initial_batch(scene, v0)
     members, n = v0.shape
-    if n != scene.layers:
-        raise ValueError(f"v0 has {n} layers, the scene {scene.layers}")
-    if not np.all(np.isfinite(v0)):
-        raise ValueError("v0 contains NaN or inf")
     opts = scene.solver_options or {}
     dt = float(dt if dt is not None else opts.get("dt", scene.t_end / 1000))
     if not dt > 0:
