@@ -28,6 +28,21 @@ def check_initial(v0):
                              "(or overflowing float64): scale the amplitude or mean down")
 
 
+def run_members(scene, *, seed=None, members=1, first=0, point=None, **solve_options):
+    """The one run path: seeds, initial profiles, their guard, the scene's solver.
+
+    Members ``first .. first+members-1`` of the streams of
+    :func:`dvf.profiles.member_seeds` (``point``: a sweep's grid point); ``seed``
+    defaults to the profile's ``seed`` key. ``solve_options`` go to the solver
+    (``velocity``, ``forces``, ``events``, ``progress``, ...). Returns its
+    :class:`~dvf.solvers.base.BatchResult`. Used by :func:`simulate`, ``dvf run``
+    and every sweep task.
+    """
+    v0 = scene.initial_velocities(members, seed=seed, first=first, point=point)
+    check_initial(v0)
+    return solvers.solve(scene, v0, **solve_options)
+
+
 def simulate(scene, *, member=0, seed=None, velocity=True, forces=False, events=True,
              progress=None, history=None):
     """Run one member of a scene and return the ``dvf run`` dataset.
@@ -46,22 +61,20 @@ def simulate(scene, *, member=0, seed=None, velocity=True, forces=False, events=
         Keep ``velocity(time, layer)``, ``interface_force(time, interface)``
         and the event log.
     progress : callable or None
-        Passed to the solver (see :func:`dvf.solvers.event.solve`).
+        Passed to the solver (the contract in :mod:`dvf.solvers.base`).
     history : str or None
         Recorded as the ``history`` attribute; default the Python call.
 
     Returns
     -------
     xarray.Dataset
-        Variables and attributes as in ``design.md`` ("``dvf run`` output").
+        Variables and attributes as in the README ("Output").
     """
     scene = as_scene(scene)
     if seed is None:
         seed = scene.profile.get("seed", 0)
-    v0 = scene.initial_velocities(1, seed=seed, first=member)
-    check_initial(v0)
-    result = solvers.solve(scene, v0, velocity=velocity, forces=forces, events=events,
-                           progress=progress)
+    result = run_members(scene, seed=seed, first=member, velocity=velocity, forces=forces,
+                         events=events, progress=progress)
     if history is None:
         history = f"dvf.simulate(member={member}, seed={seed}) from {shlex.join(sys.argv)}"
     return store.run_dataset(scene, result, row=0, member=member, seed=seed, history=history)

@@ -131,8 +131,9 @@ def run(scene_file, output, member, seed, velocity, events, forces, quiet):
     store.write_netcdf(ds, path)
     if not quiet:
         ct = ds.attrs["convergence_time"]
-        what = {"stepping": "steps", "regularized": "right-hand-side evaluations"}.get(
-            scene.solver, "events")
+        from .solvers import WORK_COUNTERS, get
+
+        what = WORK_COUNTERS[get(scene.solver).WORK]
         click.echo(f"{path}: {scene.layers} layers, {ds.attrs['event_count']} {what}, "
                    f"convergence_time = {ct:.6g} s, ambiguous_onsets = "
                    f"{ds.attrs['ambiguous_onsets']}", err=True)
@@ -149,7 +150,7 @@ def run(scene_file, output, member, seed, velocity, events, forces, quiet):
               help="Worker processes of the local dask cluster.")
 def demo(output, members, layers, workers):
     """The default job: a small built-in sweep, its fit and its Markdown report."""
-    from . import demo as demo_mod
+    from .study import demo as demo_mod
 
     try:
         folder = demo_mod.prepare(output)
@@ -199,7 +200,7 @@ def sweep(sweep_file, output, workers, threads_per_worker, scheduler, restart):
     """Run the ensemble sweep SWEEP_FILE (TOML) and write OUTPUT; a rerun resumes."""
     from dask.distributed import Client, LocalCluster
 
-    from . import sweep as sweep_mod
+    from .study import sweep as sweep_mod
 
     try:
         sw = sweep_mod.load_sweep(sweep_file)
@@ -233,7 +234,7 @@ def sweep(sweep_file, output, workers, threads_per_worker, scheduler, restart):
 @click.argument("output", type=click.Path())
 def status_cmd(output):
     """Done / pending / failed task counts of a sweep OUTPUT, from its parts."""
-    from . import sweep as sweep_mod
+    from .study import sweep as sweep_mod
 
     try:
         done, pending, failed = sweep_mod.status(output)
@@ -243,7 +244,7 @@ def status_cmd(output):
 
 
 def _fit_options(observable, window, confidence, resamples):
-    from . import fit as fit_mod
+    from .study import fit as fit_mod
 
     opts = fit_mod.FitOptions(observable=observable, window=tuple(window) if window else None,
                               confidence=confidence, resamples=resamples)
@@ -270,7 +271,7 @@ def _open_sweep_dataset(path):
 
 
 def _fit_click_options(fn):
-    from .fit import LENGTHS
+    from .study.fit import LENGTHS
 
     fn = click.option("--resamples", default=2000, show_default=True,
                       type=click.IntRange(min=100), help="Bootstrap resamples.")(fn)
@@ -291,7 +292,7 @@ def _fit_click_options(fn):
 @_fit_click_options
 def fit_cmd(dataset, output, observable, window, confidence, resamples):
     """Growth exponents and convergence times of a sweep DATASET, with intervals."""
-    from . import fit as fit_mod
+    from .study import fit as fit_mod
     from . import store
 
     out = output or str(Path(dataset).with_suffix("")) + ".fits.nc"
@@ -322,8 +323,8 @@ def report_cmd(dataset, output, fits_path, observable, window, confidence, resam
     """A Markdown report with PNG figures of a sweep DATASET and its fits."""
     import xarray as xr
 
-    from . import fit as fit_mod
-    from . import report as report_mod
+    from .study import fit as fit_mod
+    from .study import report as report_mod
 
     try:
         opts = _fit_options(observable, window, confidence, resamples)
@@ -349,7 +350,7 @@ def report_cmd(dataset, output, fits_path, observable, window, confidence, resam
               help="netCDF file for the table.")
 def check_cmd(quick, output):
     """Run the catalogue of stiff and extreme cases with every solver; exit 1 on a failure."""
-    from . import check as check_mod
+    from .bench import catalogue as check_mod
     from . import store
 
     try:
@@ -379,7 +380,7 @@ def bench():
 @click.option("--repeat", default=3, show_default=True, type=click.IntRange(min=1))
 def bench_event(members, layers, big, repeat):
     """Events per second per core of the exact solver, and memory per layer."""
-    from . import bench as bench_mod
+    from .bench import event as bench_mod
 
     bench_mod.event_benchmark(members=members, layers=layers, big=big, repeat=repeat,
                               echo=click.echo)
@@ -395,7 +396,7 @@ def bench_event(members, layers, big, repeat):
 def bench_work_precision(output, limit, repeat, quick):
     """Error against run time of every solver on fixed scenes, against the exact solution."""
     from . import store
-    from . import workprec
+    from .bench import workprec
 
     folder = Path(output)
     if folder.exists() and not folder.is_dir():

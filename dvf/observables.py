@@ -16,11 +16,51 @@ Definitions (``design.md``):
   all (the whole stack between smooth plates) is not extremal.
 """
 
+from dataclasses import dataclass
+
 import numpy as np
 from numba import njit
 
-#: names of the count observables, in the order of :func:`cluster_stats` columns
-COUNT_NAMES = ("cluster_count", "plug_count", "max_plug_width", "extremal_plug_count")
+
+@dataclass(frozen=True)
+class Observable:
+    """One observable of the velocity profile at an output time.
+
+    ``column``: its column in the integer counts that kernels fill (see
+    :func:`row_stats`), or None for ``extremal_plug_width``, the one float
+    observable (a mean over plugs). The reference computation of every
+    observable from a velocity row is :func:`cluster_stats`; the exact solver
+    computes the same numbers in its kernel and is tested against it.
+    """
+
+    name: str
+    long_name: str
+    units: str
+    dtype: str
+    column: object
+
+
+#: columns of the integer counts (kernels write these indices)
+CLUSTERS, PLUGS, MAX_WIDTH, EXTREMAL = 0, 1, 2, 3
+
+#: every observable: the store, sweeps, solvers and fits read this, none repeats it
+SCHEMA = (
+    Observable("cluster_count", "number of clusters (maximal runs of layers moving together)",
+               "1", "int64", CLUSTERS),
+    Observable("plug_count", "number of plugs (clusters of two or more layers)", "1", "int64",
+               PLUGS),
+    Observable("max_plug_width", "width of the widest plug, in layers (0 if none)", "1",
+               "int64", MAX_WIDTH),
+    Observable("extremal_plug_count", "number of plugs at strict local extrema of the cluster "
+               "velocities (rough plates count as neighbours at rest)", "1", "int64", EXTREMAL),
+    Observable("extremal_plug_width", "mean width of extremal plugs, in layers (NaN if none)",
+               "1", "float64", None),
+)
+BY_NAME = {obs.name: obs for obs in SCHEMA}
+
+#: names of the integer observables, in the order of their columns
+COUNT_NAMES = tuple(o.name for o in sorted((o for o in SCHEMA if o.column is not None),
+                                           key=lambda o: o.column))
 
 
 @njit(cache=True, inline="always")
@@ -74,10 +114,10 @@ def row_stats(v, rough_a, rough_b, tol, out, k):
         has_l = True
         left = vc
         a = b + 1
-    out[k, 0] = n_clusters
-    out[k, 1] = n_plugs
-    out[k, 2] = max_w
-    out[k, 3] = n_ext
+    out[k, CLUSTERS] = n_clusters
+    out[k, PLUGS] = n_plugs
+    out[k, MAX_WIDTH] = max_w
+    out[k, EXTREMAL] = n_ext
     return sum_ext / n_ext if n_ext > 0 else np.nan
 
 
@@ -115,9 +155,8 @@ def cluster_stats(velocity, plate_a="rough", plate_b="rough", tol=0.0):
         raise ValueError("velocity contains NaN or inf")
     lead = v.shape[:-1]
     v2 = np.ascontiguousarray(v.reshape(-1, v.shape[-1]))
-    counts = np.zeros((v2.shape[0], 4), np.int64)
+    counts = np.zeros((v2.shape[0], len(COUNT_NAMES)), np.int64)
     extw = np.zeros(v2.shape[0])
     _stats(v2, plate_a == "rough", plate_b == "rough", float(tol), counts, extw)
-    out = {name: counts[:, i].reshape(lead) for i, name in enumerate(COUNT_NAMES)}
-    out["extremal_plug_width"] = extw.reshape(lead)
-    return out
+    return {obs.name: (extw if obs.column is None else counts[:, obs.column]).reshape(lead)
+            for obs in SCHEMA}

@@ -4,8 +4,9 @@ Layer ``i = 1..N`` sits at ``x_i = (i - 1/2) d`` from plate A; ``L = N d``;
 ``xi_i`` are independent standard normal numbers. Every kind returns a
 ``(members, N)`` array; member ``k`` draws from its own random stream,
 ``numpy.random.SeedSequence(seed, spawn_key=(k,))`` (the ``k``-th child of
-``SeedSequence(seed)``), so a member's profile does not depend on how many
-members are generated with it.
+``SeedSequence(seed)``), or ``spawn_key=(p, k)`` for member ``k`` of grid point
+``p`` of a sweep (:func:`member_seeds`, the one place this scheme is written),
+so a member's profile does not depend on how many members are generated with it.
 
 =============  ===============================================================
 kind           formula (keys, defaults)
@@ -34,15 +35,19 @@ kind           formula (keys, defaults)
 
 import numpy as np
 
-from . import _check
+from . import _validate
 from .errors import InputError
 
 REQUIRED = object()
 
 
-def member_seeds(seed, members, first=0):
-    """Seed sequences of members ``first .. first+members-1`` of master ``seed``."""
-    return [np.random.SeedSequence(seed, spawn_key=(k,)) for k in range(first, first + members)]
+def member_seeds(seed, members, first=0, point=None):
+    """Seed sequences of members ``first .. first+members-1`` of master ``seed``: the
+    stream ``(k,)`` of member ``k`` of a scene, or ``(point, k)`` of member ``k`` of
+    grid point ``point`` (flat index) of a sweep."""
+    prefix = () if point is None else (int(point),)
+    return [np.random.SeedSequence(seed, spawn_key=prefix + (int(k),))
+            for k in range(first, first + members)]
 
 
 def _positions(n, width):
@@ -131,10 +136,10 @@ def _values(p, n, width, seeds):
 
 
 def _num(**kw):
-    return lambda v, key: _check.real(v, key, **kw)
+    return lambda v, key: _validate.real(v, key, **kw)
 
 
-_SEED = ("seed", lambda v, key: _check.integer(v, key, minimum=0), 0)
+_SEED = ("seed", lambda v, key: _validate.integer(v, key, minimum=0), 0)
 _MEAN = ("mean", _num(), 0.0)
 _AMP = ("amplitude", _num(minimum=0.0), 1.0)
 
@@ -142,7 +147,7 @@ _AMP = ("amplitude", _num(minimum=0.0), 1.0)
 KINDS = {
     "graded": (_graded, (_MEAN, ("amplitude", _num(positive=True), 1.0),
                          ("power", _num(positive=True), 1.0),
-                         ("random", _check.boolean, False), _SEED)),
+                         ("random", _validate.boolean, False), _SEED)),
     "parabola": (_parabola, (_MEAN, ("curvature", _num(positive=True), REQUIRED),
                              ("curvature_b", _num(positive=True), None),
                              ("center", _num(), None), ("power", _num(positive=True), 2.0))),
@@ -154,22 +159,19 @@ KINDS = {
     "values": (_values, (("values", None, REQUIRED),)),
 }
 
-RANDOM_KINDS = ("white", "random_walk", "fbm", "smooth")
-
-
-def validate(table, layers, width, prefix="profile"):
+def validate(table, layers, prefix="profile"):
     """Check a ``[profile]`` table; return it complete with defaults.
 
     Raises :class:`InputError` naming the key for unknown kinds, unknown or
     unused keys, missing required keys and bad values.
     """
-    _check.table(table, prefix)
+    _validate.table(table, prefix)
     if "kind" not in table:
         raise InputError(f"{prefix}.kind", f"required; one of {', '.join(KINDS)}")
-    kind = _check.choice(table["kind"], f"{prefix}.kind", tuple(KINDS))
+    kind = _validate.choice(table["kind"], f"{prefix}.kind", tuple(KINDS))
     _, spec = KINDS[kind]
     allowed = {"kind"} | {name for name, _, _ in spec}
-    _check.no_unknown(table, allowed, prefix, f" for profile kind {kind!r}")
+    _validate.no_unknown(table, allowed, prefix, f" for profile kind {kind!r}")
     out = {"kind": kind}
     for name, check, default in spec:
         key = f"{prefix}.{name}"
@@ -178,7 +180,7 @@ def validate(table, layers, width, prefix="profile"):
                 raise InputError(key, f"required for profile kind {kind!r}")
             out[name] = default
         elif name == "values":
-            out[name] = _check.real_list(table[name], key, length=layers)
+            out[name] = _validate.real_list(table[name], key, length=layers)
         else:
             out[name] = check(table[name], key)
     if kind == "graded":

@@ -20,18 +20,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _check, profiles
+from . import _validate, profiles
 from .errors import InputError
+from .solvers import SOLVERS
 
 SCENE_KEYS = ("layers", "width", "density", "gravity", "pressure", "mu_d", "mu_s", "tilt",
               "plate_a", "plate_b", "onset", "profile", "run")
 PLATES = ("rough", "smooth")
 ONSETS = ("ratio", "shallowest")
 SPACINGS = ("linear", "log")
-#: solver name -> its own option keys in [run] (only registered solvers are accepted)
-SOLVER_OPTIONS = {"event": (), "stepping": ("dt",),
-                  "regularized": ("eps", "method", "rtol", "atol", "plug_tol")}
-REGULARIZED_METHODS = ("RK45", "LSODA", "Radau", "BDF")
+#: [run] keys of every solver; each solver adds its own (its ``OPTIONS``)
 RUN_KEYS = ("solver", "t_end", "times", "samples", "spacing", "t_first", "max_events")
 DEFAULT_SAMPLES = 61
 
@@ -39,14 +37,14 @@ DEFAULT_SAMPLES = 61
 def _friction(value, key, n, plates):
     """Per-interface array (N+1) from a scalar or a list; zero at smooth plates."""
     if isinstance(value, (list, tuple)):
-        arr = np.array(_check.real_list(value, key, length=n + 1, minimum=0.0))
+        arr = np.array(_validate.real_list(value, key, length=n + 1, minimum=0.0))
         for j, smooth in ((0, plates[0] == "smooth"), (n, plates[1] == "smooth")):
             if smooth and arr[j] != 0.0:
                 plate = "plate_a" if j == 0 else "plate_b"
                 raise InputError(f"{key}[{j}]", f"{plate} is smooth, so interface {j} has no "
                                  "friction: set it to 0 or make the plate rough")
         return arr
-    arr = np.full(n + 1, _check.real(value, key, minimum=0.0))
+    arr = np.full(n + 1, _validate.real(value, key, minimum=0.0))
     if plates[0] == "smooth":
         arr[0] = 0.0
     if plates[1] == "smooth":
@@ -60,27 +58,27 @@ def _times(run, prefix="run"):
         for other in ("samples", "spacing", "t_first"):
             if other in run:
                 raise InputError(f"{prefix}.{other}", "not used when run.times is given")
-        times = np.array(_check.real_list(run["times"], f"{prefix}.times", minimum=0.0))
+        times = np.array(_validate.real_list(run["times"], f"{prefix}.times", minimum=0.0))
         if times.size == 0:
             raise InputError(f"{prefix}.times", "must not be empty")
         if np.any(np.diff(times) <= 0):
             raise InputError(f"{prefix}.times", "must be strictly increasing")
         t_end = times[-1]
         if "t_end" in run:
-            t_end = _check.real(run["t_end"], f"{prefix}.t_end", minimum=0.0)
+            t_end = _validate.real(run["t_end"], f"{prefix}.t_end", minimum=0.0)
             if times[-1] > t_end:
                 raise InputError(f"{prefix}.times", f"last time {times[-1]} exceeds t_end {t_end}")
         return times, t_end
     if "t_end" not in run:
         raise InputError(f"{prefix}.t_end", "required (or give run.times)")
-    t_end = _check.real(run["t_end"], f"{prefix}.t_end", positive=True)
-    samples = _check.integer(run.get("samples", DEFAULT_SAMPLES), f"{prefix}.samples", minimum=1)
-    spacing = _check.choice(run.get("spacing", "linear"), f"{prefix}.spacing", SPACINGS)
+    t_end = _validate.real(run["t_end"], f"{prefix}.t_end", positive=True)
+    samples = _validate.integer(run.get("samples", DEFAULT_SAMPLES), f"{prefix}.samples", minimum=1)
+    spacing = _validate.choice(run.get("spacing", "linear"), f"{prefix}.spacing", SPACINGS)
     if spacing == "linear":
         if "t_first" in run:
             raise InputError(f"{prefix}.t_first", "only used with spacing = \"log\"")
         return np.linspace(0.0, t_end, samples), t_end
-    t_first = _check.real(run.get("t_first", t_end * 1e-3), f"{prefix}.t_first", positive=True)
+    t_first = _validate.real(run.get("t_first", t_end * 1e-3), f"{prefix}.t_first", positive=True)
     if t_first > t_end:
         raise InputError(f"{prefix}.t_first", f"must be <= t_end ({t_end}), got {t_first}")
     if samples == 1:
@@ -113,36 +111,15 @@ def _check_magnitudes(mass, gravity, pressure, mu_s, t_end):
 
 
 def _run_table(run, n):
-    _check.table(run, "run")
-    solver = _check.choice(run.get("solver", "event"), "run.solver", tuple(SOLVER_OPTIONS))
-    allowed = set(RUN_KEYS) | set(SOLVER_OPTIONS[solver])
-    _check.no_unknown(run, allowed, "run", f" for solver {solver!r}")
+    _validate.table(run, "run")
+    solver = _validate.choice(run.get("solver", "event"), "run.solver", tuple(SOLVERS))
+    spec = SOLVERS[solver].OPTIONS
+    _validate.no_unknown(run, set(RUN_KEYS) | set(spec.names), "run", f" for solver {solver!r}")
     times, t_end = _times(run)
-    max_events = _check.integer(run.get("max_events", 1000 * (n + 1) + 100_000),
+    max_events = _validate.integer(run.get("max_events", 1000 * (n + 1) + 100_000),
                                 "run.max_events", minimum=1)
     return {"solver": solver, "times": times, "t_end": t_end, "max_events": max_events,
-            "options": _solver_options(solver, run, t_end)}
-
-
-def _solver_options(solver, run, t_end):
-    """The [run] options of the time-stepping and regularised solvers, with defaults."""
-    if solver == "stepping":
-        dt = _check.real(run.get("dt", t_end / 1000 if t_end > 0 else 1.0), "run.dt",
-                         positive=True)
-        if t_end > 0 and dt > t_end:
-            raise InputError("run.dt", f"dt = {dt:g} s exceeds t_end = {t_end:g} s: one step "
-                             "would be the whole run (the limit is dt <= t_end)")
-        return {"dt": dt}
-    if solver == "regularized":
-        eps = _check.real(run.get("eps", 1e-3), "run.eps", positive=True)
-        return {"eps": eps,
-                "method": _check.choice(run.get("method", "Radau"), "run.method",
-                                        REGULARIZED_METHODS),
-                "rtol": _check.real(run.get("rtol", 1e-6), "run.rtol", positive=True),
-                "atol": _check.real(run.get("atol", 1e-9), "run.atol", positive=True),
-                "plug_tol": _check.real(run.get("plug_tol", 10 * eps), "run.plug_tol",
-                                        minimum=0.0)}
-    return {}
+            "options": spec.read(run, t_end)}
 
 
 @dataclass(frozen=True, eq=False)
@@ -177,23 +154,23 @@ class Scene:
     @classmethod
     def from_dict(cls, d):
         """Validate a scene mapping (the TOML table) and derive its arrays."""
-        _check.table(d, "scene")
-        _check.no_unknown(d, SCENE_KEYS, "")
+        _validate.table(d, "scene")
+        _validate.no_unknown(d, SCENE_KEYS, "")
         for key in ("layers", "width", "density", "pressure", "mu_d", "mu_s", "profile", "run"):
             if key not in d:
                 raise InputError(key, "required")
-        n = _check.integer(d["layers"], "layers", minimum=1)
-        width = _check.real(d["width"], "width", positive=True)
+        n = _validate.integer(d["layers"], "layers", minimum=1)
+        width = _validate.real(d["width"], "width", positive=True)
         if isinstance(d["density"], (list, tuple)):
-            density = np.array(_check.real_list(d["density"], "density", length=n, positive=True))
+            density = np.array(_validate.real_list(d["density"], "density", length=n, positive=True))
         else:
-            density = np.full(n, _check.real(d["density"], "density", positive=True))
-        gravity = _check.real(d.get("gravity", 9.81), "gravity")
-        pressure = _check.real(d["pressure"], "pressure", minimum=0.0)
-        tilt = _check.real(d.get("tilt", 0.0), "tilt", minimum=0.0, maximum=90.0)
-        plates = (_check.choice(d.get("plate_a", "rough"), "plate_a", PLATES),
-                  _check.choice(d.get("plate_b", "rough"), "plate_b", PLATES))
-        onset = _check.choice(d.get("onset", "ratio"), "onset", ONSETS)
+            density = np.full(n, _validate.real(d["density"], "density", positive=True))
+        gravity = _validate.real(d.get("gravity", 9.81), "gravity")
+        pressure = _validate.real(d["pressure"], "pressure", minimum=0.0)
+        tilt = _validate.real(d.get("tilt", 0.0), "tilt", minimum=0.0, maximum=90.0)
+        plates = (_validate.choice(d.get("plate_a", "rough"), "plate_a", PLATES),
+                  _validate.choice(d.get("plate_b", "rough"), "plate_b", PLATES))
+        onset = _validate.choice(d.get("onset", "ratio"), "onset", ONSETS)
         mu_s = _friction(d["mu_s"], "mu_s", n, plates)
         mu_d = _friction(d["mu_d"], "mu_d", n, plates)
         bad = np.nonzero(mu_d > mu_s)[0]
@@ -201,7 +178,7 @@ class Scene:
             j = int(bad[0])
             key = "mu_d" if not isinstance(d["mu_d"], (list, tuple)) else f"mu_d[{j}]"
             raise InputError(key, f"mu_d = {mu_d[j]} exceeds mu_s = {mu_s[j]} at interface {j}")
-        profile = profiles.validate(d["profile"], n, width)
+        profile = profiles.validate(d["profile"], n)
         run = _run_table(d["run"], n)
         rad = math.radians(tilt)
         cos_t = 0.0 if tilt == 90.0 else math.cos(rad)
@@ -228,19 +205,15 @@ class Scene:
         """Body force per unit area on each layer along the flow, ``m_i g cos(tilt)``."""
         return self.mass * self.gz
 
-    @property
-    def length(self):
-        """Channel width ``L = N d``."""
-        return self.layers * self.width
-
-    def initial_velocities(self, members=1, seed=None, first=0):
-        """Initial profiles ``(members, N)``; member ``k`` uses stream ``(seed, k)``.
+    def initial_velocities(self, members=1, seed=None, first=0, point=None):
+        """Initial profiles ``(members, N)`` of members ``first ..``; the streams of
+        :func:`dvf.profiles.member_seeds` (``point``: the grid point of a sweep).
 
         ``seed`` defaults to the profile's own ``seed`` key (0 if it has none).
         """
         if seed is None:
             seed = self.profile.get("seed", 0)
-        seeds = profiles.member_seeds(seed, members, first)
+        seeds = profiles.member_seeds(seed, members, first, point)
         return profiles.generate(self.profile, self.layers, self.width, seeds)
 
     def to_json(self):

@@ -18,6 +18,7 @@ import numpy as np
 import xarray as xr
 
 from . import __version__
+from .observables import BY_NAME, SCHEMA
 
 CONVENTIONS = "CF-1.10"
 
@@ -25,20 +26,12 @@ CONVENTIONS = "CF-1.10"
 NETCDF_LOCK = threading.Lock()
 SOURCE = f"dvf {__version__}: exact simulation of da Vinci fluids (layered Coulomb friction)"
 
-COUNT_ATTRS = {
-    "cluster_count": ("number of clusters (maximal runs of layers moving together)", "1"),
-    "plug_count": ("number of plugs (clusters of two or more layers)", "1"),
-    "max_plug_width": ("width of the widest plug, in layers (0 if none)", "1"),
-    "extremal_plug_count": ("number of plugs at strict local extrema of the cluster "
-                            "velocities (rough plates count as neighbours at rest)", "1"),
-    "extremal_plug_width": ("mean width of extremal plugs, in layers (NaN if none)", "1"),
-}
-
 VELOCITY_ATTRS = ("velocity of the layer along the flow", "m s-1")
 
 #: per-run scalars of an ensemble: name -> (long_name, units)
 SCALAR_ATTRS = {
     "convergence_time": ("first time the stack is one cluster (NaN: not by t_end)", "s"),
+    # the solver's work counter (BatchResult.work_count) under one name
     "event_count": ("events in the run (stepping solver: steps; regularized: "
                     "right-hand-side evaluations)", "1"),
     "ambiguous_onsets": ("onset resolutions with more than one overloaded interface", "1"),
@@ -54,14 +47,14 @@ def ensemble_dataset(result, members, observables=None, attrs=None):
     """Count observables ``(member, time)`` and per-run scalars ``(member)`` of a batch result.
 
     ``members`` are the member indices of the result's rows; ``observables``
-    a subset of :data:`COUNT_ATTRS` (default all). If the result kept
-    velocities, they are added as ``velocity`` ``(member, time, layer)``.
+    a subset of the names of :data:`dvf.observables.SCHEMA` (default all). If the
+    result kept velocities, they are added as ``velocity`` ``(member, time, layer)``.
     """
-    names = list(COUNT_ATTRS) if observables is None else list(observables)
-    data = {name: _var(("member", "time"), getattr(result, name), *COUNT_ATTRS[name])
-            for name in names}
+    names = [o.name for o in SCHEMA] if observables is None else list(observables)
+    data = {name: _var(("member", "time"), result.observables[name], BY_NAME[name].long_name,
+                       BY_NAME[name].units) for name in names}
     for name, (long_name, units) in SCALAR_ATTRS.items():
-        data[name] = _var("member", getattr(result, name), long_name, units)
+        data[name] = _var("member", _scalar(result, name), long_name, units)
     coords = {
         "member": _var("member", np.asarray(members, dtype=np.int32), "ensemble member", "1",
                        standard_name="realization"),
@@ -75,6 +68,11 @@ def ensemble_dataset(result, members, observables=None, attrs=None):
     return xr.Dataset(data, coords=coords, attrs=attrs or {})
 
 
+def _scalar(result, name):
+    """Per-member scalar ``name`` of :data:`SCALAR_ATTRS` from a solver result."""
+    return result.work_count if name == "event_count" else getattr(result, name)
+
+
 def _layer_coord(n):
     return _var("layer", np.arange(1, n + 1, dtype=np.int32),
                 "layer index from plate A (1) to plate B (N)", "1")
@@ -86,7 +84,7 @@ def run_dataset(scene, result, row=0, member=0, seed=None, history=""):
     Parameters
     ----------
     scene : dvf.Scene
-    result : dvf.solvers.event.EventResult
+    result : dvf.solvers.base.BatchResult
         Result of a batch of members.
     row : int
         Row of ``result`` (a batch may hold several members).
@@ -122,10 +120,9 @@ def run_dataset(scene, result, row=0, member=0, seed=None, history=""):
         data["interface_force"] = _var(
             ("time", "interface"), result.interface_force[row],
             "tangential force per unit area of the B side of the interface on its A side", "Pa")
-    for name, (long_name, units) in COUNT_ATTRS.items():
-        values = getattr(result, name)[row]
-        data[name] = _var("time", values.astype(np.float64 if name == "extremal_plug_width"
-                                                else np.int64), long_name, units)
+    for obs in SCHEMA:
+        data[obs.name] = _var("time", result.observables[obs.name][row].astype(obs.dtype),
+                              obs.long_name, obs.units)
     if result.events:
         sel = result.events["member"] == row
         kinds = np.asarray(result.event_kind_names, dtype="U7")
@@ -146,7 +143,7 @@ def run_dataset(scene, result, row=0, member=0, seed=None, history=""):
         "convergence_time": float(result.convergence_time[row]),
         "convergence_time_units": "s",
         "ambiguous_onsets": int(result.ambiguous_onsets[row]),
-        "event_count": int(result.event_count[row]),
+        "event_count": int(result.work_count[row]),
         "split_checks": int(result.split_checks),
         "onset": scene.onset,
         "member": int(member),
@@ -157,13 +154,23 @@ def run_dataset(scene, result, row=0, member=0, seed=None, history=""):
     return xr.Dataset(data, coords=coords, attrs=attrs)
 
 
+#: the code that computes what a sweep stores (paths below the package): a change here
+#: refuses the resume of a sweep; reports, fits, benchmarks and the CLI are left out
+RESULT_CODE = ("__init__.py", "_validate.py", "api.py", "errors.py", "observables.py",
+               "profiles.py", "scene.py", "store.py", "solvers", "study/sweep.py")
+
+
 @functools.lru_cache(maxsize=1)
 def code_digest():
-    """SHA-256 of the dvf package's source (every ``.py`` file, path and bytes): two
-    builds of one version that compute differently have different digests."""
+    """SHA-256 of the source that computes results (:data:`RESULT_CODE`: every ``.py``
+    file, path and bytes): two builds that compute differently have different digests."""
     root = Path(__file__).parent
+    files = set()
+    for entry in RESULT_CODE:
+        path = root / entry
+        files |= set(path.rglob("*.py")) if path.is_dir() else {path}
     h = hashlib.sha256()
-    for path in sorted(root.rglob("*.py")):
+    for path in sorted(files):
         h.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes() + b"\0")
     return h.hexdigest()
 

@@ -6,7 +6,7 @@ All in one script run, the same members (same seeds) of a white-noise channel:
 
 1. the direct solver call in this process (profiles included; kernel loaded
    beforehand), one core;
-2. the sweep layer (`dvf.sweep.run`, what `dvf sweep` calls: planning,
+2. the sweep layer (`dvf.study.sweep.run`, what `dvf sweep` calls: planning,
    tasks on a dask worker process, a netCDF part per task, combining into one
    file) on a running local cluster of one worker process with one thread
    that has loaded the kernel and written a first netCDF file (as has this
@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from dvf import profiles
-from dvf import sweep as sweep_mod
+from dvf.study import sweep as sweep_mod
 from dvf.solvers import event
 
 TEMPLATE = """\
@@ -62,7 +62,8 @@ observables = ["cluster_count"]
 #: (1) as a fresh process would run it: imports and kernel loading included
 DIRECT = """
 import numpy as np
-from dvf import profiles, sweep
+from dvf import profiles
+from dvf.study import sweep
 from dvf.solvers import event
 scene = sweep.load_sweep({path!r}).scenes[0]
 seeds = [np.random.SeedSequence(1, spawn_key=(0, k)) for k in range({runs})]
@@ -75,7 +76,7 @@ def _warm():
     """Start-up of a process: load the kernel and make the first dataset and netCDF
     write (what the first task would otherwise pay once per worker, and the combine
     once per sweep process; measured in (3))."""
-    from dvf import bench
+    from dvf.bench import event as bench
 
     scene = bench.white_channel(10)
     event.solve(scene, scene.initial_velocities(1), velocity=False, events=False)
@@ -161,7 +162,7 @@ def main():
                        check=True, stderr=subprocess.DEVNULL, stdout=subprocess.DEVNULL)
         fresh = time.perf_counter() - t0
         print(f"{args.runs} runs of {args.layers} layers "
-              f"({int(res.event_count.sum())} events), {tasks} tasks")
+              f"({int(res.work_count.sum())} events), {tasks} tasks")
         print(f"(1) direct solver call, one core (profiles included):   {direct:6.2f} s")
         print(f"(2) sweep layer, 1 worker x 1 thread, warm cluster:     {layer1:6.2f} s"
               f"   ratio to (1): {layer1 / direct:.2f}")

@@ -7,7 +7,7 @@ grow as ``t^(1/(1+H))`` for a self-affine initial profile of roughness ``H``
 (white noise ``H = -1/2``: 2; random walk ``H = 1/2``: 2/3). This runs
 ``sweeps/coarsening.toml`` (white, random walk, smooth, fbm at H = 1/2, over N)
 and ``sweeps/coarsening_fbm.toml`` (fbm over H and N), fits both the width and
-the spacing of extremal plugs (:mod:`dvf.fit`), and writes ``report.md``: the
+the spacing of extremal plugs (:mod:`dvf.study.fit`), and writes ``report.md``: the
 measured exponents with 95% intervals beside ``1/(1+H)``, a figure of beta
 against H, and the full per-sweep reports. It is a measurement: whatever the
 numbers are, they are reported. Built only on dvf's public API.
@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from dvf import fit, report
-from dvf import sweep as sweep_mod
+from dvf.study import fit, report
+from dvf.study import sweep as sweep_mod
 
 SWEEPS = Path(__file__).resolve().parent.parent / "sweeps"
 OBSERVABLES = ("extremal_plug_width", "extremal_plug_spacing")

@@ -4,10 +4,10 @@
 
 Runs the paper's sweeps in ``sweeps/`` (graded profiles, eq. 8; the plug at a
 quadratic maximum, eq. 15; the incline, eq. 9) on a local dask cluster, fits
-them with :mod:`dvf.fit`, writes a report per sweep (:mod:`dvf.report`) and one
+them with :mod:`dvf.study.fit`, writes a report per sweep (:mod:`dvf.study.report`) and one
 ``report.md`` that puts every number of the paper beside ours, including where
 the paper is wrong (physics.md section 4 has the corrections). Built only on
-dvf's public API: ``dvf.sweep``, ``dvf.fit``, ``dvf.report``. A rerun resumes
+dvf's public API: ``dvf.study.sweep``, ``dvf.study.fit``, ``dvf.study.report``. A rerun resumes
 the sweeps from their parts.
 """
 
@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from dvf import fit, report
-from dvf import sweep as sweep_mod
+from dvf.study import fit, report
+from dvf.study import sweep as sweep_mod
 
 SWEEPS = Path(__file__).resolve().parent.parent / "sweeps"
 

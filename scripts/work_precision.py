@@ -3,7 +3,7 @@
     python scripts/work_precision.py [-o work-precision] [--limit 60] [--quick]
 
 The same as ``dvf bench work-precision``: every solver on the benchmark scenes of
-:mod:`dvf.workprec` against the exact solution, the prox step against Condat's
+:mod:`dvf.bench.workprec` against the exact solution, the prox step against Condat's
 TV denoising (install the peers with ``pip install -e '.[bench]'``), a
 netCDF dataset, a log-log figure and ``report.md``.
 """

@@ -12,7 +12,7 @@ from click.testing import CliRunner
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from dvf import check
+from dvf.bench import catalogue as check
 from dvf.cli import main
 
 
@@ -158,7 +158,7 @@ SWEEP_EDITS = st.lists(st.tuples(
 def test_fuzzed_sweep_files_are_read_or_refused_with_an_input_error(tmp_path, edit, broken):
     """The sweep reader either returns a sweep or raises InputError (exit 2 with one line
     in the CLI); nothing else escapes."""
-    from dvf import sweep as sweep_mod
+    from dvf.study import sweep as sweep_mod
     from dvf.errors import InputError
 
     table = {"sweep": {"name": "f", "members": 2, "seed": 1},

@@ -35,7 +35,7 @@ def test_e1_rigid_plug_acceleration_and_internal_forces(n):
     for row in res.interface_force[0]:
         np.testing.assert_allclose(row, q_expected, rtol=1e-12, atol=1e-12 * mu_d * p)
         assert np.all(np.abs(row) <= mu_d * p * (1 + 1e-12))
-    assert res.event_count[0] == 0
+    assert res.work_count[0] == 0
 
 
 # --- E2: graded profile --------------------------------------------------------------
@@ -107,7 +107,7 @@ def test_e4_width_one_third_law_and_prefactor():
     lam = mu_d * p / rho
     times = np.geomspace(1e-5, 4e-3, 9)
     sc, res = _parabola_run(n, C, times, mu_d, p, rho)
-    w = res.max_plug_width[0] * sc.width
+    w = res.observables["max_plug_width"][0] * sc.width
     w_exact = (12 * lam * times / C) ** (1 / 3)
     np.testing.assert_allclose(w, w_exact, rtol=0.02)
     slope = np.polyfit(np.log(times), np.log(w), 1)[0]
@@ -127,7 +127,7 @@ def test_e4_asymmetric_curvatures():
     lam = 0.3
     times = np.geomspace(2e-5, 4e-3, 6)
     sc, res = _parabola_run(n, cl, times, curvature_b=cr)
-    w = res.max_plug_width[0] * sc.width
+    w = res.observables["max_plug_width"][0] * sc.width
     w_exact = (3 * lam * (cl ** -0.5 + cr ** -0.5) ** 2 * times) ** (1 / 3)
     np.testing.assert_allclose(w, w_exact, rtol=0.02)
 
@@ -141,7 +141,7 @@ def test_e4_power_law_maximum():
     scene = channel(n, prof, width=d, pressure=1.0, mu_d=lam, mu_s=0.5,
                     run={"t_end": float(times[-1]), "times": [float(t) for t in times]})
     sc, res = solve(scene, events=False)
-    half = 0.5 * res.max_plug_width[0] * d
+    half = 0.5 * res.observables["max_plug_width"][0] * d
     exact = ((power + 1) * lam * times / (power * C)) ** (1 / (power + 1))
     np.testing.assert_allclose(half, exact, rtol=0.02)
 
@@ -263,7 +263,7 @@ def test_e8_stack_below_critical_stays_at_rest():
     for onset in ("ratio", "shallowest"):
         sc, res = _incline(n, tilt, mu_s, p, onset)
         assert np.all(res.velocity[0] == 0.0)
-        assert res.event_count[0] == 0
+        assert res.work_count[0] == 0
 
 
 @pytest.mark.parametrize("tilt,mu_s", [(30.0, 0.4), (60.0, 0.4), (80.0, 0.4), (60.0, 2.0)])
@@ -327,4 +327,4 @@ def test_e6_smooth_plates_equal_coefficients_is_tv_denoising(seed, masses):
         u = tv_prox(v0, density * d, t * mu[1:n] * p)
         got = res.velocity[0, k] - g * t
         np.testing.assert_allclose(got, u, rtol=1e-9, atol=1e-9 * np.abs(v0).max())
-    assert res.cluster_count[0, -1] < n  # plugs formed, so the test is not trivial
+    assert res.observables["cluster_count"][0, -1] < n  # plugs formed, so the test is not trivial

@@ -9,8 +9,8 @@ import xarray as xr
 from click.testing import CliRunner
 from dask.distributed import Client, LocalCluster
 
-from dvf import fit, report
-from dvf import sweep as sweep_mod
+from dvf.study import fit, report
+from dvf.study import sweep as sweep_mod
 from dvf.cli import main
 
 SWEEPS = Path(__file__).resolve().parent.parent / "sweeps"

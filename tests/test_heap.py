@@ -5,8 +5,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numba import njit
 
-from dvf.solvers import _heap as H
-from dvf.solvers import _layout as L
+from dvf.solvers.event import _heap as H
+from dvf.solvers.event import _layout as L
 
 
 @njit

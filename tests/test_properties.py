@@ -11,7 +11,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 import dvf
-from dvf.observables import cluster_stats
+from dvf.observables import SCHEMA, cluster_stats
 from dvf.solvers import event
 
 SETTINGS = settings(max_examples=80, deadline=None,
@@ -112,11 +112,11 @@ def test_kernel_observables_equal_reference(sc):
     """
     assume(np.all(sc.mu_s[1:-1] * sc.pressure[1:-1] > 0))
     res = _run(sc)
-    assume(res.ambiguous_onsets[0] == 0 or np.all(res.cluster_count[0] == 1))
+    assume(res.ambiguous_onsets[0] == 0 or np.all(res.observables["cluster_count"][0] == 1))
     ref = cluster_stats(res.velocity[0, 1:], sc.plate_a, sc.plate_b)
-    for name in ("cluster_count", "plug_count", "max_plug_width", "extremal_plug_count"):
-        np.testing.assert_array_equal(getattr(res, name)[0, 1:], ref[name], err_msg=name)
-    np.testing.assert_array_equal(res.extremal_plug_width[0, 1:], ref["extremal_plug_width"])
+    for obs in SCHEMA:  # every observable of the schema, against its reference
+        np.testing.assert_array_equal(res.observables[obs.name][0, 1:], ref[obs.name],
+                                      err_msg=obs.name)
 
 
 @SETTINGS
@@ -134,7 +134,7 @@ def test_split_path_equals_merge_only_path(sc):
 def _assert_same_run(full, fast):
     scale = np.abs(full.velocity).max() + 1.0
     np.testing.assert_allclose(full.velocity, fast.velocity, rtol=1e-12, atol=1e-12 * scale)
-    np.testing.assert_array_equal(full.cluster_count, fast.cluster_count)
+    np.testing.assert_array_equal(full.observables["cluster_count"], fast.observables["cluster_count"])
     order_f = np.lexsort((full.events["interface"], full.events["time"]))
     order_m = np.lexsort((fast.events["interface"], fast.events["time"]))
     for key in ("kind", "interface"):
@@ -153,7 +153,7 @@ def test_split_path_equals_merge_only_path_on_a_large_channel():
     v0 = sc.initial_velocities(2)
     full = event.solve(sc, v0, split_checks=True)
     fast = event.solve(sc, v0, split_checks=False)
-    assert fast.event_count.sum() > 3000
+    assert fast.work_count.sum() > 3000
     _assert_same_run(full, fast)
 
 

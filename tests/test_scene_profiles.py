@@ -45,7 +45,7 @@ def test_output_times():
                                         ("fbm", {"hurst": 0.3}), ("smooth", {"correlation": 0.1}),
                                         ("graded", {"random": True})])
 def test_random_profiles_reproducible_and_member_independent(kind, extra):
-    p = profiles.validate({"kind": kind, "seed": 5, **extra}, 64, 0.01)
+    p = profiles.validate({"kind": kind, "seed": 5, **extra}, 64)
     a = profiles.generate(p, 64, 0.01, profiles.member_seeds(5, 6))
     b = profiles.generate(p, 64, 0.01, profiles.member_seeds(5, 6))
     np.testing.assert_array_equal(a, b)
@@ -57,17 +57,17 @@ def test_random_profiles_reproducible_and_member_independent(kind, extra):
 
 
 def test_graded_and_parabola_formulas():
-    p = profiles.validate({"kind": "graded", "mean": 1.0, "amplitude": 2.0}, 5, 0.1)
+    p = profiles.validate({"kind": "graded", "mean": 1.0, "amplitude": 2.0}, 5)
     v = profiles.generate(p, 5, 0.1, profiles.member_seeds(0, 1))[0]
     np.testing.assert_allclose(v, [0.0, 0.5, 1.0, 1.5, 2.0])
-    p = profiles.validate({"kind": "parabola", "mean": 3.0, "curvature": 2.0}, 4, 0.25, )
+    p = profiles.validate({"kind": "parabola", "mean": 3.0, "curvature": 2.0}, 4)
     v = profiles.generate(p, 4, 0.25, profiles.member_seeds(0, 1))[0]
     x = (np.arange(4) + 0.5) * 0.25
     np.testing.assert_allclose(v, 3.0 - 2.0 * (x - 0.5) ** 2)
 
 
 def test_random_walk_is_centred():
-    p = profiles.validate({"kind": "random_walk", "mean": 2.0, "amplitude": 0.5}, 100, 1.0)
+    p = profiles.validate({"kind": "random_walk", "mean": 2.0, "amplitude": 0.5}, 100)
     v = profiles.generate(p, 100, 1.0, profiles.member_seeds(0, 4))
     np.testing.assert_allclose(v.mean(axis=1), 2.0, atol=1e-12)
 
@@ -76,7 +76,7 @@ def test_random_walk_is_centred():
 def test_fbm_increment_variance_scales_with_hurst(hurst):
     """Var(v_{i+s} - v_i) ~ s^(2H): the fitted exponent within 0.05 of 2H (512 members)."""
     n = 512
-    p = profiles.validate({"kind": "fbm", "hurst": hurst}, n, 1.0)
+    p = profiles.validate({"kind": "fbm", "hurst": hurst}, n)
     v = profiles.generate(p, n, 1.0, profiles.member_seeds(1, 512))
     lags = np.array([1, 2, 4, 8, 16, 32])
     var = [np.var(v[:, s:] - v[:, :-s]) for s in lags]
@@ -88,7 +88,7 @@ def test_fbm_increment_variance_scales_with_hurst(hurst):
 def test_smooth_correlation_length():
     """Correlation exp(-dx^2 / (2 l^2)): at dx = l it is exp(-1/2) within 0.05."""
     n, d, ell = 400, 0.01, 0.1
-    p = profiles.validate({"kind": "smooth", "correlation": ell}, n, d)
+    p = profiles.validate({"kind": "smooth", "correlation": ell}, n)
     v = profiles.generate(p, n, d, profiles.member_seeds(2, 400))
     lag = int(round(ell / d))
     corr = np.mean(v[:, lag:] * v[:, :-lag]) / np.mean(v * v)
@@ -107,5 +107,5 @@ def test_smooth_correlation_length():
 ])
 def test_profile_validation_names_the_key(table, key):
     with pytest.raises(dvf.InputError) as err:
-        profiles.validate(table, 6, 0.1)
+        profiles.validate(table, 6)
     assert err.value.key == key

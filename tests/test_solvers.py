@@ -9,7 +9,7 @@ from scipy.optimize import lsq_linear
 import dvf
 from dvf.errors import InputError
 from dvf.solvers import event, regularized, stepping
-from dvf.solvers._tv import tv_prox, tv_work
+from dvf.solvers.stepping._tv import tv_prox, tv_work
 
 
 def prox(y, m, lam):
@@ -114,9 +114,9 @@ def test_stepping_is_exact_in_one_step_on_e6():
     v0 = sc.initial_velocities(2)
     ex = event.solve(sc, v0)
     one = stepping.solve(sc, v0, dt=1.0)
-    assert (one.event_count == 1).all()
+    assert (one.work_count == 1).all()
     np.testing.assert_allclose(one.velocity, ex.velocity, rtol=1e-11, atol=1e-11)
-    np.testing.assert_array_equal(one.cluster_count, ex.cluster_count)
+    np.testing.assert_array_equal(one.observables["cluster_count"], ex.observables["cluster_count"])
 
 
 def test_stepping_converges_at_first_order():
@@ -156,8 +156,8 @@ def test_stepping_reproduces_e2_and_e4_as_dt_shrinks():
     pv = par.initial_velocities(1)
     ex = event.solve(par, pv)
     st_ = stepping.solve(par, pv, dt=2e-7)
-    w_ex = ex.extremal_plug_width[0, 1:] * par.width
-    w_st = st_.extremal_plug_width[0, 1:] * par.width
+    w_ex = ex.observables["extremal_plug_width"][0, 1:] * par.width
+    w_st = st_.observables["extremal_plug_width"][0, 1:] * par.width
     np.testing.assert_allclose(w_st, w_ex, rtol=0.02)
     np.testing.assert_allclose(w_ex, (12 * 0.3 * np.array([1e-3, 2e-3]) / 1.0) ** (1 / 3),
                                rtol=0.03)
@@ -268,7 +268,7 @@ def test_solve_nivp_peer_is_moreau_jean(table, moves):
     could reach by t_end; its Newton tolerance is 1e-10 on the residual; measured 1e-16 to
     1e-11), on a channel, a stack held by static friction and an incline."""
     pytest.importorskip("solve_nivp")
-    from dvf import peers
+    from dvf.bench import peers
 
     base = dict(width=1e-2, density=1500.0, pressure=100.0, mu_d=0.3, mu_s=0.5,
                 run={"t_end": 0.2, "samples": 5})
@@ -279,7 +279,7 @@ def test_solve_nivp_peer_is_moreau_jean(table, moves):
     peer = peers.nivp_solve(scene, v0, dt=dt)
     scale = np.abs(ours.velocity).max() or peers.velocity_scale(scene, v0)
     assert np.abs(peer.velocity - ours.velocity).max() <= 1e-9 * scale
-    assert np.array_equal(peer.cluster_count, ours.cluster_count)
+    assert np.array_equal(peer.observables["cluster_count"], ours.observables["cluster_count"])
     if moves:
         assert np.abs(ours.velocity[0, -1] - ours.velocity[0, 0]).max() > 1e-3 * scale
     else:

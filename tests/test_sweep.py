@@ -10,7 +10,7 @@ from click.testing import CliRunner
 from dask.distributed import Client, LocalCluster
 
 from dvf import profiles, store
-from dvf import sweep as sweep_mod
+from dvf.study import sweep as sweep_mod
 from dvf.cli import main
 from dvf.solvers import event
 
@@ -71,7 +71,7 @@ def test_sweep_equals_direct_runs_member_by_member(tmp_path, client):
         ref = event.solve(sc, v0, velocity=False, events=False)
         sel = dict(zip(sw.keys, point))
         np.testing.assert_array_equal(ds.convergence_time.sel(sel).values, ref.convergence_time)
-        np.testing.assert_array_equal(ds.cluster_count.sel(sel).values, ref.cluster_count)
+        np.testing.assert_array_equal(ds.cluster_count.sel(sel).values, ref.observables["cluster_count"])
     assert ds.attrs["sweep_sha256"] == sw.digest and ds.attrs["seed"] == 3
 
 

@@ -1,8 +1,9 @@
-"""Solvers behind one signature: ``solve(scene, v0, **options) -> result``.
+"""Solvers behind one contract (:mod:`dvf.solvers.base`): ``solve(scene, v0, ...) -> BatchResult``.
 
-``SOLVERS`` maps the ``[run] solver`` name of a scene to its module; each
-module has ``NAME`` and ``solve``. The result carries the count observables on
-the output times and per-member scalars (see :class:`.event.EventResult`).
+``SOLVERS`` maps the ``[run] solver`` name of a scene to its module. Adding a
+solver: write its subpackage (or module) to the contract and add it to the
+tuple below; the scene, the run path, the store, sweeps and the generic tests
+pick it up from there.
 """
 
 import hashlib
@@ -12,20 +13,22 @@ from pathlib import Path
 def _drop_stale_kernel_cache():
     """Delete numba's cached kernels when any kernel source changed.
 
-    Numba keys a cached function on its own file only; the event loop inlines
-    functions from the other kernel modules, so editing one of those would
-    otherwise leave a stale compiled loop in ``__pycache__``.
+    Numba keys a cached function on its own file only; a kernel inlines
+    functions from other kernel files (and from :mod:`dvf.observables`), so
+    editing one of those would otherwise leave a stale compiled kernel in a
+    ``__pycache__``.
     """
     here = Path(__file__).parent
     try:
-        sources = sorted(here.glob("_*.py")) + [here.parent / "observables.py"]  # inlined too
+        sources = sorted(here.rglob("_*.py")) + [here.parent / "observables.py"]  # inlined too
         digest = hashlib.sha256(b"".join(p.read_bytes() for p in sources))
         cache = here / "__pycache__"
         stamp = cache / "dvf-kernels.sha256"
         if stamp.is_file() and stamp.read_text() == digest.hexdigest():
             return
-        for stale in cache.glob("_*.nb[ic]"):
-            stale.unlink(missing_ok=True)
+        for folder in {p.parent for p in sources}:
+            for stale in (folder / "__pycache__").glob("*.nb[ic]"):
+                stale.unlink(missing_ok=True)
         cache.mkdir(exist_ok=True)
         stamp.write_text(digest.hexdigest())
     except OSError:  # a read-only install: numba then caches elsewhere or not at all
@@ -35,7 +38,9 @@ def _drop_stale_kernel_cache():
 _drop_stale_kernel_cache()
 
 from . import event, regularized, stepping  # noqa: E402
+from .base import WORK_COUNTERS  # noqa: E402, F401  (re-exported)
 
+#: the registry: one entry per solver module
 SOLVERS = {module.NAME: module for module in (event, stepping, regularized)}
 
 

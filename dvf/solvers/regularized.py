@@ -22,7 +22,7 @@ What it cannot do, by construction:
   near the plates), and
   ``convergence_time`` is the first time every neighbouring pair is within it.
 
-``event_count`` of the result counts right-hand-side evaluations. An ``eps``
+Its work counter is ``n_rhs`` (right-hand-side evaluations). An ``eps``
 above a tenth of the run's largest speed (``max |v0|`` or ``g t_end``) is
 refused (:data:`EPS_LIMIT`).
 """
@@ -31,12 +31,24 @@ import time
 
 import numpy as np
 
+from .. import _validate
 from ..errors import InputError, RunError
 from ..observables import cluster_stats
-from .event import EventResult, initial_batch
+from .base import BatchResult, Option, OptionSpec, choice, initial_batch, positive
 
 NAME = "regularized"
+WORK = "n_rhs"
+TOLERANCE = 5e-2  # eps = 1e-4 on the contract scenes (no static friction to hold there)
 METHODS = ("RK45", "LSODA", "Radau", "BDF")
+OPTIONS = OptionSpec(
+    Option("eps", positive, 1e-3, "velocity scale of tanh(dv/eps) (m/s)"),
+    Option("method", choice(METHODS), "Radau",
+           "scipy.integrate.solve_ivp method"),
+    Option("rtol", positive, 1e-6, "relative tolerance of solve_ivp"),
+    Option("atol", positive, 1e-9, "absolute tolerance of solve_ivp (m/s)"),
+    Option("plug_tol", lambda v, key: _validate.real(v, key, minimum=0.0),
+           lambda opts, t_end: 10 * opts["eps"],
+           "neighbours within this velocity (m/s) are one cluster; default 10 eps"))
 #: eps must be at most this fraction of the largest speed of the run (initial speeds and
 #: g t_end), or the regularised friction is a viscosity and the answer means nothing
 EPS_LIMIT = 0.1
@@ -99,23 +111,20 @@ def _system(scene, eps):
 
 
 def solve(scene, v0, *, velocity=True, forces=False, events=False, diagnostics=False,
-          eps=None, method=None, rtol=None, atol=None, plug_tol=None, wall_limit=None,
-          progress=None, **_ignored):
+          wall_limit=None, progress=None, **options):
     """Integrate the regularised model for every member of ``v0`` (members x N).
 
-    Options default to the scene's ``[run]`` values. ``wall_limit`` (s): give up
-    on a member after that much wall time (:class:`dvf.errors.RunError`).
+    Options (``eps``, ``method``, ``rtol``, ``atol``, ``plug_tol``) are the
+    scene's ``[run]`` values, each overridden by a keyword of that name.
+    ``wall_limit`` (s): give up on a member after that much wall time
+    (:class:`dvf.errors.RunError`). Forces, event logs and diagnostics are not
+    available (they stay None / empty).
     """
     v0 = initial_batch(scene, v0)
     members, n = v0.shape
-    opts = dict(scene.solver_options or {})
-    eps = float(eps if eps is not None else opts.get("eps", 1e-3))
-    method = method or opts.get("method", "Radau")
-    if method not in METHODS:
-        raise ValueError(f"unknown method {method!r}; valid: {', '.join(METHODS)}")
-    rtol = float(rtol if rtol is not None else opts.get("rtol", 1e-6))
-    atol = float(atol if atol is not None else opts.get("atol", 1e-9))
-    plug_tol = float(plug_tol if plug_tol is not None else opts.get("plug_tol", 10 * eps))
+    opts = OPTIONS.merge(scene, options)
+    eps, method, plug_tol = float(opts["eps"]), opts["method"], float(opts["plug_tol"])
+    rtol, atol = float(opts["rtol"]), float(opts["atol"])
     times = np.asarray(scene.times, dtype=float)
     speed = max(float(np.abs(v0).max()), abs(float(scene.gz)) * float(scene.t_end))
     if speed > 0.0 and eps > EPS_LIMIT * speed:  # (nothing moves at all: nothing to judge)
@@ -160,11 +169,6 @@ def solve(scene, v0, *, velocity=True, forces=False, events=False, diagnostics=F
         if progress is not None:
             progress(r + 1, members, float(scene.t_end), int(nfev[: r + 1].sum()))
     stats = cluster_stats(vel, scene.plate_a, scene.plate_b, tol=plug_tol)
-    return EventResult(
-        times=times, velocity=vel if velocity else None, interface_force=None,
-        cluster_count=stats["cluster_count"], plug_count=stats["plug_count"],
-        max_plug_width=stats["max_plug_width"],
-        extremal_plug_count=stats["extremal_plug_count"],
-        extremal_plug_width=stats["extremal_plug_width"], convergence_time=conv,
-        event_count=nfev, ambiguous_onsets=np.zeros(members, np.int64), wall_time=wall,
-        split_checks=False, initial_velocity=v0)
+    return BatchResult(solver=NAME, times=times, initial_velocity=v0, observables=stats,
+                       convergence_time=conv, work={WORK: nfev}, wall_time=wall,
+                       velocity=vel if velocity else None)

@@ -20,9 +20,6 @@ and previous entry in a bucket, the bucket of an interface or -1), ``JOINS``
 That is 6*8 + 8*4 = 80 bytes per layer.
 """
 
-from numba import njit
-from numba.core import cgutils, types
-from numba.extending import intrinsic
 
 F_V, F_A, F_T0, F_M, F_HKEY, F_TSPLIT = 0, 1, 2, 3, 4, 5
 N_F = 6
@@ -34,39 +31,3 @@ N_I = 8
 C_BUCKET = 16  # 65 bucket heads of the radix heap follow
 C_MASK = C_BUCKET + 65  # bit b set: bucket b of the radix heap is not empty
 N_CTR = C_BUCKET + 66
-
-#: njit options for every kernel function: cached, no Python error checks on division
-JIT = dict(cache=True, error_model="numpy", nogil=True)
-
-
-def jit(fn):
-    return njit(**JIT)(fn)
-
-
-def jit_inline(fn):
-    """Helpers on the per-event path: inlined at numba level (measured faster
-    than leaving them to LLVM, which cannot inline across numba libraries)."""
-    return njit(inline="always", **JIT)(fn)
-
-
-@intrinsic
-def unmanaged(typingctx, arr):
-    """View of ``arr`` without a reference-counted owner (numba intrinsic).
-
-    Numba counts references on every array a compiled function binds, with an
-    atomic add and subtract on the owner; in an event loop that calls a few
-    functions per event this dominated the run time. A view whose owner
-    pointer is NULL makes those operations no-ops. Only valid while the
-    original array is alive: :func:`dvf.solvers._event_run.run_batch` makes
-    such views of its arguments, which its Python caller holds for the call.
-    """
-    if not isinstance(arr, types.Array):
-        return None
-
-    def codegen(context, builder, signature, args):
-        view = cgutils.create_struct_proxy(arr)(context, builder, value=args[0])
-        view.meminfo = cgutils.get_null_value(view.meminfo.type)
-        view.parent = cgutils.get_null_value(view.parent.type)
-        return view._getvalue()
-
-    return arr(arr), codegen

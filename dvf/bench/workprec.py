@@ -33,11 +33,12 @@ import time
 import numpy as np
 import xarray as xr
 
-from . import __version__, peers, store
-from .bench import _best
-from .errors import RunError
-from .scene import Scene
-from .solvers import event, regularized, stepping
+from .. import __version__, store
+from ..errors import RunError
+from ..scene import Scene
+from ..solvers import event, regularized, stepping
+from . import peers
+from .event import best_of
 
 REG_METHODS = ("RK45", "LSODA", "Radau")
 EPS = (1e-2, 1e-3, 1e-4)
@@ -80,7 +81,7 @@ def scenes():
 def _timed(fn, repeat):
     """Best of ``repeat`` runs after a warm-up run (compilation, caches)."""
     fn()
-    return _best(fn, repeat)
+    return best_of(fn, repeat)
 
 
 def _stuck(v, tol):
@@ -107,8 +108,8 @@ def errors(res, ref, tol=0.0, scale=None):
         "velocity_error_rms": float(np.sqrt(np.mean(diff ** 2))),
         "final_error_max": float(diff[-1].max()),
         "convergence_time_error": float(ct),
-        "cluster_count_error": float(np.mean(np.abs(res.cluster_count[0]
-                                                    - ref.cluster_count[0])) / n),
+        "cluster_count_error": float(np.mean(np.abs(res.observables["cluster_count"][0]
+                                                    - ref.observables["cluster_count"][0])) / n),
         "misclassified_fraction": float(np.mean(_stuck(v, tol) != _stuck(vr, 0.0)))
         if n > 1 else 0.0,
     }
@@ -141,7 +142,7 @@ def run(limit=60.0, repeat=3, quick=False, echo=print):
         rows.append(dict(scene=name, solver="event", method=f"exact, per member of {BATCH}",
                          resolution=0.0, seconds=t_batch / BATCH, status="ok", **err))
         echo(f"{name}: exact {t_ref:.2e} s for one call, {t_batch / BATCH:.2e} s per member "
-             f"of a batch of {BATCH}; {int(ref.event_count[0])} events")
+             f"of a batch of {BATCH}; {int(ref.work_count[0])} events")
         ladder = [scene.t_end / 30 * 10.0 ** -k for k in range(4 if not quick else 3)]
         for dt in ladder:
             steps = scene.t_end / dt
@@ -231,7 +232,7 @@ def condat_comparison(echo=print, sizes=(4000, 16000, 64000)):
     except ImportError:
         echo("tvdcondat2013 not installed (pip install dvf[bench]): Condat comparison skipped")
         return []
-    from .solvers._tv import tv_prox, tv_work
+    from ..solvers.stepping._tv import tv_prox, tv_work
 
     out = []
     rng = np.random.default_rng(1)

@@ -15,6 +15,7 @@ import numpy as np
 from scipy import stats
 
 from . import fit as fit_mod
+from .sweep import grid_of
 
 MAX_CURVES = 24  # grid points drawn per figure (the table always has them all)
 
@@ -146,14 +147,14 @@ def _figures(ds, fits, sw, folder, echo):
 
 
 def _g(x, digits=4):
-    return fit_mod._fmt(x, digits)
+    return fit_mod.fmt(x, digits)
 
 
 def write_report(ds, fits, folder, title=None, echo=print, intro=""):
     """Write ``report.md`` and its PNG figures into ``folder``; returns the report's path."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    sw = fit_mod._sweep_of(ds)
+    sw = grid_of(ds)
     files = _figures(ds, fits, sw, folder, echo)
     conf = int(round(100 * float(fits.attrs["confidence"])))
     obs = fits.attrs["observable"]

@@ -2,7 +2,7 @@
 
 Between events every cluster has a constant acceleration, so the solution is
 piecewise linear in time and every event time is closed-form. The kernel
-(:mod:`dvf.solvers._event_kernel`) runs a whole batch of members in one call,
+(:mod:`dvf.solvers.event._kernel`) runs a whole batch of members in one call,
 with no Python-level work per event.
 
 Scenes that provably cannot split (physics.md section 3, "Leave out what a
@@ -14,17 +14,21 @@ checks with the onset rule.
 """
 
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import RunError
-from . import _event_forces as FC
-from . import _event_kernel as K
-from . import _event_run as R
+from ...errors import RunError
+from .. import base
+from ..base import OptionSpec, allocate, initial_batch
+from . import _forces as FC
+from . import _kernel as K
+from . import _run as R
 from . import _layout as L
 
 NAME = "event"
+OPTIONS = OptionSpec()  # no [run] options of its own
+WORK = "n_events"
+TOLERANCE = 1e-12  # relative velocity error on the exact scenes of the contract tests
 
 
 def can_split(scene):
@@ -54,50 +58,6 @@ def can_split(scene):
     return not strongest_boundary <= weakest * (1.0 + FC.STICK_TOL)
 
 
-@dataclass
-class EventResult:
-    """Output of :func:`solve` for a batch of ``members`` (shapes given per field).
-
-    ``velocity``: (members, time, layer) or None; ``interface_force``:
-    (members, time, interface) or None; count observables (members, time);
-    ``extremal_plug_width`` and ``max_plug_width`` in layers; per-member
-    ``convergence_time`` (NaN if not reached), ``event_count``,
-    ``ambiguous_onsets``; ``events`` maps ``time``, ``kind``, ``interface``,
-    ``member`` to 1-D arrays (empty unless asked for); ``diagnostics`` maps
-    ``time``, ``momentum``, ``external_force``, ``worst_static_ratio``,
-    ``member`` to arrays, one row per event time (only if asked for).
-    """
-
-    times: np.ndarray
-    velocity: object
-    interface_force: object
-    cluster_count: np.ndarray
-    plug_count: np.ndarray
-    max_plug_width: np.ndarray
-    extremal_plug_count: np.ndarray
-    extremal_plug_width: np.ndarray
-    convergence_time: np.ndarray
-    event_count: np.ndarray
-    ambiguous_onsets: np.ndarray
-    wall_time: np.ndarray
-    split_checks: bool
-    initial_velocity: np.ndarray = None
-    events: dict = field(default_factory=dict)
-    diagnostics: dict = field(default_factory=dict)
-    event_kind_names: tuple = K.EVENT_KINDS
-
-
-def initial_batch(scene, v0):
-    """``v0`` as a C-contiguous (members x N) float array, checked against the scene and
-    for NaN / inf (every solver's first step)."""
-    v0 = np.atleast_2d(np.ascontiguousarray(v0, dtype=float))
-    if v0.shape[1] != scene.layers:
-        raise ValueError(f"v0 has {v0.shape[1]} layers, the scene {scene.layers}")
-    if not np.all(np.isfinite(v0)):
-        raise ValueError("v0 contains NaN or inf")
-    return v0
-
-
 def _work(n):
     F = np.zeros((L.N_F, n + 1))
     I = np.full((L.N_I, n + 1), -1, np.int32)
@@ -117,7 +77,7 @@ def _grow(arr):
 
 
 def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=False,
-          split_checks=None, progress=None):
+          split_checks=None, progress=None, **options):
     """Run the exact solver on initial profiles ``v0`` (members x N).
 
     Parameters
@@ -139,9 +99,10 @@ def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=Fa
 
     Returns
     -------
-    EventResult
+    dvf.solvers.base.BatchResult
     """
     v0 = initial_batch(scene, v0)
+    OPTIONS.merge(scene, options)  # none of its own: refuses any keyword
     members, n = v0.shape
     if split_checks is None:
         split_checks = can_split(scene)
@@ -164,10 +125,8 @@ def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=Fa
     opt[K.O_DIAG] = bool(diagnostics)
     opt[K.O_MAX_EVENTS] = scene.max_events
 
-    vel_out = np.full((members, nt, n) if velocity else (members, 1, 1), np.nan)
+    out = allocate(members, times, n, velocity)
     force_out = np.full((members, nt, n + 1) if forces else (members, 1, 1), np.nan)
-    counts = np.full((members, nt, 4), -1, np.int64)
-    extw = np.full((members, nt), np.nan)
     scalars = np.zeros((members, 3))
     status = np.zeros(members, np.int64)
     wall = np.zeros(members)
@@ -188,8 +147,8 @@ def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=Fa
         ctr[L.C_BUDGET] = budget
         t0 = time.perf_counter()
         R.run_batch(v0, 0, m, float(scene.gz), cd, cs, opt, times, float(scene.t_end),
-                    F, I, ctr, log_t, log_i, dg, dg_m, vel_out, force_out, counts, extw,
-                    scalars, status)
+                    F, I, ctr, log_t, log_i, dg, dg_m, out.velocity, force_out, out.counts,
+                    out.extw, scalars, status)
         spent = time.perf_counter() - t0
         result = ctr[L.C_RESULT]
         if result == R.NEED_LOG:
@@ -228,11 +187,8 @@ def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=Fa
         dg_out = {"time": dg[:ndg, 0].copy(), "momentum": dg[:ndg, 1].copy(),
                   "external_force": dg[:ndg, 2].copy(),
                   "worst_static_ratio": dg[:ndg, 3].copy(), "member": dg_m[:ndg].copy()}
-    return EventResult(
-        times=times, velocity=vel_out if velocity else None,
-        interface_force=force_out if forces else None,
-        cluster_count=counts[:, :, 0], plug_count=counts[:, :, 1],
-        max_plug_width=counts[:, :, 2], extremal_plug_count=counts[:, :, 3],
-        extremal_plug_width=extw, convergence_time=scalars[:, 0],
-        event_count=scalars[:, 1].astype(np.int64), ambiguous_onsets=scalars[:, 2].astype(np.int64),
-        wall_time=wall, split_checks=bool(split_checks), events=ev, diagnostics=dg_out, initial_velocity=v0)
+    return base.result(NAME, times, v0, out, scalars[:, 0], {WORK: scalars[:, 1].astype(np.int64)},
+                  wall, interface_force=force_out if forces else None,
+                  ambiguous_onsets=scalars[:, 2].astype(np.int64), status=status,
+                  split_checks=bool(split_checks), events=ev, diagnostics=dg_out,
+                  event_kind_names=K.EVENT_KINDS)

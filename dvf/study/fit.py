@@ -48,8 +48,10 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
-from . import __version__, profiles, store
-from .errors import InputError
+from .. import __version__, profiles, store
+from ..errors import InputError
+from . import theory
+from .sweep import grid_of
 
 #: lengths that can be fitted: name -> long name (all in layers)
 LENGTHS = {
@@ -335,89 +337,6 @@ def convergence_stats(T, opts):
     return out
 
 
-def _channel(scene):
-    return scene.plate_a == "rough" and scene.plate_b == "rough" and scene.tilt == 0.0
-
-
-def predictions(scene, observable):
-    """What physics.md predicts for a grid point (NaN where it predicts nothing)."""
-    prof = scene.profile
-    kind = prof["kind"]
-    out = {"beta_predicted": np.nan, "prefactor_predicted": np.nan, "prefactor_paper": np.nan}
-    extremal = observable in ("extremal_plug_width", "extremal_plug_spacing")
-    if kind == "parabola" and observable == "extremal_plug_width":
-        out["beta_predicted"] = 1.0 / (prof["power"] + 1.0)
-        if prof["power"] == 2.0:
-            mid = scene.layers // 2
-            rho = scene.mass[min(mid, scene.layers - 1)] / scene.width
-            lam = float(scene.mu_d[mid] * scene.pressure[mid] / rho)
-            cl = prof["curvature"]
-            cr = cl if prof["curvature_b"] is None else prof["curvature_b"]
-            out["prefactor_predicted"] = 3.0 * lam * (cl ** -0.5 + cr ** -0.5) ** 2
-            if cl == cr:
-                out["prefactor_paper"] = 2.0 * lam / (3.0 * cl)
-    elif extremal and kind in ("white", "random_walk", "fbm"):
-        hurst = {"white": -0.5, "random_walk": 0.5}.get(kind, prof.get("hurst"))
-        out["beta_predicted"] = 1.0 / (1.0 + hurst)
-    return out
-
-
-def incline_onset(scene):
-    """physics.md E8 for an incline from rest (plate A smooth, plate B rough, uniform
-    layers and mu_s): ``(k*, n predicted, n of the paper, whether the rest holds)``;
-    None otherwise."""
-    prof = scene.profile
-    v0 = np.asarray(prof.get("values") or [1.0])
-    if (scene.plate_a != "smooth" or scene.plate_b != "rough" or scene.tilt <= 0.0
-            or prof["kind"] != "values" or np.any(v0 != 0.0) or np.ptp(scene.mass) > 0
-            or np.ptp(scene.mu_s[1:]) > 0):
-        return None
-    a = np.radians(scene.tilt)
-    mu_s, P = float(scene.mu_s[1]), float(scene.pressure[0])  # P: at the free top
-    denom = scene.mass[0] * scene.gravity * (np.cos(a) - mu_s * np.sin(a))
-    kstar = mu_s * P / denom if denom > 0 else np.inf
-    if kstar >= scene.layers:
-        return kstar, 0, 0, 1
-    n = int(np.floor(kstar) + 1) if scene.onset == "shallowest" else scene.layers
-    # the stack below the first plug holds iff (k - n) m g cos a + mu_d P_n <= mu_s P_k
-    # for every deeper interface k (plate B included)
-    k = np.arange(n + 1, scene.layers + 1)
-    load = (k - n) * scene.mass[0] * scene.gz + scene.mu_d[n] * scene.pressure[n]
-    holds = int(np.all(load <= scene.mu_s[k] * scene.pressure[k])) if k.size else 1
-    return kstar, n, int(np.ceil(kstar)), holds
-
-
-def top_cluster(v):
-    """Layers of the cluster next to plate A moving with layer 1 (0 if layer 1 is at rest)."""
-    if v[0] == 0.0:
-        return 0
-    n = 1
-    while n < v.size and v[n] == v[0]:
-        n += 1
-    return n
-
-
-def e2_times(scene, seeds):
-    """physics.md E2, eq. (8), per member: ``rho d / (2 mu_d P) * sum_m (v0_m - v0_1)``;
-    None unless the point is a graded profile in a channel with uniform ``mu_d P``."""
-    cd = scene.mu_d * scene.pressure
-    m = scene.mass
-    if (scene.profile["kind"] != "graded" or not _channel(scene)
-            or np.ptp(cd) > 1e-12 * cd[0] or np.ptp(m) > 1e-12 * m[0]):
-        return None
-    v0 = profiles.generate(scene.profile, scene.layers, scene.width, seeds)
-    return m[0] / (2.0 * cd[0]) * np.sum(v0 - v0[:, :1], axis=1)
-
-
-def _sweep_of(ds):
-    from .sweep import Sweep, read_toml_text
-
-    text = ds.attrs.get("sweep")
-    if not text:
-        raise InputError("dataset", "not a dvf sweep dataset (no 'sweep' attribute)")
-    return Sweep(read_toml_text(text), text)
-
-
 def fit_dataset(ds, opts=None, progress=None):
     """Fit every grid point of a sweep dataset; returns the fits as an ``xarray.Dataset``.
 
@@ -425,7 +344,7 @@ def fit_dataset(ds, opts=None, progress=None):
     """
     opts = opts or FitOptions()
     opts.check()
-    sw = _sweep_of(ds)
+    sw = grid_of(ds)
     t = ds["time"].values
     shape = sw.shape
     cols = {name: np.full(shape, np.nan) for name in FIT_VARS}
@@ -440,26 +359,27 @@ def fit_dataset(ds, opts=None, progress=None):
         growth, window = fit_growth(t, y, scene.layers, opts)
         row = dict(growth)
         method[at] = row.pop("ci_method")
-        row.update(predictions(scene, opts.observable))
+        row.update(theory.predictions(scene, opts.observable))
         if np.isfinite(row["prefactor_predicted"]) and window[0] >= 0:
             k, lo, hi = fit_prefactor(t, y, scene.width, window, opts)
             row.update(prefactor=k, prefactor_ci_low=lo, prefactor_ci_high=hi)
         T = sub["convergence_time"].values
         row.update(convergence_stats(T, opts))
         members = sub["member"].values
-        pred = e2_times(scene, [np.random.SeedSequence(sw.seed, spawn_key=(p, int(k)))
-                                for k in members])
+        point = sw.point_index(p)
+        pred = theory.e2_times(scene, [profiles.member_seeds(sw.seed, 1, int(k), point)[0]
+                                       for k in members])
         if pred is not None:
             row["convergence_time_predicted"] = float(np.median(pred))
             row["convergence_time_max_rel_error"] = float(np.nanmax(np.abs(T - pred) / pred))
-        onset = incline_onset(scene)
+        onset = theory.incline_onset(scene)
         if onset is not None:
             row.update(critical_depth=onset[0], onset_layers_predicted=onset[1],
                        onset_layers_paper=onset[2], onset_rest_holds=onset[3])
             first = np.nonzero(t > 0)[0]
             if "velocity" in sub and first.size:
                 v = sub["velocity"].isel(member=0, time=first[0]).values[: scene.layers]
-                row["onset_layers"] = top_cluster(v)
+                row["onset_layers"] = theory.top_cluster(v)
         for name, value in row.items():
             cols[name][at] = value
         if progress is not None:
@@ -521,7 +441,7 @@ def convergence_scaling(ds, sw, opts):
             for name in SCALING_VARS}
 
 
-def _fmt(x, digits=4):
+def fmt(x, digits=4):
     if isinstance(x, str):
         return x
     if x is None or not np.isfinite(x):
@@ -560,12 +480,12 @@ def format_table(fits):
     for r in table_rows(fits):
         flat = "" if r["window_flat"] else " (not flat)"
         lines.append([str(r[k]) for k in keys] + [
-            _fmt(r["beta"]), f"[{_fmt(r['beta_ci_low'])}, {_fmt(r['beta_ci_high'])}]",
-            _fmt(r["beta_predicted"]),
-            f"{_fmt(r['window_start'], 3)} - {_fmt(r['window_end'], 3)}{flat}",
-            str(int(r["members_used"])), _fmt(r["convergence_time_median"]),
-            f"[{_fmt(r['convergence_time_ci_low'])}, {_fmt(r['convergence_time_ci_high'])}]",
-            _fmt(r["nonconverged_fraction"], 3)])
+            fmt(r["beta"]), f"[{fmt(r['beta_ci_low'])}, {fmt(r['beta_ci_high'])}]",
+            fmt(r["beta_predicted"]),
+            f"{fmt(r['window_start'], 3)} - {fmt(r['window_end'], 3)}{flat}",
+            str(int(r["members_used"])), fmt(r["convergence_time_median"]),
+            f"[{fmt(r['convergence_time_ci_low'])}, {fmt(r['convergence_time_ci_high'])}]",
+            fmt(r["nonconverged_fraction"], 3)])
     widths = [max(len(h), *(len(line[i]) for line in lines)) if lines else len(h)
               for i, h in enumerate(head)]
     out = ["  ".join(h.ljust(w) for h, w in zip(head, widths))]
@@ -576,6 +496,6 @@ def format_table(fits):
             sel = dict(zip(ce.dims, point))
             where = ", ".join(f"{k} = {v}" for k, v in sel.items())
             out.append(f"median T ~ N^a{' at ' + where if where else ''}: a = "
-                       f"{_fmt(ce.sel(sel).item())} [{_fmt(fits['convergence_exponent_ci_low'].sel(sel).item())}, "
-                       f"{_fmt(fits['convergence_exponent_ci_high'].sel(sel).item())}]")
+                       f"{fmt(ce.sel(sel).item())} [{fmt(fits['convergence_exponent_ci_low'].sel(sel).item())}, "
+                       f"{fmt(fits['convergence_exponent_ci_high'].sel(sel).item())}]")
     return "\n".join(out)

@@ -19,7 +19,7 @@ by a plate exactly 0.
 
 import numpy as np
 
-from ._layout import jit
+from .._jit import jit
 
 
 @jit

@@ -20,11 +20,12 @@ exerts on its A side, so layer ``i`` obeys ``m dv/dt = f + q_{i+1} - q_i``.
 
 import numpy as np
 
-from ._event_forces import check_cluster, stuck
+from ._forces import check_cluster, stuck
 from ._heap import heap_clear, heap_remove, heap_set, key_bits
 from ._layout import (C_AMBIG, C_CLUSTERS, C_EVENTS, C_LAST, C_LOGN, C_PLUGS, C_STUCK_A,
                       C_STUCK_B, F_A, F_HKEY, F_M, F_T0, F_TSPLIT, F_V, I_CEND, I_CSTART,
-                      I_JOINS, I_S, I_STACK, jit, jit_inline, unmanaged)
+                      I_JOINS, I_S, I_STACK)
+from .._jit import jit, jit_inline, unmanaged
 
 MERGE, CROSS, SPLIT, STICK, RELEASE = 0, 1, 2, 3, 4
 EVENT_KINDS = ("merge", "cross", "split", "stick", "release")

@@ -10,8 +10,8 @@ steps, so the last one lands exactly on the output time.
 
 import numpy as np
 
-from ..observables import row_stats
-from ._layout import jit
+from ...observables import row_stats
+from .._jit import jit
 from ._tv import tv_prox
 
 

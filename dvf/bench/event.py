@@ -11,8 +11,8 @@ import tracemalloc
 
 import numpy as np
 
-from .scene import Scene
-from .solvers import event
+from ..scene import Scene
+from ..solvers import event
 
 
 def white_channel(layers, samples=2, spacing="linear", t_end=1e6):
@@ -28,7 +28,7 @@ def white_channel(layers, samples=2, spacing="linear", t_end=1e6):
     })
 
 
-def _best(fn, repeat):
+def best_of(fn, repeat):
     best = np.inf
     out = None
     for _ in range(repeat):
@@ -40,8 +40,8 @@ def _best(fn, repeat):
 
 def _rate(scene, v0, repeat, **kw):
     event.solve(scene, v0[:1], velocity=False, events=False)  # warm-up: compile / load
-    seconds, res = _best(lambda: event.solve(scene, v0, **kw), repeat)
-    n_events = int(res.event_count.sum())
+    seconds, res = best_of(lambda: event.solve(scene, v0, **kw), repeat)
+    n_events = int(res.work_count.sum())
     return seconds, n_events, n_events / seconds
 
 

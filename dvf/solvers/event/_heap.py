@@ -22,8 +22,8 @@ import numpy as np
 from numba.core import types
 from numba.cpython.unsafe.numbers import leading_zeros, trailing_zeros, viewer
 
-from ._layout import (C_BUCKET, C_HSIZE, C_LAST, C_MASK, F_HKEY, I_HID, I_HPOS, I_HPREV,
-                      jit_inline)
+from ._layout import (C_BUCKET, C_HSIZE, C_LAST, C_MASK, F_HKEY, I_HID, I_HPOS, I_HPREV)
+from .._jit import jit_inline
 
 N_BUCKETS = 65
 

@@ -20,11 +20,12 @@ from pathlib import Path
 
 import numpy as np
 
-from . import fit, report, store
+from .. import store
+from ..errors import InputError
+from ..scene import Scene
+from ..solvers import event
+from . import fit, report
 from . import sweep as sweep_mod
-from .errors import InputError
-from .scene import Scene
-from .solvers import event
 
 SWEEP = """\
 # dvf demo: coarsening of rough channels (physics.md E9), written by `dvf demo`

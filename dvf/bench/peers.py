@@ -27,9 +27,10 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
-from .errors import RunError
-from .observables import row_stats
-from .solvers.event import EventResult, initial_batch
+from ..errors import RunError
+from ..observables import row_stats
+from ..solvers import base
+from ..solvers.base import allocate, initial_batch
 
 
 def available():
@@ -107,7 +108,7 @@ class _System:
         return np.concatenate((v, s, np.sign(s)))
 
 
-def nivp_solve(scene, v0, *, dt, velocity=True, wall_limit=None, **_ignored):
+def nivp_solve(scene, v0, *, dt, velocity=True, wall_limit=None):
     """Backward Euler of ``solve_nivp`` on the DAE above, one member after the other.
 
     Its dense Newton path is used: on these systems its sparse path (taken by
@@ -116,10 +117,10 @@ def nivp_solve(scene, v0, *, dt, velocity=True, wall_limit=None, **_ignored):
     and agrees with :mod:`dvf.solvers.stepping` to 1e-11.
     ``wall_limit`` (s) stops a member between output times.
 
-    Returns an :class:`~dvf.solvers.event.EventResult` like the other solvers
+    Returns a :class:`~dvf.solvers.base.BatchResult` like the solvers
     (counts with the same zero tolerance as the slips;
     ``convergence_time`` is the first step end with one cluster;
-    ``event_count`` counts steps). Raises :class:`RunError` when a step's
+    its work counter is ``n_steps``). Raises :class:`RunError` when a step's
     nonlinear solve does not converge.
     """
     from solve_nivp import solve_ivp_ns
@@ -127,10 +128,8 @@ def nivp_solve(scene, v0, *, dt, velocity=True, wall_limit=None, **_ignored):
     v0 = initial_batch(scene, v0)
     members, n = v0.shape
     times = np.asarray(scene.times, float)
-    nt = times.size
-    vel_out = np.full((members, nt, n), np.nan)
-    counts = np.full((members, nt, 4), -1, np.int64)
-    extw = np.full((members, nt), np.nan)
+    out = allocate(members, times, n, True)
+    vel_out, counts, extw = out.velocity, out.counts, out.extw
     conv = np.full(members, np.nan)
     steps = np.zeros(members, np.int64)
     wall = np.zeros(members)
@@ -169,10 +168,5 @@ def nivp_solve(scene, v0, *, dt, velocity=True, wall_limit=None, **_ignored):
             vel_out[r, k] = y[:n]
             extw[r, k] = row_stats(vel_out[r, k], ra, rb, sysm.zero, counts[r], k)
         wall[r] = time.perf_counter() - t_start
-    return EventResult(
-        times=times, velocity=vel_out if velocity else None, interface_force=None,
-        cluster_count=counts[:, :, 0], plug_count=counts[:, :, 1],
-        max_plug_width=counts[:, :, 2], extremal_plug_count=counts[:, :, 3],
-        extremal_plug_width=extw, convergence_time=conv, event_count=steps,
-        ambiguous_onsets=np.zeros(members, np.int64), wall_time=wall, split_checks=False,
-        initial_velocity=v0)
+    out.keep_velocity = bool(velocity)
+    return base.result("solve-nivp", times, v0, out, conv, {"n_steps": steps}, wall)

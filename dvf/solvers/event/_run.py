@@ -11,13 +11,14 @@ the kernel allocates.
 
 import numpy as np
 
-from ..observables import add_cluster
-from ._event_forces import RULE_RATIO, check_cluster, force_line
-from ._event_kernel import (O_DIAG, O_EVENTS, O_FORCES, O_MAX_EVENTS, O_ROUGH_A, O_ROUGH_B,
+from ...observables import CLUSTERS, EXTREMAL, MAX_WIDTH, PLUGS, add_cluster
+from ._forces import RULE_RATIO, check_cluster, force_line
+from ._kernel import (O_DIAG, O_EVENTS, O_FORCES, O_MAX_EVENTS, O_ROUGH_A, O_ROUGH_B,
                             O_VEL, init_state, process, vel)
 from ._heap import heap_min
 from ._layout import (C_AMBIG, C_BUDGET, C_CLUSTERS, C_DIAGN, C_EVENTS, C_KOUT, C_LOGN,
-                      C_PHASE, C_RESULT, C_ROW, C_STATUS, F_M, I_CEND, I_CSTART, jit, unmanaged)
+                      C_PHASE, C_RESULT, C_ROW, C_STATUS, F_M, I_CEND, I_CSTART)
+from .._jit import jit, unmanaged
 
 DONE, NEED_LOG, NEED_DIAG, PAUSE = 0, 1, 2, 3
 STATUS_OK, STATUS_MAX_EVENTS = 0, 1
@@ -59,10 +60,10 @@ def record(r, k, t, n, m, gz, cd, cs, opt, F, I, ctr, vel_out, force_out, counts
         left = vc
         vc = vn
         a = b + 1
-    counts[r, k, 0] = n_clusters
-    counts[r, k, 1] = n_plugs
-    counts[r, k, 2] = max_w
-    counts[r, k, 3] = n_ext
+    counts[r, k, CLUSTERS] = n_clusters
+    counts[r, k, PLUGS] = n_plugs
+    counts[r, k, MAX_WIDTH] = max_w
+    counts[r, k, EXTREMAL] = n_ext
     extw[r, k] = sum_ext / n_ext if n_ext > 0 else np.nan
 
 

@@ -10,14 +10,17 @@ time as well). The output times come from ``base.run`` and are the same at
 every grid point.
 
 Member ``k`` of grid point ``p`` (flat index, C order over the grid keys as
-written) draws its profile from ``SeedSequence(seed, spawn_key=(p, k))``, so a
-result depends only on the master seed, the grid point and the member index:
-not on workers, chunking or interruptions.
+written) draws its profile from ``SeedSequence(seed, spawn_key=(p, k))``
+(:func:`dvf.profiles.member_seeds`), so a result depends only on the master
+seed, the grid point and the member index: not on workers, chunking or
+interruptions.
 
 Each task writes its own part (``OUT.parts/p<p>_m<first>.nc``, atomically);
 a rerun skips the parts that exist and open, so a killed sweep loses nothing
 finished. The parts are then combined into ``OUT`` (see :func:`combine`: the
-memory it needs does not grow with the number of parts).
+memory it needs does not grow with the number of parts). ``OUT`` carries the
+scene of every grid point as it was run (``scene``, JSON) and the point's index
+``point``, so fits and reports read the dataset alone (:func:`grid_of`).
 """
 
 import functools
@@ -32,16 +35,19 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from . import __version__, profiles, store
-from .errors import InputError
-from .scene import Scene, read_toml
-from .solvers import solve
+from .. import __version__, profiles, store
+from ..api import run_members
+from ..errors import InputError
+from ..observables import SCHEMA
+from ..scene import Scene, read_toml
 
 SWEEP_KEYS = ("sweep", "base", "grid", "output")
 SWEEP_TABLE_KEYS = ("name", "members", "seed", "members_per_task")
 OUTPUT_KEYS = ("observables", "velocity")
-OBSERVABLES = tuple(store.COUNT_ATTRS)
-
+OBSERVABLES = tuple(obs.name for obs in SCHEMA)
+SCENE_ATTRS = {"long_name": "the scene of the grid point as run (JSON)"}
+POINT_ATTRS = {"long_name": "flat index p of the grid point (its members' seeds are "
+               "SeedSequence(seed, spawn_key=(p, k)))", "units": "1"}
 
 
 def _set_dotted(table, key, value):
@@ -226,11 +232,8 @@ def run_task(text, task, folder):
     """Run one task of the sweep ``text`` and write its part; returns the part's path."""
     sw = _worker_sweep(text)
     p, first, count = task
-    scene = sw.scene(p)
-    seeds = [np.random.SeedSequence(sw.seed, spawn_key=(p, k))
-             for k in range(first, first + count)]
-    v0 = profiles.generate(scene.profile, scene.layers, scene.width, seeds)
-    res = solve(scene, v0, velocity=sw.velocity, events=False)
+    res = run_members(sw.scene(p), seed=sw.seed, members=count, first=first, point=p,
+                      velocity=sw.velocity, events=False)
     ds = store.ensemble_dataset(res, np.arange(first, first + count), sw.observables,
                                 attrs={"dvf_part": "complete", "point": p})
     return str(store.write_netcdf(ds, part_path(folder, task)))
@@ -319,6 +322,8 @@ def combine(sweep, folder, output, history):
         for p, point in enumerate(sweep.points()):
             ds = xr.concat(by_point[p], dim="member", data_vars="all", coords="minimal",
                            join="outer", combine_attrs="override")
+            ds["scene"] = xr.Variable((), sweep.scene(p).to_json(), SCENE_ATTRS)
+            ds["point"] = xr.Variable((), np.int32(p), POINT_ATTRS)
             for key, value in reversed(list(zip(sweep.keys, point))):
                 ds = ds.expand_dims({key: [value]})  # the first grid key ends outermost
             points[p] = ds
@@ -408,3 +413,46 @@ def run_file(path, output, *, client=None, workers=2, restart=False, history=Non
                            f"{point}: {err}")
     with xr.open_dataset(out) as ds:
         return sw, ds.load()
+
+
+class Grid:
+    """The grid of a sweep dataset, read from the dataset alone (:func:`grid_of`).
+
+    ``keys`` and ``values`` as in the sweep file, ``points()`` in C order,
+    ``scene(p)`` the scene of point ``p`` as run, ``point_index(p)`` its seed
+    index; ``name``, ``members``, ``seed``, ``text``, ``digest`` of the sweep.
+    """
+
+    def __init__(self, ds):
+        self.keys = [d for d in ds["convergence_time"].dims if d != "member"]
+        self.values = [ds[k].values.tolist() for k in self.keys]
+        self.shape = tuple(len(v) for v in self.values)
+        self.text = ds.attrs["sweep"]
+        self.digest = ds.attrs.get("sweep_sha256", "")
+        self.seed = int(ds.attrs.get("seed", 0))
+        self.members = int(ds.attrs.get("members", ds.sizes["member"]))
+        self.name = str(read_toml_text(self.text).get("sweep", {}).get("name", "sweep"))
+        self._tables = ds["scene"].values.reshape(-1)
+        self._index = ds["point"].values.reshape(-1)
+        self._scenes = {}
+
+    def points(self):
+        return list(itertools.product(*self.values)) if self.keys else [()]
+
+    def scene(self, p):
+        if p not in self._scenes:
+            self._scenes[p] = Scene.from_dict(json.loads(str(self._tables[p])))
+        return self._scenes[p]
+
+    def point_index(self, p):
+        return int(self._index[p])
+
+
+def grid_of(ds):
+    """The :class:`Grid` of a sweep dataset (InputError if it is not one dvf can read)."""
+    if not ds.attrs.get("sweep"):
+        raise InputError("dataset", "not a dvf sweep dataset (no 'sweep' attribute)")
+    if "scene" not in ds or "point" not in ds:
+        raise InputError("dataset", "made by an older dvf: it has no per-point scenes; "
+                         "rerun its sweep with --restart to combine it anew")
+    return Grid(ds)

@@ -26,9 +26,9 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
-from . import __version__, store
-from .scene import Scene
-from .solvers import event, regularized, stepping
+from .. import __version__, store
+from ..scene import Scene
+from ..solvers import SOLVERS, event
 
 STEPPING_TOL = 2e-2
 REGULARIZED_TOL = 5e-2
@@ -69,7 +69,7 @@ def _rigid(scene, res):
     t = res.times
     expect = np.where(v0 + acc * t > 0, v0 + acc * t, 0.0) if acc < 0 else v0 + acc * t
     err = np.abs(res.velocity[0] - expect[:, None]).max() / max(abs(v0), 1e-300)
-    return _ok(err < 1e-12 and (res.cluster_count[0] == 1).all(),
+    return _ok(err < 1e-12 and (res.observables["cluster_count"][0] == 1).all(),
                f"rigid plug, max relative error {err:.1e}")
 
 
@@ -196,7 +196,33 @@ def _momentum_residual(dg):
     return float(np.max(np.abs(dp - impulse) / scale))
 
 
-def run_case(case, solvers=("event", "stepping", "regularized")):
+@dataclass
+class Compare:
+    """How the catalogue runs a solver other than the exact one on a case."""
+
+    options: object  # options(scene) -> keywords of the solver's solve
+    tol: float  # velocity error allowed, relative to the largest speed
+    what: str  # the settings in words, for the table
+    skip: object = None  # skip(scene) -> None, or why the solver is skipped here
+
+
+def _regularized_skip(scene):
+    if not np.all(scene.mu_s == scene.mu_d) or scene.layers > 1000:
+        return "no static coefficient in this model"
+    return None
+
+
+#: solver name -> its catalogue settings (the exact solver is the reference)
+COMPARE = {
+    "stepping": Compare(lambda scene: {"dt": scene.t_end / 2000}, STEPPING_TOL,
+                        "dt = t_end/2000"),
+    "regularized": Compare(lambda scene: dict(eps=1e-4, method="LSODA", rtol=1e-8,
+                                              atol=1e-12, wall_limit=60.0),
+                           REGULARIZED_TOL, "eps = 1e-4", _regularized_skip),
+}
+
+
+def run_case(case, solvers=("event", *COMPARE)):
     """Rows (dicts) of the check table for one case."""
     scene = Scene.from_dict(case.table)
     v0 = scene.initial_velocities(1)
@@ -212,41 +238,30 @@ def run_case(case, solvers=("event", "stepping", "regularized")):
     good = ok and finite and (not diag or (mom <= MOMENTUM_TOL and worst <= 1 + STATIC_TOL))
     rows.append(dict(case=case.name, solver="event", passed=good, detail=detail,
                      momentum_residual=mom, static_violation=max(0.0, worst - 1.0),
-                     count=int(ref.event_count[0]), seconds=seconds))
+                     count=int(ref.work_count[0]), seconds=seconds))
     # errors relative to the largest speed, or to g t_end where the exact answer is rest
     scale = max(np.abs(ref.velocity).max(), abs(scene.gz) * scene.t_end, 1e-300)
-    no_static = bool(np.all(scene.mu_s == scene.mu_d))
     for name in solvers:
         if name == "event":
             continue
-        if not case.compare:
+        settings = COMPARE[name]
+        skip = None if case.compare else "knife-edge case (see the case)"
+        if skip is None and settings.skip is not None:
+            skip = settings.skip(scene)
+        if skip is not None:
             rows.append(dict(case=case.name, solver=name, passed=True,
-                             detail="skipped: knife-edge case (see the case)",
-                             momentum_residual=np.nan, static_violation=np.nan, count=0,
-                             seconds=0.0))
+                             detail=f"skipped: {skip}", momentum_residual=np.nan,
+                             static_violation=np.nan, count=0, seconds=0.0))
             continue
-        if name == "stepping":
-            t0 = time.perf_counter()
-            res = stepping.solve(scene, v0, dt=scene.t_end / 2000)
-            tol, what = STEPPING_TOL, "dt = t_end/2000"
-        else:
-            if not no_static or scene.layers > 1000:
-                rows.append(dict(case=case.name, solver=name, passed=True,
-                                 detail="skipped: no static coefficient in this model",
-                                 momentum_residual=np.nan, static_violation=np.nan, count=0,
-                                 seconds=0.0))
-                continue
-            t0 = time.perf_counter()
-            res = regularized.solve(scene, v0, eps=1e-4, method="LSODA", rtol=1e-8,
-                                    atol=1e-12, wall_limit=60.0)
-            tol, what = REGULARIZED_TOL, "eps = 1e-4"
+        t0 = time.perf_counter()
+        res = SOLVERS[name].solve(scene, v0, **settings.options(scene))
         seconds = time.perf_counter() - t0
         err = float(np.abs(res.velocity - ref.velocity).max() / scale)
-        good = bool(np.isfinite(res.velocity).all()) and err <= tol
+        good = bool(np.isfinite(res.velocity).all()) and err <= settings.tol
         rows.append(dict(case=case.name, solver=name, passed=good,
-                         detail=f"{what}: velocity error {err:.1e} of the largest speed",
+                         detail=f"{settings.what}: velocity error {err:.1e} of the largest speed",
                          momentum_residual=np.nan, static_violation=np.nan,
-                         count=int(res.event_count[0]), seconds=seconds))
+                         count=int(res.work_count[0]), seconds=seconds))
     return rows
 
 

@@ -1,0 +1,74 @@
+"""Moreau-Jean time-stepping (physics.md section 6): ``[run] solver = "stepping"``, option ``dt``.
+
+Implicit Euler in velocities; every step is an exact weighted total-variation
+proximal problem solved in O(N) by dynamic programming (:mod:`._tv`), so plugs
+are exactly equal velocities and the count observables of the exact solver
+apply unchanged. First order in ``dt``; exact in one step when both plates are
+smooth and ``mu_s = mu_d`` (E6). Static friction enters through the weights:
+``mu_s P`` at interfaces that were stuck at the end of the last step, ``mu_d
+P`` at sliding ones. Its work counter is ``n_steps``.
+"""
+
+import time
+
+import numpy as np
+
+from ...errors import InputError, RunError
+from .. import base
+from ..base import Option, OptionSpec, allocate, initial_batch, positive
+from . import _kernel as S
+
+NAME = "stepping"
+WORK = "n_steps"
+TOLERANCE = 2e-2  # first order: relative velocity error at the default dt on the contract scenes
+
+
+def _dt_within_run(options, t_end):
+    dt = options["dt"]
+    if t_end > 0 and dt > t_end:
+        raise InputError("run.dt", f"dt = {dt:g} s exceeds t_end = {t_end:g} s: one step "
+                         "would be the whole run (the limit is dt <= t_end)")
+
+
+OPTIONS = OptionSpec(
+    Option("dt", positive, lambda opts, t_end: t_end / 1000 if t_end > 0 else 1.0,
+           "largest step (s); default t_end / 1000"),
+    finish=_dt_within_run)
+
+
+def solve(scene, v0, *, velocity=True, forces=False, events=False, diagnostics=False,
+          max_steps=None, progress=None, **options):
+    """Run the time-stepping solver on ``v0`` (members x N); same result as the exact solver.
+
+    ``dt`` (keyword) overrides ``[run] dt``. Forces, event logs and diagnostics
+    are not available (they stay None / empty). ``progress`` is called after
+    every member.
+    """
+    v0 = initial_batch(scene, v0)
+    members, n = v0.shape
+    dt = float(OPTIONS.merge(scene, options)["dt"])
+    times = np.asarray(scene.times, dtype=float)
+    nt = times.size
+    if max_steps is None:
+        max_steps = int(min(2**62, scene.t_end / dt + 2 * nt + 10))
+    out = allocate(members, times, n, velocity)
+    scalars = np.zeros((members, 2))
+    status = np.zeros(members, np.int64)
+    m = np.ascontiguousarray(scene.mass, dtype=float)
+    cd = scene.mu_d * scene.pressure
+    cs = scene.mu_s * scene.pressure
+    wall = np.zeros(members)
+    for r in range(members):  # one member a call: progress between members
+        t0 = time.perf_counter()
+        rows = slice(r, r + 1)
+        S.run_steps(v0[rows], m, float(scene.gz), cd, cs, scene.plate_a == "rough",
+                    scene.plate_b == "rough", times, dt, max_steps, bool(velocity),
+                    out.velocity[rows], out.counts[rows], out.extw[rows], scalars[rows],
+                    status[rows])
+        wall[r] = time.perf_counter() - t0
+        if status[r]:
+            raise RunError(f"member {r}: more than {max_steps} steps")
+        if progress is not None:
+            progress(r + 1, members, float(scene.t_end), int(scalars[: r + 1, 1].sum()))
+    return base.result(NAME, times, v0, out, scalars[:, 0], {WORK: scalars[:, 1].astype(np.int64)},
+                  wall, status=status)

@@ -1,0 +1,91 @@
+"""What theory predicts for a grid point, set beside the measurements by :mod:`.fit`.
+
+The exact results (E1-E9) are derived in the README's "The exact solver" and
+the model notes; here each is a function of a scene:
+
+* :func:`predictions`: growth exponents of extremal plugs, E4 on parabola
+  profiles (``1/(p+1)``, and on quadratic maxima the prefactor ``w^3/t``
+  against ``12 lambda / C`` and the paper's ``2 lambda / (3 C)``) and E9 on
+  self-affine profiles (``1/(1+H)``);
+* :func:`e2_times`: E2, the time a graded channel takes to become one plug;
+* :func:`incline_onset`: E8, the layers that go first on an incline from rest.
+"""
+
+import numpy as np
+
+from .. import profiles
+
+
+def _channel(scene):
+    return scene.plate_a == "rough" and scene.plate_b == "rough" and scene.tilt == 0.0
+
+
+def predictions(scene, observable):
+    """What physics.md predicts for a grid point (NaN where it predicts nothing)."""
+    prof = scene.profile
+    kind = prof["kind"]
+    out = {"beta_predicted": np.nan, "prefactor_predicted": np.nan, "prefactor_paper": np.nan}
+    extremal = observable in ("extremal_plug_width", "extremal_plug_spacing")
+    if kind == "parabola" and observable == "extremal_plug_width":
+        out["beta_predicted"] = 1.0 / (prof["power"] + 1.0)
+        if prof["power"] == 2.0:
+            mid = scene.layers // 2
+            rho = scene.mass[min(mid, scene.layers - 1)] / scene.width
+            lam = float(scene.mu_d[mid] * scene.pressure[mid] / rho)
+            cl = prof["curvature"]
+            cr = cl if prof["curvature_b"] is None else prof["curvature_b"]
+            out["prefactor_predicted"] = 3.0 * lam * (cl ** -0.5 + cr ** -0.5) ** 2
+            if cl == cr:
+                out["prefactor_paper"] = 2.0 * lam / (3.0 * cl)
+    elif extremal and kind in ("white", "random_walk", "fbm"):
+        hurst = {"white": -0.5, "random_walk": 0.5}.get(kind, prof.get("hurst"))
+        out["beta_predicted"] = 1.0 / (1.0 + hurst)
+    return out
+
+
+def incline_onset(scene):
+    """physics.md E8 for an incline from rest (plate A smooth, plate B rough, uniform
+    layers and mu_s): ``(k*, n predicted, n of the paper, whether the rest holds)``;
+    None otherwise."""
+    prof = scene.profile
+    v0 = np.asarray(prof.get("values") or [1.0])
+    if (scene.plate_a != "smooth" or scene.plate_b != "rough" or scene.tilt <= 0.0
+            or prof["kind"] != "values" or np.any(v0 != 0.0) or np.ptp(scene.mass) > 0
+            or np.ptp(scene.mu_s[1:]) > 0):
+        return None
+    a = np.radians(scene.tilt)
+    mu_s, P = float(scene.mu_s[1]), float(scene.pressure[0])  # P: at the free top
+    denom = scene.mass[0] * scene.gravity * (np.cos(a) - mu_s * np.sin(a))
+    kstar = mu_s * P / denom if denom > 0 else np.inf
+    if kstar >= scene.layers:
+        return kstar, 0, 0, 1
+    n = int(np.floor(kstar) + 1) if scene.onset == "shallowest" else scene.layers
+    # the stack below the first plug holds iff (k - n) m g cos a + mu_d P_n <= mu_s P_k
+    # for every deeper interface k (plate B included)
+    k = np.arange(n + 1, scene.layers + 1)
+    load = (k - n) * scene.mass[0] * scene.gz + scene.mu_d[n] * scene.pressure[n]
+    holds = int(np.all(load <= scene.mu_s[k] * scene.pressure[k])) if k.size else 1
+    return kstar, n, int(np.ceil(kstar)), holds
+
+
+def top_cluster(v):
+    """Layers of the cluster next to plate A moving with layer 1 (0 if layer 1 is at rest)."""
+    if v[0] == 0.0:
+        return 0
+    n = 1
+    while n < v.size and v[n] == v[0]:
+        n += 1
+    return n
+
+
+def e2_times(scene, seeds):
+    """E2, eq. (8), per member: ``rho d / (2 mu_d P) * sum_m (v0_m - v0_1)``;
+    None unless the point is a graded profile in a channel with uniform ``mu_d P``.
+    ``seeds``: the members' seed sequences (:func:`dvf.profiles.member_seeds`)."""
+    cd = scene.mu_d * scene.pressure
+    m = scene.mass
+    if (scene.profile["kind"] != "graded" or not _channel(scene)
+            or np.ptp(cd) > 1e-12 * cd[0] or np.ptp(m) > 1e-12 * m[0]):
+        return None
+    v0 = profiles.generate(scene.profile, scene.layers, scene.width, seeds)
+    return m[0] / (2.0 * cd[0]) * np.sum(v0 - v0[:, :1], axis=1)
