@@ -160,17 +160,23 @@ RESULT_CODE = ("__init__.py", "_validate.py", "api.py", "errors.py", "observable
                "profiles.py", "scene.py", "store.py", "solvers", "study/sweep.py")
 
 
-@functools.lru_cache(maxsize=1)
-def code_digest():
-    """SHA-256 of the source that computes results (:data:`RESULT_CODE`: every ``.py``
-    file, path and bytes): two builds that compute differently have different digests."""
+def result_code_files():
+    """The ``.py`` files of :data:`RESULT_CODE`, sorted."""
     root = Path(__file__).parent
     files = set()
     for entry in RESULT_CODE:
         path = root / entry
         files |= set(path.rglob("*.py")) if path.is_dir() else {path}
+    return sorted(files)
+
+
+@functools.lru_cache(maxsize=1)
+def code_digest():
+    """SHA-256 of the source that computes results (:func:`result_code_files`, path and
+    bytes): two builds that compute differently have different digests."""
+    root = Path(__file__).parent
     h = hashlib.sha256()
-    for path in sorted(files):
+    for path in result_code_files():
         h.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes() + b"\0")
     return h.hexdigest()
 

@@ -66,7 +66,7 @@ from dvf import profiles
 from dvf.study import sweep
 from dvf.solvers import event
 scene = sweep.load_sweep({path!r}).scenes[0]
-seeds = [np.random.SeedSequence(1, spawn_key=(0, k)) for k in range({runs})]
+seeds = profiles.member_seeds(1, {runs}, point=0)
 v0 = profiles.generate(scene.profile, scene.layers, scene.width, seeds)
 event.solve(scene, v0, velocity=False, events=False)
 """
@@ -143,7 +143,7 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         path = _sweep_file(tmp, args.runs, args.layers)
         scene = sweep_mod.load_sweep(path).scenes[0]
-        seeds = [np.random.SeedSequence(1, spawn_key=(0, k)) for k in range(args.runs)]
+        seeds = profiles.member_seeds(1, args.runs, point=0)
         _warm()
         t0 = time.perf_counter()
         v0 = profiles.generate(scene.profile, scene.layers, scene.width, seeds)

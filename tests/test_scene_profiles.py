@@ -41,19 +41,45 @@ def test_output_times():
     assert sc.times[-1] == 10.0
 
 
-@pytest.mark.parametrize("kind,extra", [("white", {}), ("random_walk", {}),
-                                        ("fbm", {"hurst": 0.3}), ("smooth", {"correlation": 0.1}),
-                                        ("graded", {"random": True})])
-def test_random_profiles_reproducible_and_member_independent(kind, extra):
-    p = profiles.validate({"kind": kind, "seed": 5, **extra}, 64)
-    a = profiles.generate(p, 64, 0.01, profiles.member_seeds(5, 6))
-    b = profiles.generate(p, 64, 0.01, profiles.member_seeds(5, 6))
-    np.testing.assert_array_equal(a, b)
-    c = profiles.generate(p, 64, 0.01, profiles.member_seeds(5, 2, first=4))
-    np.testing.assert_array_equal(c, a[4:6])
-    d = profiles.generate(p, 64, 0.01, profiles.member_seeds(6, 6))
-    assert not np.array_equal(a, d)
-    assert a.shape == (6, 64)
+def _example(kind, layers):
+    """A profile table of ``kind`` from its registry entry alone: required numbers 0.5,
+    ``values`` a ramp, switches on (``graded``'s ``random``), a ``seed`` where it has one."""
+    _, spec = profiles.KINDS[kind]
+    table = {"kind": kind}
+    for name, _, default in spec:
+        if default is profiles.REQUIRED:
+            table[name] = list(np.linspace(1.0, 2.0, layers)) if name == "values" else 0.5
+        elif default is False:
+            table[name] = True
+    if "seed" in {name for name, _, _ in spec}:
+        table["seed"] = 5
+    return table
+
+
+@pytest.mark.parametrize("kind", sorted(profiles.KINDS))
+def test_every_profile_kind_generates_is_seeded_per_member_and_runs(kind):
+    n = 64
+    table = _example(kind, n)
+    p = profiles.validate(table, n)
+    a = profiles.generate(p, n, 0.01, profiles.member_seeds(5, 6))
+    assert a.shape == (6, n) and np.all(np.isfinite(a))
+    np.testing.assert_array_equal(a, profiles.generate(p, n, 0.01, profiles.member_seeds(5, 6)))
+    # member k's profile does not depend on the batch it is generated in
+    np.testing.assert_array_equal(profiles.generate(p, n, 0.01, profiles.member_seeds(5, 2, 4)),
+                                  a[4:6])
+    other = profiles.generate(p, n, 0.01, profiles.member_seeds(6, 6))
+    if "seed" in table:  # random: members differ, and another master seed differs
+        assert not np.array_equal(a[0], a[1])
+        assert not np.array_equal(a, other)
+    else:  # deterministic: every member the same, whatever the seed
+        np.testing.assert_array_equal(a, np.broadcast_to(a[0], a.shape))
+        np.testing.assert_array_equal(a, other)
+    ds = dvf.simulate({"layers": n, "width": 0.01, "density": 1.0, "pressure": 1.0,
+                       "mu_d": 0.3, "mu_s": 0.5, "profile": table,
+                       "run": {"t_end": 0.1, "samples": 3}}, member=2)
+    np.testing.assert_array_equal(ds["initial_velocity"].values,
+                                  profiles.generate(p, n, 0.01, profiles.member_seeds(5, 1, 2))[0])
+    assert np.all(np.isfinite(ds["velocity"].values))
 
 
 def test_graded_and_parabola_formulas():

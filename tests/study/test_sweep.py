@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 import xarray as xr
 from click.testing import CliRunner
-from dask.distributed import Client, LocalCluster
+from dask.distributed import Client
 
+import dvf
 from dvf import profiles, store
 from dvf.study import sweep as sweep_mod
 from dvf.cli import main
@@ -43,13 +44,6 @@ layers = [40, 80]
 """
 
 
-@pytest.fixture(scope="module")
-def client():
-    with LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
-                      dashboard_address=":0") as cluster, Client(cluster) as c:
-        yield c
-
-
 def _sweep(tmp_path, text=SWEEP, name="s.toml"):
     path = tmp_path / name
     path.write_text(text)
@@ -66,13 +60,46 @@ def test_sweep_equals_direct_runs_member_by_member(tmp_path, client):
     assert ds.member.attrs["standard_name"] == "realization"
     for p, point in enumerate(sw.points()):
         sc = sw.scenes[p]
-        seeds = [np.random.SeedSequence(3, spawn_key=(p, k)) for k in range(6)]
+        seeds = profiles.member_seeds(3, 6, point=p)
         v0 = profiles.generate(sc.profile, sc.layers, sc.width, seeds)
         ref = event.solve(sc, v0, velocity=False, events=False)
         sel = dict(zip(sw.keys, point))
         np.testing.assert_array_equal(ds.convergence_time.sel(sel).values, ref.convergence_time)
         np.testing.assert_array_equal(ds.cluster_count.sel(sel).values, ref.observables["cluster_count"])
+        # the point's inputs travel with the data: its scene as run and its seed index
+        assert ds.scene.sel(sel).item() == sc.to_json()
+        assert ds.point.sel(sel).item() == p
     assert ds.attrs["sweep_sha256"] == sw.digest and ds.attrs["seed"] == 3
+
+
+def test_member_seeds_are_the_documented_scheme():
+    """Member k of grid point p: SeedSequence(seed, spawn_key=(p, k)); of a scene: (k,)."""
+    for got, key in zip(profiles.member_seeds(3, 4, first=2, point=5), [(5, k) for k in range(2, 6)]):
+        assert got.spawn_key == key and got.entropy == 3
+    assert [s.spawn_key for s in profiles.member_seeds(3, 2)] == [(0,), (1,)]
+
+
+def test_fit_and_report_read_the_dataset_alone(tmp_path, client, monkeypatch):
+    """Fits and reports take each point's scene from the dataset: they never parse the
+    sweep into a Sweep again, and they give what the fit gave before this was so."""
+    from dvf.study import fit, report
+
+    sw = _sweep(tmp_path)
+    out, failures = sweep_mod.run(sw, tmp_path / "out.nc", client=client, history="test")
+    assert not failures
+    with xr.open_dataset(out) as ds:
+        ds.load()
+    expected = fit.fit_dataset(ds)
+
+    def no_sweep(*args, **kwargs):
+        raise AssertionError("a Sweep was built again from the sweep text")
+
+    monkeypatch.setattr(sweep_mod.Sweep, "__init__", no_sweep)
+    again = fit.fit_dataset(ds)
+    xr.testing.assert_identical(expected, again)
+    assert report.write_report(ds, again, tmp_path / "rep", echo=lambda s: None).is_file()
+    with pytest.raises(dvf.InputError, match="older dvf"):
+        fit.fit_dataset(ds.drop_vars(["scene", "point"]))
 
 
 def test_velocity_histories_kept_when_asked_and_padded_where_layers_differ(tmp_path, client):
@@ -85,7 +112,7 @@ def test_velocity_histories_kept_when_asked_and_padded_where_layers_differ(tmp_p
     assert ds.sizes["layer"] == 80 and ds.velocity.attrs["units"] == "m s-1"
     for p, point in enumerate(sw.points()):
         sc = sw.scenes[p]
-        seeds = [np.random.SeedSequence(3, spawn_key=(p, k)) for k in range(6)]
+        seeds = profiles.member_seeds(3, 6, point=p)
         v0 = profiles.generate(sc.profile, sc.layers, sc.width, seeds)
         ref = event.solve(sc, v0, velocity=True, events=False)
         got = ds.velocity.sel(dict(zip(sw.keys, point))).values
@@ -299,7 +326,7 @@ def test_failing_task_is_reported_and_the_rest_finishes(tmp_path, client):
     assert not out.exists()
 
 
-@pytest.mark.parametrize("path", sorted((Path(__file__).parent.parent / "sweeps").glob("*.toml")),
+@pytest.mark.parametrize("path", sorted((Path(__file__).parents[2] / "sweeps").glob("*.toml")),
                          ids=lambda p: p.name)
 def test_shipped_sweep_files_are_valid(path):
     sw = sweep_mod.load_sweep(path)
@@ -307,9 +334,21 @@ def test_shipped_sweep_files_are_valid(path):
 
 
 def test_readme_sweep_example_is_valid(tmp_path):
-    text = (Path(__file__).parent.parent / "README.md").read_text()
+    text = (Path(__file__).parents[2] / "README.md").read_text()
     block = text.split("## Sweeps", 1)[1].split("```toml\n", 1)[1].split("```", 1)[0]
     path = tmp_path / "readme.toml"
     path.write_text(block)
     sw = sweep_mod.load_sweep(path)
     assert sw.keys == ["layers", "profile.kind"] and sw.members == 200
+
+
+def test_resume_guard_covers_result_code_only():
+    """Editing a report, a fit, a benchmark or the CLI does not refuse a running sweep's
+    resume; editing the model, the solvers or the sweep's task code does."""
+    root = Path(store.__file__).parent
+    names = {str(p.relative_to(root)) for p in store.result_code_files()}
+    for kept in ("scene.py", "profiles.py", "observables.py", "store.py", "api.py",
+                 "study/sweep.py", "solvers/event/_kernel.py", "solvers/stepping/_tv.py"):
+        assert kept in names, kept
+    assert not any(n.startswith(("bench/", "study/fit", "study/report", "study/theory",
+                                 "study/demo", "cli")) for n in names), names

@@ -7,13 +7,13 @@ import numpy as np
 import pytest
 import xarray as xr
 from click.testing import CliRunner
-from dask.distributed import Client, LocalCluster
+
 
 from dvf.study import fit, report
 from dvf.study import sweep as sweep_mod
 from dvf.cli import main
 
-SWEEPS = Path(__file__).resolve().parent.parent / "sweeps"
+SWEEPS = Path(__file__).resolve().parents[2] / "sweeps"
 T = np.logspace(-3, 2, 31)
 
 
@@ -66,13 +66,6 @@ def test_censored_median_counts_nonconverged_members_as_later():
     out = fit.convergence_stats(t, fit.FitOptions(resamples=200))
     assert out["nonconverged_fraction"] == pytest.approx(0.4)
     assert out["convergence_time_mean"] == pytest.approx(7.0 / 3)
-
-
-@pytest.fixture(scope="module")
-def client():
-    with LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
-                      dashboard_address=":0") as cluster, Client(cluster) as c:
-        yield c
 
 
 def _run(name, tmp_path, client):

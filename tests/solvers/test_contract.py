@@ -1,0 +1,95 @@
+"""Every registered solver against the exact results E1, E2 and E7, and the contract.
+
+A solver added to ``dvf.solvers.SOLVERS`` is tested here without a new test list:
+it runs each scene with its own defaults and must agree within the ``TOLERANCE``
+its module declares (relative to the largest speed for velocities, to the exact
+time for E2).
+"""
+
+import numpy as np
+import pytest
+
+import dvf
+from dvf.solvers import SOLVERS, WORK_COUNTERS
+from dvf.solvers.base import BatchResult
+from dvf.observables import SCHEMA
+from helpers import channel, values
+
+N = 20
+RHO, D, P, MU_D, G = 1.0, 0.01, 1.0, 0.3, 9.81
+
+
+def _scene(solver, profile, gravity=G, t_end=1.0, samples=21):
+    return dvf.Scene.from_dict(channel(N, profile, width=D, density=RHO, pressure=P,
+                                       mu_d=MU_D, mu_s=MU_D if solver == "regularized" else 0.5,
+                                       gravity=gravity, run={"solver": solver, "t_end": t_end,
+                                                             "samples": samples}))
+
+
+def _run(scene):
+    res = SOLVERS[scene.solver].solve(scene, scene.initial_velocities(1))
+    assert isinstance(res, BatchResult)
+    return res
+
+
+@pytest.fixture(params=sorted(SOLVERS))
+def solver(request):
+    return request.param
+
+
+def test_declares_the_contract(solver):
+    module = SOLVERS[solver]
+    assert module.NAME == solver
+    assert module.WORK in WORK_COUNTERS
+    assert 0 < module.TOLERANCE < 1
+    scene = _scene(solver, values(np.linspace(4.0, 6.0, N)))
+    res = _run(scene)
+    assert set(res.observables) == {o.name for o in SCHEMA}
+    for obs in SCHEMA:
+        assert res.observables[obs.name].dtype == np.dtype(obs.dtype)
+        assert res.observables[obs.name].shape == (1, scene.times.size)
+    assert res.work_count.shape == (1,) and res.work_count[0] > 0
+    assert set(scene.solver_options) == set(module.OPTIONS.names)
+    with pytest.raises(TypeError, match="unknown option"):
+        module.solve(scene, scene.initial_velocities(1), no_such_option=1)
+
+
+def test_e1_rigid_plug(solver):
+    """E1: one plug between rough plates, dV/dt = g - 2 mu_d P / (rho L)."""
+    v0 = 2.0
+    scene = _scene(solver, values([v0] * N))
+    res = _run(scene)
+    expect = v0 + (G - 2 * MU_D * P / (RHO * N * D)) * scene.times
+    err = np.abs(res.velocity[0] - expect[:, None]).max() / expect.max()
+    assert err <= SOLVERS[solver].TOLERANCE, err
+    assert np.all(res.observables["cluster_count"][0] == 1)
+
+
+def test_e2_graded_profile_time_to_one_plug(solver):
+    """E2, eq. (8): T = rho d / (2 mu_d P) sum_m (v0_m - v0_1)."""
+    v0 = 5.0 + np.linspace(0.0, 1.0, N) ** 1.5
+    T = RHO * D / (2 * MU_D * P) * np.sum(v0 - v0[0])
+    scene = _scene(solver, values(v0), t_end=2 * T)
+    res = _run(scene)
+    err = abs(res.convergence_time[0] / T - 1)
+    assert err <= SOLVERS[solver].TOLERANCE, err
+
+
+def test_e7_plug_stops_at_the_plates(solver):
+    """E7 with g = 0: a plug at V0 stops at T = N rho d V0 / (2 mu_d P) and stays."""
+    v0 = 1.0
+    T = N * RHO * D * v0 / (2 * MU_D * P)
+    scene = _scene(solver, values([v0] * N), gravity=0.0, t_end=2 * T)
+    res = _run(scene)
+    expect = np.maximum(v0 * (1 - scene.times / T), 0.0)
+    err = np.abs(res.velocity[0] - expect[:, None]).max() / v0
+    assert err <= SOLVERS[solver].TOLERANCE, err
+
+
+def test_progress_is_reported_for_every_member(solver):
+    scene = _scene(solver, values(np.linspace(4.0, 6.0, N)))
+    calls = []
+    SOLVERS[solver].solve(scene, scene.initial_velocities(3), progress=lambda *a: calls.append(a))
+    done = [c[0] for c in calls]
+    assert done == sorted(done) and done[-1] == 3 and all(c[1] == 3 for c in calls)
+    assert {1, 2} <= set(done) or solver == "event"  # the event solver reports per kernel call
