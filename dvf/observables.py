@@ -84,6 +84,17 @@ def add_cluster(width, v, has_l, left, has_r, right, n_plugs, max_w, n_ext, sum_
     return n_plugs, max_w, n_ext, sum_ext
 
 
+@njit(cache=True, inline="always")
+def put_counts(out, k, n_clusters, n_plugs, max_w, n_ext, sum_ext):
+    """Write the counts of one profile into ``out[k]`` (its columns) and return the mean
+    extremal plug width (NaN if none). Shared with the exact solver's kernel."""
+    out[k, CLUSTERS] = n_clusters
+    out[k, PLUGS] = n_plugs
+    out[k, MAX_WIDTH] = max_w
+    out[k, EXTREMAL] = n_ext
+    return sum_ext / n_ext if n_ext > 0 else np.nan
+
+
 @njit(cache=True)
 def row_stats(v, rough_a, rough_b, tol, out, k):
     """Counts of profile ``v`` into ``out[k]`` (columns of :data:`COUNT_NAMES`); returns the
@@ -114,11 +125,7 @@ def row_stats(v, rough_a, rough_b, tol, out, k):
         has_l = True
         left = vc
         a = b + 1
-    out[k, CLUSTERS] = n_clusters
-    out[k, PLUGS] = n_plugs
-    out[k, MAX_WIDTH] = max_w
-    out[k, EXTREMAL] = n_ext
-    return sum_ext / n_ext if n_ext > 0 else np.nan
+    return put_counts(out, k, n_clusters, n_plugs, max_w, n_ext, sum_ext)
 
 
 @njit(cache=True)

@@ -35,7 +35,7 @@ kind           formula (keys, defaults)
 
 import numpy as np
 
-from . import _validate
+from . import validators
 from .errors import InputError
 
 REQUIRED = object()
@@ -136,10 +136,10 @@ def _values(p, n, width, seeds):
 
 
 def _num(**kw):
-    return lambda v, key: _validate.real(v, key, **kw)
+    return lambda v, key: validators.real(v, key, **kw)
 
 
-_SEED = ("seed", lambda v, key: _validate.integer(v, key, minimum=0), 0)
+_SEED = ("seed", lambda v, key: validators.integer(v, key, minimum=0), 0)
 _MEAN = ("mean", _num(), 0.0)
 _AMP = ("amplitude", _num(minimum=0.0), 1.0)
 
@@ -147,7 +147,7 @@ _AMP = ("amplitude", _num(minimum=0.0), 1.0)
 KINDS = {
     "graded": (_graded, (_MEAN, ("amplitude", _num(positive=True), 1.0),
                          ("power", _num(positive=True), 1.0),
-                         ("random", _validate.boolean, False), _SEED)),
+                         ("random", validators.boolean, False), _SEED)),
     "parabola": (_parabola, (_MEAN, ("curvature", _num(positive=True), REQUIRED),
                              ("curvature_b", _num(positive=True), None),
                              ("center", _num(), None), ("power", _num(positive=True), 2.0))),
@@ -165,13 +165,13 @@ def validate(table, layers, prefix="profile"):
     Raises :class:`InputError` naming the key for unknown kinds, unknown or
     unused keys, missing required keys and bad values.
     """
-    _validate.table(table, prefix)
+    validators.table(table, prefix)
     if "kind" not in table:
         raise InputError(f"{prefix}.kind", f"required; one of {', '.join(KINDS)}")
-    kind = _validate.choice(table["kind"], f"{prefix}.kind", tuple(KINDS))
+    kind = validators.choice(table["kind"], f"{prefix}.kind", tuple(KINDS))
     _, spec = KINDS[kind]
     allowed = {"kind"} | {name for name, _, _ in spec}
-    _validate.no_unknown(table, allowed, prefix, f" for profile kind {kind!r}")
+    validators.no_unknown(table, allowed, prefix, f" for profile kind {kind!r}")
     out = {"kind": kind}
     for name, check, default in spec:
         key = f"{prefix}.{name}"
@@ -180,7 +180,7 @@ def validate(table, layers, prefix="profile"):
                 raise InputError(key, f"required for profile kind {kind!r}")
             out[name] = default
         elif name == "values":
-            out[name] = _validate.real_list(table[name], key, length=layers)
+            out[name] = validators.real_list(table[name], key, length=layers)
         else:
             out[name] = check(table[name], key)
     if kind == "graded":

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _validate, profiles
+from . import validators, profiles
 from .errors import InputError
 from .solvers import SOLVERS
 
@@ -37,14 +37,14 @@ DEFAULT_SAMPLES = 61
 def _friction(value, key, n, plates):
     """Per-interface array (N+1) from a scalar or a list; zero at smooth plates."""
     if isinstance(value, (list, tuple)):
-        arr = np.array(_validate.real_list(value, key, length=n + 1, minimum=0.0))
+        arr = np.array(validators.real_list(value, key, length=n + 1, minimum=0.0))
         for j, smooth in ((0, plates[0] == "smooth"), (n, plates[1] == "smooth")):
             if smooth and arr[j] != 0.0:
                 plate = "plate_a" if j == 0 else "plate_b"
                 raise InputError(f"{key}[{j}]", f"{plate} is smooth, so interface {j} has no "
                                  "friction: set it to 0 or make the plate rough")
         return arr
-    arr = np.full(n + 1, _validate.real(value, key, minimum=0.0))
+    arr = np.full(n + 1, validators.real(value, key, minimum=0.0))
     if plates[0] == "smooth":
         arr[0] = 0.0
     if plates[1] == "smooth":
@@ -58,27 +58,27 @@ def _times(run, prefix="run"):
         for other in ("samples", "spacing", "t_first"):
             if other in run:
                 raise InputError(f"{prefix}.{other}", "not used when run.times is given")
-        times = np.array(_validate.real_list(run["times"], f"{prefix}.times", minimum=0.0))
+        times = np.array(validators.real_list(run["times"], f"{prefix}.times", minimum=0.0))
         if times.size == 0:
             raise InputError(f"{prefix}.times", "must not be empty")
         if np.any(np.diff(times) <= 0):
             raise InputError(f"{prefix}.times", "must be strictly increasing")
         t_end = times[-1]
         if "t_end" in run:
-            t_end = _validate.real(run["t_end"], f"{prefix}.t_end", minimum=0.0)
+            t_end = validators.real(run["t_end"], f"{prefix}.t_end", minimum=0.0)
             if times[-1] > t_end:
                 raise InputError(f"{prefix}.times", f"last time {times[-1]} exceeds t_end {t_end}")
         return times, t_end
     if "t_end" not in run:
         raise InputError(f"{prefix}.t_end", "required (or give run.times)")
-    t_end = _validate.real(run["t_end"], f"{prefix}.t_end", positive=True)
-    samples = _validate.integer(run.get("samples", DEFAULT_SAMPLES), f"{prefix}.samples", minimum=1)
-    spacing = _validate.choice(run.get("spacing", "linear"), f"{prefix}.spacing", SPACINGS)
+    t_end = validators.real(run["t_end"], f"{prefix}.t_end", positive=True)
+    samples = validators.integer(run.get("samples", DEFAULT_SAMPLES), f"{prefix}.samples", minimum=1)
+    spacing = validators.choice(run.get("spacing", "linear"), f"{prefix}.spacing", SPACINGS)
     if spacing == "linear":
         if "t_first" in run:
             raise InputError(f"{prefix}.t_first", "only used with spacing = \"log\"")
         return np.linspace(0.0, t_end, samples), t_end
-    t_first = _validate.real(run.get("t_first", t_end * 1e-3), f"{prefix}.t_first", positive=True)
+    t_first = validators.real(run.get("t_first", t_end * 1e-3), f"{prefix}.t_first", positive=True)
     if t_first > t_end:
         raise InputError(f"{prefix}.t_first", f"must be <= t_end ({t_end}), got {t_first}")
     if samples == 1:
@@ -111,12 +111,12 @@ def _check_magnitudes(mass, gravity, pressure, mu_s, t_end):
 
 
 def _run_table(run, n):
-    _validate.table(run, "run")
-    solver = _validate.choice(run.get("solver", "event"), "run.solver", tuple(SOLVERS))
+    validators.table(run, "run")
+    solver = validators.choice(run.get("solver", "event"), "run.solver", tuple(SOLVERS))
     spec = SOLVERS[solver].OPTIONS
-    _validate.no_unknown(run, set(RUN_KEYS) | set(spec.names), "run", f" for solver {solver!r}")
+    validators.no_unknown(run, set(RUN_KEYS) | set(spec.names), "run", f" for solver {solver!r}")
     times, t_end = _times(run)
-    max_events = _validate.integer(run.get("max_events", 1000 * (n + 1) + 100_000),
+    max_events = validators.integer(run.get("max_events", 1000 * (n + 1) + 100_000),
                                 "run.max_events", minimum=1)
     return {"solver": solver, "times": times, "t_end": t_end, "max_events": max_events,
             "options": spec.read(run, t_end)}
@@ -154,23 +154,23 @@ class Scene:
     @classmethod
     def from_dict(cls, d):
         """Validate a scene mapping (the TOML table) and derive its arrays."""
-        _validate.table(d, "scene")
-        _validate.no_unknown(d, SCENE_KEYS, "")
+        validators.table(d, "scene")
+        validators.no_unknown(d, SCENE_KEYS, "")
         for key in ("layers", "width", "density", "pressure", "mu_d", "mu_s", "profile", "run"):
             if key not in d:
                 raise InputError(key, "required")
-        n = _validate.integer(d["layers"], "layers", minimum=1)
-        width = _validate.real(d["width"], "width", positive=True)
+        n = validators.integer(d["layers"], "layers", minimum=1)
+        width = validators.real(d["width"], "width", positive=True)
         if isinstance(d["density"], (list, tuple)):
-            density = np.array(_validate.real_list(d["density"], "density", length=n, positive=True))
+            density = np.array(validators.real_list(d["density"], "density", length=n, positive=True))
         else:
-            density = np.full(n, _validate.real(d["density"], "density", positive=True))
-        gravity = _validate.real(d.get("gravity", 9.81), "gravity")
-        pressure = _validate.real(d["pressure"], "pressure", minimum=0.0)
-        tilt = _validate.real(d.get("tilt", 0.0), "tilt", minimum=0.0, maximum=90.0)
-        plates = (_validate.choice(d.get("plate_a", "rough"), "plate_a", PLATES),
-                  _validate.choice(d.get("plate_b", "rough"), "plate_b", PLATES))
-        onset = _validate.choice(d.get("onset", "ratio"), "onset", ONSETS)
+            density = np.full(n, validators.real(d["density"], "density", positive=True))
+        gravity = validators.real(d.get("gravity", 9.81), "gravity")
+        pressure = validators.real(d["pressure"], "pressure", minimum=0.0)
+        tilt = validators.real(d.get("tilt", 0.0), "tilt", minimum=0.0, maximum=90.0)
+        plates = (validators.choice(d.get("plate_a", "rough"), "plate_a", PLATES),
+                  validators.choice(d.get("plate_b", "rough"), "plate_b", PLATES))
+        onset = validators.choice(d.get("onset", "ratio"), "onset", ONSETS)
         mu_s = _friction(d["mu_s"], "mu_s", n, plates)
         mu_d = _friction(d["mu_d"], "mu_d", n, plates)
         bad = np.nonzero(mu_d > mu_s)[0]

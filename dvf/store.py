@@ -156,7 +156,7 @@ def run_dataset(scene, result, row=0, member=0, seed=None, history=""):
 
 #: the code that computes what a sweep stores (paths below the package): a change here
 #: refuses the resume of a sweep; reports, fits, benchmarks and the CLI are left out
-RESULT_CODE = ("__init__.py", "_validate.py", "api.py", "errors.py", "observables.py",
+RESULT_CODE = ("__init__.py", "validators.py", "api.py", "errors.py", "observables.py",
                "profiles.py", "scene.py", "store.py", "solvers", "study/sweep.py")
 
 

@@ -232,7 +232,7 @@ def condat_comparison(echo=print, sizes=(4000, 16000, 64000)):
     except ImportError:
         echo("tvdcondat2013 not installed (pip install dvf[bench]): Condat comparison skipped")
         return []
-    from ..solvers.stepping._tv import tv_prox, tv_work
+    from ..solvers.stepping import tv_prox, tv_work
 
     out = []
     rng = np.random.default_rng(1)

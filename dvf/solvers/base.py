@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import _validate
+from .. import validators
 from ..observables import COUNT_NAMES, SCHEMA
 
 #: work counters a solver may fill: name -> what one count is (for messages)
@@ -115,11 +115,11 @@ class OptionSpec:
 
 
 def positive(value, key):
-    return _validate.real(value, key, positive=True)
+    return validators.real(value, key, positive=True)
 
 
 def choice(options):
-    return lambda value, key: _validate.choice(value, key, options)
+    return lambda value, key: validators.choice(value, key, options)
 
 
 def initial_batch(scene, v0):

@@ -31,7 +31,7 @@ import time
 
 import numpy as np
 
-from .. import _validate
+from .. import validators
 from ..errors import InputError, RunError
 from ..observables import cluster_stats
 from .base import BatchResult, Option, OptionSpec, choice, initial_batch, positive
@@ -46,7 +46,7 @@ OPTIONS = OptionSpec(
            "scipy.integrate.solve_ivp method"),
     Option("rtol", positive, 1e-6, "relative tolerance of solve_ivp"),
     Option("atol", positive, 1e-9, "absolute tolerance of solve_ivp (m/s)"),
-    Option("plug_tol", lambda v, key: _validate.real(v, key, minimum=0.0),
+    Option("plug_tol", lambda v, key: validators.real(v, key, minimum=0.0),
            lambda opts, t_end: 10 * opts["eps"],
            "neighbours within this velocity (m/s) are one cluster; default 10 eps"))
 #: eps must be at most this fraction of the largest speed of the run (initial speeds and

@@ -22,12 +22,12 @@ def _apply(F, I, ctr, n, ops):
         if kind == 0:
             H.heap_set(F, I, ctr, j, now + ops[i, 2])
         elif kind == 1:
-            H.heap_remove(F, I, ctr, j)
+            H.heap_remove(I, ctr, j)
         else:
             t, k = H.heap_min(F, I, ctr)
             if k >= 0:
                 now = t
-                H.heap_remove(F, I, ctr, k)
+                H.heap_remove(I, ctr, k)
                 out[i, 0] = t
                 out[i, 1] = k
     return out

@@ -136,6 +136,8 @@ def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=Fa
     cap = n + 16 if diagnostics else 1
     dg, dg_m = np.zeros((cap, 4)), np.zeros(cap, np.int32)
 
+    model = (m, float(scene.gz), cd, cs)
+    run = (opt, times, float(scene.t_end))
     first_row = 0
     budget = 1 << 16  # events per kernel call; adapted to about 0.2 s
     events_done = 0
@@ -146,9 +148,8 @@ def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=Fa
     while True:
         ctr[L.C_BUDGET] = budget
         t0 = time.perf_counter()
-        R.run_batch(v0, 0, m, float(scene.gz), cd, cs, opt, times, float(scene.t_end),
-                    F, I, ctr, log_t, log_i, dg, dg_m, out.velocity, force_out, out.counts,
-                    out.extw, scalars, status)
+        R.run_batch(v0, model, run, (F, I, ctr), (log_t, log_i, dg, dg_m),
+                    (out.velocity, force_out, out.counts, out.extw, scalars, status))
         spent = time.perf_counter() - t0
         result = ctr[L.C_RESULT]
         if result == R.NEED_LOG:

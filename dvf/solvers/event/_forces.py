@@ -1,6 +1,6 @@
 """Forces inside clusters and the static checks of the exact solver (numba).
 
-Layout and conventions as in :mod:`._event_kernel`: cluster ``[a..b]``,
+Layout and conventions as in :mod:`._kernel`: cluster ``[a..b]``,
 interface ``k`` between layers ``k-1`` and ``k`` (0-based), ``q_k`` the force
 of the B side on the A side, ``cd = mu_d P`` and ``cs = mu_s P`` per interface.
 Body forces are ``m g cos(tilt)``, so inside a cluster ``q_k`` is linear in the
@@ -87,8 +87,10 @@ def _holds_within(m, gz, cs, r):
 
 
 @jit
-def force_line(a, b, n, m, gz, cd, cs, F, I, ctr):
-    """Forces inside cluster ``[a..b]`` as ``q_k = base + slope * M_{a..k-1}``."""
+def force_line(a, b, n, model, F, I, ctr):
+    """Forces inside cluster ``[a..b]`` as ``q_k = base + slope * M_{a..k-1}``;
+    ``model = (m, gz, cd, cs)`` (see :func:`dvf.solvers.event._run.run_batch`)."""
+    m, gz, cd, cs = model
     sa, sb = stuck(a, b, n, ctr)
     qL = cd[a] * I[I_S, a]
     qR = cd[b + 1] * I[I_S, b + 1]
@@ -118,7 +120,7 @@ def _next_check(k, a, b, internal, mk, m, F):
 
 
 @jit
-def check_cluster(a, b, n, m, gz, cd, cs, F, I, ctr, internal, rule):
+def check_cluster(a, b, n, model, F, I, ctr, internal, rule):
     """Overloaded interfaces of cluster ``[a..b]``.
 
     Returns ``(n_over, k, q_k, worst)``: how many interfaces exceed their static
@@ -127,8 +129,9 @@ def check_cluster(a, b, n, m, gz, cd, cs, F, I, ctr, internal, rule):
     ``ROUND_TOL`` times the forces that enter ``q``. Internal interfaces are
     checked only with ``internal``; plate interfaces only where stuck.
     """
+    m, gz, cd, cs = model
     sa, sb = stuck(a, b, n, ctr)
-    base, slope = force_line(a, b, n, m, gz, cd, cs, F, I, ctr)
+    base, slope = force_line(a, b, n, model, F, I, ctr)
     # rounding slack: the size of the forces that enter q_k (gravity only when held)
     tol = ROUND_TOL * (abs(cd[a]) + abs(cd[b + 1]) + abs(base) + abs(slope) * F[F_M, a])
     n_over = 0

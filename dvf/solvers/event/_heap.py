@@ -96,7 +96,7 @@ def heap_set(F, I, ctr, j, t):
 
 
 @jit_inline
-def heap_remove(F, I, ctr, j):
+def heap_remove(I, ctr, j):
     """Remove interface ``j`` if it has a pending event."""
     if I[I_HPOS, j] >= 0:
         _unlink(I, ctr, j)

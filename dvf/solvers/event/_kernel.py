@@ -1,9 +1,12 @@
 """Compiled core of the exact event-driven solver (physics.md section 3).
 
 Pure numba functions over preallocated arrays (layout in :mod:`._layout`);
-forces inside clusters and the static checks are in :mod:`._event_forces`,
-observables and the batch driver in :mod:`._event_run`, the Python front
+forces inside clusters and the static checks are in :mod:`._forces`,
+observables and the batch driver in :mod:`._run`, the Python front
 end is :mod:`dvf.solvers.event`.
+
+The physics travels as ``model = (m, gz, cd, cs)`` and the event log as
+``log = (log_t, log_i)``; the member being run is ``ctr[C_ROW]``.
 
 Indexing (0-based): layers ``0..N-1``; interface ``j`` (``0..N``) lies between
 layer ``j-1`` and layer ``j``, so interface 0 touches plate A and interface N
@@ -22,7 +25,7 @@ import numpy as np
 
 from ._forces import check_cluster, stuck
 from ._heap import heap_clear, heap_remove, heap_set, key_bits
-from ._layout import (C_AMBIG, C_CLUSTERS, C_EVENTS, C_LAST, C_LOGN, C_PLUGS, C_STUCK_A,
+from ._layout import (C_AMBIG, C_CLUSTERS, C_EVENTS, C_LAST, C_LOGN, C_PLUGS, C_ROW, C_STUCK_A,
                       C_STUCK_B, F_A, F_HKEY, F_M, F_T0, F_TSPLIT, F_V, I_CEND, I_CSTART,
                       I_JOINS, I_S, I_STACK)
 from .._jit import jit, jit_inline, unmanaged
@@ -53,21 +56,22 @@ def _accel(a, b, n, gz, cd, F, I, ctr):
 
 
 @jit_inline
-def log_event(log_t, log_i, ctr, opt, t, kind, j, member):
+def log_event(log, ctr, opt, t, kind, j):
     """Count an event and, if the log is kept, append it (capacity checked by the caller)."""
     ctr[C_EVENTS] += 1
     if opt[O_EVENTS] == 0:
         return
+    log_t, log_i = log
     i = ctr[C_LOGN]
     log_t[i] = t
     log_i[i, 0] = kind
     log_i[i, 1] = j
-    log_i[i, 2] = member
+    log_i[i, 2] = ctr[C_ROW]
     ctr[C_LOGN] = i + 1
 
 
 @jit
-def consolidate(a0, t, njoin, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i):
+def consolidate(a0, t, njoin, model, opt, F, I, ctr, log):
     """Apply the onset rule to cluster ``a0`` until every part is consistent.
 
     The first ``njoin`` entries of ``I[I_JOINS]`` are the interfaces joined at
@@ -75,6 +79,7 @@ def consolidate(a0, t, njoin, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_
     most ``N + 1`` events (every split creates a cluster, each plate releases
     at most once).
     """
+    m = model[0]
     n = m.shape[0]
     internal = opt[O_SPLITS] == 1
     top = 1
@@ -86,7 +91,7 @@ def consolidate(a0, t, njoin, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_
         sa, sb = stuck(a, b, n, ctr)
         if not (sa or sb or (internal and b > a)):
             continue
-        n_over, k, q, _ = check_cluster(a, b, n, m, gz, cd, cs, F, I, ctr, internal, opt[O_RULE])
+        n_over, k, q, _ = check_cluster(a, b, n, model, F, I, ctr, internal, opt[O_RULE])
         if n_over == 0:
             continue
         if n_over > 1:
@@ -127,7 +132,7 @@ def consolidate(a0, t, njoin, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_
             for i in range(njoin):
                 if I[I_JOINS, i] == k:
                     kind = CROSS  # joined at this instant and gives way at once: they pass
-        log_event(log_t, log_i, ctr, opt, t, kind, k, member)
+        log_event(log, ctr, opt, t, kind, k)
 
 
 @jit_inline
@@ -202,17 +207,20 @@ def refresh(a0, b0, t, n, gz, cd, opt, F, I, ctr):
         if te < np.inf:
             heap_set(F, I, ctr, j, te)
         else:
-            heap_remove(F, I, ctr, j)
+            heap_remove(I, ctr, j)
         if j > b0:
             break
         j = I[I_CEND, j] + 1
 
 
 @jit
-def init_state(v0, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i):
+def init_state(v0, model, opt, F, I, ctr, log):
     """Clusters of equal initial velocity, their consistent forces, the first event times."""
+    m, gz, cd, cs = model
     v0, m, cd, cs, opt = unmanaged(v0), unmanaged(m), unmanaged(cd), unmanaged(cs), unmanaged(opt)
-    F, I, ctr, log_t, log_i = unmanaged(F), unmanaged(I), unmanaged(ctr), unmanaged(log_t), unmanaged(log_i)
+    F, I, ctr = unmanaged(F), unmanaged(I), unmanaged(ctr)
+    model = (m, gz, cd, cs)
+    log = (unmanaged(log[0]), unmanaged(log[1]))
     n = m.shape[0]
     ctr[C_CLUSTERS] = 0
     ctr[C_PLUGS] = 0
@@ -259,8 +267,8 @@ def init_state(v0, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i):
         a = 0
         while a < n:
             b = I[I_CEND, a]
-            consolidate(a, 0.0, 0, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i)
-            njoin = rejoin(a, b, 0.0, 0, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i)
+            consolidate(a, 0.0, 0, model, opt, F, I, ctr, log)
+            njoin = rejoin(a, b, 0.0, 0, model, opt, F, I, ctr, log)
             for i in range(njoin):
                 k = I[I_JOINS, i]
                 twice = False
@@ -271,9 +279,9 @@ def init_state(v0, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i):
                     continue
                 if k == 0 or k == n:
                     if ctr[C_STUCK_A if k == 0 else C_STUCK_B] == 1:
-                        log_event(log_t, log_i, ctr, opt, 0.0, STICK, k, member)
+                        log_event(log, ctr, opt, 0.0, STICK, k)
                 elif I[I_CEND, k] == -1:
-                    log_event(log_t, log_i, ctr, opt, 0.0, MERGE, k, member)
+                    log_event(log, ctr, opt, 0.0, MERGE, k)
             a = b + 1
     # accelerations and first meeting times; the queue is then built relative to the
     # earliest of them (a radix heap filled relative to 0 would redistribute them all
@@ -308,11 +316,11 @@ def _stick_span(a, b, n, opt, F, I, ctr):
         return -1
     if ctr[C_STUCK_A] == 0 and opt[O_ROUGH_A] == 1:
         ctr[C_STUCK_A] = 1
-        heap_remove(F, I, ctr, 0)
+        heap_remove(I, ctr, 0)
         return 0
     if ctr[C_STUCK_B] == 0 and opt[O_ROUGH_B] == 1:
         ctr[C_STUCK_B] = 1
-        heap_remove(F, I, ctr, n)
+        heap_remove(I, ctr, n)
         return n
     return -1
 
@@ -359,7 +367,7 @@ def _meets_now(j, t, n, opt, F, I, ctr):
 
 
 @jit
-def rejoin(a0, b0, t, njoin, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i):
+def rejoin(a0, b0, t, njoin, model, opt, F, I, ctr, log):
     """Undo splits and releases of this instant whose two sides would at once move
     together again.
 
@@ -373,6 +381,7 @@ def rejoin(a0, b0, t, njoin, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i
     twice per instant and the list holds at most N + 1 entries, so this ends.
     Returns the new ``njoin``.
     """
+    m, gz, cd, cs = model
     n = m.shape[0]
     while True:
         _set_accels(a0, b0, n, gz, cd, F, I, ctr)
@@ -398,11 +407,11 @@ def rejoin(a0, b0, t, njoin, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i
         a = _join(found, t, n, F, I, ctr)
         I[I_JOINS, njoin] = found
         njoin += 1
-        consolidate(a, t, njoin, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i)
+        consolidate(a, t, njoin, model, opt, F, I, ctr, log)
 
 
 @jit_inline
-def process(j, t, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i):
+def process(j, t, model, opt, F, I, ctr, log):
     """Resolve the meeting at boundary interface ``j`` at time ``t``.
 
     Boundaries of the growing cluster that close at the same instant (same
@@ -411,8 +420,9 @@ def process(j, t, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i):
     rule runs once on the result. Resolving them one at a time would let
     dynamic friction act for an instant at interfaces with no relative velocity.
     """
+    m, gz, cd, cs = model
     n = m.shape[0]
-    heap_remove(F, I, ctr, j)
+    heap_remove(I, ctr, j)
     a = _join(j, t, n, F, I, ctr)
     I[I_JOINS, 0] = j
     njoin = 1
@@ -427,7 +437,7 @@ def process(j, t, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i):
             k = b + 1
         else:
             break
-        heap_remove(F, I, ctr, k)
+        heap_remove(I, ctr, k)
         a = _join(k, t, n, F, I, ctr)
         I[I_JOINS, njoin] = k
         njoin += 1
@@ -440,8 +450,8 @@ def process(j, t, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i):
             I[I_JOINS, njoin] = other
             njoin += 1
     if opt[O_SPLITS] == 1 or sa or sb:
-        consolidate(a, t, njoin, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i)
-        njoin = rejoin(a, b, t, njoin, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i)
+        consolidate(a, t, njoin, model, opt, F, I, ctr, log)
+        njoin = rejoin(a, b, t, njoin, model, opt, F, I, ctr, log)
     for i in range(njoin):
         k = I[I_JOINS, i]
         later = False  # an interface joined twice at this instant is logged once
@@ -452,10 +462,10 @@ def process(j, t, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i):
             continue
         if k == 0:
             if ctr[C_STUCK_A] == 1:
-                log_event(log_t, log_i, ctr, opt, t, STICK, k, member)
+                log_event(log, ctr, opt, t, STICK, k)
         elif k == n:
             if ctr[C_STUCK_B] == 1:
-                log_event(log_t, log_i, ctr, opt, t, STICK, k, member)
+                log_event(log, ctr, opt, t, STICK, k)
         elif I[I_CEND, k] == -1:
-            log_event(log_t, log_i, ctr, opt, t, MERGE, k, member)
+            log_event(log, ctr, opt, t, MERGE, k)
     refresh(a, b, t, n, gz, cd, opt, F, I, ctr)

@@ -11,7 +11,7 @@ the kernel allocates.
 
 import numpy as np
 
-from ...observables import CLUSTERS, EXTREMAL, MAX_WIDTH, PLUGS, add_cluster
+from ...observables import add_cluster, put_counts
 from ._forces import RULE_RATIO, check_cluster, force_line
 from ._kernel import (O_DIAG, O_EVENTS, O_FORCES, O_MAX_EVENTS, O_ROUGH_A, O_ROUGH_B,
                             O_VEL, init_state, process, vel)
@@ -25,10 +25,11 @@ STATUS_OK, STATUS_MAX_EVENTS = 0, 1
 
 
 @jit
-def record(r, k, t, n, m, gz, cd, cs, opt, F, I, ctr, vel_out, force_out, counts, extw):
+def record(r, k, t, opt, F, I, vel_out, counts, extw):
     """Observables of row ``r`` at output index ``k`` (time ``t``); forces are
     :func:`record_forces`' (a call to it in here, even one never made, cost 80 ns a
     record: measured, one cluster of 20 layers, 6 ns without)."""
+    n = F.shape[1] - 1
     rough_a = opt[O_ROUGH_A] == 1
     rough_b = opt[O_ROUGH_B] == 1
     n_clusters = 0
@@ -60,20 +61,18 @@ def record(r, k, t, n, m, gz, cd, cs, opt, F, I, ctr, vel_out, force_out, counts
         left = vc
         vc = vn
         a = b + 1
-    counts[r, k, CLUSTERS] = n_clusters
-    counts[r, k, PLUGS] = n_plugs
-    counts[r, k, MAX_WIDTH] = max_w
-    counts[r, k, EXTREMAL] = n_ext
-    extw[r, k] = sum_ext / n_ext if n_ext > 0 else np.nan
+    extw[r, k] = put_counts(counts[r], k, n_clusters, n_plugs, max_w, n_ext, sum_ext)
 
 
 @jit
-def record_forces(r, k, n, m, gz, cd, cs, F, I, ctr, force_out):
+def record_forces(r, k, model, F, I, ctr, force_out):
     """Interface forces of row ``r`` at output index ``k``, cluster by cluster."""
+    m, gz, cd, cs = model
+    n = m.shape[0]
     a = 0
     while a < n:
         b = I[I_CEND, a]
-        base, slope = force_line(a, b, n, m, gz, cd, cs, F, I, ctr)
+        base, slope = force_line(a, b, n, model, F, I, ctr)
         mk = 0.0
         for i in range(a, b + 2):
             if i > a:
@@ -83,7 +82,7 @@ def record_forces(r, k, n, m, gz, cd, cs, F, I, ctr, force_out):
 
 
 @jit
-def diagnose(t, member, n, m, gz, cd, cs, F, I, ctr, dg, dg_m):
+def diagnose(t, model, F, I, ctr, dg, dg_m):
     """Momentum, external force and worst static ratio of the state at time ``t``.
 
     The external force is ``sum f + q_N - q_0`` (body forces and the two plate
@@ -91,6 +90,8 @@ def diagnose(t, member, n, m, gz, cd, cs, F, I, ctr, dg, dg_m):
     integral; the worst ratio ``|q|/(mu_s P)`` is over every interface inside a
     cluster and every plate interface holding a cluster.
     """
+    m, gz, cd, cs = model
+    n = m.shape[0]
     i = ctr[C_DIAGN]
     momentum = 0.0
     worst = 0.0
@@ -100,44 +101,54 @@ def diagnose(t, member, n, m, gz, cd, cs, F, I, ctr, dg, dg_m):
         b = I[I_CEND, a]
         momentum += F[F_M, a] * vel(F, a, t)
         total_mass += F[F_M, a]
-        _, _, _, w = check_cluster(a, b, n, m, gz, cd, cs, F, I, ctr, True, RULE_RATIO)
+        _, _, _, w = check_cluster(a, b, n, model, F, I, ctr, True, RULE_RATIO)
         worst = max(worst, w)
         a = b + 1
-    q0, _ = force_line(0, I[I_CEND, 0], n, m, gz, cd, cs, F, I, ctr)
+    q0, _ = force_line(0, I[I_CEND, 0], n, model, F, I, ctr)
     L = I[I_CSTART, n - 1]
-    base, slope = force_line(L, n - 1, n, m, gz, cd, cs, F, I, ctr)
+    base, slope = force_line(L, n - 1, n, model, F, I, ctr)
     qn = base + slope * F[F_M, L]
     dg[i, 0] = t
     dg[i, 1] = momentum
     dg[i, 2] = total_mass * gz + qn - q0
     dg[i, 3] = worst
-    dg_m[i] = member
+    dg_m[i] = ctr[C_ROW]
     ctr[C_DIAGN] = i + 1
 
 
 @jit
-def advance(r, member, t_out, t_end, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i, dg, dg_m,
-            vel_out, force_out, counts, extw, scalars):
+def advance(r, model, run, state, bufs, out):
     """Run row ``r``'s events until every output time is recorded or ``t_end`` passes.
 
-    Returns False if it stopped early for a buffer (``ctr[C_RESULT]``).
+    Arguments as :func:`run_batch`'s. Returns False if it stopped early for a buffer
+    (``ctr[C_RESULT]``).
     """
     # views without reference counting, made here so the compiler sees their
     # NULL owners and drops the counting from the inlined per-event code
-    m, cd, cs, opt, t_out = unmanaged(m), unmanaged(cd), unmanaged(cs), unmanaged(opt), unmanaged(t_out)
-    F, I, ctr, log_t, log_i = unmanaged(F), unmanaged(I), unmanaged(ctr), unmanaged(log_t), unmanaged(log_i)
+    m, gz, cd, cs = model
+    m, cd, cs = unmanaged(m), unmanaged(cd), unmanaged(cs)
+    opt, t_out, t_end = run
+    opt, t_out = unmanaged(opt), unmanaged(t_out)
+    F, I, ctr = state
+    F, I, ctr = unmanaged(F), unmanaged(I), unmanaged(ctr)
+    log_t, log_i, dg, dg_m = bufs
+    log_t, log_i, dg, dg_m = unmanaged(log_t), unmanaged(log_i), unmanaged(dg), unmanaged(dg_m)
+    vel_out, force_out, counts, extw, scalars, _ = out
+    vel_out, force_out, counts = unmanaged(vel_out), unmanaged(force_out), unmanaged(counts)
+    extw, scalars = unmanaged(extw), unmanaged(scalars)
+    model = (m, gz, cd, cs)
     n = m.shape[0]
     nt = t_out.shape[0]
+    log = (log_t, log_i)
     # joins at one instant (<= N + 1), the onset rule's (<= N + 1), rejoins and what
     # giving way again logs (<= 2N)
     log_room = 4 * n + 8
     while True:
         tnext, jnext = heap_min(F, I, ctr)
         while ctr[C_KOUT] < nt and t_out[ctr[C_KOUT]] < tnext:
-            record(r, ctr[C_KOUT], t_out[ctr[C_KOUT]], n, m, gz, cd, cs, opt, F, I, ctr,
-                   vel_out, force_out, counts, extw)
+            record(r, ctr[C_KOUT], t_out[ctr[C_KOUT]], opt, F, I, vel_out, counts, extw)
             if opt[O_FORCES] == 1:
-                record_forces(r, ctr[C_KOUT], n, m, gz, cd, cs, F, I, ctr, force_out)
+                record_forces(r, ctr[C_KOUT], model, F, I, ctr, force_out)
             ctr[C_KOUT] += 1
         if ctr[C_KOUT] >= nt or tnext > t_end:
             return True
@@ -154,34 +165,48 @@ def advance(r, member, t_out, t_end, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i
             ctr[C_RESULT] = PAUSE
             return False
         ctr[C_BUDGET] -= 1
-        process(jnext, tnext, member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i)
+        process(jnext, tnext, model, opt, F, I, ctr, log)
         if ctr[C_CLUSTERS] == 1 and np.isnan(scalars[r, 0]):
             scalars[r, 0] = tnext
         if opt[O_DIAG] == 1 and heap_min(F, I, ctr)[0] > tnext:
-            diagnose(tnext, member, n, m, gz, cd, cs, F, I, ctr, dg, dg_m)
+            diagnose(tnext, model, F, I, ctr, dg, dg_m)
 
 
 @jit
-def run_batch(v0, first, m, gz, cd, cs, opt, t_out, t_end, F, I, ctr, log_t, log_i, dg, dg_m,
-              vel_out, force_out, counts, extw, scalars, status):
-    """Rows of ``v0`` (members x N), one after the other; row ``r`` is member ``first + r``.
+def run_batch(v0, model, run, state, bufs, out):
+    """Rows of ``v0`` (members x N), one after the other; row ``r`` is member ``r``.
+
+    ``model = (m, gz, cd, cs)``: layer masses, body force per unit mass, ``mu_d P`` and
+    ``mu_s P`` per interface; ``run = (opt, t_out, t_end)``: the integer options
+    (``O_*``), the output times and the end time; ``state = (F, I, ctr)`` (see
+    :mod:`._layout`); ``bufs = (log_t, log_i, dg, dg_m)``: the event log and the
+    diagnostics; ``out = (vel_out, force_out, counts, extw, scalars, status)``: the
+    outputs, ``scalars[r]`` receiving (convergence_time, event_count,
+    ambiguous_onsets) and ``status[r]`` the member's status code.
 
     Resumable: progress is kept in ``ctr`` (``C_ROW``, ``C_PHASE``); set both
-    to 0 for a new batch. ``scalars[r]`` receives (convergence_time,
-    event_count, ambiguous_onsets), ``status[r]`` the member's status code.
-    Returns with ``ctr[C_RESULT]`` = ``DONE`` or a buffer request.
+    to 0 for a new batch. Returns with ``ctr[C_RESULT]`` = ``DONE`` or a buffer request.
     """
-    v0, m, cd, cs, opt, t_out = (unmanaged(v0), unmanaged(m), unmanaged(cd), unmanaged(cs),
-                                 unmanaged(opt), unmanaged(t_out))
-    F, I, ctr, log_t, log_i = (unmanaged(F), unmanaged(I), unmanaged(ctr), unmanaged(log_t),
-                               unmanaged(log_i))
-    dg, dg_m, vel_out, force_out = unmanaged(dg), unmanaged(dg_m), unmanaged(vel_out), unmanaged(force_out)
-    counts, extw, scalars, status = unmanaged(counts), unmanaged(extw), unmanaged(scalars), unmanaged(status)
+    v0 = unmanaged(v0)
+    m, gz, cd, cs = model
+    m, cd, cs = unmanaged(m), unmanaged(cd), unmanaged(cs)
+    opt = unmanaged(run[0])
+    F, I, ctr = state
+    F, I, ctr = unmanaged(F), unmanaged(I), unmanaged(ctr)
+    log_t, log_i, dg, dg_m = bufs
+    log_t, log_i, dg, dg_m = unmanaged(log_t), unmanaged(log_i), unmanaged(dg), unmanaged(dg_m)
+    vel_out, force_out, counts, extw, scalars, status = out
+    out = (unmanaged(vel_out), unmanaged(force_out), unmanaged(counts), unmanaged(extw),
+           unmanaged(scalars), unmanaged(status))
+    scalars, status = out[4], out[5]
+    model = (m, gz, cd, cs)
+    run = (opt, unmanaged(run[1]), run[2])
+    state = (F, I, ctr)
+    bufs = (log_t, log_i, dg, dg_m)
     n = m.shape[0]
     ctr[C_RESULT] = DONE
     while ctr[C_ROW] < v0.shape[0]:
         r = ctr[C_ROW]
-        member = first + r
         if ctr[C_PHASE] == 0:
             if opt[O_EVENTS] == 1 and ctr[C_LOGN] + 4 * n + 8 > log_t.shape[0]:
                 ctr[C_RESULT] = NEED_LOG
@@ -191,13 +216,12 @@ def run_batch(v0, first, m, gz, cd, cs, opt, t_out, t_end, F, I, ctr, log_t, log
                 return
             ctr[C_STATUS] = STATUS_OK
             ctr[C_KOUT] = 0
-            init_state(v0[r], member, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i)
+            init_state(v0[r], model, opt, F, I, ctr, (log_t, log_i))
             scalars[r, 0] = 0.0 if ctr[C_CLUSTERS] == 1 else np.nan
             if opt[O_DIAG] == 1:
-                diagnose(0.0, member, n, m, gz, cd, cs, F, I, ctr, dg, dg_m)
+                diagnose(0.0, model, F, I, ctr, dg, dg_m)
             ctr[C_PHASE] = 1
-        if not advance(r, member, t_out, t_end, m, gz, cd, cs, opt, F, I, ctr, log_t, log_i,
-                       dg, dg_m, vel_out, force_out, counts, extw, scalars):
+        if not advance(r, model, run, state, bufs, out):
             return
         scalars[r, 1] = ctr[C_EVENTS]
         scalars[r, 2] = ctr[C_AMBIG]

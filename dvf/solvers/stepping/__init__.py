@@ -17,6 +17,7 @@ from ...errors import InputError, RunError
 from .. import base
 from ..base import Option, OptionSpec, allocate, initial_batch, positive
 from . import _kernel as S
+from ._tv import tv_prox, tv_work  # noqa: F401  (the prox step, public for benchmarks)
 
 NAME = "stepping"
 WORK = "n_steps"
@@ -58,13 +59,14 @@ def solve(scene, v0, *, velocity=True, forces=False, events=False, diagnostics=F
     cd = scene.mu_d * scene.pressure
     cs = scene.mu_s * scene.pressure
     wall = np.zeros(members)
+    model = (m, float(scene.gz), cd, cs)
+    run = (times, dt, max_steps, scene.plate_a == "rough", scene.plate_b == "rough",
+           bool(velocity))
     for r in range(members):  # one member a call: progress between members
         t0 = time.perf_counter()
         rows = slice(r, r + 1)
-        S.run_steps(v0[rows], m, float(scene.gz), cd, cs, scene.plate_a == "rough",
-                    scene.plate_b == "rough", times, dt, max_steps, bool(velocity),
-                    out.velocity[rows], out.counts[rows], out.extw[rows], scalars[rows],
-                    status[rows])
+        S.run_steps(v0[rows], model, run, (out.velocity[rows], out.counts[rows],
+                                           out.extw[rows], scalars[rows], status[rows]))
         wall[r] = time.perf_counter() - t0
         if status[r]:
             raise RunError(f"member {r}: more than {max_steps} steps")

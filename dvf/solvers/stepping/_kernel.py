@@ -33,13 +33,18 @@ def _one_cluster(v):
 
 
 @jit
-def run_steps(v0, m, gz, cd, cs, rough_a, rough_b, times, dt, max_steps, keep_vel,
-              vel_out, counts, extw, scalars, status):
-    """Step every member (row of ``v0``) through the output ``times``.
+def run_steps(v0, model, run, out):
+    """Step every member (row of ``v0``) through the output times.
 
-    ``scalars[r]``: convergence time (first step end with one cluster; NaN if
-    none), steps taken. ``status[r]`` = 1 if ``max_steps`` ran out.
+    ``model = (m, gz, cd, cs)``: layer masses, body force per unit mass, ``mu_d P``
+    and ``mu_s P`` per interface; ``run = (times, dt, max_steps, rough_a, rough_b,
+    keep_vel)``; ``out = (vel_out, counts, extw, scalars, status)``: ``scalars[r]``
+    receives the convergence time (first step end with one cluster; NaN if none) and
+    the steps taken, ``status[r]`` 1 if ``max_steps`` ran out.
     """
+    m, gz, cd, cs = model
+    times, dt, max_steps, rough_a, rough_b, keep_vel = run
+    vel_out, counts, extw, scalars, status = out
     members, n = v0.shape
     nt = times.shape[0]
     v = np.empty(n)
