@@ -29,8 +29,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
 from dvf import profiles
 from dvf.study import sweep as sweep_mod
 from dvf.solvers import event

@@ -38,7 +38,9 @@ def _drop_stale_kernel_cache():
 _drop_stale_kernel_cache()
 
 from . import event, regularized, stepping  # noqa: E402
-from .base import WORK_COUNTERS  # noqa: E402, F401  (re-exported)
+from .base import WORK_COUNTERS  # noqa: E402
+
+__all__ = ["SOLVERS", "WORK_COUNTERS", "get", "solve"]
 
 #: the registry: one entry per solver module
 SOLVERS = {module.NAME: module for module in (event, stepping, regularized)}

@@ -17,7 +17,9 @@ from ...errors import InputError, RunError
 from .. import base
 from ..base import Option, OptionSpec, allocate, initial_batch, positive
 from . import _kernel as S
-from ._tv import tv_prox, tv_work  # noqa: F401  (the prox step, public for benchmarks)
+from ._tv import tv_prox, tv_work  # the prox step, public for the benchmarks
+
+__all__ = ["NAME", "OPTIONS", "WORK", "TOLERANCE", "solve", "tv_prox", "tv_work"]
 
 NAME = "stepping"
 WORK = "n_steps"
