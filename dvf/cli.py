@@ -44,16 +44,35 @@ def _history():
     return shlex.join(words)
 
 
-def check_output(path, option="-o"):
-    """Refuse an output path that cannot be written, before any work starts."""
+def check_output(path, option="-o", inputs=()):
+    """Refuse an output path that cannot be written, or must not be, before any work starts.
+
+    Refused: a name ending in a path separator, anything at ``path`` that is not a
+    regular file (a folder, FIFO, device or symbolic link: writing would replace it),
+    a missing or read-only folder, and the same file as any of ``inputs``.
+    """
+    text = str(path)
+    if text.endswith(("/", os.sep)):
+        raise InputError(option, f"{text} ends in a path separator; give a file name")
     path = Path(path)
+    if path.is_symlink():
+        raise InputError(option, f"{path} is a symbolic link; give the file it points to, "
+                         "or another name")
     if path.is_dir():
         raise InputError(option, f"{path} is a directory; give a file name")
+    if path.exists() and not path.is_file():
+        raise InputError(option, f"{path} exists and is not a regular file (a FIFO or a "
+                         "device): dvf writes a new file and renames it into place")
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
         raise InputError(option, f"folder {folder} does not exist")
     if not os.access(folder, os.W_OK):
         raise InputError(option, f"folder {folder} is not writable")
+    if path.exists():
+        for given in inputs:
+            if Path(given).exists() and os.path.samefile(path, given):
+                raise InputError(option, f"{path} is the input {given}: an output never "
+                                 "overwrites an input")
     return path
 
 
@@ -114,7 +133,7 @@ def run(scene_file, output, member, seed, velocity, events, forces, quiet):
 
     try:
         scene = api.as_scene(scene_file)
-        path = check_output(output)
+        path = check_output(output, inputs=[scene_file])
     except InputError as err:
         _fail_input(err)
     progress = None if quiet else Progress(scene.t_end, 1)
@@ -198,29 +217,43 @@ class _RunBar:
 @click.option("--restart", is_flag=True, help="Discard the parts of a different sweep.")
 def sweep(sweep_file, output, workers, threads_per_worker, scheduler, restart):
     """Run the ensemble sweep SWEEP_FILE (TOML) and write OUTPUT; a rerun resumes."""
-    from dask.distributed import Client, LocalCluster
+    from dask.distributed import Client
 
+    from . import store
     from .study import sweep as sweep_mod
 
+    lock = store.OutputLock(output, echo=lambda s: click.echo(s, err=True))
     try:
         sw = sweep_mod.load_sweep(sweep_file)
-        path = check_output(output)
-        sweep_mod.prepare(sw, path, restart=restart)
+        path = check_output(output, inputs=[sweep_file])
+        sweep_mod.check_parts_dir(path)
+        client = _connect(scheduler) if scheduler else None
+        lock.acquire()
     except InputError as err:
         _fail_input(err)
     cluster = None
-    if not scheduler:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=threads_per_worker,
-                               processes=True, dashboard_address=":0")
-    client = Client(scheduler or cluster)
     try:
-        with _RunBar(f"sweep {sw.name}") as progress:
-            out, failures = sweep_mod.run(sw, path, client=client, history=_history(),
-                                          progress=progress)
+        try:
+            sweep_mod.prepare(sw, path, restart=restart)
+        except InputError as err:
+            if client is not None:
+                client.close()
+            _fail_input(err)
+        if client is None:
+            cluster = sweep_mod.local_cluster(workers, threads_per_worker)
+            client = Client(cluster)
+            click.echo(f"dvf: local dask cluster of {workers} worker(s); dashboard "
+                       f"{cluster.dashboard_link}", err=True)
+        try:
+            with _RunBar(f"sweep {sw.name}") as progress:
+                out, failures = sweep_mod.run(sw, path, client=client, history=_history(),
+                                              progress=progress)
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        lock.release()
     for point, task, err in failures:
         click.echo(f"dvf: task {task} at {point} failed: {err}", err=True)
     if failures:
@@ -230,17 +263,41 @@ def sweep(sweep_file, output, workers, threads_per_worker, scheduler, restart):
     click.echo(str(out))
 
 
+def _connect(address):
+    """A client of the dask scheduler at ``address``, or an InputError naming --scheduler."""
+    from dask.distributed import Client
+
+    scheme = address.split("://", 1)[0] if "://" in address else ""
+    if scheme not in ("tcp", "tls"):
+        raise InputError("--scheduler", f"{address!r} is not a dask scheduler address "
+                         "(tcp://HOST:PORT or tls://HOST:PORT)")
+    host = address.split("://", 1)[1].rsplit(":", 1)[0].strip("[]")
+    if scheme == "tcp" and not (host.startswith("127.") or host in ("localhost", "::1")):
+        click.echo(f"dvf: warning: {address} is not encrypted (dask sends pickled Python): "
+                   "use tls:// with dask's security settings across machines", err=True)
+    try:
+        return Client(address, timeout=10)
+    except (OSError, TimeoutError, ValueError) as err:
+        raise InputError("--scheduler", f"cannot reach {address} ({type(err).__name__}: "
+                         f"{err})".splitlines()[0]) from None
+
+
 @main.command("status")
 @click.argument("output", type=click.Path())
 def status_cmd(output):
-    """Done / pending / failed task counts of a sweep OUTPUT, from its parts."""
+    """Task and member counts of a sweep OUTPUT, from its parts (each part's data verified)."""
     from .study import sweep as sweep_mod
 
     try:
-        done, pending, failed = sweep_mod.status(output)
+        st = sweep_mod.status(output)
     except InputError as err:
         _fail_input(err)
-    click.echo(f"done {done}  pending {pending}  failed {failed}")
+    click.echo(f"tasks: done {st['done']}  pending {st['pending']}  failed {st['failed']}  "
+               f"bad {st['bad']} (of {st['tasks']}); members done {st['members_done']} "
+               f"of {st['members']}")
+    if st["bad"]:
+        click.echo(f"dvf: {st['bad']} part(s) did not verify and are recomputed on the "
+                   "next run", err=True)
 
 
 def _fit_options(observable, window, confidence, resamples):
@@ -267,6 +324,9 @@ def _open_sweep_dataset(path):
         raise InputError(str(path), f"cannot be read as netCDF ({type(err).__name__})")
     if "sweep" not in ds.attrs:
         raise InputError(str(path), "is not a dvf sweep dataset (no 'sweep' attribute)")
+    if "convergence_time" not in ds or "member" not in ds.dims:
+        raise InputError(str(path), "is not a dvf sweep dataset (no members: a fits file? "
+                         "give the sweep's own dataset)")
     return ds
 
 
@@ -298,7 +358,7 @@ def fit_cmd(dataset, output, observable, window, confidence, resamples):
     out = output or str(Path(dataset).with_suffix("")) + ".fits.nc"
     try:
         opts = _fit_options(observable, window, confidence, resamples)
-        path = check_output(out)
+        path = check_output(out, inputs=[dataset])
         ds = _open_sweep_dataset(dataset)
     except InputError as err:
         _fail_input(err)

@@ -6,18 +6,22 @@ the command (``history``), the scene as run (JSON, with its SHA-256), the
 solver and its options, and the seed and member index of the initial profile.
 """
 
+import datetime
 import functools
 import hashlib
 import json
 import os
+import socket
 import tempfile
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
 import xarray as xr
 
 from . import __version__
+from .errors import InputError
 from .observables import BY_NAME, SCHEMA
 
 CONVENTIONS = "CF-1.10"
@@ -187,19 +191,22 @@ def _umask():
     return mask
 
 
-def write_netcdf(ds, path):
+def write_netcdf(ds, path, checksum=False):
     """Write ``ds`` to ``path`` atomically: a temporary file in the same folder, then rename.
 
-    A reader never sees a partial file; an interrupted write leaves no ``path``.
-    Numeric variables are compressed (zlib level 4). Dask-backed variables are
-    computed block by block with the synchronous scheduler.
+    A reader never sees a partial file; an interrupted write leaves no ``path``
+    (only a ``.NAME.*.part`` file, which the next sweep on that output removes).
+    Numeric variables are compressed (zlib level 4); with ``checksum`` each of
+    their chunks also carries HDF5's Fletcher-32 checksum, which every read
+    verifies. Dask-backed variables are computed block by block with the
+    synchronous scheduler.
     """
     path = Path(path)
     folder = path.parent if str(path.parent) else Path(".")
     encoding = {}
     for name, var in ds.variables.items():
         if var.dtype.kind in "fiu" and var.ndim > 0:
-            encoding[name] = {"zlib": True, "complevel": 4}
+            encoding[name] = {"zlib": True, "complevel": 4, "fletcher32": bool(checksum)}
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=folder)
     os.close(fd)
     import dask
@@ -219,3 +226,87 @@ def write_netcdf(ds, path):
             os.unlink(tmp)
         raise
     return path
+
+
+def _alive(pid):
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
+class OutputLock:
+    """One writer per output: the lock file ``OUT.lock``, created atomically.
+
+    The file is made with ``O_CREAT | O_EXCL`` (atomic on local file systems and
+    on NFS v3 and later) and records the host, process id and start time of its
+    holder. A second writer is refused (:class:`~dvf.errors.InputError` naming
+    the holder). A lock left by a process that is gone (same host, no such
+    process) is taken over, and ``echo`` says so; a lock from another host is
+    never taken over, since its holder cannot be checked from here: remove it
+    by hand once that run is known to be gone. Use as a context manager.
+    """
+
+    def __init__(self, output, echo=None):
+        self.output = Path(output)
+        self.path = Path(str(output) + ".lock")
+        self.echo = echo
+        self.held = False
+
+    def _holder(self):
+        try:
+            return json.loads(self.path.read_text())
+        except (OSError, ValueError):
+            return None
+
+    def _stale(self, holder):
+        if holder is None:  # unreadable: being written this instant, or left half-made
+            try:
+                return time.time() - self.path.stat().st_mtime > 10.0
+            except OSError:
+                return True
+        return holder.get("host") == socket.gethostname() and not _alive(int(holder.get("pid", -1)))
+
+    def acquire(self):
+        me = {"host": socket.gethostname(), "pid": os.getpid(),
+              "started": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
+        for _ in range(3):
+            try:
+                fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+            except FileExistsError:
+                holder = self._holder()
+                if self._stale(holder):
+                    if self.echo is not None:
+                        who = ("an unreadable lock" if holder is None else
+                               f"pid {holder.get('pid')} on {holder.get('host')}, gone")
+                        self.echo(f"dvf: taking over the stale lock {self.path} ({who})")
+                    try:
+                        self.path.unlink()
+                    except FileNotFoundError:
+                        pass
+                    continue
+                who = (f"pid {holder.get('pid')} on host {holder.get('host')} since "
+                       f"{holder.get('started')}" if holder else "another process")
+                raise InputError(str(self.output), f"is being written by {who} (lock file "
+                                 f"{self.path}); one output has one writer at a time") from None
+            with os.fdopen(fd, "w") as fh:
+                json.dump(me, fh)
+            self.held = True
+            return self
+        raise InputError(str(self.output), f"could not take the lock {self.path}")
+
+    def release(self):
+        if self.held:
+            holder = self._holder()
+            if holder and holder.get("pid") == os.getpid():
+                self.path.unlink(missing_ok=True)
+            self.held = False
+
+    def __enter__(self):
+        return self.acquire()
+
+    def __exit__(self, *exc):
+        self.release()

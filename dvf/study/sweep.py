@@ -27,7 +27,7 @@ import functools
 import hashlib
 import itertools
 import json
-import shutil
+import re
 import tempfile
 import tomllib
 from pathlib import Path
@@ -213,12 +213,23 @@ def part_path(folder, task):
     return Path(folder) / f"p{p:05d}_m{first:07d}.nc"
 
 
-def part_ok(path):
-    """A part that exists and opens with its data (else it is recomputed)."""
+def part_ok(path, sweep, task):
+    """Whether the part at ``path`` is done: it is task ``task`` of ``sweep`` made by this
+    code (its point, members, sweep and code digests), and all its data read back
+    with their checksums intact. Anything else is recomputed."""
+    p, first, count = task
     try:
         with store.NETCDF_LOCK, xr.open_dataset(path) as ds:
-            return ds.attrs.get("dvf_part") == "complete" and "convergence_time" in ds
-    except Exception:  # truncated, unreadable, half-written: recompute it
+            a = ds.attrs
+            if not (a.get("dvf_part") == "complete" and a.get("point") == p
+                    and a.get("first_member") == first and a.get("members") == count
+                    and a.get("sweep_sha256") == sweep.digest
+                    and a.get("dvf_code_sha256") == store.code_digest()
+                    and "convergence_time" in ds):
+                return False
+            ds.load()  # every chunk is read, so its Fletcher-32 checksum is verified
+            return bool(np.array_equal(ds["member"].values, np.arange(first, first + count)))
+    except Exception:  # truncated, corrupted, unreadable, half-written: recompute it
         return False
 
 
@@ -234,9 +245,11 @@ def run_task(text, task, folder):
     p, first, count = task
     res = run_members(sw.scene(p), seed=sw.seed, members=count, first=first, point=p,
                       velocity=sw.velocity, events=False)
+    attrs = {"dvf_part": "complete", "point": p, "first_member": first, "members": count,
+             "sweep_sha256": sw.digest, "dvf_code_sha256": store.code_digest()}
     ds = store.ensemble_dataset(res, np.arange(first, first + count), sw.observables,
-                                attrs={"dvf_part": "complete", "point": p})
-    return str(store.write_netcdf(ds, part_path(folder, task)))
+                                attrs=attrs)
+    return str(store.write_netcdf(ds, part_path(folder, task), checksum=True))
 
 
 def warm_writer():
@@ -252,14 +265,53 @@ def read_toml_text(text):
     return tomllib.loads(text)
 
 
-def prepare(sweep, output, restart=False):
-    """Make the parts folder; refuse a changed sweep for an existing output unless ``restart``."""
+#: the files dvf makes in a parts folder (``--restart`` removes these and nothing else)
+OWN_FILES = re.compile(r"p\d{5}_m\d{7}\.(nc|failed)|sweep\.json(\.tmp)?|\.p\d{5}_m\d{7}\.nc\..*\.part")
+
+
+def _clear(folder):
+    """Remove what dvf made in the parts folder; anything else stays (and so the folder)."""
+    for path in folder.iterdir():
+        if OWN_FILES.fullmatch(path.name) and path.is_file() and not path.is_symlink():
+            path.unlink()
+    try:
+        folder.rmdir()
+    except OSError:  # files dvf did not make are left where they are
+        pass
+
+
+def _remove_temporaries(folder, output):
+    """Temporary files of writes that a kill interrupted (the caller holds the lock)."""
+    for path in folder.glob(".p*_m*.nc.*.part"):
+        path.unlink(missing_ok=True)
+    out = Path(output)
+    for path in (out.parent if str(out.parent) else Path(".")).glob(f".{out.name}.*.part"):
+        path.unlink(missing_ok=True)
+
+
+def check_parts_dir(output):
+    """Refuse a parts folder path that holds something other than a folder."""
     folder = parts_dir(output)
+    if folder.is_symlink() or (folder.exists() and not folder.is_dir()):
+        raise InputError(str(folder), "exists and is not a folder (dvf keeps a sweep's parts "
+                         "there): move it away")
+    return folder
+
+
+def prepare(sweep, output, restart=False):
+    """Make the parts folder; refuse a changed sweep for an existing output unless ``restart``.
+
+    The caller holds the output's lock (:class:`dvf.store.OutputLock`). Temporary
+    files of killed writes are removed here.
+    """
+    folder = check_parts_dir(output)
     manifest = folder / "sweep.json"
     if folder.exists():
         try:
             old = json.loads(manifest.read_text())
         except (OSError, ValueError):
+            old = {}
+        if not isinstance(old, dict):
             old = {}
         problem = None
         if old.get("digest") != sweep.digest:
@@ -272,10 +324,11 @@ def prepare(sweep, output, restart=False):
             if not restart:
                 raise InputError(str(output), f"{problem}; use --restart to discard its "
                                  "parts and start again")
-            shutil.rmtree(folder)
+            _clear(folder)
     folder.mkdir(parents=True, exist_ok=True)
+    _remove_temporaries(folder, output)
     if not manifest.exists():
-        tmp = manifest.with_suffix(".tmp")
+        tmp = manifest.with_suffix(".json.tmp")
         tmp.write_text(json.dumps({"digest": sweep.digest, "text": sweep.text,
                                    "dvf_version": __version__, "code": store.code_digest()}))
         tmp.replace(manifest)
@@ -283,18 +336,35 @@ def prepare(sweep, output, restart=False):
 
 
 def status(output):
-    """``(done, pending, failed)`` counts from the parts, without loading results."""
-    folder = parts_dir(output)
+    """Task counts of a sweep from its parts: ``{"done", "pending", "failed", "bad",
+    "tasks", "members_done", "members"}``; ``bad`` parts exist but do not verify (they are
+    recomputed on the next run). Reads every part's data."""
+    folder = check_parts_dir(output)
     manifest = folder / "sweep.json"
-    if not manifest.exists():
+    if not manifest.is_file():
         raise InputError(str(output), "no sweep parts here (nothing started)")
-    text = json.loads(manifest.read_text())["text"]
-    sw = Sweep(read_toml_text(text), text)
-    tasks = sw.tasks()
-    done = sum(part_path(folder, t).exists() for t in tasks)
-    failed = sum((part_path(folder, t).with_suffix(".failed")).exists()
-                 and not part_path(folder, t).exists() for t in tasks)
-    return done, len(tasks) - done - failed, failed
+    try:
+        text = json.loads(manifest.read_text())["text"]
+        sw = Sweep(read_toml_text(text), text)
+    except (OSError, ValueError, KeyError, TypeError, InputError) as err:
+        raise InputError(str(manifest), f"is not a manifest dvf can read "
+                         f"({type(err).__name__}); rerun the sweep with --restart") from None
+    out = {"done": 0, "pending": 0, "failed": 0, "bad": 0, "tasks": 0, "members_done": 0,
+           "members": 0}
+    for t in sw.tasks():
+        path = part_path(folder, t)
+        out["tasks"] += 1
+        out["members"] += t[2]
+        if part_ok(path, sw, t):
+            out["done"] += 1
+            out["members_done"] += t[2]
+        elif path.exists():
+            out["bad"] += 1
+        elif path.with_suffix(".failed").exists():
+            out["failed"] += 1
+        else:
+            out["pending"] += 1
+    return out
 
 
 def combine(sweep, folder, output, history):
@@ -357,7 +427,7 @@ def run(sweep, output, *, client, history, progress=None, restart=False):
 
     folder = prepare(sweep, output, restart=restart)
     tasks = sweep.tasks()
-    pending = [t for t in tasks if not part_ok(part_path(folder, t))]
+    pending = [t for t in tasks if not part_ok(part_path(folder, t), sweep, t)]
     total = sum(t[2] for t in tasks)
     done = total - sum(t[2] for t in pending)
     if progress is not None:
@@ -386,27 +456,36 @@ def run(sweep, output, *, client, history, progress=None, restart=False):
 
 
 
+def local_cluster(workers, threads_per_worker=1):
+    """A local dask cluster of worker processes whose scheduler, workers and dashboard
+    listen on 127.0.0.1 only (nothing on this machine's other interfaces)."""
+    from dask.distributed import LocalCluster
+
+    return LocalCluster(n_workers=workers, threads_per_worker=threads_per_worker,
+                        processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0")
+
+
 def run_file(path, output, *, client=None, workers=2, restart=False, history=None,
              progress=None):
     """Run the sweep file ``path`` into ``output`` and return ``(sweep, dataset)``.
 
     The Python entry point for studies: on ``client`` (a ``dask.distributed``
     client), or on a local cluster of ``workers`` processes started and stopped
-    here. Resumes like ``dvf sweep``; raises :class:`RuntimeError` if a task keeps
-    failing.
+    here. Holds the output's lock while it runs (:class:`dvf.store.OutputLock`).
+    Resumes like ``dvf sweep``; raises :class:`RuntimeError` if a task keeps failing.
     """
-    from dask.distributed import Client, LocalCluster
+    from dask.distributed import Client
 
     sw = load_sweep(path)
-    history = history or f"dvf.sweep.run_file({str(path)!r})"
-    if client is None:
-        with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                          dashboard_address=":0") as cluster, Client(cluster) as own:
-            out, failures = run(sw, output, client=own, history=history, progress=progress,
-                                restart=restart)
-    else:
-        out, failures = run(sw, output, client=client, history=history, progress=progress,
-                            restart=restart)
+    history = history or f"dvf.study.sweep.run_file({str(path)!r})"
+    with store.OutputLock(output):
+        if client is None:
+            with local_cluster(workers) as cluster, Client(cluster) as own:
+                out, failures = run(sw, output, client=own, history=history,
+                                    progress=progress, restart=restart)
+        else:
+            out, failures = run(sw, output, client=client, history=history,
+                                progress=progress, restart=restart)
     if failures:
         point, task, err = failures[0]
         raise RuntimeError(f"sweep {sw.name}: {len(failures)} task(s) failed; first at "

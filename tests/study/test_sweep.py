@@ -148,10 +148,11 @@ def test_resume_recomputes_only_missing_or_broken_parts(tmp_path, client):
     broken.write_bytes(broken.read_bytes()[:200])  # truncated
     kept = sweep_mod.part_path(folder, tasks[0])
     stamp = kept.stat().st_mtime_ns
-    assert sweep_mod.status(out) == (len(tasks) - 1, 1, 0)
+    st = sweep_mod.status(out)  # a truncated part is bad, not done
+    assert (st["done"], st["pending"], st["failed"], st["bad"]) == (len(tasks) - 2, 1, 0, 1)
     sweep_mod.run(sw, out, client=client, history="t")
     assert kept.stat().st_mtime_ns == stamp  # not recomputed
-    assert sweep_mod.part_ok(broken) and sweep_mod.part_ok(gone)
+    assert sweep_mod.part_ok(broken, sw, tasks[2]) and sweep_mod.part_ok(gone, sw, tasks[1])
     with xr.open_dataset(out) as ds:  # everything but the wall-clock times of the reruns
         xr.testing.assert_identical(ds.load().drop_vars("wall_time"),
                                     first.drop_vars("wall_time"))
@@ -301,8 +302,9 @@ def test_sigkill_then_resume_is_bit_identical(tmp_path, client, kill_after):
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     n_tasks = 4 * 12
-    done, pending, failed = sweep_mod.status(out)
-    assert done + pending + failed == n_tasks and done >= kill_after
+    st = sweep_mod.status(out)
+    done, pending, failed = st["done"], st["pending"], st["failed"]
+    assert done + pending + failed + st["bad"] == n_tasks and done >= kill_after
     assert not out.exists() or done == n_tasks
     res = subprocess.run(cmd, capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
@@ -321,7 +323,8 @@ def test_failing_task_is_reported_and_the_rest_finishes(tmp_path, client):
     assert path is None and failures
     assert all(point["layers"] == 4000 for point, _, _ in failures)
     assert all("max_events" in err for _, _, err in failures)
-    done, pending, failed = sweep_mod.status(out)
+    st = sweep_mod.status(out)
+    done, pending, failed = st["done"], st["pending"], st["failed"]
     assert failed == len(failures) and done == len(sw.tasks()) - failed and pending == 0
     assert not out.exists()
 

@@ -1,0 +1,301 @@
+"""Sweeps that cannot lose or mix data: one writer, verified parts, inputs never overwritten.
+
+Each test reproduces one of the defects found by trying dvf as a hostile user would,
+and shows it refused or repaired.
+"""
+
+import json
+import os
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+from click.testing import CliRunner
+
+from dvf import store
+from dvf.cli import main
+from dvf.study import sweep as sweep_mod
+
+from test_sweep import SWEEP
+
+SCENE = """\
+layers = 20
+width = 0.01
+density = 1.0
+pressure = 1.0
+mu_d = 0.3
+mu_s = 0.5
+[profile]
+kind = "white"
+mean = 3.0
+[run]
+t_end = 1.0
+samples = 3
+"""
+
+
+def _cli(*args):
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+def _files(folder):
+    return sorted(p.name for p in Path(folder).iterdir())
+
+
+# -- outputs never overwrite inputs or special files ------------------------------------
+
+def test_run_output_that_is_its_input_is_refused(tmp_path):
+    scene = tmp_path / "s.toml"
+    scene.write_text(SCENE)
+    res = _cli("run", scene, "-o", scene)
+    assert res.exit_code == 2 and "-o" in res.stderr and "input" in res.stderr
+    assert scene.read_text() == SCENE
+
+
+def test_sweep_output_that_is_its_input_is_refused(tmp_path):
+    path = tmp_path / "w.toml"
+    path.write_text(SWEEP)
+    res = _cli("sweep", path, "-o", path)
+    assert res.exit_code == 2 and "input" in res.stderr
+    assert path.read_text() == SWEEP and _files(tmp_path) == ["w.toml"]
+
+
+def test_fit_output_that_is_its_dataset_is_refused(tmp_path):
+    data = tmp_path / "x.nc"
+    data.write_bytes(b"not replaced")
+    res = _cli("fit", data, "-o", data)
+    assert res.exit_code == 2 and "input" in res.stderr
+    assert data.read_bytes() == b"not replaced"
+
+
+@pytest.mark.parametrize("special", ["fifo", "symlink", "separator", "directory"])
+def test_special_outputs_are_refused_and_left_alone(tmp_path, special):
+    scene = tmp_path / "s.toml"
+    scene.write_text(SCENE)
+    target = tmp_path / "target.nc"
+    target.write_bytes(b"keep")
+    out = tmp_path / "out.nc"
+    if special == "fifo":
+        os.mkfifo(out)
+    elif special == "symlink":
+        out.symlink_to(target)
+    elif special == "directory":
+        out.mkdir()
+    arg = str(tmp_path / "newname") + "/" if special == "separator" else str(out)
+    res = _cli("run", scene, "-o", arg)
+    assert res.exit_code == 2, res.output
+    assert len(res.stderr.strip().splitlines()) == 1 and "-o" in res.stderr
+    assert target.read_bytes() == b"keep"
+    if special == "fifo":
+        assert out.exists() and not out.is_file()
+    if special == "separator":
+        assert not (tmp_path / "newname").exists()
+
+
+# -- one writer per output ---------------------------------------------------------------
+
+def _lock_of(path, pid, host=None):
+    lock = Path(str(path) + ".lock")
+    lock.write_text(json.dumps({"host": host or socket.gethostname(), "pid": pid,
+                                "started": "2026-12-16T00:00:00+00:00"}))
+    return lock
+
+
+def test_a_second_writer_is_refused_naming_the_holder(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text(SWEEP)
+    out = tmp_path / "out.nc"
+    holder = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        lock = _lock_of(out, holder.pid)
+        res = _cli("sweep", path, "-o", out, "--workers", "1")
+        assert res.exit_code == 2, res.output
+        assert f"pid {holder.pid}" in res.stderr and "one writer" in res.stderr
+        assert _files(tmp_path) == ["out.nc.lock", "s.toml"]  # nothing written
+        assert lock.exists()  # and the holder's lock is left alone
+    finally:
+        holder.kill()
+        holder.wait()
+
+
+def test_a_stale_lock_is_taken_over(tmp_path, client):
+    gone = subprocess.Popen([sys.executable, "-c", "pass"])
+    gone.wait()
+    out = tmp_path / "out.nc"
+    lock = _lock_of(out, gone.pid)
+    messages = []
+    with store.OutputLock(out, echo=messages.append) as held:
+        assert json.loads(lock.read_text())["pid"] == os.getpid() and held.held
+    assert "stale lock" in messages[0] and not lock.exists()
+
+
+def test_a_lock_from_another_host_is_never_taken_over(tmp_path):
+    out = tmp_path / "out.nc"
+    _lock_of(out, 1, host="elsewhere.example")
+    with pytest.raises(store.InputError, match="elsewhere.example"):
+        store.OutputLock(out).acquire()
+
+
+def test_two_sweeps_on_one_output_at_once_never_mix(tmp_path, client):
+    """Started together: one refuses (the lock), or both finish with one sweep's data."""
+    path = tmp_path / "s.toml"
+    path.write_text(SWEEP)
+    other = tmp_path / "b.toml"
+    other.write_text(SWEEP.replace("seed = 3", "seed = 4"))
+    out = tmp_path / "out.nc"
+    cmd = [sys.executable, "-m", "dvf.cli", "sweep"]
+    a = subprocess.Popen(cmd + [str(path), "-o", str(out), "--workers", "1"],
+                         stderr=subprocess.PIPE, text=True)
+    time.sleep(0.5)
+    b = subprocess.Popen(cmd + [str(other), "-o", str(out), "--workers", "1", "--restart"],
+                         stderr=subprocess.PIPE, text=True)
+    (_, err_a), (_, err_b) = a.communicate(timeout=300), b.communicate(timeout=300)
+    codes = sorted([a.returncode, b.returncode])
+    assert codes in ([0, 0], [0, 2]), (err_a, err_b)
+    if codes == [0, 2]:
+        assert "one writer" in (err_a + err_b)
+    with xr.open_dataset(out) as ds:
+        ds.load()
+    made_by = other if "seed = 4" in ds.attrs["sweep"] else path
+    ref_out, _ = sweep_mod.run(sweep_mod.load_sweep(made_by), tmp_path / "ref.nc",
+                               client=client, history="t")
+    with xr.open_dataset(ref_out) as ref:
+        xr.testing.assert_identical(ds.drop_vars("wall_time").assign_attrs(history=""),
+                                    ref.load().drop_vars("wall_time").assign_attrs(history=""))
+    assert not Path(str(out) + ".lock").exists()
+
+
+# -- verified parts ----------------------------------------------------------------------
+
+def _done_sweep(tmp_path, client):
+    path = tmp_path / "s.toml"
+    path.write_text(SWEEP.replace("members = 6", "members = 60").replace(
+        "members_per_task = 4", "members_per_task = 30"))
+    sw = sweep_mod.load_sweep(path)
+    out = tmp_path / "out.nc"
+    sweep_mod.run(sw, out, client=client, history="t")
+    with xr.open_dataset(out) as ds:
+        return sw, out, ds.load()
+
+
+def _load(path):
+    with xr.open_dataset(path) as ds:
+        return ds.load()
+
+
+def test_flipped_bytes_anywhere_in_a_part_never_pass_as_good_data(tmp_path, client):
+    """16 flipped bytes at 40 places across a part: each copy is either refused (then
+    recomputed), or reads back exactly the data written (the bytes were unused)."""
+    sw, out, first = _done_sweep(tmp_path, client)
+    folder = sweep_mod.parts_dir(out)
+    task = sw.tasks()[-1]
+    part = sweep_mod.part_path(folder, task)
+    good = part.read_bytes()
+    original = _load(part)
+    refused = []
+    for at in np.linspace(0, len(good) - 16, 40).astype(int):
+        data = bytearray(good)
+        data[at:at + 16] = bytes(b ^ 0xFF for b in data[at:at + 16])
+        part.write_bytes(bytes(data))
+        if sweep_mod.part_ok(part, sw, task):
+            xr.testing.assert_identical(_load(part), original)
+        else:
+            refused.append(bytes(data))
+    assert len(refused) >= 5, len(refused)
+    part.write_bytes(refused[-1])
+    assert sweep_mod.status(out)["bad"] == 1
+    sweep_mod.run(sw, out, client=client, history="t")
+    assert sweep_mod.part_ok(part, sw, task)
+    with xr.open_dataset(out) as ds:
+        xr.testing.assert_identical(ds.load().drop_vars("wall_time"), first.drop_vars("wall_time"))
+
+
+def test_swapped_parts_are_detected_and_recomputed(tmp_path, client):
+    sw, out, first = _done_sweep(tmp_path, client)
+    folder = sweep_mod.parts_dir(out)
+    tasks = sw.tasks()
+    a, b = sweep_mod.part_path(folder, tasks[0]), sweep_mod.part_path(folder, tasks[3])
+    tmp = folder / "swap"
+    a.rename(tmp)
+    b.rename(a)
+    tmp.rename(b)
+    assert not sweep_mod.part_ok(a, sw, tasks[0]) and not sweep_mod.part_ok(b, sw, tasks[3])
+    sweep_mod.run(sw, out, client=client, history="t")
+    with xr.open_dataset(out) as ds:
+        xr.testing.assert_identical(ds.load().drop_vars("wall_time"), first.drop_vars("wall_time"))
+
+
+def test_temporary_files_of_killed_writes_are_removed(tmp_path, client):
+    sw, out, _ = _done_sweep(tmp_path, client)
+    folder = sweep_mod.parts_dir(out)
+    left = [folder / ".p00000_m0000000.nc.abc123.part", tmp_path / ".out.nc.xyz.part"]
+    for path in left:
+        path.write_bytes(b"half")
+    sweep_mod.run(sw, out, client=client, history="t")
+    assert not any(p.exists() for p in left)
+
+
+# -- --restart removes only what dvf made; the parts folder must be a folder --------------
+
+def test_restart_keeps_files_dvf_did_not_make(tmp_path, client):
+    sw, out, _ = _done_sweep(tmp_path, client)
+    folder = sweep_mod.parts_dir(out)
+    (folder / "thesis.tex").write_text("years of work")
+    changed = tmp_path / "c.toml"
+    changed.write_text(sw.text.replace("seed = 3", "seed = 5"))
+    sweep_mod.prepare(sweep_mod.load_sweep(changed), out, restart=True)
+    assert (folder / "thesis.tex").read_text() == "years of work"
+    assert not list(folder.glob("p*.nc"))
+
+
+@pytest.mark.parametrize("kind", ["file", "symlink"])
+def test_parts_path_that_is_not_a_folder_is_refused(tmp_path, kind):
+    path = tmp_path / "s.toml"
+    path.write_text(SWEEP)
+    out = tmp_path / "out.nc"
+    parts = sweep_mod.parts_dir(out)
+    if kind == "file":
+        parts.write_text("mine")
+    else:
+        (tmp_path / "elsewhere").mkdir()
+        parts.symlink_to(tmp_path / "elsewhere")
+    res = _cli("sweep", path, "-o", out, "--restart")
+    assert res.exit_code == 2 and "not a folder" in res.stderr, res.output
+    assert not out.exists() and (parts.read_text() == "mine" if kind == "file" else True)
+
+
+# -- refusals that used to be tracebacks --------------------------------------------------
+
+@pytest.mark.parametrize("address", ["notaurl", "http://127.0.0.1:8787", "tcp://127.0.0.1:1"])
+def test_bad_scheduler_exits_2_and_writes_nothing(tmp_path, address):
+    path = tmp_path / "s.toml"
+    path.write_text(SWEEP)
+    res = _cli("sweep", path, "-o", tmp_path / "out.nc", "--scheduler", address)
+    assert res.exit_code == 2, res.output
+    assert "--scheduler" in res.stderr and len(res.stderr.strip().splitlines()) == 1
+    assert _files(tmp_path) == ["s.toml"]
+
+
+@pytest.mark.parametrize("manifest", ["", "{broken", "[1, 2]", "folder"])
+def test_status_with_a_broken_manifest_exits_2(tmp_path, manifest):
+    folder = sweep_mod.parts_dir(tmp_path / "out.nc")
+    folder.mkdir()
+    if manifest == "folder":
+        (folder / "sweep.json").mkdir()
+    else:
+        (folder / "sweep.json").write_text(manifest)
+    res = _cli("status", tmp_path / "out.nc")
+    assert res.exit_code == 2 and len(res.stderr.strip().splitlines()) == 1, res.output
+
+
+def test_fit_given_a_fits_file_exits_2(tmp_path, client):
+    sw, out, ds = _done_sweep(tmp_path, client)
+    fits = tmp_path / "out.fits.nc"
+    assert _cli("fit", out, "-o", fits).exit_code == 0
+    res = _cli("fit", fits, "-o", tmp_path / "again.nc")
+    assert res.exit_code == 2 and "fits" in res.stderr, res.output
