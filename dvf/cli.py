@@ -118,7 +118,7 @@ def main():
 @click.option("-o", "--output", required=True, type=click.Path(), help="netCDF file to write.")
 @click.option("--member", default=0, show_default=True, type=click.IntRange(min=0),
               help="Member of the profile's random stream to run.")
-@click.option("--seed", default=None, type=click.IntRange(min=0),
+@click.option("--seed", default=None, type=click.IntRange(min=0, max=2**63 - 1),
               help="Master seed (default: the profile's seed key).")
 @click.option("--velocity/--no-velocity", default=True, show_default=True,
               help="Keep velocity(time, layer).")

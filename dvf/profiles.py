@@ -139,7 +139,7 @@ def _num(**kw):
     return lambda v, key: validators.real(v, key, **kw)
 
 
-_SEED = ("seed", lambda v, key: validators.integer(v, key, minimum=0), 0)
+_SEED = ("seed", validators.seed, 0)
 _MEAN = ("mean", _num(), 0.0)
 _AMP = ("amplitude", _num(minimum=0.0), 1.0)
 

@@ -17,6 +17,7 @@ import json
 import math
 import tomllib
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -73,6 +74,9 @@ def _times(run, prefix="run"):
         raise InputError(f"{prefix}.t_end", "required (or give run.times)")
     t_end = validators.real(run["t_end"], f"{prefix}.t_end", positive=True)
     samples = validators.integer(run.get("samples", DEFAULT_SAMPLES), f"{prefix}.samples", minimum=1)
+    if samples > MAX_SAMPLES:
+        raise InputError(f"{prefix}.samples", f"{samples} output times is more than "
+                         f"{MAX_SAMPLES}: every observable is kept at every one")
     spacing = validators.choice(run.get("spacing", "linear"), f"{prefix}.spacing", SPACINGS)
     if spacing == "linear":
         if "t_first" in run:
@@ -86,6 +90,31 @@ def _times(run, prefix="run"):
     times = np.geomspace(t_first, t_end, samples)
     times[-1] = t_end
     return times, t_end
+
+
+#: most layers: the kernels index interfaces 0..N with 32-bit integers
+MAX_LAYERS = 2**31 - 2
+#: most output times of a run (each observable is kept at each)
+MAX_SAMPLES = 10_000_000
+#: bytes per layer that a scene and a solver's state need at the least (derived arrays
+#: of the scene, the exact solver's 80 B of state and its inputs)
+BYTES_PER_LAYER = 200
+
+
+def available_memory():
+    """Bytes of memory available to this process now (psutil, which dask brings)."""
+    import psutil
+
+    return psutil.virtual_memory().available
+
+
+def _check_memory(n):
+    """Refuse a scene whose arrays alone could not be allocated, before allocating them."""
+    need = BYTES_PER_LAYER * (n + 1)
+    have = available_memory()
+    if need > have:
+        raise InputError("layers", f"{n} layers need about {need / 2**30:.3g} GiB for the scene "
+                         f"and the solver's state alone; {have / 2**30:.3g} GiB is available")
 
 
 #: largest speed (m/s) a run may reach: far inside float64, so that gaps and times of
@@ -160,6 +189,10 @@ class Scene:
             if key not in d:
                 raise InputError(key, "required")
         n = validators.integer(d["layers"], "layers", minimum=1)
+        if n > MAX_LAYERS:
+            raise InputError("layers", f"{n} is more than the solvers index ({MAX_LAYERS}: "
+                             "32-bit interface indices)")
+        _check_memory(n)
         width = validators.real(d["width"], "width", positive=True)
         if isinstance(d["density"], (list, tuple)):
             density = np.array(validators.real_list(d["density"], "density", length=n, positive=True))
@@ -235,17 +268,38 @@ def _plain(d):
     return d
 
 
-def read_toml(path):
-    """Parse a TOML file; unreadable or broken files are an :class:`InputError`."""
+#: the largest input file read (a scene or sweep of any real size is far smaller)
+MAX_INPUT_BYTES = 64 * 2**20
+
+
+def parse_toml(text, where):
+    """Parse TOML text; broken, absurdly nested or dated input is an :class:`InputError`."""
     try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except FileNotFoundError:
-        raise InputError(str(path), "no such file") from None
+        table = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
-        raise InputError(str(path), f"not valid TOML: {err}") from None
+        raise InputError(where, f"not valid TOML: {err}") from None
+    except RecursionError:
+        raise InputError(where, "not valid TOML for dvf: nested too deeply") from None
+    validators.no_dates(table)
+    return table
+
+
+def read_toml(path):
+    """Parse a TOML file; missing, special, unreadable or broken files are an
+    :class:`InputError`."""
+    path = Path(path)
+    if not path.exists():
+        raise InputError(str(path), "no such file")
+    if not path.is_file():
+        raise InputError(str(path), "is not a regular file")
+    if path.stat().st_size > MAX_INPUT_BYTES:
+        raise InputError(str(path), f"is larger than {MAX_INPUT_BYTES // 2**20} MiB: not a scene "
+                         "or sweep file")
+    try:
+        text = path.read_bytes().decode("utf-8")
     except (OSError, UnicodeDecodeError) as err:
         raise InputError(str(path), f"cannot read: {err}") from None
+    return parse_toml(text, str(path))
 
 
 def load_scene(path):

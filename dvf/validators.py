@@ -4,6 +4,7 @@ Each takes the value, the dotted key used in messages, and raises
 :class:`dvf.errors.InputError` with one line naming the key.
 """
 
+import datetime
 import math
 import numbers
 
@@ -64,6 +65,31 @@ def real_list(value, key, length=None, **bounds):
     if length is not None and len(value) != length:
         raise InputError(key, f"must have {length} entries, got {len(value)}")
     return [real(v, f"{key}[{i}]", **bounds) for i, v in enumerate(value)]
+
+
+#: the largest seed: seeds are stored as 64-bit signed integers in every dataset
+MAX_SEED = 2**63 - 1
+
+
+def seed(value, key):
+    """A master seed: an integer in 0 .. 2^63 - 1."""
+    value = integer(value, key, minimum=0)
+    if value > MAX_SEED:
+        raise InputError(key, f"must be < 2^63 (it is stored as a 64-bit integer), got {value}")
+    return value
+
+
+def no_dates(value, key=""):
+    """Refuse TOML dates and times anywhere in a parsed table (dvf uses none)."""
+    if isinstance(value, (datetime.date, datetime.time)):
+        raise InputError(key or "file", f"a TOML date or time ({value.isoformat()}) where dvf "
+                         "expects a number, string, boolean, list or table")
+    if isinstance(value, dict):
+        for k, v in value.items():
+            no_dates(v, f"{key}.{k}" if key else str(k))
+    elif isinstance(value, list):
+        for i, v in enumerate(value):
+            no_dates(v, f"{key}[{i}]")
 
 
 def no_unknown(mapping, allowed, prefix, why=""):

@@ -29,17 +29,16 @@ import itertools
 import json
 import re
 import tempfile
-import tomllib
 from pathlib import Path
 
 import numpy as np
 import xarray as xr
 
-from .. import __version__, profiles, store
+from .. import __version__, profiles, store, validators
 from ..api import run_members
 from ..errors import InputError
 from ..observables import SCHEMA
-from ..scene import Scene, read_toml
+from ..scene import Scene, parse_toml, read_toml
 
 SWEEP_KEYS = ("sweep", "base", "grid", "output")
 SWEEP_TABLE_KEYS = ("name", "members", "seed", "members_per_task")
@@ -81,7 +80,7 @@ class Sweep:
                 raise InputError(f"sweep.{key}", "unknown key")
         self.name = str(sw.get("name", "sweep"))
         self.members = _int(sw, "members", 1)
-        self.seed = _int(sw, "seed", 0, default=0)
+        self.seed = validators.seed(sw.get("seed", 0), "sweep.seed")
         self.members_per_task = _int(sw, "members_per_task", 1, default=None)
         grid = spec.get("grid", {})
         if not isinstance(grid, dict):
@@ -92,9 +91,14 @@ class Sweep:
             vals = grid[key]
             if not isinstance(vals, list) or not vals:
                 raise InputError(f"grid.{key}", "must be a non-empty list")
+            for i, v in enumerate(vals):
+                if isinstance(v, (list, dict)):
+                    raise InputError(f"grid.{key}[{i}]", "a grid value must be a number, string "
+                                     "or boolean (it becomes a coordinate); sweep whole lists "
+                                     "as separate sweeps or set them in base")
             if len({json.dumps(v) for v in vals}) != len(vals):
                 raise InputError(f"grid.{key}", "has repeated values")
-            if key.startswith("run."):
+            if key == "run" or key.startswith("run."):
                 raise InputError(f"grid.{key}", "the output times are shared by all grid "
                                  "points: run keys cannot be swept")
             self.values.append(vals)
@@ -262,7 +266,7 @@ def warm_writer():
 
 
 def read_toml_text(text):
-    return tomllib.loads(text)
+    return parse_toml(text, "sweep text")
 
 
 #: the files dvf makes in a parts folder (``--restart`` removes these and nothing else)

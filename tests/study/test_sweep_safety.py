@@ -299,3 +299,57 @@ def test_fit_given_a_fits_file_exits_2(tmp_path, client):
     assert _cli("fit", out, "-o", fits).exit_code == 0
     res = _cli("fit", fits, "-o", tmp_path / "again.nc")
     assert res.exit_code == 2 and "fits" in res.stderr, res.output
+
+
+# -- everything refused before any compute, with exit 2 and one line naming the key ------
+
+BAD_SWEEPS = [
+    ("layers = [40, 80]", "layers = [40, 80]\nmu_d = [0.3, [0.3, 0.3]]", "grid.mu_d[1]"),
+    ("layers = [40, 80]", "layers = [40, 80]\nrun = [{t_end = 1.0}, {t_end = 2.0}]", "grid.run"),
+    ("seed = 3", "seed = 18446744073709551616", "sweep.seed"),
+    ("seed = 3", "seed = 9223372036854775808", "sweep.seed"),
+    ('mean = 3.0', 'mean = 3.0\nseed = 18446744073709551616', "base.profile.seed"),
+    ("width = 0.01", "width = 1979-05-27", "base.width"),
+    ("layers = [40, 80]", "layers = [40, 1979-05-27T07:32:00Z]", "grid.layers[1]"),
+    ("layers = [40, 80]", "layers = [40, 99999999999999999999]", "base.layers"),
+    ("samples = 11", "samples = 1000000000", "base.run.samples"),
+]
+
+
+@pytest.mark.parametrize("old,new,key", BAD_SWEEPS, ids=[b[1][-24:] for b in BAD_SWEEPS])
+def test_bad_sweeps_are_refused_before_any_compute(tmp_path, old, new, key):
+    assert old in SWEEP
+    path = tmp_path / "s.toml"
+    path.write_text(SWEEP.replace(old, new, 1))
+    res = _cli("sweep", path, "-o", tmp_path / "out.nc")
+    assert res.exit_code == 2, res.output
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and key in lines[0], res.stderr
+    assert _files(tmp_path) == ["s.toml"]
+
+
+@pytest.mark.parametrize("case", ["nested", "layers_1e12", "layers_huge", "dev_zero", "folder",
+                                  "seed"])
+def test_bad_scenes_are_refused_before_any_work(tmp_path, case):
+    scene = tmp_path / "s.toml"
+    args = []
+    if case == "nested":
+        scene.write_text("x = " + "[" * 100_000 + "]" * 100_000 + "\n")
+    elif case == "layers_1e12":
+        scene.write_text(SCENE.replace("layers = 20", "layers = 1000000000000"))
+    elif case == "layers_huge":
+        scene.write_text(SCENE.replace("layers = 20", "layers = 99999999999999999999"))
+    elif case == "dev_zero":
+        scene = Path("/dev/zero")
+    elif case == "folder":
+        scene = tmp_path / "d"
+        scene.mkdir()
+    else:
+        scene.write_text(SCENE)
+        args = ["--seed", str(2**64)]
+    out = tmp_path / "out.nc"
+    res = _cli("run", scene, "-o", out, *args)
+    assert res.exit_code == 2, res.output
+    assert not out.exists()
+    if case not in ("seed", "folder"):  # (those are click's own usage errors)
+        assert len(res.stderr.strip().splitlines()) == 1, res.stderr
