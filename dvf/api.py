@@ -8,7 +8,7 @@ import numpy as np
 
 from . import solvers, store
 from .errors import InputError
-from .scene import MAX_SPEED, Scene, load_scene
+from .scene import MAX_SPEED, Scene, available_memory, load_scene
 
 
 def as_scene(scene):
@@ -38,9 +38,24 @@ def run_members(scene, *, seed=None, members=1, first=0, point=None, **solve_opt
     :class:`~dvf.solvers.base.BatchResult`. Used by :func:`simulate`, ``dvf run``
     and every sweep task.
     """
+    check_output_memory(scene, members, velocity=solve_options.get("velocity", True),
+                        forces=solve_options.get("forces", False))
     v0 = scene.initial_velocities(members, seed=seed, first=first, point=point)
     check_initial(v0)
     return solvers.solve(scene, v0, **solve_options)
+
+
+def check_output_memory(scene, members, velocity=True, forces=False):
+    """Refuse a run whose kept outputs could not be allocated, before allocating them."""
+    nt, n = scene.times.size, scene.layers
+    per_member = 8 * nt * ((n if velocity else 0) + (n + 1 if forces else 0) + 6) + 8 * n
+    need = members * per_member
+    have = available_memory()
+    if need > have:
+        what = "velocity" if velocity else "forces" if forces else "observables"
+        raise InputError("run.samples", f"{members} member(s) x {nt} output times x {n} layers "
+                         f"of {what} need {need / 2**30:.3g} GiB; {have / 2**30:.3g} GiB is "
+                         "available (keep fewer output times, or no velocity)")
 
 
 def simulate(scene, *, member=0, seed=None, velocity=True, forces=False, events=True,

@@ -248,8 +248,18 @@ def sweep(sweep_file, output, workers, threads_per_worker, scheduler, restart):
             with _RunBar(f"sweep {sw.name}") as progress:
                 out, failures = sweep_mod.run(sw, path, client=client, history=_history(),
                                               progress=progress)
+        except KeyboardInterrupt:
+            _quiet_shutdown(client, cluster)
+            client = cluster = None
+            lock.release()
+            kept = sum(sweep_mod.part_path(sweep_mod.parts_dir(path), t).exists()
+                       for t in sw.tasks())
+            click.echo(f"\ndvf: interrupted; {kept} of {len(sw.tasks())} parts kept; resume "
+                       f"with: {shlex.join(['dvf'] + sys.argv[1:])}", err=True)
+            sys.exit(130)
         finally:
-            client.close()
+            if client is not None:
+                client.close()
             if cluster is not None:
                 cluster.close()
     finally:
@@ -261,6 +271,20 @@ def sweep(sweep_file, output, workers, threads_per_worker, scheduler, restart):
                    err=True)
         sys.exit(1)
     click.echo(str(out))
+
+
+def _quiet_shutdown(client, cluster):
+    """Close the client and cluster after Ctrl-C without dask's logging of the teardown."""
+    import logging
+
+    for name in ("distributed", "tornado"):
+        logging.getLogger(name).setLevel(logging.CRITICAL)
+    try:
+        client.close(timeout=5)
+        if cluster is not None:
+            cluster.close(timeout=5)
+    except Exception:  # a worker already gone: nothing left to save
+        pass
 
 
 def _connect(address):

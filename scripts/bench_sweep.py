@@ -63,7 +63,7 @@ import numpy as np
 from dvf import profiles
 from dvf.study import sweep
 from dvf.solvers import event
-scene = sweep.load_sweep({path!r}).scenes[0]
+scene = sweep.load_sweep({path!r}).scene(0)
 seeds = profiles.member_seeds(1, {runs}, point=0)
 v0 = profiles.generate(scene.profile, scene.layers, scene.width, seeds)
 event.solve(scene, v0, velocity=False, events=False)
@@ -140,7 +140,7 @@ def main():
         return
     with tempfile.TemporaryDirectory() as tmp:
         path = _sweep_file(tmp, args.runs, args.layers)
-        scene = sweep_mod.load_sweep(path).scenes[0]
+        scene = sweep_mod.load_sweep(path).scene(0)
         seeds = profiles.member_seeds(1, args.runs, point=0)
         _warm()
         t0 = time.perf_counter()

@@ -35,7 +35,7 @@ import numpy as np
 import xarray as xr
 
 from .. import __version__, profiles, store, validators
-from ..api import run_members
+from ..api import check_output_memory, run_members
 from ..errors import InputError
 from ..observables import SCHEMA
 from ..scene import Scene, parse_toml, read_toml
@@ -119,13 +119,26 @@ class Sweep:
         if not isinstance(self.velocity, bool):
             raise InputError("output.velocity", f"must be true or false, got {self.velocity!r}")
         self.base = spec["base"]
-        # every point is validated up front; a worker running one task builds one scene
-        self.scenes = [self._scene(point) for point in self.points()] if validate else None
+        self.n_points = len(self.points())
+        self._cache = {}
+        # every point is validated up front, keeping only what the plan needs (not the
+        # scenes' arrays: 200 points of 10^6 layers would hold gigabytes); a worker
+        # running one task builds its one scene
+        self.layers, self._profile_keys = [], []
+        if validate:
+            for point in self.points():
+                sc = self._scene(point)
+                self.layers.append(sc.layers)
+                self._profile_keys.append(set(sc.source.get("profile", {})))
         self.times = self.scene(0).times
 
     def scene(self, p):
-        """The scene of grid point ``p`` (flat index)."""
-        return self.scenes[p] if self.scenes is not None else self._scene(self.points()[p])
+        """The scene of grid point ``p`` (flat index), built anew (the last few are kept)."""
+        if p not in self._cache:
+            if len(self._cache) >= 4:
+                self._cache.pop(next(iter(self._cache)))
+            self._cache[p] = self._scene(self.points()[p])
+        return self._cache[p]
 
     def points(self):
         """Grid points as tuples of values, C order (last key fastest)."""
@@ -161,9 +174,7 @@ class Sweep:
 
     def check_base_keys_used(self):
         """Every base profile key must be used by at least one grid point."""
-        used = set()
-        for sc in self.scenes:
-            used |= set(sc.source.get("profile", {}))
+        used = set().union(*self._profile_keys)
         for name in self._base_profile():
             if name not in used:
                 raise InputError(f"base.profile.{name}", "not used by any grid point")
@@ -173,7 +184,7 @@ class Sweep:
         solver time for white noise), and at most 64 MB of velocity history."""
         if self.members_per_task:
             return self.members_per_task
-        layers = max(sc.layers for sc in self.scenes)
+        layers = max(self.layers)
         size = 2_000_000 // max(layers, 1)
         if self.velocity:
             size = min(size, 64 * 2**20 // (8 * layers * len(self.times)))
@@ -183,7 +194,7 @@ class Sweep:
         """``(point_index, first_member, count)`` for every task."""
         size = self.chunk()
         return [(p, first, min(size, self.members - first))
-                for p in range(len(self.scenes)) for first in range(0, self.members, size)]
+                for p in range(self.n_points) for first in range(0, self.members, size)]
 
 
 def _int(table, key, minimum, default=...):
@@ -205,6 +216,9 @@ def load_sweep(path):
     text = Path(path).read_text()
     sw = Sweep(spec, text)
     sw.check_base_keys_used()
+    # the largest task's outputs must fit in memory: refused here, not in a worker
+    big = int(np.argmax(sw.layers))
+    check_output_memory(sw.scene(big), sw.chunk(), velocity=sw.velocity)
     return sw
 
 
@@ -381,8 +395,8 @@ def combine(sweep, folder, output, history):
     ``velocity`` is padded with NaN beyond a point's last layer.
     """
     opened = []
-    points = np.empty(len(sweep.scenes), dtype=object)
-    by_point = [[] for _ in sweep.scenes]
+    points = np.empty(sweep.n_points, dtype=object)
+    by_point = [[] for _ in range(sweep.n_points)]
     try:
         for task in sweep.tasks():
             with store.NETCDF_LOCK:
@@ -462,11 +476,23 @@ def run(sweep, output, *, client, history, progress=None, restart=False):
 
 def local_cluster(workers, threads_per_worker=1):
     """A local dask cluster of worker processes whose scheduler, workers and dashboard
-    listen on 127.0.0.1 only (nothing on this machine's other interfaces)."""
+    listen on 127.0.0.1 only (nothing on this machine's other interfaces), and which
+    leave Ctrl-C to this process."""
+    import signal
+    import threading
+
     from dask.distributed import LocalCluster
 
-    return LocalCluster(n_workers=workers, threads_per_worker=threads_per_worker,
-                        processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0")
+    # the worker processes start with Ctrl-C ignored (a disposition they inherit), so
+    # that Ctrl-C reaches this process alone, which then closes them quietly
+    main = threading.current_thread() is threading.main_thread()
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    try:
+        return LocalCluster(n_workers=workers, threads_per_worker=threads_per_worker,
+                            processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0")
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, old)
 
 
 def run_file(path, output, *, client=None, workers=2, restart=False, history=None,

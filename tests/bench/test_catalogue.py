@@ -197,4 +197,4 @@ def test_fuzzed_sweep_files_are_read_or_refused_with_an_input_error(tmp_path, ed
     except InputError as err:
         assert "\n" not in str(err) and err.key
     else:
-        assert len(sw.scenes) >= 1
+        assert sw.n_points >= 1

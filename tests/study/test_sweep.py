@@ -59,7 +59,7 @@ def test_sweep_equals_direct_runs_member_by_member(tmp_path, client):
     assert ds.sizes == {"layers": 2, "profile.kind": 2, "member": 6, "time": 11}
     assert ds.member.attrs["standard_name"] == "realization"
     for p, point in enumerate(sw.points()):
-        sc = sw.scenes[p]
+        sc = sw.scene(p)
         seeds = profiles.member_seeds(3, 6, point=p)
         v0 = profiles.generate(sc.profile, sc.layers, sc.width, seeds)
         ref = event.solve(sc, v0, velocity=False, events=False)
@@ -111,7 +111,7 @@ def test_velocity_histories_kept_when_asked_and_padded_where_layers_differ(tmp_p
     assert ds.velocity.dims == ("layers", "profile.kind", "member", "time", "layer")
     assert ds.sizes["layer"] == 80 and ds.velocity.attrs["units"] == "m s-1"
     for p, point in enumerate(sw.points()):
-        sc = sw.scenes[p]
+        sc = sw.scene(p)
         seeds = profiles.member_seeds(3, 6, point=p)
         v0 = profiles.generate(sc.profile, sc.layers, sc.width, seeds)
         ref = event.solve(sc, v0, velocity=True, events=False)

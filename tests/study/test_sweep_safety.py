@@ -353,3 +353,27 @@ def test_bad_scenes_are_refused_before_any_work(tmp_path, case):
     assert not out.exists()
     if case not in ("seed", "folder"):  # (those are click's own usage errors)
         assert len(res.stderr.strip().splitlines()) == 1, res.stderr
+
+
+def test_ctrl_c_on_a_sweep_prints_one_line_and_exits_130(tmp_path):
+    import signal
+
+    path = tmp_path / "s.toml"
+    path.write_text(SWEEP.replace("members = 6", "members = 2000").replace(
+        "members_per_task = 4", "members_per_task = 10").replace(
+        "layers = [40, 80]", "layers = [2000, 4000]"))
+    out = tmp_path / "out.nc"
+    proc = subprocess.Popen([sys.executable, "-m", "dvf.cli", "sweep", str(path), "-o",
+                             str(out), "--workers", "2"], stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    folder = sweep_mod.parts_dir(out)
+    deadline = time.time() + 120
+    while time.time() < deadline and not list(folder.glob("p*.nc")):
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole process group
+    err = proc.communicate(timeout=120)[1]
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    said = [line for line in err.splitlines() if line.startswith("dvf: interrupted")]
+    assert len(said) == 1 and "parts kept" in said[0] and "resume with: dvf sweep" in said[0]
+    assert not Path(str(out) + ".lock").exists() and not out.exists()
