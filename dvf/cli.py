@@ -215,7 +215,11 @@ class _RunBar:
 @click.option("--scheduler", default=None, help="Address of an existing dask scheduler "
               "(tcp://HOST:PORT) instead of a local cluster.")
 @click.option("--restart", is_flag=True, help="Discard the parts of a different sweep.")
-def sweep(sweep_file, output, workers, threads_per_worker, scheduler, restart):
+@click.option("--dry-run", is_flag=True, help="Print the plan (tasks, memory, output size, "
+              "run time from a short calibration) and stop; nothing is written.")
+@click.option("--force", is_flag=True, help="Run even where a task's memory or the output's "
+              "size exceeds what the plan finds available.")
+def sweep(sweep_file, output, workers, threads_per_worker, scheduler, restart, dry_run, force):
     """Run the ensemble sweep SWEEP_FILE (TOML) and write OUTPUT; a rerun resumes."""
     from dask.distributed import Client
 
@@ -227,10 +231,19 @@ def sweep(sweep_file, output, workers, threads_per_worker, scheduler, restart):
         sw = sweep_mod.load_sweep(sweep_file)
         path = check_output(output, inputs=[sweep_file])
         sweep_mod.check_parts_dir(path)
+        if dry_run:
+            plan = sweep_mod.plan(sw, workers=workers)
+            click.echo(sweep_mod.format_plan(plan))
+            sweep_mod.check_plan(plan, path.parent if str(path.parent) else Path("."), force)
+            return
         client = _connect(scheduler) if scheduler else None
+        plan = sweep_mod.plan(sw, workers=_worker_count(client, workers),
+                              worker_memory=_worker_memory(client))
+        sweep_mod.check_plan(plan, path.parent if str(path.parent) else Path("."), force)
         lock.acquire()
     except InputError as err:
         _fail_input(err)
+    click.echo(f"dvf: {sweep_mod.format_plan(plan)}", err=True)
     cluster = None
     try:
         try:
@@ -271,6 +284,21 @@ def sweep(sweep_file, output, workers, threads_per_worker, scheduler, restart):
                    err=True)
         sys.exit(1)
     click.echo(str(out))
+
+
+def _worker_count(client, workers):
+    if client is None:
+        return workers
+    return max(len(client.scheduler_info().get("workers", {})), 1)
+
+
+def _worker_memory(client):
+    """The smallest memory limit of a scheduler's workers (None: local, or unknown)."""
+    if client is None:
+        return None
+    limits = [w.get("memory_limit") or 0 for w in client.scheduler_info().get("workers", {}).values()]
+    limits = [m for m in limits if m > 0]
+    return min(limits) if limits else None
 
 
 def _quiet_shutdown(client, cluster):

@@ -38,7 +38,7 @@ from .. import __version__, profiles, store, validators
 from ..api import check_output_memory, run_members
 from ..errors import InputError
 from ..observables import SCHEMA
-from ..scene import Scene, parse_toml, read_toml
+from ..scene import Scene, available_memory, parse_toml, read_toml
 
 SWEEP_KEYS = ("sweep", "base", "grid", "output")
 SWEEP_TABLE_KEYS = ("name", "members", "seed", "members_per_task")
@@ -565,3 +565,107 @@ def grid_of(ds):
         raise InputError("dataset", "made by an older dvf: it has no per-point scenes; "
                          "rerun its sweep with --restart to combine it anew")
     return Grid(ds)
+
+
+def _calibration_scene(sweep, p, layers):
+    """The scene of point ``p`` at ``layers`` layers (None where the profile fixes N)."""
+    table = json.loads(sweep.scene(p).to_json())
+    if table["profile"].get("kind") == "values" or isinstance(table.get("density"), list) \
+            or any(isinstance(table.get(k), list) for k in ("mu_d", "mu_s")):
+        return None
+    table["layers"] = layers
+    try:
+        return Scene.from_dict(table)
+    except InputError:
+        return None
+
+
+def plan(sweep, workers=2, calibrate=True, worker_memory=None):
+    """What a sweep will cost, before it runs: a dict of points, tasks, members per task,
+    bytes per task and of the output (uncompressed), and seconds of compute.
+
+    The run time comes from a short calibration on this machine: one member of the
+    point with the most layers, run at up to 20 000 layers (at its own size where the
+    profile fixes the layer count), gives events per layer and seconds per event;
+    every point is then costed as ``members x layers x events/layer x s/event``, its
+    events taken as proportional to its layers (the merge-only channels' N - 1; scenes
+    that split cost more, and the estimate is then low), and every task as the time to
+    write one part, timed too. dask's scheduling (a few ms a task) is not counted. ``worker_memory``: bytes one
+    worker may use (default: available memory / ``workers``).
+    """
+    import time
+
+    tasks = sweep.tasks()
+    per_task = sweep.chunk()
+    nt = len(sweep.times)
+    n_max = max(sweep.layers)
+    n_obs = len(sweep.observables) + 4  # observables and the per-member scalars
+    task_bytes = per_task * (8 * nt * (n_obs + (n_max if sweep.velocity else 0))
+                             + 8 * n_max) + 200 * (n_max + 1)
+    members_total = sweep.members * sweep.n_points
+    out_bytes = members_total * 8 * nt * (n_obs + (n_max if sweep.velocity else 0))
+    out = {"points": sweep.n_points, "tasks": len(tasks), "members_per_task": per_task,
+           "task_bytes": task_bytes, "output_bytes": out_bytes,
+           "worker_memory": worker_memory or available_memory() / max(workers, 1),
+           "events_per_layer": np.nan, "seconds_per_event": np.nan, "seconds_per_task": np.nan,
+           "seconds": np.nan,
+           "workers": workers}
+    if calibrate:
+        p_big = int(np.argmax(sweep.layers))
+        cal_n = min(n_max, 20_000)
+        scene = _calibration_scene(sweep, p_big, cal_n) if cal_n < n_max else None
+        scene = scene or sweep.scene(p_big)
+        run_members(scene, seed=sweep.seed, members=1, point=p_big, velocity=False,
+                    events=False)  # compile or load the kernels first
+        t0 = time.perf_counter()
+        res = run_members(scene, seed=sweep.seed, members=1, point=p_big, velocity=False,
+                          events=False)
+        seconds = time.perf_counter() - t0
+        work = max(int(res.work_count[0]), 1)
+        out["events_per_layer"] = work / scene.layers
+        out["seconds_per_event"] = seconds / work
+        # each task also writes its part: timed on a part of the calibration run
+        part = store.ensemble_dataset(res, np.arange(1), sweep.observables)
+        with tempfile.TemporaryDirectory() as tmp:
+            store.write_netcdf(part, Path(tmp) / "warm.nc", checksum=True)
+            t0 = time.perf_counter()
+            store.write_netcdf(part, Path(tmp) / "part.nc", checksum=True)
+            out["seconds_per_task"] = time.perf_counter() - t0
+        layer_runs = sweep.members * float(np.sum(sweep.layers))
+        out["seconds"] = (layer_runs * out["events_per_layer"] * out["seconds_per_event"]
+                          + len(tasks) * out["seconds_per_task"])
+    return out
+
+
+def format_plan(pl):
+    """The plan in one line."""
+    mib = 2.0**20
+    line = (f"plan: {pl['points']} point(s), {pl['tasks']} task(s) of up to "
+            f"{pl['members_per_task']} member(s), about {pl['task_bytes'] / mib:.3g} MiB per "
+            f"task, output about {pl['output_bytes'] / mib:.3g} MiB before compression")
+    if np.isfinite(pl["seconds"]):
+        line += (f", about {pl['seconds']:.3g} s of compute ({pl['seconds'] / pl['workers']:.3g} s"
+                 f" on {pl['workers']} worker(s); calibrated here: "
+                 f"{pl['events_per_layer']:.3g} events per layer, "
+                 f"{1e9 * pl['seconds_per_event']:.3g} ns per event, "
+                 f"{1e3 * pl['seconds_per_task']:.2g} ms to write a part)")
+    return line
+
+
+def check_plan(pl, folder, force=False):
+    """Refuse (InputError, unless ``force``) a task larger than a worker's memory, or an
+    output larger than the free space of its folder."""
+    import shutil
+
+    if force:
+        return
+    if pl["task_bytes"] > pl["worker_memory"]:
+        raise InputError("sweep.members_per_task", f"a task needs about "
+                         f"{pl['task_bytes'] / 2**30:.3g} GiB, more than a worker's "
+                         f"{pl['worker_memory'] / 2**30:.3g} GiB: set fewer members per task "
+                         "or keep no velocity (--force to run anyway)")
+    free = shutil.disk_usage(folder).free
+    if 2 * pl["output_bytes"] > free:  # the parts and the combined output
+        raise InputError("-o", f"the parts and the output need up to "
+                         f"{2 * pl['output_bytes'] / 2**30:.3g} GiB before compression; "
+                         f"{free / 2**30:.3g} GiB is free in {folder} (--force to run anyway)")

@@ -377,3 +377,44 @@ def test_ctrl_c_on_a_sweep_prints_one_line_and_exits_130(tmp_path):
     said = [line for line in err.splitlines() if line.startswith("dvf: interrupted")]
     assert len(said) == 1 and "parts kept" in said[0] and "resume with: dvf sweep" in said[0]
     assert not Path(str(out) + ".lock").exists() and not out.exists()
+
+
+# -- the plan before the work -------------------------------------------------------------
+
+def test_dry_run_prints_the_plan_and_writes_nothing(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text(SWEEP)
+    res = _cli("sweep", path, "-o", tmp_path / "out.nc", "--dry-run")
+    assert res.exit_code == 0, res.output
+    sw = sweep_mod.load_sweep(path)
+    assert f"plan: 4 point(s), {len(sw.tasks())} task(s) of up to 4 member(s)" in res.output
+    assert "events per layer" in res.output and "ns per event" in res.output
+    assert _files(tmp_path) == ["s.toml"]
+
+
+def test_plan_counts_and_sizes(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text(SWEEP + "\n[output]\nvelocity = true\n")
+    sw = sweep_mod.load_sweep(path)
+    pl = sweep_mod.plan(sw, workers=2)
+    assert pl["tasks"] == len(sw.tasks()) and pl["members_per_task"] == 4
+    # at least every member's velocity history at the largest layer count
+    assert pl["output_bytes"] >= 8 * 6 * 4 * len(sw.times) * 80
+    assert pl["events_per_layer"] > 0 and pl["seconds_per_event"] > 0 and pl["seconds"] > 0
+    with pytest.raises(store.InputError, match="members_per_task"):
+        sweep_mod.check_plan(dict(pl, worker_memory=1000.0), tmp_path)
+    sweep_mod.check_plan(dict(pl, worker_memory=1000.0), tmp_path, force=True)
+
+
+def test_a_sweep_too_large_for_the_disk_is_refused_before_compute(tmp_path):
+    """10^6 layers x 61 times x 1000 members of velocity: 488 GB, refused up front."""
+    path = tmp_path / "s.toml"
+    big = (SWEEP.replace("members = 6", "members = 1000").replace("members_per_task = 4\n", "")
+           .replace("samples = 11", "samples = 61").replace("layers = [40, 80]",
+                                                            "layers = [1000000]")
+           + "\n[output]\nvelocity = true\n")
+    path.write_text(big)
+    res = _cli("sweep", path, "-o", tmp_path / "out.nc")
+    assert res.exit_code == 2, res.output
+    assert "-o" in res.stderr and "GiB" in res.stderr and "--force" in res.stderr
+    assert _files(tmp_path) == ["s.toml"]
