@@ -213,7 +213,8 @@ class _RunBar:
               help="Worker processes of the local dask cluster.")
 @click.option("--threads-per-worker", default=1, show_default=True, type=click.IntRange(min=1))
 @click.option("--scheduler", default=None, help="Address of an existing dask scheduler "
-              "(tcp://HOST:PORT) instead of a local cluster.")
+              "(tcp://HOST:PORT, or tls://HOST:PORT with dask's TLS settings) instead of a "
+              "local cluster.")
 @click.option("--restart", is_flag=True, help="Discard the parts of a different sweep.")
 @click.option("--dry-run", is_flag=True, help="Print the plan (tasks, memory, output size, "
               "run time from a short calibration) and stop; nothing is written.")

@@ -36,7 +36,7 @@ import xarray as xr
 
 from .. import __version__, profiles, store, validators
 from ..api import check_output_memory, run_members
-from ..errors import InputError
+from ..errors import InputError, RunError
 from ..observables import SCHEMA
 from ..scene import Scene, available_memory, parse_toml, read_toml
 
@@ -590,11 +590,10 @@ def plan(sweep, workers=2, calibrate=True, worker_memory=None):
     every point is then costed as ``members x layers x events/layer x s/event``, its
     events taken as proportional to its layers (the merge-only channels' N - 1; scenes
     that split cost more, and the estimate is then low), and every task as the time to
-    write one part, timed too. dask's scheduling (a few ms a task) is not counted. ``worker_memory``: bytes one
-    worker may use (default: available memory / ``workers``).
+    write one part, timed too. dask's scheduling (a few ms a task) is not counted.
+    ``worker_memory``: bytes one worker may use (default: available memory /
+    ``workers``).
     """
-    import time
-
     tasks = sweep.tasks()
     per_task = sweep.chunk()
     nt = len(sweep.times)
@@ -608,32 +607,44 @@ def plan(sweep, workers=2, calibrate=True, worker_memory=None):
            "task_bytes": task_bytes, "output_bytes": out_bytes,
            "worker_memory": worker_memory or available_memory() / max(workers, 1),
            "events_per_layer": np.nan, "seconds_per_event": np.nan, "seconds_per_task": np.nan,
-           "seconds": np.nan,
-           "workers": workers}
+           "seconds": np.nan, "workers": workers}
     if calibrate:
-        p_big = int(np.argmax(sweep.layers))
-        cal_n = min(n_max, 20_000)
-        scene = _calibration_scene(sweep, p_big, cal_n) if cal_n < n_max else None
-        scene = scene or sweep.scene(p_big)
-        run_members(scene, seed=sweep.seed, members=1, point=p_big, velocity=False,
-                    events=False)  # compile or load the kernels first
+        try:
+            out.update(_calibrate(sweep, tasks))
+        except RunError:  # the calibration member itself ran out of its budget: no estimate
+            pass
+    return out
+
+
+def _calibrate(sweep, tasks):
+    """Events per layer, seconds per event and per part, and the sweep's compute seconds."""
+    import time
+
+    out = {}
+    n_max = max(sweep.layers)
+    p_big = int(np.argmax(sweep.layers))
+    cal_n = min(n_max, 20_000)
+    scene = _calibration_scene(sweep, p_big, cal_n) if cal_n < n_max else None
+    scene = scene or sweep.scene(p_big)
+    run_members(scene, seed=sweep.seed, members=1, point=p_big, velocity=False,
+                events=False)  # compile or load the kernels first
+    t0 = time.perf_counter()
+    res = run_members(scene, seed=sweep.seed, members=1, point=p_big, velocity=False,
+                      events=False)
+    seconds = time.perf_counter() - t0
+    work = max(int(res.work_count[0]), 1)
+    out["events_per_layer"] = work / scene.layers
+    out["seconds_per_event"] = seconds / work
+    # each task also writes its part: timed on a part of the calibration run
+    part = store.ensemble_dataset(res, np.arange(1), sweep.observables)
+    with tempfile.TemporaryDirectory() as tmp:
+        store.write_netcdf(part, Path(tmp) / "warm.nc", checksum=True)
         t0 = time.perf_counter()
-        res = run_members(scene, seed=sweep.seed, members=1, point=p_big, velocity=False,
-                          events=False)
-        seconds = time.perf_counter() - t0
-        work = max(int(res.work_count[0]), 1)
-        out["events_per_layer"] = work / scene.layers
-        out["seconds_per_event"] = seconds / work
-        # each task also writes its part: timed on a part of the calibration run
-        part = store.ensemble_dataset(res, np.arange(1), sweep.observables)
-        with tempfile.TemporaryDirectory() as tmp:
-            store.write_netcdf(part, Path(tmp) / "warm.nc", checksum=True)
-            t0 = time.perf_counter()
-            store.write_netcdf(part, Path(tmp) / "part.nc", checksum=True)
-            out["seconds_per_task"] = time.perf_counter() - t0
-        layer_runs = sweep.members * float(np.sum(sweep.layers))
-        out["seconds"] = (layer_runs * out["events_per_layer"] * out["seconds_per_event"]
-                          + len(tasks) * out["seconds_per_task"])
+        store.write_netcdf(part, Path(tmp) / "part.nc", checksum=True)
+        out["seconds_per_task"] = time.perf_counter() - t0
+    layer_runs = sweep.members * float(np.sum(sweep.layers))
+    out["seconds"] = (layer_runs * out["events_per_layer"] * out["seconds_per_event"]
+                      + len(tasks) * out["seconds_per_task"])
     return out
 
 
