@@ -144,6 +144,9 @@ def run(scene_file, output, member, seed, velocity, events, forces, quiet):
         _fail_run(err)
     except InputError as err:  # found once the profile exists: overflowing initial
         _fail_input(err)       # velocities, or a solver limit (regularized eps)
+    except KeyboardInterrupt:
+        click.echo("\ndvf: interrupted; nothing written", err=True)
+        sys.exit(130)
     finally:
         if progress is not None:
             progress.close()

@@ -230,14 +230,21 @@ def test_swapped_parts_are_detected_and_recomputed(tmp_path, client):
         xr.testing.assert_identical(ds.load().drop_vars("wall_time"), first.drop_vars("wall_time"))
 
 
-def test_temporary_files_of_killed_writes_are_removed(tmp_path, client):
-    sw, out, _ = _done_sweep(tmp_path, client)
+def test_a_kill_during_the_combine_loses_nothing(tmp_path, client):
+    """What a kill during the combine (or a part's write) leaves: every part, no output,
+    half-written temporary files. The rerun removes those and combines the same data."""
+    sw, out, first = _done_sweep(tmp_path, client)
     folder = sweep_mod.parts_dir(out)
+    out.unlink()
     left = [folder / ".p00000_m0000000.nc.abc123.part", tmp_path / ".out.nc.xyz.part"]
     for path in left:
         path.write_bytes(b"half")
+    stamps = {p: p.stat().st_mtime_ns for p in folder.glob("p*.nc")}
     sweep_mod.run(sw, out, client=client, history="t")
     assert not any(p.exists() for p in left)
+    assert all(p.stat().st_mtime_ns == t for p, t in stamps.items())  # nothing recomputed
+    with xr.open_dataset(out) as ds:
+        xr.testing.assert_identical(ds.load(), first)
 
 
 # -- --restart removes only what dvf made; the parts folder must be a folder --------------
@@ -418,3 +425,24 @@ def test_a_sweep_too_large_for_the_disk_is_refused_before_compute(tmp_path):
     assert res.exit_code == 2, res.output
     assert "-o" in res.stderr and "GiB" in res.stderr and "--force" in res.stderr
     assert _files(tmp_path) == ["s.toml"]
+
+
+def test_ctrl_c_stops_a_stepping_run_within_a_second(tmp_path):
+    """dt = 1e-10 over a second: 10^10 steps, stopped at once (the kernel runs a bounded
+    number of steps a call; the event solver's calls were always bounded)."""
+    import signal
+
+    scene = tmp_path / "s.toml"
+    scene.write_text(SCENE.replace("samples = 3", 'samples = 3\nsolver = "stepping"\ndt = 1e-10'))
+    out = tmp_path / "out.nc"
+    proc = subprocess.Popen([sys.executable, "-m", "dvf.cli", "run", str(scene), "-o",
+                             str(out)], stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    time.sleep(6)  # imports and kernel loading, then well into the run
+    assert proc.poll() is None, proc.stderr.read()
+    sent = time.time()
+    os.killpg(proc.pid, signal.SIGINT)
+    err = proc.communicate(timeout=30)[1]
+    assert time.time() - sent < 1.5, err
+    assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err, err
+    assert not out.exists()

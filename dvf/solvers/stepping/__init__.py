@@ -44,8 +44,9 @@ def solve(scene, v0, *, velocity=True, forces=False, events=False, diagnostics=F
     """Run the time-stepping solver on ``v0`` (members x N); same result as the exact solver.
 
     ``dt`` (keyword) overrides ``[run] dt``. Forces, event logs and diagnostics
-    are not available (they stay None / empty). ``progress`` is called after
-    every member.
+    are not available (they stay None / empty). The kernel runs a bounded number
+    of steps a call (about 0.2 s), so Ctrl-C stops a run at once and ``progress``
+    is called between calls (with the simulated time reached) and after every member.
     """
     v0 = initial_batch(scene, v0)
     members, n = v0.shape
@@ -55,8 +56,8 @@ def solve(scene, v0, *, velocity=True, forces=False, events=False, diagnostics=F
     if max_steps is None:
         max_steps = int(min(2**62, scene.t_end / dt + 2 * nt + 10))
     out = allocate(members, times, n, velocity)
-    scalars = np.zeros((members, 2))
-    status = np.zeros(members, np.int64)
+    conv = np.full(members, np.nan)
+    steps = np.zeros(members, np.int64)
     m = np.ascontiguousarray(scene.mass, dtype=float)
     cd = scene.mu_d * scene.pressure
     cs = scene.mu_s * scene.pressure
@@ -64,15 +65,29 @@ def solve(scene, v0, *, velocity=True, forces=False, events=False, diagnostics=F
     model = (m, float(scene.gz), cd, cs)
     run = (times, dt, max_steps, scene.plate_a == "rough", scene.plate_b == "rough",
            bool(velocity))
-    for r in range(members):  # one member a call: progress between members
+    state = (np.empty(n), np.zeros(S.N_SF), np.zeros(S.N_SI, np.int64))
+    budget = max(1, (1 << 20) // n)  # steps per kernel call; adapted to about 0.2 s
+    for r in range(members):
         t0 = time.perf_counter()
         rows = slice(r, r + 1)
-        S.run_steps(v0[rows], model, run, (out.velocity[rows], out.counts[rows],
-                                           out.extw[rows], scalars[rows], status[rows]))
+        state[2][S.S_PHASE] = S.NEW_MEMBER
+        while True:  # a kernel call at a time: Ctrl-C and progress between calls
+            t_call = time.perf_counter()
+            done = S.run_member(v0[r], model, run,
+                                (out.velocity[rows], out.counts[rows], out.extw[rows]),
+                                state, budget)
+            spent = time.perf_counter() - t_call
+            if done:
+                break
+            budget = int(min(max(1, budget * 0.2 / max(spent, 1e-6)), 1 << 40))
+            if progress is not None:
+                progress(r, members, float(state[1][S.F_NOW]),
+                         int(steps[:r].sum() + state[2][S.S_STEPS]))
+        conv[r] = state[1][S.F_CONV]
+        steps[r] = state[2][S.S_STEPS]
         wall[r] = time.perf_counter() - t0
-        if status[r]:
+        if state[2][S.S_STATUS]:
             raise RunError(f"member {r}: more than {max_steps} steps")
         if progress is not None:
-            progress(r + 1, members, float(scene.t_end), int(scalars[: r + 1, 1].sum()))
-    return base.result(NAME, times, v0, out, scalars[:, 0], {WORK: scalars[:, 1].astype(np.int64)},
-                  wall, status=status)
+            progress(r + 1, members, float(scene.t_end), int(steps[: r + 1].sum()))
+    return base.result(NAME, times, v0, out, conv, {WORK: steps}, wall)

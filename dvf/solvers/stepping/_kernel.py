@@ -32,22 +32,34 @@ def _one_cluster(v):
     return True
 
 
+#: per-member state between kernel calls: integers ``si`` and floats ``sf``
+S_OUT, S_STEP, S_COUNT, S_STEPS, S_PHASE, S_STATUS = 0, 1, 2, 3, 4, 5
+N_SI = 6
+F_NOW, F_START, F_SPAN, F_CONV = 0, 1, 2, 3
+N_SF = 4
+NEW_MEMBER, NEW_INTERVAL, STEPPING = 0, 1, 2
+
+
 @jit
-def run_steps(v0, model, run, out):
-    """Step every member (row of ``v0``) through the output times.
+def run_member(v0, model, run, out, state, budget):
+    """Step one member from ``v0`` through the output times, at most ``budget`` steps a call.
 
     ``model = (m, gz, cd, cs)``: layer masses, body force per unit mass, ``mu_d P``
     and ``mu_s P`` per interface; ``run = (times, dt, max_steps, rough_a, rough_b,
-    keep_vel)``; ``out = (vel_out, counts, extw, scalars, status)``: ``scalars[r]``
-    receives the convergence time (first step end with one cluster; NaN if none) and
-    the steps taken, ``status[r]`` 1 if ``max_steps`` ran out.
+    keep_vel)``; ``out = (vel_out, counts, extw)``: this member's outputs, each with a
+    leading axis of length 1; ``state = (v, sf, si)``: its velocities and the
+    counters above, ``si[S_PHASE] = NEW_MEMBER`` to start. Resumable: returns False
+    when the budget is spent, True once every output time is recorded; then
+    ``sf[F_CONV]`` is the convergence time (first step end with one cluster; NaN if
+    none), ``si[S_STEPS]`` the steps taken and ``si[S_STATUS]`` 1 if ``max_steps`` ran
+    out.
     """
     m, gz, cd, cs = model
     times, dt, max_steps, rough_a, rough_b, keep_vel = run
-    vel_out, counts, extw, scalars, status = out
-    members, n = v0.shape
+    vel_out, counts, extw = out
+    v, sf, si = state
+    n = v.shape[0]
     nt = times.shape[0]
-    v = np.empty(n)
     y = np.empty(n)
     lam = np.empty(n + 1)
     x = np.empty(2 * n + 4)
@@ -55,42 +67,58 @@ def run_steps(v0, model, run, out):
     b = np.empty(2 * n + 4)
     tm = np.empty(n)
     tp = np.empty(n)
-    for r in range(members):
+    if si[S_PHASE] == NEW_MEMBER:
         for i in range(n):
-            v[i] = v0[r, i]
-        t = 0.0
-        steps = 0
-        conv = 0.0 if _one_cluster(v) else np.nan
-        status[r] = 0
-        for k in range(nt):
-            target = times[k]
-            span = target - t
+            v[i] = v0[i]
+        sf[F_NOW] = 0.0
+        sf[F_CONV] = 0.0 if _one_cluster(v) else np.nan
+        si[S_STEPS] = 0
+        si[S_STATUS] = 0
+        si[S_OUT] = 0
+        si[S_PHASE] = NEW_INTERVAL
+    while si[S_OUT] < nt:
+        k = si[S_OUT]
+        target = times[k]
+        if si[S_PHASE] == NEW_INTERVAL:
+            span = target - sf[F_NOW]
             # equal steps of at most dt that end exactly on the output time (no sliver
             # steps from accumulated rounding)
-            count = int(np.ceil(span / dt * (1.0 - 1e-12))) if span > 0.0 else 0
-            t_start = t
-            for s in range(count):
-                if steps >= max_steps:
-                    status[r] = 1
-                    break
-                h = span / count
-                t_new = target if s == count - 1 else t_start + (s + 1) * h
-                # weights: static where stuck at the last step, dynamic where sliding
-                lam[0] = h * (cs[0] if (rough_a and v[0] == 0.0) else cd[0])
-                lam[n] = h * (cs[n] if (rough_b and v[n - 1] == 0.0) else cd[n])
-                for j in range(1, n):
-                    lam[j] = h * (cs[j] if v[j] == v[j - 1] else cd[j])
-                if not rough_a:
-                    lam[0] = 0.0
-                if not rough_b:
-                    lam[n] = 0.0
-                for i in range(n):
-                    y[i] = v[i] + h * gz
-                tv_prox(y, m, lam, v, x, a, b, tm, tp)
-                t = t_new
-                steps += 1
-                if np.isnan(conv) and _one_cluster(v):
-                    conv = t
-            _record(v, rough_a, rough_b, r, k, vel_out, keep_vel, counts, extw)
-        scalars[r, 0] = conv
-        scalars[r, 1] = steps
+            si[S_COUNT] = int(np.ceil(span / dt * (1.0 - 1e-12))) if span > 0.0 else 0
+            sf[F_START] = sf[F_NOW]
+            sf[F_SPAN] = span
+            si[S_STEP] = 0
+            si[S_PHASE] = STEPPING
+        span = sf[F_SPAN]
+        count = si[S_COUNT]
+        t_start = sf[F_START]
+        while si[S_STEP] < count:
+            if si[S_STEPS] >= max_steps:
+                si[S_STATUS] = 1
+                break
+            if budget <= 0:
+                return False
+            budget -= 1
+            s = si[S_STEP]
+            h = span / count
+            t_new = target if s == count - 1 else t_start + (s + 1) * h
+            # weights: static where stuck at the last step, dynamic where sliding
+            lam[0] = h * (cs[0] if (rough_a and v[0] == 0.0) else cd[0])
+            lam[n] = h * (cs[n] if (rough_b and v[n - 1] == 0.0) else cd[n])
+            for j in range(1, n):
+                lam[j] = h * (cs[j] if v[j] == v[j - 1] else cd[j])
+            if not rough_a:
+                lam[0] = 0.0
+            if not rough_b:
+                lam[n] = 0.0
+            for i in range(n):
+                y[i] = v[i] + h * gz
+            tv_prox(y, m, lam, v, x, a, b, tm, tp)
+            sf[F_NOW] = t_new
+            si[S_STEPS] += 1
+            si[S_STEP] = s + 1
+            if np.isnan(sf[F_CONV]) and _one_cluster(v):
+                sf[F_CONV] = t_new
+        _record(v, rough_a, rough_b, 0, k, vel_out, keep_vel, counts, extw)
+        si[S_OUT] = k + 1
+        si[S_PHASE] = NEW_INTERVAL
+    return True
