@@ -309,12 +309,11 @@ def _quiet_shutdown(client, cluster):
     """Close the client and cluster after Ctrl-C without dask's logging of the teardown."""
     import logging
 
-    for name in ("distributed", "tornado"):
-        logging.getLogger(name).setLevel(logging.CRITICAL)
+    logging.disable(logging.CRITICAL)  # the process ends here: dask's teardown messages go
     try:
-        client.close(timeout=5)
-        if cluster is not None:
+        if cluster is not None:  # the scheduler first, so that it sends the client nothing
             cluster.close(timeout=5)
+        client.close(timeout=5)
     except Exception:  # a worker already gone: nothing left to save
         pass
 
