@@ -1,6 +1,7 @@
 """``dvf check``: the catalogue of stiff and extreme cases (physics.md section 7), and
 bad input fuzzed through the scene and sweep readers."""
 
+import datetime
 import json
 import math
 import tempfile
@@ -70,10 +71,15 @@ VALID = {
 }
 
 NASTY = [None, True, -1, 0, 1, 2.5, -0.0, 1e308, -1e308, 1e-308, math.nan, math.inf,
-         -math.inf, "", "x", "rough", [], [1.0], [math.nan], {}, {"kind": "white"}]
+         -math.inf, "", "x", "rough", [], [1.0], [math.nan], {}, {"kind": "white"},
+         # found by the hostile pass of issue 12: huge integers, dates, nested lists
+         10**12, 2**63, 2**64, 99999999999999999999, datetime.date(1979, 5, 27),
+         datetime.datetime(1979, 5, 27, 7, 32, tzinfo=datetime.timezone.utc), [[0.3, 0.3]]]
 
 
 def _toml_value(v):
+    if isinstance(v, (datetime.date, datetime.datetime)):
+        return v.isoformat()
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, float):
