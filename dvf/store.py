@@ -258,9 +258,10 @@ class OutputLock:
 
     def _holder(self):
         try:
-            return json.loads(self.path.read_text())
+            holder = json.loads(self.path.read_text())
         except (OSError, ValueError):
             return None
+        return holder if isinstance(holder, dict) else None
 
     def _stale(self, holder):
         if holder is None:  # unreadable: being written this instant, or left half-made
@@ -268,7 +269,10 @@ class OutputLock:
                 return time.time() - self.path.stat().st_mtime > 10.0
             except OSError:
                 return True
-        return holder.get("host") == socket.gethostname() and not _alive(int(holder.get("pid", -1)))
+        pid = holder.get("pid")
+        if not isinstance(pid, int) or isinstance(pid, bool) or pid <= 0:
+            return True  # not a lock any dvf wrote
+        return holder.get("host") == socket.gethostname() and not _alive(pid)
 
     def acquire(self):
         me = {"host": socket.gethostname(), "pid": os.getpid(),
