@@ -8,7 +8,7 @@ import numpy as np
 
 from . import solvers, store
 from .errors import InputError
-from .scene import MAX_SPEED, Scene, available_memory, load_scene
+from .scene import MAX_SPEED, Scene, load_scene, require_memory
 
 
 def as_scene(scene):
@@ -49,13 +49,10 @@ def check_output_memory(scene, members, velocity=True, forces=False):
     """Refuse a run whose kept outputs could not be allocated, before allocating them."""
     nt, n = scene.times.size, scene.layers
     per_member = 8 * nt * ((n if velocity else 0) + (n + 1 if forces else 0) + 6) + 8 * n
-    need = members * per_member
-    have = available_memory()
-    if need > have:
-        what = "velocity" if velocity else "forces" if forces else "observables"
-        raise InputError("run.samples", f"{members} member(s) x {nt} output times x {n} layers "
-                         f"of {what} need {need / 2**30:.3g} GiB; {have / 2**30:.3g} GiB is "
-                         "available (keep fewer output times, or no velocity)")
+    what = "velocity" if velocity else "forces" if forces else "observables"
+    require_memory(members * per_member, "run.samples",
+                   f"{members} member(s) x {nt} output times x {n} layers of {what}",
+                   ": keep fewer output times, or no velocity")
 
 
 def simulate(scene, *, member=0, seed=None, velocity=True, forces=False, events=True,

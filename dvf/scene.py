@@ -108,13 +108,15 @@ def available_memory():
     return psutil.virtual_memory().available
 
 
-def _check_memory(n):
-    """Refuse a scene whose arrays alone could not be allocated, before allocating them."""
-    need = BYTES_PER_LAYER * (n + 1)
+def require_memory(need, key, what, hint=""):
+    """Refuse (InputError naming ``key``) ``need`` bytes for ``what`` if this machine has
+    not that much memory available; below 1 GiB nothing is asked of the system."""
+    if need < 2**30:
+        return
     have = available_memory()
     if need > have:
-        raise InputError("layers", f"{n} layers need about {need / 2**30:.3g} GiB for the scene "
-                         f"and the solver's state alone; {have / 2**30:.3g} GiB is available")
+        raise InputError(key, f"{what} need about {need / 2**30:.3g} GiB; "
+                         f"{have / 2**30:.3g} GiB is available{hint}")
 
 
 #: largest speed (m/s) a run may reach: far inside float64, so that gaps and times of
@@ -192,7 +194,8 @@ class Scene:
         if n > MAX_LAYERS:
             raise InputError("layers", f"{n} is more than the solvers index ({MAX_LAYERS}: "
                              "32-bit interface indices)")
-        _check_memory(n)
+        require_memory(BYTES_PER_LAYER * (n + 1), "layers",
+                       f"{n} layers (the scene and the solver's state alone)")
         width = validators.real(d["width"], "width", positive=True)
         if isinstance(d["density"], (list, tuple)):
             density = np.array(validators.real_list(d["density"], "density", length=n, positive=True))
