@@ -165,5 +165,10 @@ def cluster_stats(velocity, plate_a="rough", plate_b="rough", tol=0.0):
     counts = np.zeros((v2.shape[0], len(COUNT_NAMES)), np.int64)
     extw = np.zeros(v2.shape[0])
     _stats(v2, plate_a == "rough", plate_b == "rough", float(tol), counts, extw)
-    return {obs.name: (extw if obs.column is None else counts[:, obs.column]).reshape(lead)
-            for obs in SCHEMA}
+    return {name: values.reshape(lead) for name, values in by_name(counts, extw).items()}
+
+
+def by_name(counts, extw):
+    """The schema's observables as ``name -> array`` from the integer ``counts`` (their
+    columns on the last axis) and the mean extremal plug widths ``extw``."""
+    return {obs.name: extw if obs.column is None else counts[..., obs.column] for obs in SCHEMA}

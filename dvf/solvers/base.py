@@ -43,7 +43,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import validators
-from ..observables import COUNT_NAMES, SCHEMA
+from ..observables import COUNT_NAMES, by_name
 
 #: work counters a solver may fill: name -> what one count is (for messages)
 WORK_COUNTERS = {"n_events": "events", "n_steps": "steps",
@@ -150,11 +150,7 @@ class Outputs:
 
     def observables(self):
         """The schema's observables as ``name -> (members, time)`` arrays."""
-        out = {}
-        for obs in SCHEMA:
-            data = self.extw if obs.column is None else self.counts[:, :, obs.column]
-            out[obs.name] = data
-        return out
+        return by_name(self.counts, self.extw)
 
 
 def allocate(members, times, layers, velocity):
