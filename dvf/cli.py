@@ -330,9 +330,16 @@ def _connect(address):
     if scheme == "tcp" and not (host.startswith("127.") or host in ("localhost", "::1")):
         click.echo(f"dvf: warning: {address} is not encrypted (dask sends pickled Python): "
                    "use tls:// with dask's security settings across machines", err=True)
+    if scheme == "tls":
+        from distributed.security import Security
+
+        sec = Security()  # dask's configuration: distributed.comm.tls.*
+        if not (sec.tls_ca_file and sec.tls_client_cert):
+            raise InputError("--scheduler", f"{address} needs dask's TLS settings "
+                             "(distributed.comm.tls.ca-file, .client.cert, .client.key)")
     try:
         return Client(address, timeout=10)
-    except (OSError, TimeoutError, ValueError) as err:
+    except (OSError, TimeoutError, ValueError, TypeError) as err:
         raise InputError("--scheduler", f"cannot reach {address} ({type(err).__name__}: "
                          f"{err})".splitlines()[0]) from None
 

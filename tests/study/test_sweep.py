@@ -235,36 +235,67 @@ def _reference(tmp_path, text, client):
         return _drop_wall(ds.load())
 
 
-def test_scheduler_and_two_workers_as_separate_processes(tmp_path, client):
-    import json
+def _tls_files(tmp_path):
+    """A self-signed key and certificate (dask's own ``Security.temporary``) as PEM files."""
+    from distributed.security import Security
+
+    sec = Security.temporary()
+    key, cert = tmp_path / "key.pem", tmp_path / "cert.pem"
+    key.write_text(sec.tls_client_key)
+    cert.write_text(sec.tls_client_cert)
+    return key, cert
+
+
+@pytest.mark.parametrize("protocol", ["tcp", "tls"])
+def test_scheduler_and_two_workers_as_separate_processes(tmp_path, client, protocol):
+    import contextlib
     import subprocess
     import sys
     import time
 
+    import dask
+
     bindir = Path(sys.executable).parent
-    dask = str(bindir / "dask") if (bindir / "dask").exists() else "dask"
+    dask_cmd = str(bindir / "dask") if (bindir / "dask").exists() else "dask"
+    tls_args, config = [], {}
+    if protocol == "tls":  # the scheduler, workers and dvf all prove themselves with one cert
+        key, cert = _tls_files(tmp_path)
+        tls_args = ["--tls-ca-file", str(cert), "--tls-cert", str(cert), "--tls-key", str(key)]
+        config = {"distributed.comm.tls.ca-file": str(cert),
+                  "distributed.comm.tls.client.cert": str(cert),
+                  "distributed.comm.tls.client.key": str(key),
+                  "distributed.comm.require-encryption": True}
     sched_file = tmp_path / "scheduler.json"
-    procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", "0",
-                               "--no-dashboard", "--scheduler-file", str(sched_file)],
+    procs = [subprocess.Popen([dask_cmd, "scheduler", "--host", "127.0.0.1", "--port", "0",
+                               "--protocol", protocol, *tls_args, "--no-dashboard",
+                               "--scheduler-file", str(sched_file)],
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    path = tmp_path / "s.toml"
+    path.write_text(SWEEP)
+    out = tmp_path / "out.nc"
     try:
         for _ in range(300):
             if sched_file.exists() and sched_file.stat().st_size > 0:
                 break
             time.sleep(0.1)
         address = json.loads(sched_file.read_text())["address"]
+        assert address.startswith(protocol + "://")
         for _ in range(2):
             procs.append(subprocess.Popen(
-                [dask, "worker", address, "--nthreads", "1", "--no-dashboard"],
+                [dask_cmd, "worker", address, "--nthreads", "1", *tls_args, "--no-dashboard"],
                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
-        with Client(address) as remote:
-            remote.wait_for_workers(2, timeout=60)
-        path = tmp_path / "s.toml"
-        path.write_text(SWEEP)
-        out = tmp_path / "out.nc"
-        res = CliRunner().invoke(main, ["sweep", str(path), "-o", str(out),
-                                        "--scheduler", address])
+        if protocol == "tls":  # without the certificate the scheduler cannot be reached
+            res = CliRunner().invoke(main, ["sweep", str(path), "-o", str(out),
+                                            "--scheduler", address])
+            assert res.exit_code == 2, res.output
+            assert "--scheduler" in res.output and not out.exists()
+        with dask.config.set(config) if config else contextlib.nullcontext():
+            with Client(address) as remote:
+                remote.wait_for_workers(2, timeout=60)
+            res = CliRunner().invoke(main, ["sweep", str(path), "-o", str(out),
+                                            "--scheduler", address])
         assert res.exit_code == 0, res.output
+        assert "not encrypted" not in res.output
     finally:
         for p in procs:
             p.terminate()
