@@ -188,14 +188,15 @@ def demo(output, members, layers, workers):
 class _RunBar:
     """Progress bar over finished runs of a sweep (``progress(done, total)``)."""
 
-    def __init__(self, label):
+    def __init__(self, label, unit="runs"):
         self.label = label
+        self.unit = unit
         self.bar = None
         self.shown = 0
 
     def __call__(self, done, total):
         if self.bar is None:
-            self.bar = click.progressbar(length=total, label=f"{self.label} ({total} runs)",
+            self.bar = click.progressbar(length=total, label=f"{self.label} ({total} {self.unit})",
                                          file=sys.stderr, show_eta=True, show_pos=True)
             self.bar.__enter__()
         self.bar.update(done - self.shown)
@@ -232,8 +233,9 @@ def sweep(sweep_file, output, workers, threads_per_worker, scheduler, restart, d
 
     lock = store.OutputLock(output, echo=lambda s: click.echo(s, err=True))
     try:
-        sw = sweep_mod.load_sweep(sweep_file)
         path = check_output(output, inputs=[sweep_file])
+        with _RunBar("validating the grid", unit="points") as bar:
+            sw = sweep_mod.load_sweep(sweep_file, progress=bar)
         sweep_mod.check_parts_dir(path)
         if dry_run:
             plan = sweep_mod.plan(sw, workers=workers)

@@ -65,7 +65,7 @@ def _copy(d):
 class Sweep:
     """A validated sweep: grid points as scenes, task plan, provenance."""
 
-    def __init__(self, spec, text, validate=True):
+    def __init__(self, spec, text, validate=True, progress=None):
         self.text = text
         self.digest = hashlib.sha256(text.encode()).hexdigest()
         for key in spec:
@@ -126,10 +126,13 @@ class Sweep:
         # running one task builds its one scene
         self.layers, self._profile_keys = [], []
         if validate:
-            for point in self.points():
+            show = progress is not None and self.n_points > 2000
+            for k, point in enumerate(self.points()):
                 sc = self._scene(point)
                 self.layers.append(sc.layers)
                 self._profile_keys.append(set(sc.source.get("profile", {})))
+                if show and (k % 500 == 499 or k == self.n_points - 1):
+                    progress(k + 1, self.n_points)
         self.times = self.scene(0).times
 
     def scene(self, p):
@@ -210,11 +213,12 @@ def _int(table, key, minimum, default=...):
     return value
 
 
-def load_sweep(path):
-    """Read and validate a sweep file; every grid point is checked before anything runs."""
+def load_sweep(path, progress=None):
+    """Read and validate a sweep file; every grid point is checked before anything runs
+    (``progress(done, points)`` is called while a grid of more than 2000 points is)."""
     spec = read_toml(path)
     text = Path(path).read_text()
-    sw = Sweep(spec, text)
+    sw = Sweep(spec, text, progress=progress)
     sw.check_base_keys_used()
     # the largest task's outputs must fit in memory: refused here, not in a worker
     big = int(np.argmax(sw.layers))
@@ -260,14 +264,19 @@ def _worker_sweep(text):
 def run_task(text, task, folder):
     """Run one task of the sweep ``text`` and write its part; returns the part's path."""
     sw = _worker_sweep(text)
+    return str(_write_part(sw, sw.scene(task[0]), task, part_path(folder, task))[0])
+
+
+def _write_part(sw, scene, task, path):
+    """Run the members of ``task`` on ``scene`` and write them, verified, to ``path``."""
     p, first, count = task
-    res = run_members(sw.scene(p), seed=sw.seed, members=count, first=first, point=p,
+    res = run_members(scene, seed=sw.seed, members=count, first=first, point=p,
                       velocity=sw.velocity, events=False)
     attrs = {"dvf_part": "complete", "point": p, "first_member": first, "members": count,
              "sweep_sha256": sw.digest, "dvf_code_sha256": store.code_digest()}
     ds = store.ensemble_dataset(res, np.arange(first, first + count), sw.observables,
                                 attrs=attrs)
-    return str(store.write_netcdf(ds, part_path(folder, task), checksum=True))
+    return store.write_netcdf(ds, path, checksum=True), int(res.work_count.sum())
 
 
 def warm_writer():
@@ -584,15 +593,26 @@ def plan(sweep, workers=2, calibrate=True, worker_memory=None):
     """What a sweep will cost, before it runs: a dict of points, tasks, members per task,
     bytes per task and of the output (uncompressed), and seconds of compute.
 
-    The run time comes from a short calibration on this machine: one member of the
-    point with the most layers, run at up to 20 000 layers (at its own size where the
-    profile fixes the layer count), gives events per layer and seconds per event;
-    every point is then costed as ``members x layers x events/layer x s/event``, its
-    events taken as proportional to its layers (the merge-only channels' N - 1; scenes
-    that split cost more, and the estimate is then low), and every task as the time to
-    write one part, timed too. dask's scheduling (a few ms a task) is not counted.
-    ``worker_memory``: bytes one worker may use (default: available memory /
-    ``workers``).
+    The run time comes from a short calibration on this machine, real tasks run
+    here into a temporary folder (scene, members, part written with its checksums):
+
+    - a task of one member and of four at the point with the fewest layers give the
+      fixed cost of a task (its scene, dataset and part) and of a member;
+    - one member at the point with the most layers, at up to 20 000 layers (and at
+      up to 200 000 where the grid goes beyond: the cost of an event grows with N
+      as the stack leaves the caches, and is extrapolated as a power of N from
+      these two), gives events per layer and seconds per event;
+    - reading one part back, as the combine does, gives the combine's cost.
+
+    Every point is then costed as its tasks' fixed costs plus ``members x (member
+    cost + layers x events/layer x s/event)``, its events taken as proportional to
+    its layers (the merge-only channels' N - 1; scenes that split cost more, and the
+    estimate is then low). ``seconds`` is the total over the workers and
+    ``wall_seconds`` the elapsed time: the kernels' loading (timed here), the tasks
+    shared over ``workers``, then the combine, which runs in this process. Not
+    counted: the local cluster's start (a few seconds) and dask's scheduling (a few
+    ms a task). ``worker_memory``: bytes one worker may use (default: available
+    memory / ``workers``).
     """
     tasks = sweep.tasks()
     per_task = sweep.chunk()
@@ -607,45 +627,77 @@ def plan(sweep, workers=2, calibrate=True, worker_memory=None):
            "task_bytes": task_bytes, "output_bytes": out_bytes,
            "worker_memory": worker_memory or available_memory() / max(workers, 1),
            "events_per_layer": np.nan, "seconds_per_event": np.nan, "seconds_per_task": np.nan,
-           "seconds": np.nan, "workers": workers}
+           "seconds_per_member": np.nan, "event_cost_exponent": 0.0, "load_seconds": np.nan,
+           "combine_seconds": np.nan, "seconds": np.nan, "wall_seconds": np.nan,
+           "workers": workers}
     if calibrate:
         try:
-            out.update(_calibrate(sweep, tasks))
-        except RunError:  # the calibration member itself ran out of its budget: no estimate
+            out.update(_calibrate(sweep, tasks, workers))
+        except RunError:  # a calibration member itself ran out of its budget: no estimate
             pass
     return out
 
 
-def _calibrate(sweep, tasks):
-    """Events per layer, seconds per event and per part, and the sweep's compute seconds."""
+def _calibrate(sweep, tasks, workers):
+    """The cost model of :func:`plan`, measured here."""
     import time
 
-    out = {}
-    n_max = max(sweep.layers)
-    p_big = int(np.argmax(sweep.layers))
-    cal_n = min(n_max, 20_000)
-    scene = _calibration_scene(sweep, p_big, cal_n) if cal_n < n_max else None
-    scene = scene or sweep.scene(p_big)
-    run_members(scene, seed=sweep.seed, members=1, point=p_big, velocity=False,
-                events=False)  # compile or load the kernels first
-    t0 = time.perf_counter()
-    res = run_members(scene, seed=sweep.seed, members=1, point=p_big, velocity=False,
-                      events=False)
-    seconds = time.perf_counter() - t0
-    work = max(int(res.work_count[0]), 1)
-    out["events_per_layer"] = work / scene.layers
-    out["seconds_per_event"] = seconds / work
-    # each task also writes its part: timed on a part of the calibration run
-    part = store.ensemble_dataset(res, np.arange(1), sweep.observables)
+    layers = np.asarray(sweep.layers, dtype=float)
+
+    def scene_at(p, n):
+        if n < sweep.layers[p]:
+            return _calibration_scene(sweep, p, n) or sweep.scene(p)
+        return sweep.scene(p)
+
     with tempfile.TemporaryDirectory() as tmp:
-        store.write_netcdf(part, Path(tmp) / "warm.nc", checksum=True)
+        def timed(scene, members, repeat=1):
+            """Best seconds of a task of ``members`` on ``scene``, its events per member
+            and the path of its part."""
+            best, path = np.inf, Path(tmp) / "part.nc"
+            for _ in range(repeat):
+                path.unlink(missing_ok=True)
+                t0 = time.perf_counter()
+                _, events = _write_part(sweep, scene, (0, 0, members), path)
+                best = min(best, time.perf_counter() - t0)
+            return best, events / members, path
+
+        p_small, p_big = int(np.argmin(layers)), int(np.argmax(layers))
+        small = scene_at(p_small, 2000)
         t0 = time.perf_counter()
-        store.write_netcdf(part, Path(tmp) / "part.nc", checksum=True)
-        out["seconds_per_task"] = time.perf_counter() - t0
-    layer_runs = sweep.members * float(np.sum(sweep.layers))
-    out["seconds"] = (layer_runs * out["events_per_layer"] * out["seconds_per_event"]
-                      + len(tasks) * out["seconds_per_task"])
-    return out
+        timed(small, 1)  # the kernels compiled or loaded, the first file written
+        load = time.perf_counter() - t0
+        one, e_small, part = timed(small, 1, repeat=3)
+        four, _, _ = timed(small, 4, repeat=3)
+        t0 = time.perf_counter()
+        with store.NETCDF_LOCK, xr.open_dataset(part) as ds:
+            ds.load()
+        read = time.perf_counter() - t0
+        member = max((four - one) / 3, 0.0)  # a member's own cost at the small point
+        fixed = max(one - member, 0.0)
+
+        def event_cost(n):
+            big = scene_at(p_big, n)
+            sec, e, _ = timed(big, 1, repeat=2 if n <= 20_000 else 1)
+            extra = e - e_small
+            if extra > 0.5 * e:  # far more events than the small point: the difference
+                return max(sec - one, 0.0) / extra, e / big.layers, big.layers
+            return max(sec - fixed, 0.0) / max(e, 1.0), e / big.layers, big.layers
+
+        b1, per_layer, n1 = event_cost(min(sweep.layers[p_big], 20_000))
+        exponent = 0.0
+        if sweep.layers[p_big] > n1:
+            b2, per_layer, n2 = event_cost(min(sweep.layers[p_big], 200_000))
+            if n2 > n1 and b1 > 0 and b2 > 0:
+                exponent = float(np.clip(np.log(b2 / b1) / np.log(n2 / n1), 0.0, 0.5))
+            b1, n1 = b2, n2
+    member_cost = sweep.members * float(np.sum(
+        member + layers * per_layer * b1 * (layers / n1) ** exponent))
+    seconds = member_cost + len(tasks) * fixed
+    combine = len(tasks) * read
+    return {"events_per_layer": per_layer, "seconds_per_event": b1,
+            "event_cost_exponent": exponent, "seconds_per_task": fixed,
+            "seconds_per_member": member, "load_seconds": load, "combine_seconds": combine,
+            "seconds": seconds, "wall_seconds": load + seconds / max(workers, 1) + combine}
 
 
 def format_plan(pl):
@@ -655,12 +707,21 @@ def format_plan(pl):
             f"{pl['members_per_task']} member(s), about {pl['task_bytes'] / mib:.3g} MiB per "
             f"task, output about {pl['output_bytes'] / mib:.3g} MiB before compression")
     if np.isfinite(pl["seconds"]):
-        line += (f", about {pl['seconds']:.3g} s of compute ({pl['seconds'] / pl['workers']:.3g} s"
-                 f" on {pl['workers']} worker(s); calibrated here: "
-                 f"{pl['events_per_layer']:.3g} events per layer, "
+        line += (f", about {_duration(pl['wall_seconds'])} on {pl['workers']} worker(s) "
+                 f"({pl['seconds']:.3g} s of compute, {pl['combine_seconds']:.2g} s to "
+                 f"combine; calibrated here: {pl['events_per_layer']:.3g} events per layer, "
                  f"{1e9 * pl['seconds_per_event']:.3g} ns per event, "
-                 f"{1e3 * pl['seconds_per_task']:.2g} ms to write a part)")
+                 f"{1e3 * pl['seconds_per_task']:.2g} ms per task)")
     return line
+
+
+def _duration(seconds):
+    """``seconds`` for a person: s, min or h."""
+    if seconds < 120:
+        return f"{seconds:.2g} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.3g} min"
+    return f"{seconds / 3600:.3g} h"
 
 
 def check_plan(pl, folder, force=False):

@@ -399,6 +399,21 @@ def test_dry_run_prints_the_plan_and_writes_nothing(tmp_path):
     assert _files(tmp_path) == ["s.toml"]
 
 
+def test_a_large_grid_shows_progress_while_it_is_validated(tmp_path):
+    path = tmp_path / "s.toml"
+    values = ", ".join(f"{0.3 + 1e-5 * i:.5f}" for i in range(1100))
+    path.write_text(SWEEP.replace("layers = [40, 80]", f"layers = [40, 80]\nmu_d = [{values}]"))
+    calls = []
+    sw = sweep_mod.load_sweep(path, progress=lambda done, total: calls.append((done, total)))
+    assert sw.n_points == 4400 and calls[-1] == (4400, 4400) and len(calls) == 9
+    assert [d for d, _ in calls] == sorted(d for d, _ in calls)
+    small = tmp_path / "small.toml"
+    small.write_text(SWEEP)
+    calls.clear()
+    sweep_mod.load_sweep(small, progress=lambda done, total: calls.append(done))
+    assert calls == []  # small grids validate in no time: no bar
+
+
 def test_plan_counts_and_sizes(tmp_path):
     path = tmp_path / "s.toml"
     path.write_text(SWEEP + "\n[output]\nvelocity = true\n")
