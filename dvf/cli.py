@@ -403,7 +403,7 @@ def _fit_click_options(fn):
                       type=click.FloatRange(0, 1, min_open=True, max_open=True),
                       help="Level of every interval.")(fn)
     fn = click.option("--window", nargs=2, type=float, default=None, metavar="START END",
-                      help="Fit window in seconds (default: found from flat local slopes).")(fn)
+                      help="Fit window in seconds (default: found from the data by Lepski's rule).")(fn)
     fn = click.option("--observable", default="extremal_plug_width", show_default=True,
                       type=click.Choice(list(LENGTHS)), help="Length to fit against time.")(fn)
     return fn

@@ -6,19 +6,14 @@ For every grid point of a ``dvf sweep`` dataset:
   ensemble mean ``ybar(t)`` (members without that length at a time, e.g. no
   extremal plug, are left out at that time) is fitted as
   ``log ybar = log a + beta log t`` by least squares over a window of output
-  times. The window is either given or found: among the times where
-  ``ybar >= lattice`` layers (away from the lattice scale) and
-  ``ybar <= saturation * N`` (away from the system size), from the time of
-  its smallest value on (where growth starts: the spacing of extremal plugs
-  first falls while plugs nucleate), the longest run of
-  at least ``min_points`` consecutive times whose local slopes (a least-squares
-  slope over 5 neighbouring points) stay within ``slope_tolerance * |median|``
-  of their median. If no run is that flat, the longest admissible run is used
-  and ``window_flat`` is 0: the number is then an effective slope, not a
-  scaling exponent. The interval is a bootstrap over members (BCa,
-  :func:`scipy.stats.bootstrap`, window held fixed); with a single member (a
-  deterministic profile) it is the least-squares interval from the residual
-  scatter (Student t), and ``ci_method`` says which.
+  times. The window is either given or found (:class:`Windows` for ensembles,
+  Lepski's rule anchored at a late end; :func:`find_window` for one member). The
+  interval is a bootstrap over members (BCa, :func:`scipy.stats.bootstrap`) with
+  the window chosen anew on every resample; with a single member it is the range
+  of the local slopes over the window (``ci_method = "slope_range"``), not a
+  confidence interval. Beside a prediction: ``beta_consistent``,
+  ``beta_distance`` and ``beta_verdict`` (:func:`beta_verdict`); over swept
+  layer counts ``beta_inf`` (:func:`finite_size`).
 * **Convergence time** ``T`` (first time the stack is one cluster): the median
   over all members, those not converged by ``t_end`` counting as later than
   any that did (so it is unbiased while fewer than half are censored, NaN
@@ -50,6 +45,7 @@ import xarray as xr
 
 from .. import __version__, profiles, store
 from ..errors import InputError
+from ..solvers._jit import jit
 from . import theory
 from .sweep import grid_of
 
@@ -72,6 +68,12 @@ FIT_VARS = {
     "window_points": ("output times in the fit window", "1"),
     "window_flat": ("1 if the local slopes are flat within tolerance in the window", "1"),
     "members_used": ("members in the fit", "1"),
+    "window_end_fraction": ("the fitted length at the window's end, over the layer count",
+                            "1"),
+    "slope_at_window_end": ("local slope of the fitted length at the window's end", "1"),
+    "beta_consistent": ("1 if the interval of beta contains beta_predicted, 0 if not",
+                        "1"),
+    "beta_distance": ("(beta - beta_predicted) over the interval's half-width", "1"),
     "prefactor": ("measured w^3/t of the plug at a quadratic maximum (exponent 1/3)", "m3 s-1"),
     "prefactor_ci_low": ("lower end of the interval of the prefactor", "m3 s-1"),
     "prefactor_ci_high": ("upper end of the interval of the prefactor", "m3 s-1"),
@@ -95,13 +97,41 @@ FIT_VARS = {
                        "(inf: every depth holds)", "1"),
     "convergence_time_predicted": ("median of the members' E2 times, eq. (8)", "s"),
     "convergence_time_max_rel_error": ("largest |T - T_E2| / T_E2 over members", "1"),
+    "convergence_time_consistent": ("1 if every member's T equals its E2 time to 1e-8", "1"),
 }
 
+#: reasons given beside a measurement that disagrees with its prediction
+VERDICT_VARS = {"beta_verdict": "why beta and beta_predicted differ ('' where they agree)"}
+
 SCALING_VARS = {
-    "convergence_exponent": ("exponent of the median convergence time against N", "1"),
+    "convergence_exponent": ("exponent of the median convergence time against N (NaN "
+                             "unless 3 or more N have less than half censored)", "1"),
     "convergence_exponent_ci_low": ("lower end of its interval", "1"),
     "convergence_exponent_ci_high": ("upper end of its interval", "1"),
+    "convergence_exponent_predicted": ("the same exponent of the members' exact E2 times "
+                                       "(graded channels, eq. 8), over the same N", "1"),
 }
+
+#: finite-size extrapolation of beta over the swept layer counts
+FINITE_SIZE_VARS = {
+    "beta_inf": ("beta extrapolated to N -> inf: beta(N) = beta_inf + a N^-omega (NaN "
+                 "unless 3 or more N have a beta with an interval)", "1"),
+    "beta_inf_ci_low": ("lower end of the interval of beta_inf", "1"),
+    "beta_inf_ci_high": ("upper end of the interval of beta_inf", "1"),
+    "beta_inf_omega": ("the correction exponent omega of the fit", "1"),
+    "beta_inf_predicted": ("the prediction beta_inf is set beside", "1"),
+    "beta_inf_consistent": ("1 if the interval of beta_inf contains the prediction", "1"),
+}
+
+
+#: the window rule in words, written into every fits file
+WINDOW_RULE = (
+    "admissible times: lattice <= mean length <= saturation * N, from the time of the "
+    "smallest mean on; ensembles: Lepski's rule anchored at the last admissible time "
+    "(windows grow back from it; a window is accepted while its log-log slope lies within "
+    "slope_z bootstrap standard errors of every shorter accepted window's slope; the "
+    "longest accepted is used), chosen anew in every bootstrap resample; one member: the "
+    "longest run whose local slopes lie in a band of slope_tolerance * |median slope|")
 
 
 @dataclass
@@ -112,7 +142,9 @@ class FitOptions:
     window: tuple = None  # (t_start, t_end) in s, or None to find it
     confidence: float = 0.95
     resamples: int = 2000
-    slope_tolerance: float = 0.15
+    slope_tolerance: float = 0.15  # one member: the slopes' band, relative to their median
+    slope_z: float = 1.0  # ensembles: Lepski's band, in standard errors of the slopes
+    error_resamples: int = 200
     min_points: int = 5
     lattice: float = 3.0
     saturation: float = 0.25
@@ -156,61 +188,205 @@ def ensemble_mean(y):
 
 
 def local_slopes(t, ybar, span=2):
-    """d log ybar / d log t at every time: least-squares slope over ``t[k-span..k+span]``."""
+    """d log ybar / d log t at every time: least-squares slope over ``t[k-span..k+span]``
+    (NaN where fewer than 3 of those points have a value). ``ybar`` may be 2-D
+    (resamples, time): the slopes of every row at once."""
     with np.errstate(divide="ignore", invalid="ignore"):
         lt, ly = np.log(t), np.log(ybar)
-    out = np.full(t.size, np.nan)
+    ly = np.atleast_2d(ly)
+    out = np.full(ly.shape, np.nan)
     for k in range(t.size):
         sel = slice(max(0, k - span), min(t.size, k + span + 1))
-        x, y = lt[sel], ly[sel]
-        ok = np.isfinite(x) & np.isfinite(y)
-        if ok.sum() >= 3:
-            out[k] = np.polyfit(x[ok], y[ok], 1)[0]
+        x = lt[sel]
+        y = ly[:, sel]
+        ok = np.isfinite(y) & np.isfinite(x)
+        n = ok.sum(axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xm = np.where(ok, x, 0.0).sum(axis=1) / n
+            ym = np.where(ok, y, 0.0).sum(axis=1) / n
+            dx = np.where(ok, x - xm[:, None], 0.0)
+            dy = np.where(ok, y - ym[:, None], 0.0)
+            slope = (dx * dy).sum(axis=1) / (dx * dx).sum(axis=1)
+        out[:, k] = np.where(n >= 3, slope, np.nan)
+    return out[0] if np.ndim(ybar) == 1 else out
+
+
+def admissible(t, ybar, layers, opts):
+    """Times a window may use: ``lattice <= ybar <= saturation * N``, from the time of the
+    smallest value on (growth starts there: e.g. the spacing of extremal plugs first falls
+    while plugs nucleate)."""
+    with np.errstate(invalid="ignore"):
+        ok = (t > 0) & np.isfinite(ybar) & (ybar >= opts.lattice) & (ybar <= opts.saturation * layers)
+    finite = np.nonzero(np.isfinite(ybar))[0]
+    if finite.size:
+        ok &= np.arange(t.size) >= finite[np.argmin(ybar[finite])]
+    return ok
+
+
+@jit
+def _longest_bands(ok, lo, hi, min_points):
+    """Per row: the longest run ``[i, j]`` of admissible times (latest if tied) whose
+    bands ``[lo_k, hi_k]`` share a common value, of at least ``min_points``; else
+    ``(-1, -1)``. ``ok``, ``lo``, ``hi``: (rows, times)."""
+    rows, n = ok.shape
+    out = np.full((rows, 2), -1, dtype=np.int64)
+    for r in range(rows):
+        bi, bj = -1, -1
+        for i in range(n):
+            if not (ok[r, i] and np.isfinite(lo[r, i]) and np.isfinite(hi[r, i])):
+                continue
+            top, bottom = lo[r, i], hi[r, i]
+            j = i
+            while j + 1 < n and ok[r, j + 1] and np.isfinite(lo[r, j + 1]) \
+                    and np.isfinite(hi[r, j + 1]):
+                top, bottom = max(top, lo[r, j + 1]), min(bottom, hi[r, j + 1])
+                if top > bottom:
+                    break
+                j += 1
+            if j - i + 1 >= min_points and (bi < 0 or j - i >= bj - bi):
+                bi, bj = i, j
+        out[r, 0], out[r, 1] = bi, bj
     return out
 
 
+def _windows(t, ybar, layers, opts):
+    """The one-member window of every row of ``ybar`` (rows, times): (rows, 2) indices
+    (-1 where none) and whether each is flat (see :func:`find_window`)."""
+    ok = np.stack([admissible(t, row, layers, opts) for row in ybar])
+    slopes = local_slopes(t, ybar)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        med = np.nanmedian(np.where(ok, slopes, np.nan), axis=1)
+    half = (opts.slope_tolerance * np.maximum(np.abs(np.nan_to_num(med)), 1e-3))[:, None]
+    half = np.broadcast_to(half, slopes.shape)
+    win = _longest_bands(ok, slopes - half, slopes + half, opts.min_points)
+    flat = win[:, 0] >= 0
+    if not flat.all():
+        inf = np.full(slopes.shape, np.inf)
+        loose = _longest_bands(ok, -inf, inf, 3)
+        win[~flat] = loose[~flat]
+    return win, flat
+
+
+class Windows:
+    """The window rule of an ensemble: Lepski's rule, anchored at a late end.
+
+    Candidates are the windows ``[i, J]`` of at least ``min_points`` admissible times
+    (:func:`admissible` of the whole ensemble's mean). For one end ``J`` the windows
+    grow back from it, towards the crossover at early times: each window's slope of
+    ``log ybar`` on ``log t`` is linear in ``log ybar`` (one matrix), its standard
+    error comes from a bootstrap of the members (``opts.error_resamples``), and going
+    from the shortest window to longer ones a window is accepted while its slope lies
+    within ``slope_z`` standard errors of the slope of every shorter accepted window.
+    Bias from the crossover is so kept below the statistical error of the shorter
+    windows. The end is the latest whose longest accepted window is longer than the
+    shortest (flat); ends where the curve bends into saturation accept none. With no
+    flat end the latest end's shortest window is used, marked not flat. The same
+    rule, with the same standard errors, picks the window of every bootstrap
+    resample, so the interval carries the window's choice.
+    """
+
+    def __init__(self, t, y, layers, opts):
+        self.opts = opts
+        ybar = ensemble_mean(y)
+        ok = admissible(t, ybar, layers, opts)
+        x = np.log(np.where(t > 0, t, 1.0))
+        self.groups = []  # per end, latest first: (first row, rows) into spans
+        spans = []
+        for end in range(t.size - 1, -1, -1):
+            if not ok[end]:
+                continue
+            i = end
+            while i - 1 >= 0 and ok[i - 1]:
+                i -= 1
+            starts = list(range(end - opts.min_points + 1, i - 1, -1))  # shortest first
+            if starts:
+                self.groups.append((len(spans), len(starts)))
+                spans += [(a, end) for a in starts]
+        self.spans = np.array(spans, dtype=np.int64).reshape(-1, 2)
+        self.slope = np.zeros((len(spans), t.size))
+        for w, (i, j) in enumerate(self.spans):
+            xw = x[i:j + 1] - x[i:j + 1].mean()
+            self.slope[w, i:j + 1] = xw / np.dot(xw, xw)
+        rng = np.random.default_rng(opts.seed + 1)
+        idx = rng.integers(0, y.shape[0], size=(opts.error_resamples, y.shape[0]))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            self.err = np.nanstd(self._apply(self.slope, _resampled_means(y, idx)),
+                                 axis=0, ddof=1)
+
+    @staticmethod
+    def _apply(matrix, means):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ly = np.log(means)
+        bad = ~np.isfinite(ly)
+        out = np.where(bad, 0.0, ly) @ matrix.T
+        return np.where((bad.astype(float) @ (matrix != 0).T) > 0, np.nan, out)
+
+    def _lepski(self, slope, err):
+        """Per row: the index (into this end's windows) of the longest accepted, or -1."""
+        rows = slope.shape[0]
+        half = self.opts.slope_z * np.maximum(err, 1e-9)  # curves of one shape: rounding
+        with np.errstate(invalid="ignore"):
+            top = np.maximum.accumulate(np.nan_to_num(slope - half, nan=np.inf), axis=1)
+            bottom = np.minimum.accumulate(np.nan_to_num(slope + half, nan=-np.inf), axis=1)
+            inside = (slope >= np.concatenate([np.full((rows, 1), -np.inf), top[:, :-1]], 1)) \
+                & (slope <= np.concatenate([np.full((rows, 1), np.inf), bottom[:, :-1]], 1))
+        return np.cumprod(inside, axis=1).astype(bool).sum(axis=1) - 1
+
+    def choose(self, means):
+        """Per row of ``means`` (rows, times): (window index or -1, flat, slope)."""
+        rows = means.shape[0]
+        pick = np.full(rows, -1)
+        flat = np.zeros(rows, bool)
+        if not self.spans.size:
+            return pick, flat, np.full(rows, np.nan)
+        slope = self._apply(self.slope, means)
+        for first, count in self.groups:  # latest end first
+            cols = slice(first, first + count)
+            k = self._lepski(slope[:, cols], self.err[cols])
+            take = ~flat & (k > 0)
+            pick = np.where(take, first + k, pick)
+            flat |= take
+            late = (pick < 0) & (k == 0)  # no flat end yet: the latest usable shortest
+            pick = np.where(late, first, pick)
+            if flat.all():
+                break
+        found = pick >= 0
+        safe = np.maximum(pick, 0)
+        return pick, flat & found, np.where(found, slope[np.arange(rows), safe], np.nan)
+
+
+def _resampled_means(y, idx):
+    """Ensemble means (rows, times) of the member resamples ``idx`` (rows, k), NaN where
+    no resampled member has a value: counts times values, as one product."""
+    idx = np.asarray(idx, dtype=np.int64).reshape(-1, np.shape(idx)[-1])
+    counts = np.zeros((idx.shape[0], y.shape[0]))
+    np.add.at(counts, (np.arange(idx.shape[0])[:, None], idx), 1.0)
+    have = np.isfinite(y)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return (counts @ np.where(have, y, 0.0)) / (counts @ have)
+
+
 def find_window(t, ybar, layers, opts):
-    """``(first, last, flat)`` indices of the fit window (inclusive); (-1, -1, False) if none."""
-    ok = (t > 0) & np.isfinite(ybar) & (ybar >= opts.lattice) & (ybar <= opts.saturation * layers)
+    """``(first, last, flat)`` indices of the window of one member's curve (inclusive);
+    (-1, -1, False) if none. Ensembles use :class:`Windows`.
+
+    A given ``opts.window`` is taken as given (``flat`` is then True: not tested).
+    Otherwise: among the admissible times (:func:`admissible`), the longest run of
+    at least ``min_points`` whose local slopes lie in one band of half-width
+    ``slope_tolerance * |median slope|`` (the latest if tied). If no run is that
+    flat, the longest admissible run is used and ``flat`` is False: the number is
+    then an effective slope, not a scaling exponent.
+    """
     if opts.window is not None:
+        ok = admissible(t, ybar, layers, opts)
         sel = np.nonzero(ok & (t >= opts.window[0]) & (t <= opts.window[1]))[0]
         if sel.size < 3:
             return -1, -1, False
         return int(sel[0]), int(sel[-1]), True
-    finite = np.nonzero(np.isfinite(ybar))[0]
-    if finite.size:  # growth starts at the smallest value (e.g. after plugs nucleate)
-        ok &= np.arange(t.size) >= finite[np.argmin(ybar[finite])]
-    slopes = local_slopes(t, ybar)
-    runs = []  # maximal runs of admissible times
-    k = 0
-    while k < t.size:
-        if ok[k]:
-            j = k
-            while j + 1 < t.size and ok[j + 1]:
-                j += 1
-            runs.append((k, j))
-            k = j + 1
-        else:
-            k += 1
-    best = None
-    for a, b in runs:
-        for i in range(a, b + 1):
-            for j in range(b, i + opts.min_points - 2, -1):
-                if best is not None and j - i <= best[1] - best[0]:
-                    break
-                s = slopes[i:j + 1]
-                if not np.all(np.isfinite(s)):
-                    continue
-                med = np.median(s)
-                if np.max(np.abs(s - med)) <= opts.slope_tolerance * max(abs(med), 1e-3):
-                    best = (i, j)
-                    break
-    if best is not None:
-        return best[0], best[1], True
-    longest = max(runs, key=lambda r: r[1] - r[0], default=None)
-    if longest is None or longest[1] - longest[0] + 1 < 3:
-        return -1, -1, False
-    return longest[0], longest[1], False
+    win, flat = _windows(t, ybar[None, :], layers, opts)
+    return int(win[0, 0]), int(win[0, 1]), bool(flat[0] and win[0, 0] >= 0)
 
 
 def _slope(lt, ly):
@@ -220,18 +396,7 @@ def _slope(lt, ly):
     return np.polyfit(lt[ok], ly[ok], 1)[0]
 
 
-def _ols_interval(x, y, confidence):
-    """Least-squares slope, its Student-t interval and the residual std."""
-    from scipy import stats  # here: scipy.stats costs 0.7 s to import
-
-    res = stats.linregress(x, y)
-    dof = x.size - 2
-    resid = y - (res.intercept + res.slope * x)
-    half = stats.t.ppf(0.5 + confidence / 2, dof) * res.stderr if dof > 0 else np.nan
-    return res.slope, res.slope - half, res.slope + half, float(np.std(resid, ddof=min(2, dof)))
-
-
-def _interval(statistic, samples, opts, allow_inf=False):
+def _interval(statistic, samples, opts, allow_inf=False, vectorized=False):
     """Bootstrap interval of ``statistic(*samples)`` (each sample resampled on its own):
     BCa, or percentile where BCa fails; with ``allow_inf`` an end may be +-inf (e.g. a
     median beyond ``t_end``). Returns ``(low, high, method)``."""
@@ -240,7 +405,7 @@ def _interval(statistic, samples, opts, allow_inf=False):
     for method in ("BCa", "percentile"):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            res = stats.bootstrap(samples, statistic, vectorized=False,
+            res = stats.bootstrap(samples, statistic, vectorized=vectorized, batch=100,
                                   confidence_level=opts.confidence, n_resamples=opts.resamples,
                                   method=method, rng=np.random.default_rng(opts.seed))
         lo, hi = res.confidence_interval
@@ -256,33 +421,68 @@ def _bootstrap(statistic, n, opts, allow_inf=False):
 
 
 def fit_growth(t, y, layers, opts):
-    """Exponent fit of one grid point; ``y`` is (members, time) in layers."""
+    """Exponent fit of one grid point; ``y`` is (members, time) in layers.
+
+    With two or more members the window is found by :class:`Windows` and the
+    interval is a bootstrap over members in which the window is chosen anew on
+    every resample, so that it carries the uncertainty of the window's choice:
+    BCa, or percentile where BCa fails. With one member (a deterministic profile)
+    there is no ensemble to resample: the interval is the range of the local
+    slopes over the window (``ci_method = "slope_range"``), a measure of how far
+    the lattice makes the slope wander, not a confidence interval.
+    """
     out = {"beta": np.nan, "beta_ci_low": np.nan, "beta_ci_high": np.nan,
            "beta_residual_std": np.nan, "window_start": np.nan, "window_end": np.nan,
-           "window_points": 0, "window_flat": 0, "members_used": 0, "ci_method": "none"}
+           "window_points": 0, "window_flat": 0, "members_used": 0, "ci_method": "none",
+           "slope_at_window_end": np.nan, "window_end_fraction": np.nan}
     ybar = ensemble_mean(y)
-    i, j, flat = find_window(t, ybar, layers, opts)
+    has = np.any(np.isfinite(y), axis=1)
+    varied = has.sum() >= 2 and np.ptp(y[has][np.isfinite(y[has])]) > 0
+    rule = None
+    if varied and opts.window is None:
+        rule = Windows(t, y[has], layers, opts)
+        w, flat, _ = rule.choose(ybar[None, :])
+        i, j = rule.spans[w[0]] if w[0] >= 0 else (-1, -1)
+        flat = bool(flat[0])
+    else:
+        i, j, flat = find_window(t, ybar, layers, opts)
     if i < 0:
         return out, (i, j)
     win = slice(i, j + 1)
     lt = np.log(t[win])
     used = np.any(np.isfinite(y[:, win]), axis=1)
-    yw = y[used][:, win]
-    beta, lo, hi, rstd = _ols_interval(lt, np.log(ybar[win]), opts.confidence)
-    method = "ols"
-    if yw.shape[0] >= 2 and np.ptp(yw[np.isfinite(yw)]) > 0:
+    ly = np.log(ybar[win])
+    beta = _slope(lt, ly)
+    resid = ly - np.polyval(np.polyfit(lt, ly, 1), lt)
+    slopes = local_slopes(t, ybar)
+    if rule is not None:
+        yu = y[has]
+
+        def refit(k, axis=-1):  # vectorized: every resample's window chosen anew
+            return rule.choose(_resampled_means(yu, k))[2].reshape(np.shape(k)[:-1])
+
+        lo, hi, method = _interval(refit, (np.arange(yu.shape[0]),), opts, vectorized=True)
+    elif varied:
+        yw = y[used][:, win]
         lo, hi, method = _bootstrap(lambda k: _slope(lt, np.log(ensemble_mean(yw[k]))),
                                     yw.shape[0], opts)
-    out.update(beta=beta, beta_ci_low=lo, beta_ci_high=hi, beta_residual_std=rstd,
+    else:
+        s = slopes[win]
+        s = s[np.isfinite(s)]
+        lo, hi, method = (float(s.min()), float(s.max()), "slope_range") if s.size else (
+            np.nan, np.nan, "none")
+    out.update(beta=beta, beta_ci_low=lo, beta_ci_high=hi,
+               beta_residual_std=float(np.std(resid, ddof=min(2, resid.size - 1))),
                window_start=t[i], window_end=t[j], window_points=j - i + 1,
-               window_flat=int(flat), members_used=int(used.sum()), ci_method=method)
+               window_flat=int(flat), members_used=int(used.sum()), ci_method=method,
+               slope_at_window_end=float(slopes[j]),
+               window_end_fraction=float(ybar[j] / layers))
     return out, (i, j)
 
 
 def fit_prefactor(t, y, width, window, opts):
-    """``w^3/t`` (m^3/s) over the window with the exponent fixed at 1/3, and its interval."""
-    from scipy import stats  # here: scipy.stats costs 0.7 s to import
-
+    """``w^3/t`` (m^3/s) over the window with the exponent fixed at 1/3, and its interval
+    (a bootstrap over members; with one member the range over the window)."""
     i, j = window
     win = slice(i, j + 1)
     yw = y[:, win]
@@ -296,12 +496,10 @@ def fit_prefactor(t, y, width, window, opts):
     est = np.exp(log_k(yw))
     if yw.shape[0] >= 2:
         lo, hi, _ = _bootstrap(lambda k: log_k(yw[k]), yw.shape[0], opts)
-    else:
+    else:  # one member: the range of w^3/t over the window (not a confidence interval)
         vals = 3.0 * np.log(ensemble_mean(yw) * width) - np.log(tw)
         vals = vals[np.isfinite(vals)]
-        half = (stats.t.ppf(0.5 + opts.confidence / 2, vals.size - 1)
-                * np.std(vals, ddof=1) / np.sqrt(vals.size)) if vals.size > 1 else np.nan
-        lo, hi = np.log(est) - half, np.log(est) + half
+        lo, hi = (vals.min(), vals.max()) if vals.size else (np.nan, np.nan)
     return est, float(np.exp(lo)), float(np.exp(hi))
 
 
@@ -337,6 +535,36 @@ def convergence_stats(T, opts):
     return out
 
 
+def beta_verdict(row, members_needed=10):
+    """``(consistent, distance, reason)`` of a fitted beta against its prediction: the
+    reason says why they differ, '' where they agree (NaN, NaN, '' without one)."""
+    pred, beta = row["beta_predicted"], row["beta"]
+    lo, hi = row["beta_ci_low"], row["beta_ci_high"]
+    if not (np.isfinite(pred) and np.isfinite(beta) and np.isfinite(lo) and np.isfinite(hi)):
+        return np.nan, np.nan, ""
+    half = max(0.5 * (hi - lo), 1e-15)
+    distance = (beta - pred) / half
+    if lo <= pred <= hi:
+        return 1.0, distance, ""
+    end = row["slope_at_window_end"]
+    toward = np.isfinite(end) and np.sign(end - beta) == np.sign(pred - beta) \
+        and abs(end - beta) > half
+    if row["ci_method"] != "slope_range" and row["members_used"] < members_needed:
+        reason = f"too few members ({int(row['members_used'])})"
+    elif not row["window_flat"]:
+        reason = ("no flat window (the local slopes still change everywhere: a finite-size "
+                  "crossover): an effective slope, not a scaling exponent")
+    elif row["window_end_fraction"] > 0.1:
+        reason = (f"window reaches saturation (the length is "
+                  f"{row['window_end_fraction']:.2g} N at its end)")
+    elif toward:
+        reason = (f"local slopes still {'rising' if pred > beta else 'falling'} toward the "
+                  f"prediction at the window's end ({end:.3g}): finite-size crossover")
+    else:
+        reason = f"differs by {abs(distance):.2g} half-widths of the interval"
+    return 0.0, distance, reason
+
+
 def fit_dataset(ds, opts=None, progress=None):
     """Fit every grid point of a sweep dataset; returns the fits as an ``xarray.Dataset``.
 
@@ -349,6 +577,7 @@ def fit_dataset(ds, opts=None, progress=None):
     shape = sw.shape
     cols = {name: np.full(shape, np.nan) for name in FIT_VARS}
     method = np.full(shape, "none", dtype=object)
+    verdicts = np.full(shape, "", dtype=object)
     points = sw.points()
     for p, point in enumerate(points):
         at = np.unravel_index(p, shape) if shape else ()
@@ -360,6 +589,9 @@ def fit_dataset(ds, opts=None, progress=None):
         row = dict(growth)
         method[at] = row.pop("ci_method")
         row.update(theory.predictions(scene, opts.observable))
+        row["ci_method"] = method[at]
+        row["beta_consistent"], row["beta_distance"], verdicts[at] = beta_verdict(row)
+        del row["ci_method"]
         if np.isfinite(row["prefactor_predicted"]) and window[0] >= 0:
             k, lo, hi = fit_prefactor(t, y, scene.width, window, opts)
             row.update(prefactor=k, prefactor_ci_low=lo, prefactor_ci_high=hi)
@@ -372,6 +604,8 @@ def fit_dataset(ds, opts=None, progress=None):
         if pred is not None:
             row["convergence_time_predicted"] = float(np.median(pred))
             row["convergence_time_max_rel_error"] = float(np.nanmax(np.abs(T - pred) / pred))
+            row["convergence_time_consistent"] = float(
+                row["convergence_time_max_rel_error"] <= 1e-8)
         onset = theory.incline_onset(scene)
         if onset is not None:
             row.update(critical_depth=onset[0], onset_layers_predicted=onset[1],
@@ -390,38 +624,84 @@ def fit_dataset(ds, opts=None, progress=None):
             for name in FIT_VARS}
     data["ci_method"] = (dims, method.astype(str),
                          {"long_name": "how the beta interval was made: bca / percentile "
-                          "(bootstrap over members), ols (residual scatter, one member)"})
+                          "(bootstrap over members, the window chosen anew in each "
+                          "resample), slope_range (one member: the range of the local "
+                          "slopes over the window, not a confidence interval), given "
+                          "window: the bootstrap with the window held"})
+    data["beta_verdict"] = (dims, verdicts.astype(str),
+                            {"long_name": VERDICT_VARS["beta_verdict"]})
     fits = xr.Dataset(data, coords=coords)
     fits.update(convergence_scaling(ds, sw, opts))
+    fits.update(finite_size(fits, sw, opts))
     fits.attrs = {
         "title": f"dvf fits of sweep {sw.name}", "Conventions": store.CONVENTIONS,
         "source": store.SOURCE, "dvf_version": __version__,
         "observable": opts.observable, "observable_long_name": LENGTHS[opts.observable],
         "confidence": opts.confidence, "resamples": opts.resamples,
         "options": json.dumps({k: v for k, v in vars(opts).items()}),
+        "window_rule": WINDOW_RULE if opts.window is None else "given (--window)",
         "sweep": sw.text, "sweep_sha256": sw.digest,
         "dataset_history": ds.attrs.get("history", ""),
     }
     return fits
 
 
+def _other_combos(sw):
+    """The grid keys other than ``layers``, their shape, and every combination of their
+    values with its index."""
+    others = [k for k in sw.keys if k != "layers"]
+    values = [sw.values[sw.keys.index(k)] for k in others]
+    shape = tuple(len(v) for v in values)
+    combos = [(tuple(v.index(c) for v, c in zip(values, combo)), dict(zip(others, combo)))
+              for combo in itertools.product(*values)]
+    return others, shape, combos
+
+
+def _layer_arrays(ds, others, cols, reasons, long_names):
+    """Variables over the other grid keys from ``cols`` (numbers) and ``reasons`` (text)."""
+    coords = {k: ds[k] for k in others}
+    out = {name: xr.DataArray(col, dims=tuple(others), coords=coords,
+                              attrs={"long_name": long_names[name][0],
+                                     "units": long_names[name][1]})
+           for name, col in cols.items()}
+    for name, (col, long_name) in reasons.items():
+        out[name] = xr.DataArray(col.astype(str), dims=tuple(others), coords=coords,
+                                 attrs={"long_name": long_name})
+    return out
+
+
 def convergence_scaling(ds, sw, opts):
-    """Exponent of median T against N for every combination of the other grid keys."""
+    """Exponent of median T against N for every combination of the other grid keys.
+
+    It needs at least three N whose median is known (less than half the members not
+    converged by ``t_end``); otherwise it is NaN and ``convergence_exponent_reason``
+    says why. On graded channels the same exponent of the members' exact E2 times
+    (eq. 8) over the same N is set beside it (``convergence_exponent_predicted``):
+    the expectation is not exactly linear in N.
+    """
     if "layers" not in sw.keys or len(sw.values[sw.keys.index("layers")]) < 2:
         return {}
-    others = [k for k in sw.keys if k != "layers"]
-    shape = tuple(len(sw.values[sw.keys.index(k)]) for k in others)
+    others, shape, combos = _other_combos(sw)
     cols = {name: np.full(shape, np.nan) for name in SCALING_VARS}
-    for combo in itertools.product(*[sw.values[sw.keys.index(k)] for k in others]):
-        at = tuple(sw.values[sw.keys.index(k)].index(v) for k, v in zip(others, combo))
-        sub = ds.sel(dict(zip(others, combo))) if others else ds
-        ns, samples = [], []
-        for n in sw.values[sw.keys.index("layers")]:
-            T = sub["convergence_time"].sel(layers=n).values
+    reason = np.full(shape, "", dtype=object)
+    layer_values = sw.values[sw.keys.index("layers")]
+    for at, sel in combos:
+        sub = ds.sel(sel) if sel else ds
+        ns, samples, predicted = [], [], []
+        for n in layer_values:
+            one = sub.sel(layers=n)
+            T = one["convergence_time"].values
             if T.size >= 2 and np.isfinite(censored_median(T)):
                 ns.append(n)
                 samples.append(_censored(T))
-        if len(ns) < 2:
+                p = sw.point_index(_flat_index(sw, dict(sel, layers=n)))
+                pred = theory.e2_times(sw.scene(_flat_index(sw, dict(sel, layers=n))),
+                                       [profiles.member_seeds(sw.seed, 1, int(k), p)[0]
+                                        for k in one["member"].values])
+                predicted.append(None if pred is None else float(np.median(pred)))
+        if len(ns) < 3:
+            reason[at] = (f"{len(ns)} of {len(layer_values)} layer counts have a median T "
+                          "(less than half censored): 3 are needed")
             continue
         ln = np.log(np.asarray(ns, float))
 
@@ -429,16 +709,84 @@ def convergence_scaling(ds, sw, opts):
             med = np.log([np.median(x) for x in s])
             return np.polyfit(ln, med, 1)[0] if np.all(np.isfinite(med)) else np.nan
 
-        est = slope(*samples)
         lo, hi, _ = _interval(slope, tuple(samples), opts, allow_inf=True)
-        cols["convergence_exponent"][at] = est
+        cols["convergence_exponent"][at] = slope(*samples)
         cols["convergence_exponent_ci_low"][at] = lo
         cols["convergence_exponent_ci_high"][at] = hi
-    coords = {k: ds[k] for k in others}
-    return {name: xr.DataArray(cols[name], dims=tuple(others), coords=coords,
-                               attrs={"long_name": SCALING_VARS[name][0],
-                                      "units": SCALING_VARS[name][1]})
-            for name in SCALING_VARS}
+        if all(p is not None for p in predicted):
+            cols["convergence_exponent_predicted"][at] = np.polyfit(ln, np.log(predicted), 1)[0]
+    return _layer_arrays(ds, others, cols, {"convergence_exponent_reason": (
+        reason, "why convergence_exponent is NaN ('' where it is not)")}, SCALING_VARS)
+
+
+def _flat_index(sw, sel):
+    """The flat grid index of the point with the grid values ``sel``."""
+    at = tuple(sw.values[i].index(sel[k]) for i, k in enumerate(sw.keys))
+    return int(np.ravel_multi_index(at, sw.shape)) if at else 0
+
+
+def _finite_size_fit(ns, beta, sigma):
+    """``(beta_inf, omega)`` of ``beta(N) = beta_inf + a N^-omega`` for every row of
+    ``beta`` (rows, N): least squares weighted by ``1/sigma^2``, omega profiled over
+    [0.1, 2] (the fit is linear in beta for each omega: one pseudo-inverse each)."""
+    beta = np.atleast_2d(beta)
+    w = 1.0 / sigma
+    omegas = np.geomspace(0.1, 2.0, 40)
+    best_chi2 = np.full(beta.shape[0], np.inf)
+    best = np.full((2, beta.shape[0]), np.nan)
+    for omega in omegas:
+        design = np.stack([np.ones_like(ns), ns ** -omega], axis=1) * w[:, None]
+        coef = np.linalg.pinv(design) @ (beta * w).T  # (2, rows)
+        chi2 = np.sum((design @ coef - (beta * w).T) ** 2, axis=0)
+        better = chi2 < best_chi2 - 1e-12
+        best_chi2 = np.where(better, chi2, best_chi2)
+        best[0] = np.where(better, coef[0], best[0])
+        best[1] = np.where(better, omega, best[1])
+    return best[0], best[1]
+
+
+def finite_size(fits, sw, opts, draws=2000):
+    """``beta_inf``: beta extrapolated to infinite N over the swept layer counts.
+
+    ``beta(N) = beta_inf + a N^-omega`` is fitted to the betas of every N that has one
+    with an interval (least squares weighted by the intervals' half-widths, omega
+    profiled over [0.1, 2]). Its interval is a parametric bootstrap: each beta drawn
+    from a normal of its interval's half-width / z, the fit (omega included) redone,
+    ``draws`` times, and the percentiles taken. It needs at least three N; otherwise
+    NaN, and ``beta_inf_reason`` says why.
+    """
+    from scipy import stats  # here: scipy.stats costs 0.7 s to import
+
+    if "layers" not in sw.keys:
+        return {}
+    others, shape, combos = _other_combos(sw)
+    cols = {name: np.full(shape, np.nan) for name in FINITE_SIZE_VARS}
+    reason = np.full(shape, "", dtype=object)
+    z = stats.norm.ppf(0.5 + opts.confidence / 2)
+    rng = np.random.default_rng(opts.seed + 2)
+    for at, sel in combos:
+        sub = fits.sel(sel) if sel else fits
+        ns = sub["layers"].values.astype(float)
+        beta = sub["beta"].values
+        sigma = 0.5 * (sub["beta_ci_high"].values - sub["beta_ci_low"].values) / z
+        pred = sub["beta_predicted"].values
+        ok = np.isfinite(beta) & np.isfinite(sigma) & (sigma > 0)
+        if ok.sum() < 3:
+            reason[at] = f"{int(ok.sum())} layer counts have a beta with an interval: 3 are needed"
+            continue
+        ns, beta, sigma = ns[ok], beta[ok], sigma[ok]
+        b_inf, omega = (x[0] for x in _finite_size_fit(ns, beta, sigma))
+        sims = _finite_size_fit(ns, beta + sigma * rng.standard_normal((draws, beta.size)),
+                                sigma)[0]
+        lo, hi = np.percentile(sims, [50 * (1 - opts.confidence), 50 * (1 + opts.confidence)])
+        cols["beta_inf"][at], cols["beta_inf_omega"][at] = b_inf, omega
+        cols["beta_inf_ci_low"][at], cols["beta_inf_ci_high"][at] = lo, hi
+        p = pred[ok]
+        if np.all(np.isfinite(p)) and np.ptp(p) == 0:
+            cols["beta_inf_predicted"][at] = p[0]
+            cols["beta_inf_consistent"][at] = float(lo <= p[0] <= hi)
+    return _layer_arrays(fits, others, cols, {"beta_inf_reason": (
+        reason, "why beta_inf is NaN ('' where it is not)")}, FINITE_SIZE_VARS)
 
 
 def fmt(x, digits=4):
@@ -463,26 +811,79 @@ def table_rows(fits):
                      "convergence_time_ci_high", "nonconverged_fraction",
                      "convergence_time_predicted", "convergence_time_max_rel_error",
                      "critical_depth", "onset_layers", "onset_layers_predicted",
-                     "onset_layers_paper", "onset_rest_holds"):
+                     "onset_layers_paper", "onset_rest_holds", "beta_consistent",
+                     "beta_distance"):
             row[name] = sub[name].item()
         row["ci_method"] = str(sub["ci_method"].item())
+        row["beta_verdict"] = str(sub["beta_verdict"].item())
+        row["window_given"] = fits.attrs.get("window_rule", "").startswith("given")
         rows.append(row)
     return rows
+
+
+def window_mark(r):
+    """What the table says beside a window: given, not flat, or nothing."""
+    return " (given)" if r["window_given"] else ("" if r["window_flat"] else " (not flat)")
+
+
+def verdict_text(r):
+    """The verdict of a row against its prediction, in a few words."""
+    if not np.isfinite(r["beta_consistent"]):
+        return ""
+    if r["beta_consistent"] == 1:
+        return "agrees"
+    return "differs: " + r["beta_verdict"]
+
+
+def interval_text(r, lo="beta_ci_low", hi="beta_ci_high"):
+    """``[lo, hi]``, marked ``range`` where it is the one-member range of slopes."""
+    text = f"[{fmt(r[lo])}, {fmt(r[hi])}]"
+    return ("range " + text) if r["ci_method"] == "slope_range" else text
+
+
+def scaling_lines(fits, g=None):
+    """One line per combination of the other grid keys: T ~ N^a and beta_inf."""
+    g = g or fmt
+    out = []
+    for name in ("convergence_exponent", "beta_inf"):
+        if name not in fits:
+            continue
+        var = fits[name]
+        for point in itertools.product(*[fits[k].values.tolist() for k in var.dims]):
+            sel = dict(zip(var.dims, point))
+            where = ", ".join(f"{k} = {v}" for k, v in sel.items())
+            c = fits.sel(sel) if sel else fits
+            at = f" at {where}" if where else ""
+            if name == "convergence_exponent":
+                line = (f"median T ~ N^a{at}: a = {g(c[name].item())} "
+                        f"[{g(c[name + '_ci_low'].item())}, {g(c[name + '_ci_high'].item())}]")
+                pred = c["convergence_exponent_predicted"].item()
+                if np.isfinite(pred):
+                    line += f"; exact E2 expectation over the same N: {g(pred)}"
+                why = str(c["convergence_exponent_reason"].item())
+            else:
+                line = (f"beta_inf{at} (beta(N) = beta_inf + a N^-omega): {g(c[name].item())} "
+                        f"[{g(c['beta_inf_ci_low'].item())}, {g(c['beta_inf_ci_high'].item())}]")
+                pred = c["beta_inf_predicted"].item()
+                if np.isfinite(pred):
+                    ok = c["beta_inf_consistent"].item() == 1
+                    line += f"; predicted {g(pred)}: {'agrees' if ok else 'differs'}"
+                why = str(c["beta_inf_reason"].item())
+            out.append(line + (f" ({why})" if why else ""))
+    return out
 
 
 def format_table(fits):
     """A plain-text table of every grid point's fitted numbers."""
     conf = int(round(100 * float(fits.attrs.get("confidence", 0.95))))
     keys = list(fits["beta"].dims)
-    head = keys + ["beta", f"{conf}% interval", "predicted", "window (s)", "members",
-                   "T median (s)", f"{conf}% interval", "not conv."]
+    head = keys + ["beta", f"{conf}% interval", "predicted", "verdict", "window (s)",
+                   "members", "T median (s)", f"{conf}% interval", "not conv."]
     lines = []
     for r in table_rows(fits):
-        flat = "" if r["window_flat"] else " (not flat)"
         lines.append([str(r[k]) for k in keys] + [
-            fmt(r["beta"]), f"[{fmt(r['beta_ci_low'])}, {fmt(r['beta_ci_high'])}]",
-            fmt(r["beta_predicted"]),
-            f"{fmt(r['window_start'], 3)} - {fmt(r['window_end'], 3)}{flat}",
+            fmt(r["beta"]), interval_text(r), fmt(r["beta_predicted"]), verdict_text(r),
+            f"{fmt(r['window_start'], 3)} - {fmt(r['window_end'], 3)}{window_mark(r)}",
             str(int(r["members_used"])), fmt(r["convergence_time_median"]),
             f"[{fmt(r['convergence_time_ci_low'])}, {fmt(r['convergence_time_ci_high'])}]",
             fmt(r["nonconverged_fraction"], 3)])
@@ -490,12 +891,5 @@ def format_table(fits):
               for i, h in enumerate(head)]
     out = ["  ".join(h.ljust(w) for h, w in zip(head, widths))]
     out += ["  ".join(c.ljust(w) for c, w in zip(line, widths)) for line in lines]
-    if "convergence_exponent" in fits:
-        ce = fits["convergence_exponent"]
-        for point in itertools.product(*[fits[k].values.tolist() for k in ce.dims]):
-            sel = dict(zip(ce.dims, point))
-            where = ", ".join(f"{k} = {v}" for k, v in sel.items())
-            out.append(f"median T ~ N^a{' at ' + where if where else ''}: a = "
-                       f"{fmt(ce.sel(sel).item())} [{fmt(fits['convergence_exponent_ci_low'].sel(sel).item())}, "
-                       f"{fmt(fits['convergence_exponent_ci_high'].sel(sel).item())}]")
+    out += scaling_lines(fits)
     return "\n".join(out)

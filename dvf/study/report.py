@@ -81,8 +81,7 @@ def _figures(ds, fits, sw, folder, echo):
             axs.axhline(pred, color=c, ls=":", lw=1)
     ax.set_ylabel(f"{obs} (layers), ensemble mean")
     ax.set_title(f"growth of {obs}: {int(100 * conf)}% bootstrap band, thick line = fit in its window")
-    if len(points) <= 12:
-        ax.legend(fontsize=7)
+    ax.legend(fontsize=6 if len(points) > 12 else 7, ncol=2 if len(points) > 8 else 1)
     axs.set_xlabel("time (s)")
     axs.set_ylabel("local slope d log y / d log t")
     axs.set_title("local slopes; shaded: fit windows; dotted: predictions")
@@ -93,24 +92,36 @@ def _figures(ds, fits, sw, folder, echo):
 
     fig, ax = plt.subplots(figsize=(8, 4.5))
     drawn = 0
+    t_end = float(t[-1])
     for p, point in enumerate(points):
         sel = dict(zip(keys, point))
-        T = (ds.sel(sel) if sel else ds)["convergence_time"].values
-        T = T[np.isfinite(T)]
-        if T.size:
-            ax.hist(T, bins=min(40, max(5, T.size // 5)), histtype="step", color=colors[p],
-                    label=_label(keys, point))
-            drawn += 1
-    ax.set_xlabel("convergence time T (s)")
-    ax.set_ylabel("members")
-    ax.set_title("distribution of the time to a single cluster (converged members)")
-    if drawn and drawn <= 12:
-        ax.legend(fontsize=7)
+        T = (ds.sel(sel) if sel else ds)["convergence_time"].values.ravel()
+        conv = T[np.isfinite(T) & (T > 0)]
+        censored = int(np.sum(~np.isfinite(T)))
+        if conv.size:
+            km = stats.ecdf(stats.CensoredData(uncensored=conv, right=np.full(censored, t_end)))
+            q, prob = km.sf.quantiles, km.sf.probabilities
+        elif censored:  # none converged: survival 1 up to t_end, drawn, not left out
+            q, prob = np.array([t_end]), np.array([1.0])
+        else:
+            continue
+        start = q.min() / 1.5 if conv.size else t[t > 0][0]
+        ax.step(np.r_[start, q], np.r_[1.0, prob], where="post", color=colors[p],
+                label=f"{_label(keys, point)} ({censored} of {T.size} not by t_end)")
+        drawn += 1
+    ax.axvline(t_end, color="k", ls="--", lw=1)
+    ax.text(t_end, 1.02, " t_end", fontsize=8, va="bottom", ha="right")
+    ax.set_xlabel("time t (s)")
+    ax.set_ylabel("fraction of members not yet one cluster")
+    ax.set_title("survival of more than one cluster (Kaplan-Meier; members not converged by "
+                 "t_end censored there)", fontsize=9)
     if drawn:
-        positive = ds["convergence_time"].values
-        positive = positive[np.isfinite(positive) & (positive > 0)]
-        if positive.size and positive.max() / positive.min() > 100:
-            ax.set_xscale("log")
+        ax.set_xscale("log")
+        ax.set_ylim(0, 1.08)
+        ax.legend(fontsize=7, ncol=2 if drawn > 8 else 1)
+    else:
+        ax.text(0.5, 0.5, "no convergence times in this dataset", ha="center",
+                va="center", transform=ax.transAxes)
     fig.tight_layout()
     files["convergence"] = "convergence.png"
     fig.savefig(folder / files["convergence"], dpi=110)
@@ -130,8 +141,9 @@ def _figures(ds, fits, sw, folder, echo):
             a = fits["convergence_exponent"].sel(sel).item() if sel else \
                 fits["convergence_exponent"].item()
             err = np.where(np.isfinite(err), err, 0.0)  # an end beyond t_end is not drawn
+            exponent = f"T ~ N^{a:.3g}" if np.isfinite(a) else "no exponent (see the table)"
             ax.errorbar(ns, m, yerr=err, marker="o", capsize=3,
-                        label=f"{_label(others, combo)}: T ~ N^{a:.3g}")
+                        label=f"{_label(others, combo)}: {exponent}")
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("layers N")
@@ -173,15 +185,16 @@ def write_report(ds, fits, folder, title=None, echo=print, intro=""):
         sw.text.rstrip(), "```", "",
         "## Plug growth", "",
         f"Fitted length: `{obs}` ({fit_mod.LENGTHS[obs]}), ensemble mean over members, "
-        "fitted in log-log over the window shown (found from flat local slopes away from "
-        "the lattice scale and from saturation, unless given). Intervals: bootstrap over "
-        f"members ({fits.attrs['resamples']} resamples, BCa) at {conf}%; with one member "
-        "(a deterministic profile) the least-squares interval from the residual scatter.", "",
+        "fitted in log-log over the window shown. " + _window_text(fits, conf), "",
         f"![growth curves and local slopes]({files['growth']})", "",
         "## Convergence time", "",
-        "Time until the stack is a single cluster; members that are not by `t_end` are "
-        "counted in `not conv.` and left out of the statistics.", "",
-        f"![convergence-time distributions]({files['convergence']})", ""]
+        "Time until the stack is a single cluster. Members not converged by `t_end` are "
+        "censored there: the survival curves below (Kaplan-Meier) keep them, and the "
+        "median counts them as later than every member that converged (so it is NaN when "
+        "half or more are censored); mean and standard deviation are of the converged "
+        "members only. The exponent of median T against N needs at least three N with "
+        "less than half censored.", "",
+        f"![survival curves of the convergence time]({files['convergence']})", ""]
     if "scaling" in files:
         lines += [f"![median T against N]({files['scaling']})", ""]
     lines += ["## Every fitted number", "",
@@ -194,13 +207,38 @@ def write_report(ds, fits, folder, title=None, echo=print, intro=""):
     return path
 
 
+def _window_text(fits, conf):
+    """How the windows and intervals of these fits were made, from what they record."""
+    methods = set(np.asarray(fits["ci_method"].values).ravel().tolist())
+    if fits.attrs.get("window_rule", "").startswith("given"):
+        text = "The window was given (`--window`), not found: its flatness is not tested. "
+    else:
+        text = ("The window is found from the data: Lepski's rule, anchored at the latest "
+                "time where the curve has not yet bent into saturation, grows it back towards early times while its slope stays "
+                "within one bootstrap standard error of every shorter window's slope, so "
+                "that the crossover at early times is left out (the rule in full is the "
+                "fits file's `window_rule`). ")
+    parts = []
+    if methods & {"bca", "percentile"}:
+        label = " or ".join(m.upper() if m == "bca" else m for m in sorted(methods & {"bca", "percentile"}))
+        parts.append(f"{conf}% intervals are bootstraps over members ({fits.attrs['resamples']} "
+                     f"resamples, {label}) in which the window is chosen anew on every "
+                     "resample; on synthetic ensembles with a crossover they contained the "
+                     "true exponent in 94-95% of 300 trials")
+    if "slope_range" in methods:
+        parts.append("with one member (a deterministic profile) the interval is the range "
+                     "of the local slopes over the window: how far the lattice makes the "
+                     "slope wander, not a confidence interval")
+    return text + ("; ".join(parts) + "." if parts else "")
+
+
 def _markdown_table(fits, conf):
     keys = list(fits["beta"].dims)
     rows = fit_mod.table_rows(fits)
     has_pref = any(np.isfinite(r["prefactor"]) for r in rows)
     has_e2 = any(np.isfinite(r["convergence_time_predicted"]) for r in rows)
     has_e8 = any(np.isfinite(r["onset_layers_predicted"]) for r in rows)
-    head = keys + ["beta", f"{conf}% CI", "predicted", "window (s)", "members"]
+    head = keys + ["beta", f"{conf}% CI", "predicted", "verdict", "window (s)", "members"]
     if has_pref:
         head += ["w^3/t (m^3/s)", f"{conf}% CI", "12 lambda/C", "paper 2 lambda/(3C)"]
     head += ["T median (s)", f"{conf}% CI", "not conv."]
@@ -210,15 +248,15 @@ def _markdown_table(fits, conf):
         head += ["k* (layers)", "n, E8", "n, paper eq. 9", "n, dvf (top cluster)"]
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
-        flat = "" if r["window_flat"] else " (not flat)"
         cells = [str(r[k]) for k in keys] + [
-            _g(r["beta"]), f"[{_g(r['beta_ci_low'])}, {_g(r['beta_ci_high'])}]",
-            _g(r["beta_predicted"]),
-            f"{_g(r['window_start'], 3)} - {_g(r['window_end'], 3)}{flat}",
+            _g(r["beta"]), fit_mod.interval_text(r), _g(r["beta_predicted"]),
+            fit_mod.verdict_text(r),
+            f"{_g(r['window_start'], 3)} - {_g(r['window_end'], 3)}{fit_mod.window_mark(r)}",
             str(int(r["members_used"]))]
         if has_pref:
-            cells += [_g(r["prefactor"]), f"[{_g(r['prefactor_ci_low'])}, "
-                      f"{_g(r['prefactor_ci_high'])}]", _g(r["prefactor_predicted"]),
+            cells += [_g(r["prefactor"]),
+                      fit_mod.interval_text(r, "prefactor_ci_low", "prefactor_ci_high"),
+                      _g(r["prefactor_predicted"]),
                       _g(r["prefactor_paper"])]
         cells += [_g(r["convergence_time_median"]),
                   f"[{_g(r['convergence_time_ci_low'])}, {_g(r['convergence_time_ci_high'])}]",
@@ -230,17 +268,9 @@ def _markdown_table(fits, conf):
             cells += [_g(r["critical_depth"]), _g(r["onset_layers_predicted"]),
                       _g(r["onset_layers_paper"]), _g(r["onset_layers"])]
         out.append("| " + " | ".join(cells) + " |")
-    if "convergence_exponent" in fits:
-        ce = fits["convergence_exponent"]
-        out.append("")
-        for point in itertools.product(*[fits[k].values.tolist() for k in ce.dims]):
-            sel = dict(zip(ce.dims, point))
-            where = ", ".join(f"{k} = {v}" for k, v in sel.items())
-            c = fits.sel(sel) if sel else fits
-            out.append(f"- median T ~ N^a{' at ' + where if where else ''}: a = "
-                       f"{_g(c['convergence_exponent'].item())} "
-                       f"[{_g(c['convergence_exponent_ci_low'].item())}, "
-                       f"{_g(c['convergence_exponent_ci_high'].item())}]")
+    lines = fit_mod.scaling_lines(fits, _g)
+    if lines:
+        out += [""] + [f"- {line}" for line in lines]
     return "\n".join(out)
 
 
@@ -250,10 +280,17 @@ def _notes(fits):
         notes.append("- The paper's eq. (15) prefactor `2 lambda/(3C)` is 18 times smaller "
                      "than `12 lambda/C` in `w^3/t` (18^(1/3) = 2.62 in `w`): physics.md E4 "
                      "corrects a dropped factor 2 and a wrong integration of `w^2 dw = K dt`.")
-    if (fits["window_flat"].values == 0).any():
-        notes.append("- Rows marked (not flat) had no window where the local slopes are "
-                     "flat within tolerance: their beta is an effective slope over the "
-                     "longest admissible range, not a scaling exponent.")
+    if (fits["window_flat"].values == 0).any() and not fits.attrs.get(
+            "window_rule", "").startswith("given"):
+        notes.append("- Rows marked (not flat) had no window longer than the shortest that "
+                     "the rule accepts: their beta is an effective slope, not a scaling "
+                     "exponent.")
+    differs = np.asarray(fits["beta_consistent"].values == 0)
+    if differs.any():
+        notes.append(f"- {int(differs.sum())} of {int(np.isfinite(fits['beta_consistent'].values).sum())} "
+                     "fitted exponents with a prediction exclude it; the verdict column "
+                     "says why for each. A finite-size crossover (local slopes still moving "
+                     "toward the prediction) is resolved by larger N or by `beta_inf`.")
     if "convergence_time_predicted" in fits and np.isfinite(
             fits["convergence_time_predicted"].values).any():
         notes.append("- `T from E2`: physics.md eq. (8), `rho d/(2 mu_d P) sum_m (v0_m - v0_1)`, "

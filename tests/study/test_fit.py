@@ -43,6 +43,43 @@ def test_bootstrap_interval_covers_the_true_exponent_about_95_percent():
     assert 0.90 <= covered / trials <= 0.99, covered
 
 
+T_LONG = np.logspace(-3, 3, 61)
+
+
+def _crossover(rng, beta, members, t0, gamma, layers=1e4):
+    """Members ``a_k t^beta (1 + (t0/t)^gamma) exp(eta_k(t))``: a crossover at small t
+    (local slopes below beta, rising to it), member-to-member amplitudes, noise
+    correlated in time (AR(1), 0.9 from one output time to the next), saturation."""
+    a = 5.0 * rng.lognormal(0.0, 0.3, size=(members, 1))
+    eta = np.empty((members, T_LONG.size))
+    e = rng.normal(0.0, 0.15, members)
+    for k in range(T_LONG.size):
+        e = 0.9 * e + np.sqrt(1 - 0.81) * rng.normal(0.0, 0.15, members)
+        eta[:, k] = e
+    y = a * T_LONG ** beta * (1 + (t0 / T_LONG) ** gamma) * np.exp(eta)
+    return np.minimum(y, 0.5 * layers)
+
+
+@pytest.mark.parametrize("t0,gamma", [(0.05, 1.0), (0.3, 1.0)])
+def test_automatic_window_intervals_are_calibrated_under_a_crossover(t0, gamma):
+    """The coverage test: 300 ensembles of 50 members with a known exponent 0.5 and a
+    crossover at small t, the window found automatically (and anew in every bootstrap
+    resample). The 95% interval contains 0.5 in 90%-98% of them (measured: 94.7% and
+    94.0%, seed 7, 500 resamples), and the estimates are unbiased within 3 standard
+    errors of their mean."""
+    rng = np.random.default_rng(7)
+    opts = fit.FitOptions(resamples=500)
+    got, covered, trials = [], 0, 300
+    for _ in range(trials):
+        out, _ = fit.fit_growth(T_LONG, _crossover(rng, 0.5, 50, t0, gamma), 1e4, opts)
+        got.append(out["beta"])
+        covered += out["beta_ci_low"] <= 0.5 <= out["beta_ci_high"]
+        assert out["ci_method"] == "bca" and out["window_points"] >= opts.min_points
+    got = np.array(got)
+    assert 0.90 <= covered / trials <= 0.98, covered
+    assert abs(got.mean() - 0.5) < 3 * got.std(ddof=1) / np.sqrt(trials), got.mean()
+
+
 def test_window_found_away_from_the_lattice_scale_and_saturation():
     """One layer until the power law t^0.5 takes over, saturated at 100 of 200 layers: the
     window found lies in the scaling range (3 <= y <= saturation * N) and gives 0.5 to
@@ -57,6 +94,64 @@ def test_window_found_away_from_the_lattice_scale_and_saturation():
     assert abs(given["beta"] - 0.5) < 1e-9
     flat, _ = fit.fit_growth(T, np.full((2, T.size), 2.0), 200, fit.FitOptions())
     assert np.isnan(flat["beta"]) and flat["window_points"] == 0  # below the lattice scale
+
+
+class _LayersGrid:
+    """The part of a sweep's grid that :func:`fit.finite_size` reads."""
+
+    def __init__(self, ns):
+        self.keys, self.values = ["layers"], [list(ns)]
+
+
+def _fits_over_n(ns, beta, half):
+    return xr.Dataset({"beta": ("layers", beta), "beta_ci_low": ("layers", beta - half),
+                       "beta_ci_high": ("layers", beta + half),
+                       "beta_predicted": ("layers", np.full(len(ns), 2.0))},
+                      coords={"layers": ns})
+
+
+def test_beta_inf_extrapolates_a_finite_size_correction():
+    """beta(N) = 2 - 3 N^-0.3 measured at four N with 95% intervals of known width and
+    normal errors: beta_inf's interval contains 2 in 88%-99% of 200 trials (measured
+    95.5%), while the largest N's own interval nearly never does; with two N it is NaN
+    and says why."""
+    from scipy import stats
+
+    ns = np.array([1e3, 1e4, 1e5, 1e6])
+    half = np.array([0.04, 0.03, 0.03, 0.03])
+    sd = half / stats.norm.ppf(0.975)
+    rng = np.random.default_rng(3)
+    opts = fit.FitOptions()
+    hit = last = 0
+    for _ in range(200):
+        beta = 2.0 - 3.0 * ns ** -0.3 + sd * rng.standard_normal(ns.size)
+        out = fit.finite_size(_fits_over_n(ns, beta, half), _LayersGrid(ns), opts)
+        lo, hi = out["beta_inf_ci_low"].item(), out["beta_inf_ci_high"].item()
+        hit += lo <= 2.0 <= hi
+        assert out["beta_inf_consistent"].item() == float(lo <= 2.0 <= hi)
+        last += abs(beta[-1] - 2.0) <= half[-1]
+    assert 0.88 <= hit / 200 <= 0.99, hit
+    assert last / 200 < 0.2, last
+    two = fit.finite_size(_fits_over_n(ns[:2], np.array([1.8, 1.9]), half[:2]),
+                          _LayersGrid(ns[:2]), opts, draws=100)
+    assert np.isnan(two["beta_inf"].item()) and "3 are needed" in two["beta_inf_reason"].item()
+
+
+def test_verdicts_give_the_reason_of_a_disagreement():
+    base = dict(beta=1.9, beta_ci_low=1.88, beta_ci_high=1.92, beta_predicted=2.0,
+                slope_at_window_end=1.91, window_end_fraction=0.01, window_flat=1,
+                members_used=100, ci_method="bca")
+    assert fit.beta_verdict(dict(base, beta_predicted=1.91))[:2] == (1.0, -0.5)
+    ok, dist, why = fit.beta_verdict(base)
+    assert ok == 0.0 and dist == pytest.approx(-5.0) and "differs by 5" in why
+    assert "rising toward the prediction" in fit.beta_verdict(
+        dict(base, slope_at_window_end=1.97))[2]
+    assert "saturation" in fit.beta_verdict(dict(base, window_end_fraction=0.2))[2]
+    assert "no flat window" in fit.beta_verdict(dict(base, window_end_fraction=0.2,
+                                                     window_flat=0))[2]
+    assert "too few members (4)" in fit.beta_verdict(dict(base, members_used=4))[2]
+    assert "no flat window" in fit.beta_verdict(dict(base, window_flat=0))[2]
+    assert np.isnan(fit.beta_verdict(dict(base, beta_predicted=np.nan))[0])
 
 
 def test_censored_median_counts_nonconverged_members_as_later():
@@ -77,14 +172,17 @@ def _run(name, tmp_path, client):
 
 
 def test_parabola_sweep_gives_one_third_and_the_corrected_prefactor(tmp_path, client):
-    """sweeps/paper_parabola.toml (physics.md E4): at every (mu_d, C) the 95% interval of
-    beta contains 1/3 and that of w^3/t contains 12 lambda/C, 18 times the paper's value,
-    which every interval excludes."""
+    """sweeps/paper_parabola.toml (physics.md E4): one member per point, so the interval is
+    the range of the local slopes over the window (not a confidence interval); at every
+    (mu_d, C) it contains 1/3, and the range of w^3/t contains 12 lambda/C, 18 times the
+    paper's value, which every range excludes. The verdicts say so."""
     out, ds = _run("paper_parabola", tmp_path, client)
     fits = fit.fit_dataset(ds)
     assert fits["beta"].dims == ("mu_d", "profile.curvature")
-    assert (fits.ci_method == "ols").all()  # one member: residual-scatter intervals
+    assert (fits.ci_method == "slope_range").all()
     assert ((fits.beta_ci_low <= 1 / 3) & (1 / 3 <= fits.beta_ci_high)).all()
+    assert (fits.beta_consistent == 1).all() and (fits.beta_verdict == "").all()
+    assert (abs(fits.beta_distance) <= 1).all()
     assert (fits.beta_predicted == 1 / 3).all()
     pred = fits.prefactor_predicted
     lam = fits.mu_d * 1.0 / 1.0  # mu_d P / rho with P = rho = 1 in the sweep file
@@ -110,7 +208,9 @@ def test_graded_sweep_gives_the_e2_time_member_by_member(tmp_path, client):
     assert (fits.nonconverged_fraction == 0).all()
     a = fits.convergence_exponent.item()
     assert fits.convergence_exponent_ci_low <= a <= fits.convergence_exponent_ci_high
-    assert 0.9 < a < 1.1
+    # beside the exact expectation of eq. (8) over the same N, not beside 1
+    np.testing.assert_allclose(a, fits.convergence_exponent_predicted.item(), rtol=1e-8)
+    assert fits.convergence_exponent_reason.item() == ""
     folder = report.write_report(ds, fits, tmp_path / "rep", echo=lambda s: None).parent
     _check_report(folder, ["growth.png", "convergence.png", "scaling.png"])
     text = (folder / "report.md").read_text()
