@@ -1,9 +1,12 @@
 """Markdown reports with PNG figures from a sweep dataset and its fits (``dvf report``).
 
 Figures: log-log growth curves of the fitted length with a bootstrap band
-(percentile, over members) and the fit window and line drawn; the local
-slopes with the window and the prediction; convergence-time distributions;
-median ``T`` against ``N`` where ``layers`` is swept. Then a table of every
+(percentile, over members) and the fit line drawn over its window; below them
+the local slopes with each window drawn at its fitted beta (shaded: its
+interval) and the predictions, one panel per combination of the keys other
+than ``layers`` where more than 8 curves would share one, colour by layer count
+and line style by profile kind; Kaplan-Meier survival curves of the convergence
+time with ``t_end`` marked; median ``T`` against ``N`` where ``layers`` is swept. Then a table of every
 fitted number with its interval, window, member count and prediction.
 """
 
@@ -17,11 +20,40 @@ from scipy import stats
 from . import fit as fit_mod
 from .sweep import grid_of
 
-MAX_CURVES = 24  # grid points drawn per figure (the table always has them all)
+MAX_CURVES = 48  # grid points drawn per figure (the table always has them all)
+MAX_PANELS = 6  # panels of the growth figure
 
 
 def _label(keys, point):
     return ", ".join(f"{k}={v}" for k, v in zip(keys, point)) or "all"
+
+
+def _panels(keys, points, per_panel=8):
+    """``[(title, point indices)]``: one panel, or one per combination of the grid keys
+    other than ``layers`` where more than ``per_panel`` curves would share one."""
+    facet = [k for k in keys if k != "layers"]
+    if len(points) <= per_panel or not facet:
+        return [("", list(range(len(points))))]
+    groups = {}
+    for p, point in enumerate(points):
+        at = tuple(v for k, v in zip(keys, point) if k in facet)
+        groups.setdefault(at, []).append(p)
+    return [(_label(facet, at), members) for at, members in groups.items()][:MAX_PANELS]
+
+
+def _styles(keys, points, plt):
+    """(colour, line style) per point of a panel: colour by layer count where it is
+    swept (light to dark), else by position; line style by profile kind."""
+    kinds = sorted({v for point in points for k, v in zip(keys, point) if k == "profile.kind"})
+    dash = dict(zip(kinds, ["-", "--", ":", "-."] * 4))
+    if "layers" in keys:
+        ns = sorted({point[keys.index("layers")] for point in points})
+        shade = {n: 0.85 * (1 - i / max(len(ns) - 1, 1)) for i, n in enumerate(ns)}
+        colors = [plt.cm.viridis(shade[point[keys.index("layers")]]) for point in points]
+    else:
+        colors = [plt.cm.tab10(i % 10) for i in range(len(points))]
+    styles = [dash.get(dict(zip(keys, point)).get("profile.kind"), "-") for point in points]
+    return list(zip(colors, styles))
 
 
 def _band(y, confidence, resamples, seed):
@@ -48,43 +80,69 @@ def _figures(ds, fits, sw, folder, echo):
     points = sw.points()[:MAX_CURVES]
     keys = sw.keys
     files = {}
-    colors = plt.cm.viridis(np.linspace(0, 0.9, max(len(points), 1)))
 
-    fig, (ax, axs) = plt.subplots(2, 1, figsize=(8, 9), sharex=True)
-    for p, point in enumerate(points):
-        sel = dict(zip(keys, point))
-        sub = ds.sel(sel) if sel else ds
-        scene = sw.scene(p)
-        y = fit_mod.lengths(sub, obs, scene.layers)
-        ybar = fit_mod.ensemble_mean(y)
-        ok = (t > 0) & (ybar > 0)
-        c = colors[p]
-        ax.loglog(t[ok], ybar[ok], color=c, lw=1.2, label=_label(keys, point))
-        band = _band(y, conf, int(fits.attrs["resamples"]), p)
-        if band is not None:
-            lo, hi = band
-            good = ok & (lo > 0)
-            ax.fill_between(t[good], lo[good], hi[good], color=c, alpha=0.25, lw=0)
-        f = fits.sel(sel) if sel else fits
-        beta = f["beta"].item()
-        if np.isfinite(beta):
-            t0, t1 = f["window_start"].item(), f["window_end"].item()
-            inwin = (t >= t0) & (t <= t1) & ok
-            a = np.exp(np.mean(np.log(ybar[inwin]) - beta * np.log(t[inwin])))
-            tt = np.array([t0, t1])
-            ax.loglog(tt, a * tt ** beta, color=c, lw=3, alpha=0.5)
-            axs.axvspan(t0, t1, color=c, alpha=0.03)
-        slopes = fit_mod.local_slopes(t, np.where(ok, ybar, np.nan))
-        axs.semilogx(t, slopes, color=c, lw=1)
-        pred = f["beta_predicted"].item()
-        if np.isfinite(pred):
-            axs.axhline(pred, color=c, ls=":", lw=1)
-    ax.set_ylabel(f"{obs} (layers), ensemble mean")
-    ax.set_title(f"growth of {obs}: {int(100 * conf)}% bootstrap band, thick line = fit in its window")
-    ax.legend(fontsize=6 if len(points) > 12 else 7, ncol=2 if len(points) > 8 else 1)
-    axs.set_xlabel("time (s)")
-    axs.set_ylabel("local slope d log y / d log t")
-    axs.set_title("local slopes; shaded: fit windows; dotted: predictions")
+    panels = _panels(keys, points)
+    ncol = min(len(panels), 3)
+    nrow = -(-len(panels) // ncol)
+    single = len(panels) == 1
+    fig, axes = plt.subplots(2 * nrow, ncol, figsize=(8, 9) if single else (4.8 * ncol, 7 * nrow),
+                             sharex=True, squeeze=False)
+    for a in axes.ravel()[2 * len(panels) if single else 0:]:
+        a.set_visible(single)
+    for q, (title, members) in enumerate(panels):
+        ax = axes[2 * (q // ncol), q % ncol]
+        axs = axes[2 * (q // ncol) + 1, q % ncol]
+        ax.set_visible(True)
+        axs.set_visible(True)
+        styles = _styles(keys, [points[p] for p in members], plt)
+        preds = set()
+        for p, (color, ls) in zip(members, styles):
+            point = points[p]
+            sel = dict(zip(keys, point))
+            sub = ds.sel(sel) if sel else ds
+            scene = sw.scene(p)
+            y = fit_mod.lengths(sub, obs, scene.layers)
+            ybar = fit_mod.ensemble_mean(y)
+            ok = (t > 0) & (ybar > 0)
+            label = _label([k for k in keys if k not in title], [v for k, v in zip(keys, point)
+                                                                 if k not in title])
+            ax.loglog(t[ok], ybar[ok], color=color, ls=ls, lw=1.2, label=label)
+            band = _band(y, conf, int(fits.attrs["resamples"]), p)
+            if band is not None:
+                lo, hi = band
+                good = ok & (lo > 0)
+                ax.fill_between(t[good], lo[good], hi[good], color=color, alpha=0.25, lw=0)
+            f = fits.sel(sel) if sel else fits
+            beta = f["beta"].item()
+            slopes = fit_mod.local_slopes(t, np.where(ok, ybar, np.nan))
+            axs.semilogx(t, slopes, color=color, ls=ls, lw=1)
+            if np.isfinite(beta):
+                t0, t1 = f["window_start"].item(), f["window_end"].item()
+                inwin = (t >= t0) & (t <= t1) & ok
+                a = np.exp(np.mean(np.log(ybar[inwin]) - beta * np.log(t[inwin])))
+                tt = np.array([t0, t1])
+                ax.loglog(tt, a * tt ** beta, color=color, lw=4, alpha=0.45)
+                # the window, at the fitted beta, with its interval as a band
+                axs.plot(tt, [beta, beta], color=color, lw=4, alpha=0.7, solid_capstyle="butt")
+                lo_b, hi_b = f["beta_ci_low"].item(), f["beta_ci_high"].item()
+                if np.isfinite(lo_b) and np.isfinite(hi_b):
+                    axs.fill_between(tt, lo_b, hi_b, color=color, alpha=0.2, lw=0)
+            pred = f["beta_predicted"].item()
+            if np.isfinite(pred) and pred not in preds:
+                preds.add(pred)
+                axs.axhline(pred, color="k", ls=":", lw=1)
+                axs.annotate(f"predicted {pred:.3g}", (t[t > 0][0], pred), fontsize=7,
+                             va="bottom")
+        ax.set_title(title or f"growth of {obs}", fontsize=9)
+        ax.legend(fontsize=6 if len(members) > 8 else 7, ncol=2 if len(members) > 8 else 1)
+        if q % ncol == 0:
+            ax.set_ylabel(f"{obs} (layers), ensemble mean")
+            axs.set_ylabel("local slope d log y / d log t")
+        axs.set_xlabel("time (s)")
+        axs.tick_params(labelbottom=True)
+    fig.suptitle(f"{obs}: {int(100 * conf)}% bootstrap band; thick lines: fit in its window "
+                 "(below: at the fitted beta, shaded its interval); dotted: predictions",
+                 fontsize=9)
     fig.tight_layout()
     files["growth"] = "growth.png"
     fig.savefig(folder / files["growth"], dpi=110)
@@ -93,7 +151,7 @@ def _figures(ds, fits, sw, folder, echo):
     fig, ax = plt.subplots(figsize=(8, 4.5))
     drawn = 0
     t_end = float(t[-1])
-    for p, point in enumerate(points):
+    for p, (point, (color, ls)) in enumerate(zip(points, _styles(keys, points, plt))):
         sel = dict(zip(keys, point))
         T = (ds.sel(sel) if sel else ds)["convergence_time"].values.ravel()
         conv = T[np.isfinite(T) & (T > 0)]
@@ -106,7 +164,7 @@ def _figures(ds, fits, sw, folder, echo):
         else:
             continue
         start = q.min() / 1.5 if conv.size else t[t > 0][0]
-        ax.step(np.r_[start, q], np.r_[1.0, prob], where="post", color=colors[p],
+        ax.step(np.r_[start, q], np.r_[1.0, prob], where="post", color=color, ls=ls,
                 label=f"{_label(keys, point)} ({censored} of {T.size} not by t_end)")
         drawn += 1
     ax.axvline(t_end, color="k", ls="--", lw=1)
@@ -118,7 +176,7 @@ def _figures(ds, fits, sw, folder, echo):
     if drawn:
         ax.set_xscale("log")
         ax.set_ylim(0, 1.08)
-        ax.legend(fontsize=7, ncol=2 if drawn > 8 else 1)
+        ax.legend(fontsize=6 if drawn > 8 else 7, ncol=2 if drawn > 8 else 1)
     else:
         ax.text(0.5, 0.5, "no convergence times in this dataset", ha="center",
                 va="center", transform=ax.transAxes)
