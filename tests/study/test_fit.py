@@ -154,6 +154,21 @@ def test_verdicts_give_the_reason_of_a_disagreement():
     assert np.isnan(fit.beta_verdict(dict(base, beta_predicted=np.nan))[0])
 
 
+def test_report_panels_by_kind_past_eight_curves_coloured_by_layers():
+    import matplotlib.pyplot as plt
+
+    keys = ["profile.kind", "layers"]
+    points = [(k, n) for k in ("white", "random_walk", "smooth", "fbm") for n in (10, 100, 1000)]
+    panels = report._panels(keys, points)
+    assert [title for title, _ in panels] == [f"profile.kind={k}" for k in
+                                              ("white", "random_walk", "smooth", "fbm")]
+    assert all(len(members) == 3 for _, members in panels)
+    assert report._panels(keys, points[:6]) == [("", list(range(6)))]  # few: one panel
+    styles = report._styles(keys, points[:6], plt)
+    assert styles[0][0] == styles[3][0] and styles[0][0] != styles[1][0]  # colour: N
+    assert styles[0][1] == styles[1][1] != styles[3][1]  # line style: kind
+
+
 def test_censored_median_counts_nonconverged_members_as_later():
     t = np.array([1.0, 2.0, np.nan, 4.0, np.nan])
     assert fit.censored_median(t) == 4.0
@@ -193,7 +208,12 @@ def test_parabola_sweep_gives_one_third_and_the_corrected_prefactor(tmp_path, cl
     assert (fits.window_points >= 20).all()
     folder = report.write_report(ds, fits, tmp_path / "rep", echo=lambda s: None).parent
     _check_report(folder, ["growth.png", "convergence.png"])
-    assert "18 times smaller" in (folder / "report.md").read_text()
+    text = (folder / "report.md").read_text()
+    assert "18 times smaller" in text
+    assert "range [" in text and "not a confidence interval" in text and "BCa" not in text
+    given = fit.fit_dataset(ds, fit.FitOptions(window=(1e-5, 1e-3)))
+    assert given.attrs["window_rule"].startswith("given")
+    assert "(given)" in fit.format_table(given) and "(not flat)" not in fit.format_table(given)
 
 
 def test_graded_sweep_gives_the_e2_time_member_by_member(tmp_path, client):
