@@ -151,6 +151,9 @@ def _figures(ds, fits, sw, folder, echo):
     fig, ax = plt.subplots(figsize=(8, 4.5))
     drawn = 0
     t_end = float(t[-1])
+    firsts = ds["convergence_time"].values
+    firsts = firsts[np.isfinite(firsts) & (firsts > 0)]
+    left = firsts.min() / 1.5 if firsts.size else t_end / 100  # where every curve starts
     for p, (point, (color, ls)) in enumerate(zip(points, _styles(keys, points, plt))):
         sel = dict(zip(keys, point))
         T = (ds.sel(sel) if sel else ds)["convergence_time"].values.ravel()
@@ -163,8 +166,7 @@ def _figures(ds, fits, sw, folder, echo):
             q, prob = np.array([t_end]), np.array([1.0])
         else:
             continue
-        start = q.min() / 1.5 if conv.size else t[t > 0][0]
-        ax.step(np.r_[start, q], np.r_[1.0, prob], where="post", color=color, ls=ls,
+        ax.step(np.r_[left, q], np.r_[1.0, prob], where="post", color=color, ls=ls,
                 label=f"{_label(keys, point)} ({censored} of {T.size} not by t_end)")
         drawn += 1
     ax.axvline(t_end, color="k", ls="--", lw=1)
