@@ -679,9 +679,13 @@ def _calibrate(sweep, tasks, workers):
             big = scene_at(p_big, n)
             sec, e, _ = timed(big, 1, repeat=2 if n <= 20_000 else 1)
             extra = e - e_small
-            if extra > 0.5 * e:  # far more events than the small point: the difference
-                return max(sec - one, 0.0) / extra, e / big.layers, big.layers
-            return max(sec - fixed, 0.0) / max(e, 1.0), e / big.layers, big.layers
+            # far more events than the small point: the difference of the two; small
+            # scenes, where timing noise can make that difference vanish: the whole time
+            for cost in ((sec - one) / extra if extra > 0.5 * e else 0.0,
+                         (sec - fixed) / max(e, 1.0), sec / max(e, 1.0)):
+                if cost > 0:
+                    break
+            return cost, e / big.layers, big.layers
 
         b1, per_layer, n1 = event_cost(min(sweep.layers[p_big], 20_000))
         exponent = 0.0
