@@ -107,7 +107,7 @@ class Progress:
             self.bar.__exit__(None, None, None)
 
 
-@click.group()
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="dvf")
 def main():
     """Exact simulation of da Vinci fluids: layers coupled by Coulomb friction."""
@@ -170,7 +170,9 @@ def run(scene_file, output, member, seed, velocity, events, forces, quiet):
               help="Largest layer count (the grid has N/10, N/3 and N).")
 @click.option("--workers", default=2, show_default=True, type=click.IntRange(min=1),
               help="Worker processes of the local dask cluster.")
-def demo(output, members, layers, workers):
+@click.option("-q", "--quiet", is_flag=True,
+              help="No progress bars or information lines (errors and results only).")
+def demo(output, members, layers, workers, quiet):
     """The default job: a small built-in sweep, its fit and its Markdown report."""
     from .study import demo as demo_mod
 
@@ -178,23 +180,31 @@ def demo(output, members, layers, workers):
         folder = demo_mod.prepare(output)
     except InputError as err:
         _fail_input(err)
-    with _RunBar("demo sweep") as progress:
+    with _RunBar("demo sweep", quiet=quiet) as progress:
         report = demo_mod.run(folder, members=members, layers=layers, history=_history(),
-                              echo=lambda s: click.echo(s, err=True), workers=workers,
+                              echo=_info(quiet), workers=workers,
                               progress=progress)
     click.echo(str(report))
+
+
+def _info(quiet):
+    """The echo of information lines (on stderr), or one that drops them with -q."""
+    return (lambda s: None) if quiet else (lambda s: click.echo(s, err=True))
 
 
 class _RunBar:
     """Progress bar over finished runs of a sweep (``progress(done, total)``)."""
 
-    def __init__(self, label, unit="runs"):
+    def __init__(self, label, unit="runs", quiet=False):
         self.label = label
         self.unit = unit
+        self.quiet = quiet
         self.bar = None
         self.shown = 0
 
     def __call__(self, done, total):
+        if self.quiet:
+            return
         if self.bar is None:
             self.bar = click.progressbar(length=total, label=f"{self.label} ({total} {self.unit})",
                                          file=sys.stderr, show_eta=True, show_pos=True)
@@ -215,7 +225,8 @@ class _RunBar:
 @click.option("-o", "--output", required=True, type=click.Path(), help="netCDF file to write.")
 @click.option("--workers", default=2, show_default=True, type=click.IntRange(min=1),
               help="Worker processes of the local dask cluster.")
-@click.option("--threads-per-worker", default=1, show_default=True, type=click.IntRange(min=1))
+@click.option("--threads-per-worker", default=1, show_default=True, type=click.IntRange(min=1),
+              help="Threads of each worker process (the solvers run one member per thread).")
 @click.option("--scheduler", default=None, help="Address of an existing dask scheduler "
               "(tcp://HOST:PORT, or tls://HOST:PORT with dask's TLS settings) instead of a "
               "local cluster.")
@@ -224,17 +235,20 @@ class _RunBar:
               "run time from a short calibration) and stop; nothing is written.")
 @click.option("--force", is_flag=True, help="Run even where a task's memory or the output's "
               "size exceeds what the plan finds available.")
-def sweep(sweep_file, output, workers, threads_per_worker, scheduler, restart, dry_run, force):
+@click.option("-q", "--quiet", is_flag=True,
+              help="No progress bars or information lines (errors and results only).")
+def sweep(sweep_file, output, workers, threads_per_worker, scheduler, restart, dry_run, force,
+          quiet):
     """Run the ensemble sweep SWEEP_FILE (TOML) and write OUTPUT; a rerun resumes."""
     from dask.distributed import Client
 
     from . import store
     from .study import sweep as sweep_mod
 
-    lock = store.OutputLock(output, echo=lambda s: click.echo(s, err=True))
+    lock = store.OutputLock(output, echo=lambda s: click.echo(s, err=True))  # even with -q
     try:
         path = check_output(output, inputs=[sweep_file])
-        with _RunBar("validating the grid", unit="points") as bar:
+        with _RunBar("validating the grid", unit="points", quiet=quiet) as bar:
             sw = sweep_mod.load_sweep(sweep_file, progress=bar)
         sweep_mod.check_parts_dir(path)
         if dry_run:
@@ -249,7 +263,7 @@ def sweep(sweep_file, output, workers, threads_per_worker, scheduler, restart, d
         lock.acquire()
     except InputError as err:
         _fail_input(err)
-    click.echo(f"dvf: {sweep_mod.format_plan(plan)}", err=True)
+    _info(quiet)(f"dvf: {sweep_mod.format_plan(plan)}")
     cluster = None
     try:
         try:
@@ -261,10 +275,10 @@ def sweep(sweep_file, output, workers, threads_per_worker, scheduler, restart, d
         if client is None:
             cluster = sweep_mod.local_cluster(workers, threads_per_worker)
             client = Client(cluster)
-            click.echo(f"dvf: local dask cluster of {workers} worker(s); dashboard "
-                       f"{cluster.dashboard_link}", err=True)
+            _info(quiet)(f"dvf: local dask cluster of {workers} worker(s); dashboard "
+                         f"{cluster.dashboard_link}")
         try:
-            with _RunBar(f"sweep {sw.name}") as progress:
+            with _RunBar(f"sweep {sw.name}", quiet=quiet) as progress:
                 out, failures = sweep_mod.run(sw, path, client=client, history=_history(),
                                               progress=progress)
         except KeyboardInterrupt:
@@ -414,7 +428,9 @@ def _fit_click_options(fn):
 @click.option("-o", "--output", default=None, type=click.Path(),
               help="Fits dataset to write [default: DATASET with .fits.nc].")
 @_fit_click_options
-def fit_cmd(dataset, output, observable, window, confidence, resamples):
+@click.option("-q", "--quiet", is_flag=True,
+              help="No progress bars or information lines (errors and results only).")
+def fit_cmd(dataset, output, observable, window, confidence, resamples, quiet):
     """Growth exponents and convergence times of a sweep DATASET, with intervals."""
     from .study import fit as fit_mod
     from . import store
@@ -433,7 +449,7 @@ def fit_cmd(dataset, output, observable, window, confidence, resamples):
     fits.attrs["history"] = _history()
     store.write_netcdf(fits, path)
     click.echo(fit_mod.format_table(fits))
-    click.echo(f"fits: {path}", err=True)
+    _info(quiet)(f"fits: {path}")
 
 
 @main.command("report")
@@ -443,7 +459,9 @@ def fit_cmd(dataset, output, observable, window, confidence, resamples):
 @click.option("--fits", "fits_path", default=None, type=click.Path(dir_okay=False),
               help="Fits from `dvf fit` [default: fit now with the options below].")
 @_fit_click_options
-def report_cmd(dataset, output, fits_path, observable, window, confidence, resamples):
+@click.option("-q", "--quiet", is_flag=True,
+              help="No progress bars or information lines (errors and results only).")
+def report_cmd(dataset, output, fits_path, observable, window, confidence, resamples, quiet):
     """A Markdown report with PNG figures of a sweep DATASET and its fits."""
     import xarray as xr
 
@@ -464,7 +482,7 @@ def report_cmd(dataset, output, fits_path, observable, window, confidence, resam
             fits = fit_mod.fit_dataset(ds, opts)
     except InputError as err:
         _fail_input(err)
-    path = report_mod.write_report(ds, fits, output, echo=lambda s: click.echo(s, err=True))
+    path = report_mod.write_report(ds, fits, output, echo=_info(quiet))
     click.echo(str(path))
 
 
@@ -472,7 +490,9 @@ def report_cmd(dataset, output, fits_path, observable, window, confidence, resam
 @click.option("--quick", is_flag=True, help="Only the cases CI runs (all but N = 10^6).")
 @click.option("-o", "--output", default="check.nc", show_default=True, type=click.Path(),
               help="netCDF file for the table.")
-def check_cmd(quick, output):
+@click.option("-q", "--quiet", is_flag=True,
+              help="No progress bars or information lines (errors and results only).")
+def check_cmd(quick, output, quiet):
     """Run the catalogue of stiff and extreme cases with every solver; exit 1 on a failure."""
     from .bench import catalogue as check_mod
     from . import store
@@ -481,12 +501,12 @@ def check_cmd(quick, output):
         path = check_output(output)
     except InputError as err:
         _fail_input(err)
-    ds = check_mod.run(quick=quick, echo=lambda s: click.echo(s, err=True))
+    ds = check_mod.run(quick=quick, echo=_info(quiet))
     ds.attrs["history"] = _history()
     store.write_netcdf(ds, path)
     click.echo(check_mod.table(ds))
-    failed = int((ds.passed == 0).sum())
-    click.echo(f"{ds.sizes['row'] - failed} passed, {failed} failed; table: {path}", err=True)
+    passed, skipped, failed = check_mod.counts(ds)
+    click.echo(f"{passed} passed, {skipped} skipped, {failed} failed; table: {path}", err=True)
     if failed:
         sys.exit(1)
 
@@ -497,11 +517,14 @@ def bench():
 
 
 @bench.command("event")
-@click.option("--members", default=1000, show_default=True, type=click.IntRange(min=1))
-@click.option("--layers", default=1000, show_default=True, type=click.IntRange(min=2))
+@click.option("--members", default=1000, show_default=True, type=click.IntRange(min=1),
+              help="Channels of the many-channel batch.")
+@click.option("--layers", default=1000, show_default=True, type=click.IntRange(min=2),
+              help="Layers of each channel of the batch.")
 @click.option("--big", default=1_000_000, show_default=True, type=click.IntRange(min=2),
               help="Layers of the single large channel.")
-@click.option("--repeat", default=3, show_default=True, type=click.IntRange(min=1))
+@click.option("--repeat", default=3, show_default=True, type=click.IntRange(min=1),
+              help="Runs of each measurement; the best is reported.")
 def bench_event(members, layers, big, repeat):
     """Events per second per core of the exact solver, and memory per layer."""
     from .bench import event as bench_mod
@@ -515,7 +538,8 @@ def bench_event(members, layers, big, repeat):
               type=click.Path(file_okay=False), help="Folder for the dataset, figure and table.")
 @click.option("--limit", default=60.0, show_default=True, type=click.FloatRange(min=0.1),
               help="Wall-clock seconds allowed to each regularised run.")
-@click.option("--repeat", default=3, show_default=True, type=click.IntRange(min=1))
+@click.option("--repeat", default=3, show_default=True, type=click.IntRange(min=1),
+              help="Runs of each measurement; the best is reported.")
 @click.option("--quick", is_flag=True, help="Three scenes and a shorter ladder.")
 def bench_work_precision(output, limit, repeat, quick):
     """Error against run time of every solver on fixed scenes, against the exact solution."""

@@ -224,3 +224,36 @@ def test_written_file_has_the_usual_permissions(tmp_path):
     mask = os.umask(0)
     os.umask(mask)
     assert stat.S_IMODE(out.stat().st_mode) == 0o666 & ~mask
+
+
+def _commands(group, prefix=()):
+    import click
+
+    for name, cmd in group.commands.items():
+        yield prefix + (name,), cmd
+        if isinstance(cmd, click.Group):
+            yield from _commands(cmd, prefix + (name,))
+
+
+def test_every_command_takes_dash_h_and_every_option_has_help():
+    runner = CliRunner()
+    seen = 0
+    for path, cmd in [((), main)] + list(_commands(main)):
+        res = runner.invoke(main, [*path, "-h"])
+        assert res.exit_code == 0 and "Usage:" in res.output, (path, res.output)
+        for param in cmd.params:
+            if getattr(param, "param_type_name", "") == "option" and param.name != "help":
+                assert param.help, f"dvf {' '.join(path)} {param.opts[0]} has no help"
+                seen += 1
+    assert seen > 30
+
+
+def test_quiet_sweep_prints_only_its_result(tmp_path):
+    from dvf.study import demo
+
+    path = tmp_path / "s.toml"
+    path.write_text(demo.SWEEP.format(members=2, layers=20, grid=[10, 20]))
+    res = CliRunner().invoke(main, ["sweep", str(path), "-o", str(tmp_path / "o.nc"), "-q",
+                                    "--workers", "1"])
+    assert res.exit_code == 0, res.output
+    assert res.stderr == "" and res.stdout.strip() == str(tmp_path / "o.nc")

@@ -249,7 +249,7 @@ def run_case(case, solvers=("event", *COMPARE)):
         if skip is None and settings.skip is not None:
             skip = settings.skip(scene)
         if skip is not None:
-            rows.append(dict(case=case.name, solver=name, passed=True,
+            rows.append(dict(case=case.name, solver=name, passed=True, skipped=True,
                              detail=f"skipped: {skip}", momentum_residual=np.nan,
                              static_violation=np.nan, count=0, seconds=0.0))
             continue
@@ -273,11 +273,12 @@ def run(quick=False, echo=print):
             continue
         for row in run_case(case):
             rows.append(row)
-            echo(f"{'pass' if row['passed'] else 'FAIL'}  {row['case']:32s} {row['solver']:12s} "
-                 f"{row['detail']}")
+            echo(f"{_result(row['passed'], row.get('skipped', False))}  {row['case']:32s} "
+                 f"{row['solver']:12s} {row['detail']}")
     data = {k: ("row", np.array([r[k] for r in rows], dtype=str)) for k in ("case", "solver",
                                                                           "detail")}
     data["passed"] = ("row", np.array([r["passed"] for r in rows], dtype=np.int8))
+    data["skipped"] = ("row", np.array([r.get("skipped", False) for r in rows], dtype=np.int8))
     for k in ("momentum_residual", "static_violation", "seconds"):
         data[k] = ("row", np.array([r[k] for r in rows], dtype=float))
     data["count"] = ("row", np.array([r["count"] for r in rows], dtype=np.int64))
@@ -286,9 +287,22 @@ def run(quick=False, echo=print):
     ds["static_violation"].attrs["long_name"] = "largest |q| / (mu_s P) - 1 inside clusters"
     ds["count"].attrs["long_name"] = "events (exact), steps or right-hand-side evaluations"
     ds["seconds"].attrs["units"] = "s"
+    ds["passed"].attrs["long_name"] = "1 if the case passed (or was skipped), 0 if it failed"
+    ds["skipped"].attrs["long_name"] = "1 if the solver was not run on the case (see detail)"
     ds.attrs = {"title": "dvf check: stiff and extreme cases", "Conventions": store.CONVENTIONS,
                 "source": store.SOURCE, "dvf_version": __version__, "quick": int(quick)}
     return ds
+
+
+def _result(passed, skipped):
+    return "skip" if skipped else ("pass" if passed else "FAIL")
+
+
+def counts(ds):
+    """``(passed, skipped, failed)`` rows of a check table (skipped ones are not passed)."""
+    skipped = int(ds.skipped.sum())
+    failed = int((ds.passed == 0).sum())
+    return ds.sizes["row"] - skipped - failed, skipped, failed
 
 
 def table(ds):
@@ -298,7 +312,7 @@ def table(ds):
         r = ds.isel(row=i)
         mom, sv = r.momentum_residual.item(), r.static_violation.item()
         lines.append(f"| {r.case.item()} | {r.solver.item()} | "
-                     f"{'pass' if r.passed.item() else 'FAIL'} | "
+                     f"{_result(r.passed.item(), r.skipped.item())} | "
                      f"{'-' if np.isnan(mom) else f'{mom:.1e}'} | "
                      f"{'-' if np.isnan(sv) else f'{sv:.1e}'} | {r['count'].item()} | "
                      f"{r.seconds.item():.2e} | {r.detail.item()} |")

@@ -28,7 +28,11 @@ def test_check_quick_passes_and_writes_its_table(tmp_path):
         ev = ds.where(ds.solver == "event", drop=True)
         assert (ev.momentum_residual <= check.MOMENTUM_TOL).all()
         assert set(ds.solver.values.tolist()) == {"event", "stepping", "regularized"}
+        passed, skipped, failed = check.counts(ds)
     assert "| case | solver | result |" in res.stdout
+    assert skipped > 0 and failed == 0  # knife-edge cases are not run by the other solvers
+    assert f"{passed} passed, {skipped} skipped, 0 failed" in res.stderr
+    assert "skip" in res.stdout
 
 
 def test_a_failing_case_fails_the_check(monkeypatch, tmp_path):
