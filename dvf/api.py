@@ -82,11 +82,14 @@ def simulate(scene, *, member=0, seed=None, velocity=True, forces=False, events=
     xarray.Dataset
         Variables and attributes as in the README ("Output").
     """
+    where = (repr(str(scene)) if isinstance(scene, (str, os.PathLike)) else None)
     scene = as_scene(scene)
     if seed is None:
         seed = scene.profile.get("seed", 0)
     result = run_members(scene, seed=seed, first=member, velocity=velocity, forces=forces,
                          events=events, progress=progress)
     if history is None:
-        history = f"dvf.simulate(member={member}, seed={seed}) from {shlex.join(sys.argv)}"
+        where = where or f"a scene with SHA-256 {scene.digest()}"
+        history = store.history_line(f"dvf.simulate({where}, member={member}, seed={seed}) "
+                                     f"in {shlex.join(sys.argv)}")
     return store.run_dataset(scene, result, row=0, member=member, seed=seed, history=history)

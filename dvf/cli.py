@@ -26,11 +26,26 @@ def _fail_run(err):
     sys.exit(1)
 
 
+#: options that do not take effect when another is given: not recorded in ``history``
+OVERRIDDEN = {"scheduler": ("workers", "threads_per_worker"),
+              "fits_path": ("observable", "window", "confidence", "resamples")}
+
+
 def _history():
-    """The command as run, every option spelled out (defaults included)."""
+    """The ``history`` line of this command: an ISO 8601 UTC timestamp and the command as
+    run, every option that took effect spelled out (defaults included; not the output
+    options such as -q)."""
+    from . import store
+
     ctx = click.get_current_context()
     words = ["dvf", ctx.info_name]
+    skip = {"quiet"}
+    for key, others in OVERRIDDEN.items():
+        if ctx.params.get(key) is not None:
+            skip.update(others)
     for param in ctx.command.params:
+        if param.name in skip:
+            continue
         value = ctx.params.get(param.name)
         if isinstance(param, click.Argument):
             words.append(str(value))
@@ -40,8 +55,9 @@ def _history():
             if value:
                 words.append(param.opts[0])
         elif value is not None:
-            words += [max(param.opts, key=len), str(value)]
-    return shlex.join(words)
+            words += [max(param.opts, key=len)] + [str(v) for v in (
+                value if isinstance(value, tuple) else (value,))]
+    return store.history_line(shlex.join(words))
 
 
 def check_output(path, option="-o", inputs=()):
@@ -446,7 +462,7 @@ def fit_cmd(dataset, output, observable, window, confidence, resamples, quiet):
         fits = fit_mod.fit_dataset(ds, opts)  # e.g. an observable the sweep did not keep
     except InputError as err:
         _fail_input(err)
-    fits.attrs["history"] = _history()
+    fits.attrs["history"] = store.append_history(ds.attrs.get("history", ""), _history())
     store.write_netcdf(fits, path)
     click.echo(fit_mod.format_table(fits))
     _info(quiet)(f"fits: {path}")

@@ -82,6 +82,19 @@ def _layer_coord(n):
                 "layer index from plate A (1) to plate B (N)", "1")
 
 
+def history_line(step):
+    """One line of a ``history`` attribute, as CF and NCO keep it: an ISO 8601 UTC
+    timestamp, then the step (the command or call that made or changed the file)."""
+    now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    return f"{now}: {step}"
+
+
+def append_history(previous, step):
+    """``previous`` history with the line of ``step`` appended (newest last)."""
+    line = step if step[:4].isdigit() and "Z: " in step[:22] else history_line(step)
+    return f"{previous.rstrip()}\n{line}" if previous and previous.strip() else line
+
+
 def run_dataset(scene, result, row=0, member=0, seed=None, history=""):
     """The ``dvf run`` dataset of row ``row`` of a solver result.
 

@@ -1,5 +1,6 @@
 """``dvf run``: the netCDF round trip, provenance, and refusal of bad input (exit 2)."""
 
+import re
 import math
 import subprocess
 import sys
@@ -65,7 +66,8 @@ def test_run_round_trip_equals_simulate(tmp_path):
                 "Conventions", "source", "scene", "seed", "member"):
         assert key in ds.attrs, key
     assert ds.attrs["Conventions"] == "CF-1.10"
-    assert ds.attrs["history"].startswith("dvf run")
+    assert re.fullmatch(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ: dvf run .*", ds.attrs["history"])
+    assert " -q" not in ds.attrs["history"]
     assert ds.attrs["dvf_version"] == dvf.__version__
     assert ds.attrs["seed"] == 42 and ds.attrs["member"] == 3
     assert set(ds.event_kind.values) <= {"merge", "cross", "split", "stick", "release"}
@@ -257,3 +259,31 @@ def test_quiet_sweep_prints_only_its_result(tmp_path):
                                     "--workers", "1"])
     assert res.exit_code == 0, res.output
     assert res.stderr == "" and res.stdout.strip() == str(tmp_path / "o.nc")
+
+
+def test_history_lines_are_stamped_and_record_only_options_that_took_effect(tmp_path):
+    import click
+
+    from dvf.cli import _history
+
+    @click.command()
+    @click.option("--workers", default=2)
+    @click.option("--threads-per-worker", default=1)
+    @click.option("--scheduler", default=None)
+    @click.option("-q", "--quiet", is_flag=True)
+    def fake(workers, threads_per_worker, scheduler, quiet):
+        click.echo(_history())
+
+    local = CliRunner().invoke(fake, ["--workers", "3"]).output
+    remote = CliRunner().invoke(fake, ["--workers", "3", "--scheduler", "tcp://h:1", "-q"]).output
+    assert re.match(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ: dvf fake ", local)
+    assert "--workers 3" in local and "--threads-per-worker 1" in local
+    assert "--workers" not in remote and "--threads-per-worker" not in remote
+    assert "--scheduler tcp://h:1" in remote and "-q" not in remote
+
+
+def test_simulate_names_its_scene_in_the_history(tmp_path):
+    path = _write(tmp_path, GOOD)
+    assert repr(str(path)) in dvf.simulate(path).attrs["history"]
+    sc = dvf.load_scene(path)
+    assert f"SHA-256 {sc.digest()}" in dvf.simulate(sc).attrs["history"]

@@ -102,7 +102,7 @@ def layer_grid(layers):
 def run(folder, members=100, layers=3000, history=None, echo=print, workers=2,
         progress=None):
     """Run the demo into ``folder``; return the path of the report."""
-    history = history or "dvf demo from " + shlex.join(sys.argv)
+    history = history or store.history_line("dvf demo from " + shlex.join(sys.argv))
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     intro = _graded_check(echo)
@@ -115,7 +115,7 @@ def run(folder, members=100, layers=3000, history=None, echo=print, workers=2,
     _, ds = sweep_mod.run_file(path, out, workers=workers, restart=True, history=history,
                                 progress=progress)
     fits = fit.fit_dataset(ds)
-    fits.attrs["history"] = history
+    fits.attrs["history"] = store.append_history(ds.attrs.get("history", ""), "dvf demo: fit")
     store.write_netcdf(fits, folder / "sweep.fits.nc")
     echo(fit.format_table(fits))
     return report.write_report(ds, fits, folder, title="dvf demo report", echo=echo,

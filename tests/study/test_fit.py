@@ -282,7 +282,9 @@ def test_cli_fit_writes_the_named_variables_and_report_uses_them(tmp_path, clien
                      "convergence_time_ci_high", "nonconverged_fraction", "beta_predicted",
                      "prefactor_predicted"):
             assert name in f, name
-        assert f.attrs["confidence"] == 0.9 and "dvf fit" in f.attrs["history"]
+        assert f.attrs["confidence"] == 0.9
+        lines = f.attrs["history"].splitlines()  # the sweep's line, then the fit's appended
+        assert len(lines) == 2 and "dvf fit" in lines[1] and lines[0].endswith("test")
     assert "beta" in res.stdout and "90% interval" in res.stdout
     res = CliRunner().invoke(main, ["report", str(out), "-o", str(tmp_path / "r"),
                                     "--fits", str(fits_path)])
