@@ -249,12 +249,14 @@ class _RunBar:
 @click.option("--restart", is_flag=True, help="Discard the parts of a different sweep.")
 @click.option("--dry-run", is_flag=True, help="Print the plan (tasks, memory, output size, "
               "run time from a short calibration) and stop; nothing is written.")
+@click.option("--keep-parts", is_flag=True, help="Keep OUTPUT.parts/ after a successful "
+              "combine (default: removed; a rerun of a finished sweep has nothing to do).")
 @click.option("--force", is_flag=True, help="Run even where a task's memory or the output's "
               "size exceeds what the plan finds available.")
 @click.option("-q", "--quiet", is_flag=True,
               help="No progress bars or information lines (errors and results only).")
-def sweep(sweep_file, output, workers, threads_per_worker, scheduler, restart, dry_run, force,
-          quiet):
+def sweep(sweep_file, output, workers, threads_per_worker, scheduler, restart, dry_run,
+          keep_parts, force, quiet):
     """Run the ensemble sweep SWEEP_FILE (TOML) and write OUTPUT; a rerun resumes."""
     from dask.distributed import Client
 
@@ -267,6 +269,10 @@ def sweep(sweep_file, output, workers, threads_per_worker, scheduler, restart, d
         with _RunBar("validating the grid", unit="points", quiet=quiet) as bar:
             sw = sweep_mod.load_sweep(sweep_file, progress=bar)
         sweep_mod.check_parts_dir(path)
+        if not restart and not dry_run and sweep_mod.finished(sw, path):
+            _info(quiet)(f"dvf: {path} is already this sweep's finished dataset: nothing to run")
+            click.echo(str(path))
+            return
         if dry_run:
             plan = sweep_mod.plan(sw, workers=workers)
             click.echo(sweep_mod.format_plan(plan))
@@ -296,7 +302,7 @@ def sweep(sweep_file, output, workers, threads_per_worker, scheduler, restart, d
         try:
             with _RunBar(f"sweep {sw.name}", quiet=quiet) as progress:
                 out, failures = sweep_mod.run(sw, path, client=client, history=_history(),
-                                              progress=progress)
+                                              progress=progress, keep_parts=keep_parts)
         except KeyboardInterrupt:
             _quiet_shutdown(client, cluster)
             client = cluster = None
@@ -388,7 +394,8 @@ def status_cmd(output):
         _fail_input(err)
     click.echo(f"tasks: done {st['done']}  pending {st['pending']}  failed {st['failed']}  "
                f"bad {st['bad']} (of {st['tasks']}); members done {st['members_done']} "
-               f"of {st['members']}")
+               f"of {st['members']}" + ("; combined into the output" if st.get("combined")
+                                        else ""))
     if st["bad"]:
         click.echo(f"dvf: {st['bad']} part(s) did not verify and are recomputed on the "
                    "next run", err=True)

@@ -112,8 +112,8 @@ def run(folder, members=100, layers=3000, history=None, echo=print, workers=2,
     out = folder / "sweep.nc"
     echo(f"sweep: {members} members at each point of {path.name}, on a local dask cluster of "
          f"{workers} worker(s)")
-    _, ds = sweep_mod.run_file(path, out, workers=workers, restart=True, history=history,
-                                progress=progress)
+    _, ds = sweep_mod.run_file(path, out, workers=workers, restart=True, keep_parts=False,
+                               history=history, progress=progress)
     fits = fit.fit_dataset(ds)
     fits.attrs["history"] = store.append_history(ds.attrs.get("history", ""), "dvf demo: fit")
     store.write_netcdf(fits, folder / "sweep.fits.nc")

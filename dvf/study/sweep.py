@@ -369,7 +369,13 @@ def status(output):
     folder = check_parts_dir(output)
     manifest = folder / "sweep.json"
     if not manifest.is_file():
-        raise InputError(str(output), "no sweep parts here (nothing started)")
+        finished = _finished_sweep(output)
+        if finished is None:
+            raise InputError(str(output), "no sweep parts here (nothing started)")
+        tasks = finished.tasks()
+        members = sum(t[2] for t in tasks)
+        return {"done": len(tasks), "pending": 0, "failed": 0, "bad": 0, "tasks": len(tasks),
+                "members_done": members, "members": members, "combined": True}
     try:
         text = json.loads(manifest.read_text())["text"]
         sw = Sweep(read_toml_text(text), text)
@@ -377,7 +383,7 @@ def status(output):
         raise InputError(str(manifest), f"is not a manifest dvf can read "
                          f"({type(err).__name__}); rerun the sweep with --restart") from None
     out = {"done": 0, "pending": 0, "failed": 0, "bad": 0, "tasks": 0, "members_done": 0,
-           "members": 0}
+           "members": 0, "combined": complete(sw, output)}
     for t in sw.tasks():
         path = part_path(folder, t)
         out["tasks"] += 1
@@ -392,6 +398,17 @@ def status(output):
         else:
             out["pending"] += 1
     return out
+
+
+def _finished_sweep(output):
+    """The sweep of a finished output whose parts were removed, or None."""
+    try:
+        with store.NETCDF_LOCK, xr.open_dataset(output) as ds:
+            text = ds.attrs.get("sweep")
+        sw = Sweep(read_toml_text(text), text) if isinstance(text, str) else None
+    except Exception:  # not there, not netCDF, not a sweep dataset
+        return None
+    return sw if sw is not None and complete(sw, output) else None
 
 
 def combine(sweep, folder, output, history):
@@ -444,14 +461,42 @@ def combine(sweep, folder, output, history):
             ds.close()
 
 
-def run(sweep, output, *, client, history, progress=None, restart=False):
+def complete(sweep, output):
+    """Whether ``output`` is this sweep's finished dataset, made by this code (a rerun
+    then has nothing to do, whether or not the parts were kept)."""
+    path = Path(output)
+    if not path.is_file():
+        return False
+    try:
+        with store.NETCDF_LOCK, xr.open_dataset(path) as ds:
+            return (ds.attrs.get("sweep_sha256") == sweep.digest
+                    and ds.attrs.get("dvf_code_sha256") == store.code_digest())
+    except Exception:  # not netCDF, truncated: not complete
+        return False
+
+
+def finished(sweep, output):
+    """Whether a run of ``sweep`` into ``output`` has nothing to do: the output is complete
+    and its parts were removed (where parts remain, they are verified and combined again)."""
+    return complete(sweep, output) and not parts_dir(output).exists()
+
+
+def run(sweep, output, *, client, history, progress=None, restart=False, keep_parts=True):
     """Run the pending tasks on a dask ``client`` and combine; returns (path, failures).
 
     ``progress(finished_runs, total_runs)`` is called as tasks finish (failed ones
-    included, so the count reaches the total).
+    included, so the count reaches the total). Without ``keep_parts`` the parts
+    folder is removed once the output is written (only what dvf made in it). An
+    output that is already this sweep's finished dataset, its parts removed
+    (:func:`finished`), is left as it is, unless ``restart``.
     """
     from dask.distributed import as_completed
 
+    if not restart and finished(sweep, output):
+        if progress is not None:
+            total = sweep.members * sweep.n_points
+            progress(total, total)
+        return Path(output), []
     folder = prepare(sweep, output, restart=restart)
     tasks = sweep.tasks()
     pending = [t for t in tasks if not part_ok(part_path(folder, t), sweep, t)]
@@ -479,7 +524,10 @@ def run(sweep, output, *, client, history, progress=None, restart=False):
             progress(done, total)
     if failures:
         return None, failures
-    return combine(sweep, folder, output, history), []
+    out = combine(sweep, folder, output, history)
+    if not keep_parts:
+        _clear(folder)
+    return out, []
 
 
 
@@ -505,7 +553,7 @@ def local_cluster(workers, threads_per_worker=1):
 
 
 def run_file(path, output, *, client=None, workers=2, restart=False, history=None,
-             progress=None):
+             progress=None, keep_parts=True):
     """Run the sweep file ``path`` into ``output`` and return ``(sweep, dataset)``.
 
     The Python entry point for studies: on ``client`` (a ``dask.distributed``
@@ -521,10 +569,11 @@ def run_file(path, output, *, client=None, workers=2, restart=False, history=Non
         if client is None:
             with local_cluster(workers) as cluster, Client(cluster) as own:
                 out, failures = run(sw, output, client=own, history=history,
-                                    progress=progress, restart=restart)
+                                    progress=progress, restart=restart,
+                                    keep_parts=keep_parts)
         else:
             out, failures = run(sw, output, client=client, history=history,
-                                progress=progress, restart=restart)
+                                progress=progress, restart=restart, keep_parts=keep_parts)
     if failures:
         point, task, err = failures[0]
         raise RuntimeError(f"sweep {sw.name}: {len(failures)} task(s) failed; first at "

@@ -386,3 +386,27 @@ def test_resume_guard_covers_result_code_only():
         assert kept in names, kept
     assert not any(n.startswith(("bench/", "study/fit", "study/report", "study/theory",
                                  "study/demo", "cli")) for n in names), names
+
+
+def test_parts_are_removed_after_the_combine_unless_kept_and_a_rerun_does_nothing(tmp_path):
+    import os
+
+    path = tmp_path / "s.toml"
+    path.write_text(SWEEP)
+    out = tmp_path / "out.nc"
+    res = CliRunner().invoke(main, ["sweep", str(path), "-o", str(out), "--workers", "1"])
+    assert res.exit_code == 0, res.output
+    assert out.is_file() and not sweep_mod.parts_dir(out).exists()
+    stamp = os.stat(out).st_mtime_ns
+    again = CliRunner().invoke(main, ["sweep", str(path), "-o", str(out), "--workers", "1"])
+    assert again.exit_code == 0 and "nothing to run" in again.stderr, again.output
+    assert os.stat(out).st_mtime_ns == stamp  # not recomputed, not rewritten
+    st = CliRunner().invoke(main, ["status", str(out)])
+    n = len(sweep_mod.load_sweep(path).tasks())
+    assert st.exit_code == 0 and f"done {n} " in st.output and "combined" in st.output, st.output
+    kept = tmp_path / "kept.nc"
+    res = CliRunner().invoke(main, ["sweep", str(path), "-o", str(kept), "--workers", "1",
+                                    "--keep-parts"])
+    assert res.exit_code == 0 and len(list(sweep_mod.parts_dir(kept).glob("p*.nc"))) == n
+    with xr.open_dataset(out) as a, xr.open_dataset(kept) as b:
+        xr.testing.assert_equal(_drop_wall(a.load()), _drop_wall(b.load()))
