@@ -224,48 +224,24 @@ def admissible(t, ybar, layers, opts):
 
 
 @jit
-def _longest_bands(ok, lo, hi, min_points):
-    """Per row: the longest run ``[i, j]`` of admissible times (latest if tied) whose
-    bands ``[lo_k, hi_k]`` share a common value, of at least ``min_points``; else
-    ``(-1, -1)``. ``ok``, ``lo``, ``hi``: (rows, times)."""
-    rows, n = ok.shape
-    out = np.full((rows, 2), -1, dtype=np.int64)
-    for r in range(rows):
-        bi, bj = -1, -1
-        for i in range(n):
-            if not (ok[r, i] and np.isfinite(lo[r, i]) and np.isfinite(hi[r, i])):
-                continue
-            top, bottom = lo[r, i], hi[r, i]
-            j = i
-            while j + 1 < n and ok[r, j + 1] and np.isfinite(lo[r, j + 1]) \
-                    and np.isfinite(hi[r, j + 1]):
-                top, bottom = max(top, lo[r, j + 1]), min(bottom, hi[r, j + 1])
-                if top > bottom:
-                    break
-                j += 1
-            if j - i + 1 >= min_points and (bi < 0 or j - i >= bj - bi):
-                bi, bj = i, j
-        out[r, 0], out[r, 1] = bi, bj
-    return out
-
-
-def _windows(t, ybar, layers, opts):
-    """The one-member window of every row of ``ybar`` (rows, times): (rows, 2) indices
-    (-1 where none) and whether each is flat (see :func:`find_window`)."""
-    ok = np.stack([admissible(t, row, layers, opts) for row in ybar])
-    slopes = local_slopes(t, ybar)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        med = np.nanmedian(np.where(ok, slopes, np.nan), axis=1)
-    half = (opts.slope_tolerance * np.maximum(np.abs(np.nan_to_num(med)), 1e-3))[:, None]
-    half = np.broadcast_to(half, slopes.shape)
-    win = _longest_bands(ok, slopes - half, slopes + half, opts.min_points)
-    flat = win[:, 0] >= 0
-    if not flat.all():
-        inf = np.full(slopes.shape, np.inf)
-        loose = _longest_bands(ok, -inf, inf, 3)
-        win[~flat] = loose[~flat]
-    return win, flat
+def _longest_band(ok, lo, hi, min_points):
+    """The longest run ``[i, j]`` of admissible times (latest if tied) whose bands
+    ``[lo_k, hi_k]`` share a common value, of at least ``min_points``; else ``(-1, -1)``."""
+    n = ok.shape[0]
+    bi, bj = -1, -1
+    for i in range(n):
+        if not (ok[i] and np.isfinite(lo[i]) and np.isfinite(hi[i])):
+            continue
+        top, bottom = lo[i], hi[i]
+        j = i
+        while j + 1 < n and ok[j + 1] and np.isfinite(lo[j + 1]) and np.isfinite(hi[j + 1]):
+            top, bottom = max(top, lo[j + 1]), min(bottom, hi[j + 1])
+            if top > bottom:
+                break
+            j += 1
+        if j - i + 1 >= min_points and (bi < 0 or j - i >= bj - bi):
+            bi, bj = i, j
+    return bi, bj
 
 
 class Windows:
@@ -379,14 +355,22 @@ def find_window(t, ybar, layers, opts):
     flat, the longest admissible run is used and ``flat`` is False: the number is
     then an effective slope, not a scaling exponent.
     """
+    ok = admissible(t, ybar, layers, opts)
     if opts.window is not None:
-        ok = admissible(t, ybar, layers, opts)
         sel = np.nonzero(ok & (t >= opts.window[0]) & (t <= opts.window[1]))[0]
         if sel.size < 3:
             return -1, -1, False
         return int(sel[0]), int(sel[-1]), True
-    win, flat = _windows(t, ybar[None, :], layers, opts)
-    return int(win[0, 0]), int(win[0, 1]), bool(flat[0] and win[0, 0] >= 0)
+    slopes = local_slopes(t, ybar)
+    good = ok & np.isfinite(slopes)
+    med = float(np.median(slopes[good])) if good.any() else 0.0
+    half = opts.slope_tolerance * max(abs(med), 1e-3)
+    i, j = _longest_band(ok, slopes - half, slopes + half, opts.min_points)
+    if i >= 0:
+        return int(i), int(j), True
+    inf = np.full(t.size, np.inf)
+    i, j = _longest_band(ok, -inf, inf, 3)
+    return (int(i), int(j), False) if i >= 0 else (-1, -1, False)
 
 
 def _slope(lt, ly):
@@ -451,9 +435,9 @@ def fit_growth(t, y, layers, opts):
     win = slice(i, j + 1)
     lt = np.log(t[win])
     used = np.any(np.isfinite(y[:, win]), axis=1)
-    ly = np.log(ybar[win])
-    beta = _slope(lt, ly)
-    resid = ly - np.polyval(np.polyfit(lt, ly, 1), lt)
+    ly = np.log(ybar[win])  # admissible times: every value finite
+    line = np.polyfit(lt, ly, 1)
+    beta, resid = line[0], ly - np.polyval(line, lt)
     slopes = local_slopes(t, ybar)
     if rule is not None:
         yu = y[has]
@@ -631,7 +615,7 @@ def fit_dataset(ds, opts=None, progress=None):
     data["beta_verdict"] = (dims, verdicts.astype(str),
                             {"long_name": VERDICT_VARS["beta_verdict"]})
     fits = xr.Dataset(data, coords=coords)
-    fits.update(convergence_scaling(ds, sw, opts))
+    fits.update(convergence_scaling(ds, sw, opts, fits))
     fits.update(finite_size(fits, sw, opts))
     fits.attrs = {
         "title": f"dvf fits of sweep {sw.name}", "Conventions": store.CONVENTIONS,
@@ -670,14 +654,15 @@ def _layer_arrays(ds, others, cols, reasons, long_names):
     return out
 
 
-def convergence_scaling(ds, sw, opts):
+def convergence_scaling(ds, sw, opts, fits):
     """Exponent of median T against N for every combination of the other grid keys.
 
     It needs at least three N whose median is known (less than half the members not
     converged by ``t_end``); otherwise it is NaN and ``convergence_exponent_reason``
     says why. On graded channels the same exponent of the members' exact E2 times
-    (eq. 8) over the same N is set beside it (``convergence_exponent_predicted``):
-    the expectation is not exactly linear in N.
+    (eq. 8) over the same N is set beside it (``convergence_exponent_predicted``,
+    from the per-point medians ``convergence_time_predicted`` of ``fits``): the
+    expectation is not exactly linear in N.
     """
     if "layers" not in sw.keys or len(sw.values[sw.keys.index("layers")]) < 2:
         return {}
@@ -688,17 +673,13 @@ def convergence_scaling(ds, sw, opts):
     for at, sel in combos:
         sub = ds.sel(sel) if sel else ds
         ns, samples, predicted = [], [], []
+        expected = (fits.sel(sel) if sel else fits)["convergence_time_predicted"]
         for n in layer_values:
-            one = sub.sel(layers=n)
-            T = one["convergence_time"].values
+            T = sub["convergence_time"].sel(layers=n).values
             if T.size >= 2 and np.isfinite(censored_median(T)):
                 ns.append(n)
                 samples.append(_censored(T))
-                p = sw.point_index(_flat_index(sw, dict(sel, layers=n)))
-                pred = theory.e2_times(sw.scene(_flat_index(sw, dict(sel, layers=n))),
-                                       [profiles.member_seeds(sw.seed, 1, int(k), p)[0]
-                                        for k in one["member"].values])
-                predicted.append(None if pred is None else float(np.median(pred)))
+                predicted.append(float(expected.sel(layers=n)))
         if len(ns) < 3:
             reason[at] = (f"{len(ns)} of {len(layer_values)} layer counts have a median T "
                           "(less than half censored): 3 are needed")
@@ -713,16 +694,10 @@ def convergence_scaling(ds, sw, opts):
         cols["convergence_exponent"][at] = slope(*samples)
         cols["convergence_exponent_ci_low"][at] = lo
         cols["convergence_exponent_ci_high"][at] = hi
-        if all(p is not None for p in predicted):
+        if np.all(np.isfinite(predicted)):
             cols["convergence_exponent_predicted"][at] = np.polyfit(ln, np.log(predicted), 1)[0]
     return _layer_arrays(ds, others, cols, {"convergence_exponent_reason": (
         reason, "why convergence_exponent is NaN ('' where it is not)")}, SCALING_VARS)
-
-
-def _flat_index(sw, sel):
-    """The flat grid index of the point with the grid values ``sel``."""
-    at = tuple(sw.values[i].index(sel[k]) for i, k in enumerate(sw.keys))
-    return int(np.ravel_multi_index(at, sw.shape)) if at else 0
 
 
 def _finite_size_fit(ns, beta, sigma):
