@@ -26,6 +26,10 @@ def _fail_run(err):
     sys.exit(1)
 
 
+#: the -q of every command that shows progress (``dvf run`` has its own)
+_quiet = click.option("-q", "--quiet", is_flag=True,
+                      help="No progress bars or information lines (errors and results only).")
+
 #: options that do not take effect when another is given: not recorded in ``history``
 OVERRIDDEN = {"scheduler": ("workers", "threads_per_worker"),
               "fits_path": ("observable", "window", "confidence", "resamples")}
@@ -186,8 +190,7 @@ def run(scene_file, output, member, seed, velocity, events, forces, quiet):
               help="Largest layer count (the grid has N/10, N/3 and N).")
 @click.option("--workers", default=2, show_default=True, type=click.IntRange(min=1),
               help="Worker processes of the local dask cluster.")
-@click.option("-q", "--quiet", is_flag=True,
-              help="No progress bars or information lines (errors and results only).")
+@_quiet
 def demo(output, members, layers, workers, quiet):
     """The default job: a small built-in sweep, its fit and its Markdown report."""
     from .study import demo as demo_mod
@@ -253,8 +256,7 @@ class _RunBar:
               "combine (default: removed; a rerun of a finished sweep has nothing to do).")
 @click.option("--force", is_flag=True, help="Run even where a task's memory or the output's "
               "size exceeds what the plan finds available.")
-@click.option("-q", "--quiet", is_flag=True,
-              help="No progress bars or information lines (errors and results only).")
+@_quiet
 def sweep(sweep_file, output, workers, threads_per_worker, scheduler, restart, dry_run,
           keep_parts, force, quiet):
     """Run the ensemble sweep SWEEP_FILE (TOML) and write OUTPUT; a rerun resumes."""
@@ -276,12 +278,12 @@ def sweep(sweep_file, output, workers, threads_per_worker, scheduler, restart, d
         if dry_run:
             plan = sweep_mod.plan(sw, workers=workers)
             click.echo(sweep_mod.format_plan(plan))
-            sweep_mod.check_plan(plan, path.parent if str(path.parent) else Path("."), force)
+            sweep_mod.check_plan(plan, path.parent, force)
             return
         client = _connect(scheduler) if scheduler else None
         plan = sweep_mod.plan(sw, workers=_worker_count(client, workers),
                               worker_memory=_worker_memory(client))
-        sweep_mod.check_plan(plan, path.parent if str(path.parent) else Path("."), force)
+        sweep_mod.check_plan(plan, path.parent, force)
         lock.acquire()
     except InputError as err:
         _fail_input(err)
@@ -451,8 +453,7 @@ def _fit_click_options(fn):
 @click.option("-o", "--output", default=None, type=click.Path(),
               help="Fits dataset to write [default: DATASET with .fits.nc].")
 @_fit_click_options
-@click.option("-q", "--quiet", is_flag=True,
-              help="No progress bars or information lines (errors and results only).")
+@_quiet
 def fit_cmd(dataset, output, observable, window, confidence, resamples, quiet):
     """Growth exponents and convergence times of a sweep DATASET, with intervals."""
     from .study import fit as fit_mod
@@ -482,8 +483,7 @@ def fit_cmd(dataset, output, observable, window, confidence, resamples, quiet):
 @click.option("--fits", "fits_path", default=None, type=click.Path(dir_okay=False),
               help="Fits from `dvf fit` [default: fit now with the options below].")
 @_fit_click_options
-@click.option("-q", "--quiet", is_flag=True,
-              help="No progress bars or information lines (errors and results only).")
+@_quiet
 def report_cmd(dataset, output, fits_path, observable, window, confidence, resamples, quiet):
     """A Markdown report with PNG figures of a sweep DATASET and its fits."""
     import xarray as xr
@@ -513,8 +513,7 @@ def report_cmd(dataset, output, fits_path, observable, window, confidence, resam
 @click.option("--quick", is_flag=True, help="Only the cases CI runs (all but N = 10^6).")
 @click.option("-o", "--output", default="check.nc", show_default=True, type=click.Path(),
               help="netCDF file for the table.")
-@click.option("-q", "--quiet", is_flag=True,
-              help="No progress bars or information lines (errors and results only).")
+@_quiet
 def check_cmd(quick, output, quiet):
     """Run the catalogue of stiff and extreme cases with every solver; exit 1 on a failure."""
     from .bench import catalogue as check_mod

@@ -89,9 +89,8 @@ def history_line(step):
     return f"{now}: {step}"
 
 
-def append_history(previous, step):
-    """``previous`` history with the line of ``step`` appended (newest last)."""
-    line = step if step[:4].isdigit() and "Z: " in step[:22] else history_line(step)
+def append_history(previous, line):
+    """``previous`` history with ``line`` (from :func:`history_line`) appended, newest last."""
     return f"{previous.rstrip()}\n{line}" if previous and previous.strip() else line
 
 

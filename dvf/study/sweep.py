@@ -38,7 +38,7 @@ from .. import __version__, profiles, store, validators
 from ..api import check_output_memory, run_members
 from ..errors import InputError, RunError
 from ..observables import SCHEMA
-from ..scene import Scene, available_memory, parse_toml, read_toml
+from ..scene import BYTES_PER_LAYER, Scene, available_memory, parse_toml, read_toml
 
 SWEEP_KEYS = ("sweep", "base", "grid", "output")
 SWEEP_TABLE_KEYS = ("name", "members", "seed", "members_per_task")
@@ -400,15 +400,35 @@ def status(output):
     return out
 
 
-def _finished_sweep(output):
-    """The sweep of a finished output whose parts were removed, or None."""
+def _output_attrs(output):
+    """The global attributes of the dataset at ``output`` (None: none there, or not
+    netCDF, or truncated)."""
+    if not Path(output).is_file():
+        return None
     try:
         with store.NETCDF_LOCK, xr.open_dataset(output) as ds:
-            text = ds.attrs.get("sweep")
-        sw = Sweep(read_toml_text(text), text) if isinstance(text, str) else None
-    except Exception:  # not there, not netCDF, not a sweep dataset
+            return dict(ds.attrs)
+    except Exception:  # not netCDF, truncated
         return None
-    return sw if sw is not None and complete(sw, output) else None
+
+
+def _made_by(attrs, sweep):
+    """Whether dataset attributes ``attrs`` are those of ``sweep``'s output by this code."""
+    return (attrs is not None and attrs.get("sweep_sha256") == sweep.digest
+            and attrs.get("dvf_code_sha256") == store.code_digest())
+
+
+def _finished_sweep(output):
+    """The sweep of a finished output whose parts were removed, or None."""
+    attrs = _output_attrs(output)
+    text = attrs.get("sweep") if attrs else None
+    if not isinstance(text, str):
+        return None
+    try:
+        sw = Sweep(read_toml_text(text), text)
+    except (ValueError, KeyError, TypeError, InputError):  # not a sweep dvf can read
+        return None
+    return sw if _made_by(attrs, sw) else None
 
 
 def combine(sweep, folder, output, history):
@@ -464,15 +484,7 @@ def combine(sweep, folder, output, history):
 def complete(sweep, output):
     """Whether ``output`` is this sweep's finished dataset, made by this code (a rerun
     then has nothing to do, whether or not the parts were kept)."""
-    path = Path(output)
-    if not path.is_file():
-        return False
-    try:
-        with store.NETCDF_LOCK, xr.open_dataset(path) as ds:
-            return (ds.attrs.get("sweep_sha256") == sweep.digest
-                    and ds.attrs.get("dvf_code_sha256") == store.code_digest())
-    except Exception:  # not netCDF, truncated: not complete
-        return False
+    return _made_by(_output_attrs(output), sweep)
 
 
 def finished(sweep, output):
@@ -669,7 +681,7 @@ def plan(sweep, workers=2, calibrate=True, worker_memory=None):
     n_max = max(sweep.layers)
     n_obs = len(sweep.observables) + 4  # observables and the per-member scalars
     task_bytes = per_task * (8 * nt * (n_obs + (n_max if sweep.velocity else 0))
-                             + 8 * n_max) + 200 * (n_max + 1)
+                             + 8 * n_max) + BYTES_PER_LAYER * (n_max + 1)
     members_total = sweep.members * sweep.n_points
     out_bytes = members_total * 8 * nt * (n_obs + (n_max if sweep.velocity else 0))
     out = {"points": sweep.n_points, "tasks": len(tasks), "members_per_task": per_task,
