@@ -187,7 +187,7 @@ def _run(name, tmp_path, client):
 
 
 def test_parabola_sweep_gives_one_third_and_the_corrected_prefactor(tmp_path, client):
-    """sweeps/paper_parabola.toml (physics.md E4): one member per point, so the interval is
+    """sweeps/paper_parabola.toml (E4, plugs at a quadratic maximum): one member per point, so the interval is
     the range of the local slopes over the window (not a confidence interval); at every
     (mu_d, C) it contains 1/3, and the range of w^3/t contains 12 lambda/C, 18 times the
     paper's value, which every range excludes. The verdicts say so."""
