@@ -35,10 +35,10 @@ OVERRIDDEN = {"scheduler": ("workers", "threads_per_worker"),
               "fits_path": ("observable", "window", "confidence", "resamples")}
 
 
-def _history():
-    """The ``history`` line of this command: an ISO 8601 UTC timestamp and the command as
-    run, every option that took effect spelled out (defaults included; not the output
-    options such as -q)."""
+def _history(stamped=True):
+    """The ``history`` line of this command: an ISO 8601 UTC timestamp (unless not
+    ``stamped``) and the command as run, every option that took effect spelled out
+    (defaults included; not the output options such as -q)."""
     from . import store
 
     ctx = click.get_current_context()
@@ -61,7 +61,7 @@ def _history():
         elif value is not None:
             words += [max(param.opts, key=len)] + [str(v) for v in (
                 value if isinstance(value, tuple) else (value,))]
-    return store.history_line(shlex.join(words))
+    return store.history_line(shlex.join(words)) if stamped else shlex.join(words)
 
 
 def check_output(path, option="-o", inputs=()):
@@ -467,10 +467,10 @@ def fit_cmd(dataset, output, observable, window, confidence, resamples, quiet):
     except InputError as err:
         _fail_input(err)
     try:
-        fits = fit_mod.fit_dataset(ds, opts)  # e.g. an observable the sweep did not keep
+        # refused here: e.g. an observable the sweep did not keep
+        fits = fit_mod.fit_dataset(ds, opts, history=_history(stamped=False))
     except InputError as err:
         _fail_input(err)
-    fits.attrs["history"] = store.append_history(ds.attrs.get("history", ""), _history())
     store.write_netcdf(fits, path)
     click.echo(fit_mod.format_table(fits))
     _info(quiet)(f"fits: {path}")

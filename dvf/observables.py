@@ -1,18 +1,18 @@
 """Cluster and plug statistics of velocity profiles.
 
-These are the observables of ``design.md`` computed from velocities alone, for
+These are the observables of ``docs/formats.md`` computed from velocities alone, for
 any solver. The exact solver computes the same numbers inside its kernel (it
 knows its clusters); this module is the reference they are tested against and
 what solvers without an explicit cluster structure use.
 
-Definitions (``design.md``):
+Definitions (``docs/model.md``):
 
 * a *cluster* is a maximal run of layers with equal velocity (with a
   tolerance ``tol``: neighbouring layers within ``tol`` of each other);
 * a *plug* is a cluster of two or more layers;
 * an *extremal plug* is a plug whose velocity is a strict local extremum of
   the cluster velocities, a rough plate counting as a neighbour at rest and a
-  smooth plate not counting (physics.md E3, E9). A plug with no neighbour at
+  smooth plate not counting (``docs/model.md``, E3 and E9). A plug with no neighbour at
   all (the whole stack between smooth plates) is not extremal.
 """
 
@@ -26,7 +26,8 @@ from numba import njit
 class Observable:
     """One observable of the velocity profile at an output time.
 
-    ``column``: its column in the integer counts that kernels fill (see
+    ``long_name`` is short (it labels plots); ``comment`` says exactly what is
+    counted. ``column``: its column in the integer counts that kernels fill (see
     :func:`row_stats`), or None for ``extremal_plug_width``, the one float
     observable (a mean over plugs). The reference computation of every
     observable from a velocity row is :func:`cluster_stats`; the exact solver
@@ -38,6 +39,12 @@ class Observable:
     units: str
     dtype: str
     column: object
+    comment: str = ""
+
+    @property
+    def meta(self):
+        """``(long_name, units, comment)``, the attributes of the stored variable."""
+        return self.long_name, self.units, self.comment
 
 
 #: columns of the integer counts (kernels write these indices)
@@ -45,16 +52,17 @@ CLUSTERS, PLUGS, MAX_WIDTH, EXTREMAL = 0, 1, 2, 3
 
 #: every observable: the store, sweeps, solvers and fits read this, none repeats it
 SCHEMA = (
-    Observable("cluster_count", "number of clusters (maximal runs of layers moving together)",
-               "1", "int64", CLUSTERS),
-    Observable("plug_count", "number of plugs (clusters of two or more layers)", "1", "int64",
-               PLUGS),
-    Observable("max_plug_width", "width of the widest plug, in layers (0 if none)", "1",
-               "int64", MAX_WIDTH),
-    Observable("extremal_plug_count", "number of plugs at strict local extrema of the cluster "
-               "velocities (rough plates count as neighbours at rest)", "1", "int64", EXTREMAL),
-    Observable("extremal_plug_width", "mean width of extremal plugs, in layers (NaN if none)",
-               "1", "float64", None),
+    Observable("cluster_count", "number of clusters", "1", "int64", CLUSTERS,
+               "clusters: maximal runs of layers moving together"),
+    Observable("plug_count", "number of plugs", "1", "int64", PLUGS,
+               "plugs: clusters of two or more layers"),
+    Observable("max_plug_width", "widest plug width", "1", "int64", MAX_WIDTH,
+               "width of the widest plug, in layers (0 if there is no plug)"),
+    Observable("extremal_plug_count", "number of extremal plugs", "1", "int64", EXTREMAL,
+               "plugs whose velocity is a strict local extremum of the cluster velocities "
+               "(a rough plate counts as a neighbour at rest, a smooth plate not at all)"),
+    Observable("extremal_plug_width", "mean extremal plug width", "1", "float64", None,
+               "mean width of the extremal plugs, in layers (NaN if there is none)"),
 )
 BY_NAME = {obs.name: obs for obs in SCHEMA}
 

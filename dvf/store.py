@@ -1,7 +1,8 @@
 """Datasets: building the ``dvf run`` dataset, provenance, atomic netCDF writes.
 
-The variable names, units and attributes are the contract of ``design.md``
-("``dvf run`` output"). Every dataset says how it was made: the dvf version,
+The variable names, units and attributes are described in ``docs/formats.md``;
+every dataset follows CF-1.10 (tested with the IOOS compliance checker). Every
+dataset says how it was made: the dvf version,
 the command (``history``), the scene as run (JSON, with its SHA-256), the
 solver and its options, and the seed and member index of the initial profile.
 """
@@ -30,45 +31,83 @@ CONVENTIONS = "CF-1.10"
 NETCDF_LOCK = threading.Lock()
 SOURCE = f"dvf {__version__}: exact simulation of da Vinci fluids (layered Coulomb friction)"
 
-VELOCITY_ATTRS = ("velocity of the layer along the flow", "m s-1")
+#: the longest ``long_name`` any dataset carries: it labels plot axes (xarray writes
+#: "long_name [units]"), so the explanation goes into ``comment``
+LONG_NAME_MAX = 40
 
-#: per-run scalars of an ensemble: name -> (long_name, units)
+VELOCITY_ATTRS = ("layer velocity", "m s-1", "velocity of the layer along the flow")
+
+#: per-run scalars of an ensemble: name -> (long_name, units, comment)
 SCALAR_ATTRS = {
-    "convergence_time": ("first time the stack is one cluster (NaN: not by t_end)", "s"),
+    "convergence_time": ("convergence time", "s",
+                         "first time the stack is one cluster; NaN: not one cluster by t_end"),
     # the solver's work counter (BatchResult.work_count) under one name
-    "event_count": ("events in the run (stepping solver: steps; regularized: "
-                    "right-hand-side evaluations)", "1"),
-    "ambiguous_onsets": ("onset resolutions with more than one overloaded interface", "1"),
-    "wall_time": ("wall-clock time of the member's run", "s"),
+    "event_count": ("events in the run", "1", "exact solver: events; stepping solver: "
+                    "steps; regularized solver: right-hand-side evaluations"),
+    "ambiguous_onsets": ("ambiguous onsets", "1",
+                         "onset resolutions with more than one overloaded interface"),
+    "wall_time": ("wall-clock time of the run", "s", "wall-clock time of the member's run"),
 }
 
 
-def _var(dims, data, long_name, units, **attrs):
-    return xr.Variable(dims, data, {"long_name": long_name, "units": units, **attrs})
+def attrs(long_name, units=None, comment=None, **extra):
+    """CF attributes of a variable: a short ``long_name`` (at most :data:`LONG_NAME_MAX`
+    characters), ``units`` (left out for strings and flags), the explanation in ``comment``."""
+    if len(long_name) > LONG_NAME_MAX:
+        raise ValueError(f"long_name {long_name!r} is longer than {LONG_NAME_MAX} characters")
+    out = {"long_name": long_name}
+    if units is not None:
+        out["units"] = units
+    if comment:
+        out["comment"] = comment
+    return {**out, **extra}
+
+
+def _var(dims, data, long_name, units=None, comment=None, **extra):
+    return xr.Variable(dims, data, attrs(long_name, units, comment, **extra))
+
+
+#: the name of the output-time dimension and coordinate. It is elapsed simulated time
+#: in seconds, which names no calendar: CF's time coordinate (``standard_name =
+#: "time"``, and a dimension named ``time``, which checkers take for one) needs a
+#: reference date, so it is ``t``, with no ``standard_name`` or ``axis``
+TIME = "t"
+
+
+def time_coord(times):
+    """The ``t`` coordinate (:data:`TIME`): elapsed simulated time in seconds."""
+    return _var(TIME, np.asarray(times, dtype=float), "time since the start", "s",
+                "simulated time elapsed since the initial profile (not a calendar time)")
+
+
+def dim_name(key):
+    """The dataset name of the scene key ``key`` swept by a grid: a valid identifier
+    (``profile.kind`` -> ``profile_kind``); the key itself is kept in the ``dvf_key``
+    attribute of its coordinate."""
+    return key.replace(".", "_")
 
 
 def ensemble_dataset(result, members, observables=None, attrs=None):
-    """Count observables ``(member, time)`` and per-run scalars ``(member)`` of a batch result.
+    """Count observables ``(member, t)`` and per-run scalars ``(member)`` of a batch result.
 
     ``members`` are the member indices of the result's rows; ``observables``
     a subset of the names of :data:`dvf.observables.SCHEMA` (default all). If the
-    result kept velocities, they are added as ``velocity`` ``(member, time, layer)``.
+    result kept velocities, they are added as ``velocity`` ``(member, t, layer)``.
     """
     names = [o.name for o in SCHEMA] if observables is None else list(observables)
-    data = {name: _var(("member", "time"), result.observables[name], BY_NAME[name].long_name,
-                       BY_NAME[name].units) for name in names}
-    for name, (long_name, units) in SCALAR_ATTRS.items():
-        data[name] = _var("member", _scalar(result, name), long_name, units)
+    data = {name: _var(("member", TIME), result.observables[name], *BY_NAME[name].meta)
+            for name in names}
+    for name, meta in SCALAR_ATTRS.items():
+        data[name] = _var("member", _scalar(result, name), *meta)
     coords = {
         "member": _var("member", np.asarray(members, dtype=np.int32), "ensemble member", "1",
-                       standard_name="realization"),
-        "time": _var("time", result.times, "time since the start of the run", "s",
-                     standard_name="time", axis="T"),
+                       "member index k of the initial profile stream", standard_name="realization"),
+        TIME: time_coord(result.times),
     }
     if result.velocity is not None:
         n = result.velocity.shape[2]
         coords["layer"] = _layer_coord(n)
-        data["velocity"] = _var(("member", "time", "layer"), result.velocity, *VELOCITY_ATTRS)
+        data["velocity"] = _var(("member", TIME, "layer"), result.velocity, *VELOCITY_ATTRS)
     return xr.Dataset(data, coords=coords, attrs=attrs or {})
 
 
@@ -78,8 +117,8 @@ def _scalar(result, name):
 
 
 def _layer_coord(n):
-    return _var("layer", np.arange(1, n + 1, dtype=np.int32),
-                "layer index from plate A (1) to plate B (N)", "1")
+    return _var("layer", np.arange(1, n + 1, dtype=np.int32), "layer", "1",
+                "layer index from plate A (1) to plate B (N)")
 
 
 def history_line(step):
@@ -114,39 +153,47 @@ def run_dataset(scene, result, row=0, member=0, seed=None, history=""):
     n = scene.layers
     times = result.times
     coords = {
-        "time": _var("time", times, "time since the start of the run", "s",
-                     standard_name="time", axis="T"),
+        TIME: time_coord(times),
         "layer": _layer_coord(n),
-        "interface": _var("interface", np.arange(0, n + 1, dtype=np.int32),
-                          "interface index (0: plate A / layer 1, N: layer N / plate B)", "1"),
+        "interface": _var("interface", np.arange(0, n + 1, dtype=np.int32), "interface", "1",
+                          "interface index: interface j lies between layers j and j+1 "
+                          "(0 touches plate A, N plate B)"),
     }
     data = {
-        "mass": _var("layer", scene.mass, "mass per unit area of the layer", "kg m-2"),
-        "body_force": _var("layer", scene.body_force,
-                           "body force per unit area along the flow, m g cos(tilt)", "Pa"),
-        "pressure": _var("interface", scene.pressure, "normal pressure at the interface", "Pa"),
+        "mass": _var("layer", scene.mass, "layer mass per unit area", "kg m-2"),
+        "body_force": _var("layer", scene.body_force, "body force per unit area", "Pa",
+                           "body force per unit area along the flow, m g cos(tilt)"),
+        "pressure": _var("interface", scene.pressure, "normal pressure", "Pa",
+                         "normal pressure at the interface"),
         "mu_s": _var("interface", scene.mu_s, "static friction coefficient", "1"),
         "mu_d": _var("interface", scene.mu_d, "dynamic friction coefficient", "1"),
-        "initial_velocity": _var("layer", result.initial_velocity[row],
-                                 "velocity of the layer at time 0 along the flow", "m s-1"),
+        "initial_velocity": _var("layer", result.initial_velocity[row], "initial velocity",
+                                 "m s-1", "velocity of the layer along the flow at time 0"),
     }
     if result.velocity is not None:
-        data["velocity"] = _var(("time", "layer"), result.velocity[row], *VELOCITY_ATTRS)
+        data["velocity"] = _var((TIME, "layer"), result.velocity[row], *VELOCITY_ATTRS)
     if result.interface_force is not None:
         data["interface_force"] = _var(
-            ("time", "interface"), result.interface_force[row],
-            "tangential force per unit area of the B side of the interface on its A side", "Pa")
+            (TIME, "interface"), result.interface_force[row], "interface shear stress", "Pa",
+            "tangential force per unit area that the B side of the interface exerts on its "
+            "A side")
     for obs in SCHEMA:
-        data[obs.name] = _var("time", result.observables[obs.name][row].astype(obs.dtype),
-                              obs.long_name, obs.units)
+        data[obs.name] = _var(TIME, result.observables[obs.name][row].astype(obs.dtype),
+                              *obs.meta)
     if result.events:
         sel = result.events["member"] == row
         kinds = np.asarray(result.event_kind_names, dtype="U7")
-        data["event_time"] = _var("event", result.events["time"][sel], "time of the event", "s")
-        data["event_kind"] = _var("event", kinds[result.events["kind"][sel]],
-                                  "kind of event: merge, cross, split, stick or release", "1")
+        count = int(np.count_nonzero(sel))
+        coords["event"] = _var("event", np.arange(count, dtype=np.int32), "event number", "1",
+                               "events in the order they happened, from 0")
+        data["event_time"] = _var("event", result.events["time"][sel], "event time", "s",
+                                  "time of the event (the state after it is the output at "
+                                  "that time)")
+        data["event_kind"] = _var("event", kinds[result.events["kind"][sel]], "event kind",
+                                  comment="merge, cross, split, stick or release")
         data["event_interface"] = _var("event", result.events["interface"][sel].astype(np.int32),
-                                       "interface where the event happened", "1")
+                                       "event interface", "1",
+                                       "index of the interface where the event happened")
     attrs = {
         "title": "da Vinci fluid run",
         "Conventions": CONVENTIONS,
@@ -211,14 +258,25 @@ def write_netcdf(ds, path, checksum=False):
     Numeric variables are compressed (zlib level 4); with ``checksum`` each of
     their chunks also carries HDF5's Fletcher-32 checksum, which every read
     verifies. Dask-backed variables are computed block by block with the
-    synchronous scheduler.
+    synchronous scheduler. As CF asks, coordinate variables have no
+    ``_FillValue``, and string coordinates (a swept ``profile_kind``) are stored
+    as character arrays (xarray reads them back as strings). Encodings already
+    set on a variable (integers stored with a fill value) are kept.
     """
     path = Path(path)
     folder = path.parent if str(path.parent) else Path(".")
     encoding = {}
     for name, var in ds.variables.items():
-        if var.dtype.kind in "fiu" and var.ndim > 0:
-            encoding[name] = {"zlib": True, "complevel": 4, "fletcher32": bool(checksum)}
+        enc = {k: v for k, v in var.encoding.items() if k in ("dtype", "_FillValue")}
+        if var.dtype.kind in "fiub" and var.ndim > 0:
+            enc.update(zlib=True, complevel=4, fletcher32=bool(checksum))
+        if name in ds.dims:
+            if var.dtype.kind in "fiub":
+                enc["_FillValue"] = None
+            elif var.dtype.kind in "UOS":
+                enc["dtype"] = "S1"
+        if enc:
+            encoding[name] = enc
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=folder)
     os.close(fd)
     import dask

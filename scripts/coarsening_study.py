@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dvf import store
 from dvf.study import fit, report
 from dvf.study import sweep as sweep_mod
 
@@ -47,7 +48,7 @@ def rows_of(sw, fits_by_obs):
     """One row per grid point: kind, H, N, and (beta, CI, window) per observable."""
     rows = []
     for p, point in enumerate(sw.points()):
-        sel = dict(zip(sw.keys, point))
+        sel = dict(zip(sw.dims, point))
         scene = sw.scene(p)
         row = {"kind": scene.profile["kind"], "H": hurst_of(sw, p), "N": scene.layers,
                "members": sw.members}
@@ -138,7 +139,7 @@ def extrapolations(sw, fits, obs):
         sel = dict(zip(var.dims, combo))
         f = fits.sel(sel) if sel else fits
         p = next(i for i, pt in enumerate(sw.points())
-                 if all(dict(zip(sw.keys, pt))[k] == v for k, v in sel.items()))
+                 if all(dict(zip(sw.dims, pt))[k] == v for k, v in sel.items()))
         ok = f.beta_inf_consistent.item()
         why = f.beta_inf_reason.item()
         out.append({"obs": obs, "kind": sw.scene(p).profile["kind"], "H": hurst_of(sw, p),
@@ -175,8 +176,9 @@ def main():
     for (sw, ds) in runs:
         fits = {}
         for obs in OBSERVABLES:
-            fits[obs] = fit.fit_dataset(ds, fit.FitOptions(observable=obs))
-            fits[obs].to_netcdf(folder / f"{sw.name}.{obs}.fits.nc")
+            made = fit.fit_dataset(ds, fit.FitOptions(observable=obs))
+            store.write_netcdf(made, folder / f"{sw.name}.{obs}.fits.nc")
+            fits[obs] = fit.with_omitted(made)
             if "beta_inf" in fits[obs]:
                 extrapolated += extrapolations(sw, fits[obs], obs)
         report.write_report(ds, fits[OBSERVABLES[0]], folder / sw.name, echo=print)

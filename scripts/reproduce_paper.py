@@ -27,7 +27,7 @@ def g(x, digits=4):
 
 
 def graded_section(sw, ds, folder):
-    fits = fit.fit_dataset(ds, fit.FitOptions(observable="max_plug_width"))
+    fits = fit.with_omitted(fit.fit_dataset(ds, fit.FitOptions(observable="max_plug_width")))
     report.write_report(ds, fits, folder / "graded", echo=print)
     rows = ["| N | median T, dvf (s) | 95% CI | median T, eq. (8) (s) | "
             "max relative difference over members |", "|---|---|---|---|---|"]
@@ -53,14 +53,14 @@ def graded_section(sw, ds, folder):
 
 
 def parabola_section(sw, ds, folder):
-    fits = fit.fit_dataset(ds)
+    fits = fit.with_omitted(fit.fit_dataset(ds))
     report.write_report(ds, fits, folder / "parabola", echo=print)
     rows = ["| mu_d | C (s^-1 m^-1) | beta, dvf | 95% CI | paper | w^3/t, dvf (m^3/s) | 95% CI | "
             "12 lambda/C | paper 2 lambda/(3C) | dvf / paper |", "|---|---|---|---|---|---|---|---|---|---|"]
     inside = 0
     for mu in fits["mu_d"].values:
-        for c in fits["profile.curvature"].values:
-            f = fits.sel({"mu_d": mu, "profile.curvature": c})
+        for c in fits["profile_curvature"].values:
+            f = fits.sel(mu_d=mu, profile_curvature=c)
             k, lo, hi = (f.prefactor.item(), f.prefactor_ci_low.item(),
                          f.prefactor_ci_high.item())
             pred, paper = f.prefactor_predicted.item(), f.prefactor_paper.item()
@@ -79,8 +79,8 @@ def parabola_section(sw, ds, folder):
 
 
 def incline_section(sw, ds, folder):
-    fits = fit.fit_dataset(ds)
-    t = ds["time"].values
+    fits = fit.with_omitted(fit.fit_dataset(ds))
+    t = ds["t"].values
     first = t[np.nonzero(t > 0)[0][0]]
     rows = ["| tilt (deg) | onset rule | k* | n, physics.md E8 | paper: n >= k* | "
             f"rest holds (E8) | top plug at t = {g(first, 3)} s (dvf) | layers moving |",
@@ -88,7 +88,7 @@ def incline_section(sw, ds, folder):
     for tilt, onset in sw.points():
         sel = {"tilt": tilt, "onset": onset}
         f = fits.sel(sel)
-        v = ds.velocity.sel(sel).isel(member=0).sel(time=first).values
+        v = ds.velocity.sel(sel).isel(member=0).sel(t=first).values
         pred = int(f.onset_layers_predicted.item())
         note = " (holds)" if pred == 0 else (" (rigid plug)" if onset == "ratio" else "")
         paper = int(f.onset_layers_paper.item())

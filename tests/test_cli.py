@@ -10,7 +10,9 @@ import xarray as xr
 from click.testing import CliRunner
 
 import dvf
+from dvf import store
 from dvf.cli import main
+from helpers import assert_cf
 
 GOOD = """\
 layers = 40
@@ -53,13 +55,16 @@ def test_run_round_trip_equals_simulate(tmp_path):
         ds.load()
     ref = dvf.simulate(scene, member=3, forces=True, history=ds.attrs["history"])
     xr.testing.assert_identical(ds, ref)
-    # the contract of design.md: names, units, long names, provenance
+    # the contract of docs/formats.md: names, units, long names, provenance
     for name in ("velocity", "mass", "body_force", "pressure", "mu_s", "mu_d", "cluster_count",
                  "plug_count", "max_plug_width", "extremal_plug_count", "extremal_plug_width",
-                 "event_time", "event_kind", "event_interface", "time", "layer", "interface"):
+                 "event_time", "event_kind", "event_interface", "t", "layer", "interface",
+                 "event"):
         assert name in ds.variables, name
-        assert "units" in ds[name].attrs and "long_name" in ds[name].attrs, name
-    assert ds.velocity.dims == ("time", "layer")
+        assert "long_name" in ds[name].attrs, name
+        assert ("units" in ds[name].attrs) == (ds[name].dtype.kind != "U"), name
+    assert ds.velocity.dims == ("t", "layer")
+    assert list(ds.event.values) == list(range(ds.sizes["event"]))
     assert list(ds.layer.values) == list(range(1, 41))
     assert list(ds.interface.values) == list(range(0, 41))
     for key in ("convergence_time", "ambiguous_onsets", "solver", "dvf_version", "history",
@@ -72,6 +77,29 @@ def test_run_round_trip_equals_simulate(tmp_path):
     assert ds.attrs["seed"] == 42 and ds.attrs["member"] == 3
     assert set(ds.event_kind.values) <= {"merge", "cross", "split", "stick", "release"}
     assert not list(tmp_path.glob("*.part"))
+
+
+@pytest.mark.parametrize("options", [[], ["--forces"], ["--no-events"]])
+def test_run_datasets_pass_the_cf_checker_and_select_by_name(tmp_path, options):
+    """compliance-checker --test=cf:1.10 finds nothing (errors or warnings); every
+    dimension selects by name; long names are short (they label plots), the longer
+    explanation is in comment; integers stay integers."""
+    out = tmp_path / "out.nc"
+    res = _invoke(["run", _write(tmp_path, GOOD), "-o", out, "-q", *options])
+    assert res.exit_code == 0, res.output
+    assert_cf(out)
+    with xr.open_dataset(out) as ds:
+        for dim in ds.dims:
+            assert ds.sel({dim: ds[dim].values[-1]}).sizes.get(dim) is None, dim
+        for name, var in ds.variables.items():
+            assert len(var.attrs["long_name"]) <= store.LONG_NAME_MAX, name
+        assert ("interface_force" in ds) == ("--forces" in options)
+        assert ("event" in ds.dims) == ("--no-events" not in options)
+        for name in ("cluster_count", "layer", "interface") + (
+                ("event", "event_interface") if "event" in ds.dims else ()):
+            assert ds[name].dtype.kind == "i", name
+        assert "standard_name" not in ds.t.attrs and ds.t.attrs["units"] == "s"
+        assert ds.velocity.sel(t=ds.t.values[3]).dims == ("layer",)
 
 
 def test_console_script_runs(tmp_path):
@@ -183,8 +211,8 @@ def test_demo_job_runs_a_sweep_fits_it_and_reports(tmp_path):
         assert ds.sizes["member"] == 5 and ds.sizes["layers"] == 3
         assert ds.member.attrs["standard_name"] == "realization"
     with xr.open_dataset(out / "sweep.fits.nc") as fits:
-        assert fits["beta"].dims == ("profile.kind", "layers")
-        assert fits["beta_predicted"].sel({"profile.kind": "white"}).values.tolist() == [2.0] * 3
+        assert fits["beta"].dims == ("profile_kind", "layers")
+        assert fits["beta_predicted"].sel(profile_kind="white").values.tolist() == [2.0] * 3
     # the graded check in the report matches eq. (8)
     assert "relative difference" in report
 

@@ -265,6 +265,23 @@ def run_case(case, solvers=("event", *COMPARE)):
     return rows
 
 
+#: the variables of ``check.nc``: name -> (long_name, units, comment)
+CHECK_VARS = {
+    "row": ("row", "1", "one row per case and solver"),
+    "case": ("case", None, "the case of the catalogue"),
+    "solver": ("solver", None, "the solver that ran the case"),
+    "detail": ("what was checked", None, "the check's figures, or why it was skipped"),
+    "passed": ("case passed", None, "1 if the case passed (or was skipped), 0 if it failed"),
+    "skipped": ("case skipped", None, "1 if the solver was not run on the case (see detail)"),
+    "momentum_residual": ("momentum residual", "1", "largest |dp - F dt| / (|p| + |F dt|)"),
+    "static_violation": ("static friction violation", "1",
+                         "largest |q| / (mu_s P) - 1 inside clusters"),
+    "seconds": ("run time", "s", "wall-clock time of the run"),
+    "count": ("solver work", "1", "events (exact solver), steps (stepping) or "
+              "right-hand-side evaluations (regularized)"),
+}
+
+
 def run(quick=False, echo=print):
     """Run the catalogue; returns the table as a dataset (one row per case and solver)."""
     rows = []
@@ -282,13 +299,11 @@ def run(quick=False, echo=print):
     for k in ("momentum_residual", "static_violation", "seconds"):
         data[k] = ("row", np.array([r[k] for r in rows], dtype=float))
     data["count"] = ("row", np.array([r["count"] for r in rows], dtype=np.int64))
-    ds = xr.Dataset(data, coords={"row": np.arange(len(rows))})
-    ds["momentum_residual"].attrs["long_name"] = "largest |dp - F dt| / (|p| + |F dt|)"
-    ds["static_violation"].attrs["long_name"] = "largest |q| / (mu_s P) - 1 inside clusters"
-    ds["count"].attrs["long_name"] = "events (exact), steps or right-hand-side evaluations"
-    ds["seconds"].attrs["units"] = "s"
-    ds["passed"].attrs["long_name"] = "1 if the case passed (or was skipped), 0 if it failed"
-    ds["skipped"].attrs["long_name"] = "1 if the solver was not run on the case (see detail)"
+    ds = xr.Dataset(data, coords={"row": np.arange(len(rows), dtype=np.int32)})
+    for name, meta in CHECK_VARS.items():
+        ds[name].attrs = store.attrs(*meta)
+    for name in ("passed", "skipped"):
+        ds[name].attrs.update(flag_values=np.array([0, 1], dtype=np.int8), flag_meanings="no yes")
     ds.attrs = {"title": "dvf check: stiff and extreme cases", "Conventions": store.CONVENTIONS,
                 "source": store.SOURCE, "dvf_version": __version__, "quick": int(quick)}
     return ds

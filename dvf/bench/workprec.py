@@ -205,20 +205,51 @@ def _nivp_rows(name, scene, v0, ref, ladder, limit, scale, echo):
     return rows
 
 
+#: the variables of ``work_precision.nc``: name -> (long_name, units, comment)
+WP_VARS = {
+    "run": ("run", "1", "one row per scene, solver and resolution"),
+    "scene": ("scene", None, "the fixed scene of the benchmark"),
+    "solver": ("solver", None, "the solver (or peer) that ran"),
+    "method": ("method", None, "the solver's method"),
+    "status": ("status", None, "ok, over time limit or did not converge"),
+    "time_step": ("time step", "s", "dt of a stepping method (NaN for the others)"),
+    "regularization": ("regularization velocity", "m s-1",
+                       "eps of the regularized solver (NaN for the others)"),
+    "seconds": ("run time", "s", "best wall-clock time of the repeated runs"),
+    "velocity_error_max": ("largest velocity error", "1",
+                           "largest error of the velocities at the output times, relative "
+                           "to the largest exact speed (jammed stack: to g t_end)"),
+    "velocity_error_rms": ("rms velocity error", "1", "root mean square error of the "
+                           "velocities at the output times, relative as velocity_error_max"),
+    "final_error_max": ("largest final velocity error", "1",
+                        "largest velocity error at the last output time, relative"),
+    "convergence_time_error": ("convergence time error", "1", "relative error of the time "
+                               "to a single cluster (inf if only one of the two converged)"),
+    "cluster_count_error": ("cluster count error", "1", "mean absolute error of the "
+                            "cluster count at the output times, over N"),
+    "misclassified_fraction": ("misclassified fraction", "1", "fraction of interfaces "
+                               "whose stuck / slipping state differs from the exact one"),
+}
+
+
 def _dataset(rows, limit):
     n = len(rows)
     data = {}
     for key in ("scene", "solver", "method", "status"):
         data[key] = ("run", np.array([r[key] for r in rows], dtype=str))
-    for key in ("resolution", "seconds", "velocity_error_max", "velocity_error_rms",
+    for key in ("seconds", "velocity_error_max", "velocity_error_rms",
                 "final_error_max", "convergence_time_error", "cluster_count_error",
                 "misclassified_fraction"):
         data[key] = ("run", np.array([r[key] for r in rows], dtype=float))
-    ds = xr.Dataset(data, coords={"run": np.arange(n)})
-    units = {"resolution": "s (stepping, solve-nivp: dt) or m s-1 (regularized: eps)",
-             "seconds": "s"}
-    for key in ds.data_vars:
-        ds[key].attrs["units"] = units.get(key, "1")
+    # the resolution of the ladder has the units of its method: a time step or a velocity
+    resolution = np.array([r["resolution"] for r in rows], dtype=float)
+    regularized = np.array([r["solver"] == "regularized" for r in rows], dtype=bool)
+    stepped = (resolution > 0) & ~regularized
+    data["time_step"] = ("run", np.where(stepped, resolution, np.nan))
+    data["regularization"] = ("run", np.where(regularized, resolution, np.nan))
+    ds = xr.Dataset(data, coords={"run": np.arange(n, dtype=np.int32)})
+    for key, meta in WP_VARS.items():
+        ds[key].attrs = store.attrs(*meta)
     ds.attrs = {"title": "dvf work-precision benchmark", "Conventions": store.CONVENTIONS,
                 "source": store.SOURCE, "dvf_version": __version__, "wall_limit": limit}
     return ds
@@ -318,9 +349,10 @@ def summary(ds):
         ratio_p = float(np.min(sub.seconds.values[peer]) / member) if peer.any() else np.nan
         best_p = float(np.nanmin(sub.velocity_error_max.values[peer])) if peer.any() else np.nan
         # the same scheme solved two ways: solve-nivp over stepping at each dt both ran
-        same = [float(sub.seconds.values[peer & (sub.resolution.values == dt)][0] / sec)
-                for dt, sec in zip(sub.resolution.values[step], sub.seconds.values[step])
-                if (peer & (sub.resolution.values == dt)).any()]
+        steps = sub.time_step.values
+        same = [float(sub.seconds.values[peer & (steps == dt)][0] / sec)
+                for dt, sec in zip(steps[step], sub.seconds.values[step])
+                if (peer & (steps == dt)).any()]
         out.append(dict(scene=name, exact_seconds=exact, exact_member_seconds=member,
                         nivp_over_stepping=float(np.median(same)) if same else np.nan,
                         exact_error=exact_err, min_ratio=ratio, min_ratio_member=ratio_m,
@@ -337,9 +369,10 @@ def table(ds):
              "|" + "---|" * 12]
     for i in range(ds.sizes["run"]):
         r = ds.isel(run=i)
+        res = np.fmax(r.time_step.item(), r.regularization.item())  # the one that is not NaN
         lines.append("| " + " | ".join([
             str(r.scene.item()), str(r.solver.item()), str(r.method.item()),
-            f"{r.resolution.item():.1e}" if r.resolution.item() else "-",
+            f"{res:.1e}" if np.isfinite(res) else "-",
             f"{r.seconds.item():.2e}"] + [f"{r[k].item():.1e}" for k in (
                 "velocity_error_max", "velocity_error_rms", "final_error_max",
                 "convergence_time_error", "cluster_count_error", "misclassified_fraction")]

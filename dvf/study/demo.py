@@ -114,9 +114,7 @@ def run(folder, members=100, layers=3000, history=None, echo=print, workers=2,
          f"{workers} worker(s)")
     _, ds = sweep_mod.run_file(path, out, workers=workers, restart=True, keep_parts=False,
                                history=history, progress=progress)
-    fits = fit.fit_dataset(ds)
-    fits.attrs["history"] = store.append_history(ds.attrs.get("history", ""),
-                                                store.history_line("dvf demo: fit"))
+    fits = fit.fit_dataset(ds, history="dvf demo: fit")
     store.write_netcdf(fits, folder / "sweep.fits.nc")
     echo(fit.format_table(fits))
     return report.write_report(ds, fits, folder, title="dvf demo report", echo=echo,

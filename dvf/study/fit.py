@@ -22,7 +22,7 @@ For every grid point of a ``dvf sweep`` dataset:
   swept, the exponent of ``median T`` against ``N`` over the ``N`` with a
   median, with a bootstrap interval (members resampled independently at each
   ``N``).
-* **Theory beside measurement** (physics.md section 4): ``beta_predicted`` for
+* **Theory beside measurement** (the exact results of ``docs/model.md``): ``beta_predicted`` for
   extremal plugs on parabola profiles (E4: ``1/(p+1)``) and self-affine
   profiles (E9: ``1/(1+H)``; white noise ``H = -1/2``, random walk ``1/2``,
   ``fbm`` its ``hurst``); on quadratic maxima the prefactor ``w^3/t``
@@ -56,71 +56,132 @@ LENGTHS = {
     "extremal_plug_spacing": "mean spacing of extremal plugs, N / extremal_plug_count",
 }
 
-#: variables of the fits dataset: name -> (long_name, units)
+#: variables of the fits dataset: name -> (long_name, units, comment); E-numbers are
+#: the exact results of docs/model.md
 FIT_VARS = {
-    "beta": ("growth exponent of the fitted length against time", "1"),
-    "beta_ci_low": ("lower end of the interval of beta", "1"),
-    "beta_ci_high": ("upper end of the interval of beta", "1"),
-    "beta_residual_std": ("standard deviation of the log-log fit residuals", "1"),
-    "beta_predicted": ("exponent predicted by physics.md (NaN: no prediction)", "1"),
-    "window_start": ("first output time of the fit window", "s"),
-    "window_end": ("last output time of the fit window", "s"),
-    "window_points": ("output times in the fit window", "1"),
-    "window_flat": ("1 if the local slopes are flat within tolerance in the window", "1"),
-    "members_used": ("members in the fit", "1"),
-    "window_end_fraction": ("the fitted length at the window's end, over the layer count",
-                            "1"),
-    "slope_at_window_end": ("local slope of the fitted length at the window's end", "1"),
-    "beta_consistent": ("1 if the interval of beta contains beta_predicted, 0 if not",
-                        "1"),
-    "beta_distance": ("(beta - beta_predicted) over the interval's half-width", "1"),
-    "prefactor": ("measured w^3/t of the plug at a quadratic maximum (exponent 1/3)", "m3 s-1"),
-    "prefactor_ci_low": ("lower end of the interval of the prefactor", "m3 s-1"),
-    "prefactor_ci_high": ("upper end of the interval of the prefactor", "m3 s-1"),
-    "prefactor_predicted": ("12 lambda / C (physics.md E4)", "m3 s-1"),
-    "prefactor_paper": ("the paper's eq. (15): 2 lambda / (3 C)", "m3 s-1"),
-    "convergence_time_median": ("median time to a single cluster; members not converged "
-                                "by t_end count as later (NaN if half or more)", "s"),
-    "convergence_time_ci_low": ("lower end of the interval of the median", "s"),
-    "convergence_time_ci_high": ("upper end of the interval of the median", "s"),
-    "convergence_time_mean": ("mean time to a single cluster (converged members)", "s"),
-    "convergence_time_std": ("standard deviation of the convergence time", "s"),
-    "nonconverged_fraction": ("fraction of members not one cluster by t_end", "1"),
-    "onset_layers": ("layers of the top cluster at the first output time after 0 "
-                     "(incline from rest; needs velocity in the sweep)", "1"),
-    "onset_layers_predicted": ("physics.md E8: floor(k*) + 1 (shallowest rule), N (ratio "
-                               "rule, rigid plug), 0 if the stack holds", "1"),
-    "onset_layers_paper": ("the paper's eq. (9), n >= k*: ceil(k*)", "1"),
-    "onset_rest_holds": ("1 if the stack below the first plug holds (physics.md E8); "
-                         "else it breaks too and the top cluster grows", "1"),
-    "critical_depth": ("k* = mu_s P / (rho g d (cos a - mu_s sin a)), in layers "
-                       "(inf: every depth holds)", "1"),
-    "convergence_time_predicted": ("median of the members' E2 times, eq. (8)", "s"),
-    "convergence_time_max_rel_error": ("largest |T - T_E2| / T_E2 over members", "1"),
-    "convergence_time_consistent": ("1 if every member's T equals its E2 time to 1e-8", "1"),
+    "beta": ("growth exponent beta", "1",
+             "growth exponent of the fitted length against time (log-log slope)"),
+    "beta_ci_low": ("beta interval, lower end", "1", "lower end of the interval of beta"),
+    "beta_ci_high": ("beta interval, upper end", "1", "upper end of the interval of beta"),
+    "beta_residual_std": ("log-log fit residual std", "1",
+                          "standard deviation of the residuals of the log-log fit"),
+    "beta_predicted": ("predicted beta", "1", "the exponent theory predicts (E4, E9)"),
+    "window_start": ("fit window start", "s", "first output time of the fit window"),
+    "window_end": ("fit window end", "s", "last output time of the fit window"),
+    "window_points": ("output times in the fit window", "1", "0 where no window was found"),
+    "window_flat": ("fit window flat", None, "whether the local slopes are flat within "
+                    "tolerance over the window"),
+    "members_used": ("members in the fit", "1", "members with the fitted length in the window"),
+    "window_end_fraction": ("length over N at window end", "1",
+                            "the fitted length at the window's end, over the layer count"),
+    "slope_at_window_end": ("local slope at window end", "1",
+                            "local log-log slope of the fitted length at the window's end"),
+    "beta_consistent": ("beta consistent with prediction", None,
+                        "whether the interval of beta contains beta_predicted"),
+    "beta_distance": ("beta distance from prediction", "1",
+                      "(beta - beta_predicted) over the half-width of beta's interval"),
+    "prefactor": ("plug growth prefactor w^3/t", "m3 s-1",
+                  "measured w^3/t of the plug at a quadratic maximum, exponent held at 1/3"),
+    "prefactor_ci_low": ("prefactor interval, lower end", "m3 s-1",
+                         "lower end of the interval of the prefactor"),
+    "prefactor_ci_high": ("prefactor interval, upper end", "m3 s-1",
+                          "upper end of the interval of the prefactor"),
+    "prefactor_predicted": ("predicted prefactor", "m3 s-1", "E4: 12 lambda / C"),
+    "prefactor_paper": ("prefactor of the paper's eq. (15)", "m3 s-1",
+                        "the paper's eq. (15), 2 lambda / (3 C); E4 corrects it"),
+    "convergence_time_median": ("median convergence time", "s",
+                                "median time to a single cluster; members not converged by "
+                                "t_end count as later (NaN if half or more are)"),
+    "convergence_time_ci_low": ("median T interval, lower end", "s",
+                                "lower end of the interval of the median convergence time"),
+    "convergence_time_ci_high": ("median T interval, upper end", "s",
+                                 "upper end of the interval of the median convergence time"),
+    "convergence_time_mean": ("mean convergence time", "s",
+                              "mean time to a single cluster of the converged members"),
+    "convergence_time_std": ("convergence time std", "s", "standard deviation of the "
+                             "convergence time of the converged members"),
+    "nonconverged_fraction": ("fraction not converged", "1",
+                              "fraction of members not one cluster by t_end"),
+    "onset_layers": ("layers moving first", "1", "layers of the top cluster at the first "
+                     "output time after 0 (incline from rest; needs velocity in the sweep)"),
+    "onset_layers_predicted": ("predicted layers moving first", "1",
+                               "E8: floor(k*) + 1 with the shallowest rule, N with the ratio "
+                               "rule (a rigid plug), 0 if the stack holds"),
+    "onset_layers_paper": ("layers moving first, paper", "1",
+                           "the paper's eq. (9), n >= k*: ceil(k*)"),
+    "onset_rest_holds": ("stack below first plug holds", None, "whether the stack below the "
+                         "first plug holds (E8); if not it breaks too and the top cluster "
+                         "grows"),
+    "critical_depth": ("critical depth k*", "1", "k* = mu_s P / (rho g d (cos a - mu_s "
+                       "sin a)), in layers (inf: every depth holds)"),
+    "convergence_time_predicted": ("predicted median convergence time", "s",
+                                   "median of the members' exact times, eq. (8) of E2"),
+    "convergence_time_max_rel_error": ("largest relative T error", "1",
+                                       "largest |T - T_E2| / T_E2 over the members"),
+    "convergence_time_consistent": ("T equals its E2 time", None,
+                                    "whether every member's T equals its E2 time to 1e-8"),
 }
 
 #: reasons given beside a measurement that disagrees with its prediction
-VERDICT_VARS = {"beta_verdict": "why beta and beta_predicted differ ('' where they agree)"}
+VERDICT_VARS = {"beta_verdict": ("why beta differs from prediction", None,
+                                 "'' where beta and beta_predicted agree")}
 
 SCALING_VARS = {
-    "convergence_exponent": ("exponent of the median convergence time against N (NaN "
-                             "unless 3 or more N have less than half censored)", "1"),
-    "convergence_exponent_ci_low": ("lower end of its interval", "1"),
-    "convergence_exponent_ci_high": ("upper end of its interval", "1"),
-    "convergence_exponent_predicted": ("the same exponent of the members' exact E2 times "
-                                       "(graded channels, eq. 8), over the same N", "1"),
+    "convergence_exponent": ("exponent of median T against N", "1", "NaN unless 3 or "
+                             "more N have less than half of their members censored"),
+    "convergence_exponent_ci_low": ("T exponent interval, lower end", "1",
+                                    "lower end of the interval of convergence_exponent"),
+    "convergence_exponent_ci_high": ("T exponent interval, upper end", "1",
+                                     "upper end of the interval of convergence_exponent"),
+    "convergence_exponent_predicted": ("predicted exponent of T against N", "1",
+                                       "the same exponent of the members' exact E2 times "
+                                       "(graded channels, eq. 8) over the same N"),
 }
 
 #: finite-size extrapolation of beta over the swept layer counts
 FINITE_SIZE_VARS = {
-    "beta_inf": ("beta extrapolated to N -> inf: beta(N) = beta_inf + a N^-omega (NaN "
-                 "unless 3 or more N have a beta with an interval)", "1"),
-    "beta_inf_ci_low": ("lower end of the interval of beta_inf", "1"),
-    "beta_inf_ci_high": ("upper end of the interval of beta_inf", "1"),
-    "beta_inf_omega": ("the correction exponent omega of the fit", "1"),
-    "beta_inf_predicted": ("the prediction beta_inf is set beside", "1"),
-    "beta_inf_consistent": ("1 if the interval of beta_inf contains the prediction", "1"),
+    "beta_inf": ("beta extrapolated to infinite N", "1", "fit of beta(N) = beta_inf + "
+                 "a N^-omega; NaN unless 3 or more N have a beta with an interval"),
+    "beta_inf_ci_low": ("beta_inf interval, lower end", "1",
+                        "lower end of the interval of beta_inf"),
+    "beta_inf_ci_high": ("beta_inf interval, upper end", "1",
+                         "upper end of the interval of beta_inf"),
+    "beta_inf_omega": ("correction exponent omega", "1",
+                       "the correction exponent omega of the beta_inf fit"),
+    "beta_inf_predicted": ("predicted beta_inf", "1", "the prediction beta_inf is set beside"),
+    "beta_inf_consistent": ("beta_inf consistent with prediction", None,
+                            "whether the interval of beta_inf contains the prediction"),
+}
+
+#: counts (stored as integers) and yes/no flags (0/1 integers with flag_values)
+COUNT_VARS = ("window_points", "members_used", "onset_layers", "onset_layers_predicted",
+              "onset_layers_paper")
+FLAG_VARS = ("window_flat", "beta_consistent", "onset_rest_holds",
+             "convergence_time_consistent", "beta_inf_consistent")
+
+#: why a variable can be left out of a fits file (all NaN there): its name's prefix ->
+#: the reason, written into the ``omitted_variables`` attribute
+OMITTED_BECAUSE = {
+    "prefactor": "no grid point is a parabola with a quadratic maximum (E4)",
+    "onset": "no grid point is an incline from rest with velocities kept (E8)",
+    "critical_depth": "no grid point is an incline from rest (E8)",
+    "convergence_time_predicted": "no grid point is a graded channel (E2)",
+    "convergence_time_max_rel_error": "no grid point is a graded channel (E2)",
+    "convergence_time_consistent": "no grid point is a graded channel (E2)",
+    "convergence_time": "too few members converged by t_end at every grid point (see "
+                        "nonconverged_fraction)",
+    "members_used": "no grid point has a fit window (see window_points)",
+    "beta_predicted": "theory predicts beta at no grid point (E4, E9)",
+    "beta_consistent": "theory predicts beta at no grid point (E4, E9)",
+    "beta_distance": "theory predicts beta at no grid point (E4, E9)",
+    "beta_inf_predicted": "theory predicts beta at no grid point (E4, E9)",
+    "beta_inf_consistent": "theory predicts beta at no grid point (E4, E9)",
+    "beta_inf": "see beta_inf_reason",
+    "convergence_exponent_predicted": "no grid point is a graded channel (E2)",
+    "convergence_exponent": "see convergence_exponent_reason",
+    "beta": "no grid point has a fit window (see window_points)",
+    "window": "no grid point has a fit window (see window_points)",
+    "slope_at_window_end": "no grid point has a fit window (see window_points)",
 }
 
 
@@ -549,15 +610,19 @@ def beta_verdict(row, members_needed=10):
     return 0.0, distance, reason
 
 
-def fit_dataset(ds, opts=None, progress=None):
+def fit_dataset(ds, opts=None, progress=None, history=None):
     """Fit every grid point of a sweep dataset; returns the fits as an ``xarray.Dataset``.
 
-    ``progress(done, total)`` is called after each grid point.
+    ``progress(done, total)`` is called after each grid point. ``history``: the
+    step to append to the sweep's history (default: this call and its options).
+    Variables that are NaN at every grid point are left out and named, with the
+    reason, in the ``omitted_variables`` attribute; :func:`with_omitted` puts them
+    back as NaN.
     """
     opts = opts or FitOptions()
     opts.check()
     sw = grid_of(ds)
-    t = ds["time"].values
+    t = ds["t"].values
     shape = sw.shape
     cols = {name: np.full(shape, np.nan) for name in FIT_VARS}
     method = np.full(shape, "none", dtype=object)
@@ -565,7 +630,7 @@ def fit_dataset(ds, opts=None, progress=None):
     points = sw.points()
     for p, point in enumerate(points):
         at = np.unravel_index(p, shape) if shape else ()
-        sel = dict(zip(sw.keys, point))
+        sel = dict(zip(sw.dims, point))
         sub = ds.sel(sel) if sel else ds
         scene = sw.scene(p)
         y = lengths(sub, opts.observable, scene.layers)
@@ -596,27 +661,25 @@ def fit_dataset(ds, opts=None, progress=None):
                        onset_layers_paper=onset[2], onset_rest_holds=onset[3])
             first = np.nonzero(t > 0)[0]
             if "velocity" in sub and first.size:
-                v = sub["velocity"].isel(member=0, time=first[0]).values[: scene.layers]
+                v = sub["velocity"].isel(member=0, t=first[0]).values[: scene.layers]
                 row["onset_layers"] = theory.top_cluster(v)
         for name, value in row.items():
             cols[name][at] = value
         if progress is not None:
             progress(p + 1, len(points))
-    dims = tuple(sw.keys)
-    coords = {key: ds[key] for key in sw.keys}
-    data = {name: (dims, cols[name], {"long_name": FIT_VARS[name][0], "units": FIT_VARS[name][1]})
-            for name in FIT_VARS}
-    data["ci_method"] = (dims, method.astype(str),
-                         {"long_name": "how the beta interval was made: bca / percentile "
-                          "(bootstrap over members, the window chosen anew in each "
-                          "resample), slope_range (one member: the range of the local "
-                          "slopes over the window, not a confidence interval), given "
-                          "window: the bootstrap with the window held"})
-    data["beta_verdict"] = (dims, verdicts.astype(str),
-                            {"long_name": VERDICT_VARS["beta_verdict"]})
+    dims = tuple(sw.dims)
+    coords = {dim: ds[dim] for dim in sw.dims}
+    data = {name: (dims, cols[name], store.attrs(*FIT_VARS[name])) for name in FIT_VARS}
+    data["ci_method"] = (dims, method.astype(str), store.attrs(
+        "how the beta interval was made", comment="bca or percentile: bootstrap over "
+        "members, the window chosen anew in each resample; slope_range (one member): the "
+        "range of the local slopes over the window, not a confidence interval; 'given "
+        "window': the bootstrap with the window held; none: no window"))
+    data["beta_verdict"] = (dims, verdicts.astype(str), store.attrs(*VERDICT_VARS["beta_verdict"]))
     fits = xr.Dataset(data, coords=coords)
     fits.update(convergence_scaling(ds, sw, opts, fits))
     fits.update(finite_size(fits, sw, opts))
+    fits = _stored_types(_omit_empty(fits))
     fits.attrs = {
         "title": f"dvf fits of sweep {sw.name}", "Conventions": store.CONVENTIONS,
         "source": store.SOURCE, "dvf_version": __version__,
@@ -625,16 +688,69 @@ def fit_dataset(ds, opts=None, progress=None):
         "options": json.dumps({k: v for k, v in vars(opts).items()}),
         "window_rule": WINDOW_RULE if opts.window is None else "given (--window)",
         "sweep": sw.text, "sweep_sha256": sw.digest,
-        "dataset_history": ds.attrs.get("history", ""),
+        "history": store.append_history(ds.attrs.get("history", ""), store.history_line(
+            history or f"dvf.study.fit.fit_dataset(observable={opts.observable!r})")),
+        **{k: v for k, v in fits.attrs.items() if k == "omitted_variables"},
     }
     return fits
 
 
+def _omit_empty(fits):
+    """``fits`` without its numeric variables that are NaN everywhere; the
+    ``omitted_variables`` attribute names each with the reason (:data:`OMITTED_BECAUSE`)."""
+    gone = [name for name, var in fits.data_vars.items()
+            if var.dtype.kind == "f" and not np.isfinite(var.values).any()]
+    reasons = []
+    for name in gone:
+        prefix = max((p for p in OMITTED_BECAUSE if name.startswith(p)), key=len, default=None)
+        reasons.append(f"{name}: {OMITTED_BECAUSE.get(prefix, 'NaN at every grid point')}")
+    fits = fits.drop_vars(gone)
+    fits.attrs["omitted_variables"] = "; ".join(reasons)
+    return fits
+
+
+def with_omitted(fits):
+    """``fits`` with the variables its file left out (``omitted_variables``) back, as NaN,
+    so that readers need not ask which are there. A no-op on a complete ``fits``."""
+    dims = fits["ci_method"].dims
+    fits = fits.copy()
+    # the scaling and finite-size variables were made (over the dimensions other than
+    # layers) only where their reason variable is there
+    for table, made in ((FIT_VARS, True), (SCALING_VARS, "convergence_exponent_reason" in fits),
+                        (FINITE_SIZE_VARS, "beta_inf_reason" in fits)):
+        at = dims if table is FIT_VARS else tuple(d for d in dims if d != "layers")
+        for name, meta in table.items():
+            if name in fits or not made:
+                continue
+            fits[name] = xr.DataArray(np.full([fits.sizes[d] for d in at], np.nan), dims=at,
+                                      attrs=store.attrs(*meta))
+    return fits
+
+
+def _stored_types(fits):
+    """Counts and flags stored as integers: int32 / int8, in memory where none is
+    missing, else on disk with a ``_FillValue`` (xarray reads them back as floats with
+    NaN where missing, as for any integer variable with a fill value)."""
+    for name in COUNT_VARS + FLAG_VARS:
+        if name not in fits:
+            continue
+        var = fits[name]
+        dtype = np.int8 if name in FLAG_VARS else np.int32
+        if name in FLAG_VARS:
+            var.attrs.update(flag_values=np.array([0, 1], dtype=dtype), flag_meanings="no yes")
+        if np.isfinite(var.values).all():
+            fits[name] = var.astype(dtype, keep_attrs=True)
+        else:
+            var.encoding.update(dtype=dtype, _FillValue=dtype(-1 if name in FLAG_VARS
+                                                              else np.iinfo(dtype).min))
+    return fits
+
+
 def _other_combos(sw):
-    """The grid keys other than ``layers``, their shape, and every combination of their
-    values with its index."""
-    others = [k for k in sw.keys if k != "layers"]
-    values = [sw.values[sw.keys.index(k)] for k in others]
+    """The grid dimensions other than ``layers``, their shape, and every combination of
+    their values with its index."""
+    others = [d for d in sw.dims if d != "layers"]
+    values = [sw.values[sw.dims.index(d)] for d in others]
     shape = tuple(len(v) for v in values)
     combos = [(tuple(v.index(c) for v, c in zip(values, combo)), dict(zip(others, combo)))
               for combo in itertools.product(*values)]
@@ -645,12 +761,11 @@ def _layer_arrays(ds, others, cols, reasons, long_names):
     """Variables over the other grid keys from ``cols`` (numbers) and ``reasons`` (text)."""
     coords = {k: ds[k] for k in others}
     out = {name: xr.DataArray(col, dims=tuple(others), coords=coords,
-                              attrs={"long_name": long_names[name][0],
-                                     "units": long_names[name][1]})
+                              attrs=store.attrs(*long_names[name]))
            for name, col in cols.items()}
-    for name, (col, long_name) in reasons.items():
+    for name, (col, meta) in reasons.items():
         out[name] = xr.DataArray(col.astype(str), dims=tuple(others), coords=coords,
-                                 attrs={"long_name": long_name})
+                                 attrs=store.attrs(*meta))
     return out
 
 
@@ -664,12 +779,12 @@ def convergence_scaling(ds, sw, opts, fits):
     from the per-point medians ``convergence_time_predicted`` of ``fits``): the
     expectation is not exactly linear in N.
     """
-    if "layers" not in sw.keys or len(sw.values[sw.keys.index("layers")]) < 2:
+    if "layers" not in sw.dims or len(sw.values[sw.dims.index("layers")]) < 2:
         return {}
     others, shape, combos = _other_combos(sw)
     cols = {name: np.full(shape, np.nan) for name in SCALING_VARS}
     reason = np.full(shape, "", dtype=object)
-    layer_values = sw.values[sw.keys.index("layers")]
+    layer_values = sw.values[sw.dims.index("layers")]
     for at, sel in combos:
         sub = ds.sel(sel) if sel else ds
         ns, samples, predicted = [], [], []
@@ -697,7 +812,8 @@ def convergence_scaling(ds, sw, opts, fits):
         if np.all(np.isfinite(predicted)):
             cols["convergence_exponent_predicted"][at] = np.polyfit(ln, np.log(predicted), 1)[0]
     return _layer_arrays(ds, others, cols, {"convergence_exponent_reason": (
-        reason, "why convergence_exponent is NaN ('' where it is not)")}, SCALING_VARS)
+        reason, ("why convergence_exponent is NaN", None, "'' where it is not"))},
+        SCALING_VARS)
 
 
 def _finite_size_fit(ns, beta, sigma):
@@ -732,7 +848,7 @@ def finite_size(fits, sw, opts, draws=2000):
     """
     from scipy import stats  # here: scipy.stats costs 0.7 s to import
 
-    if "layers" not in sw.keys:
+    if "layers" not in sw.dims:
         return {}
     others, shape, combos = _other_combos(sw)
     cols = {name: np.full(shape, np.nan) for name in FINITE_SIZE_VARS}
@@ -761,7 +877,7 @@ def finite_size(fits, sw, opts, draws=2000):
             cols["beta_inf_predicted"][at] = p[0]
             cols["beta_inf_consistent"][at] = float(lo <= p[0] <= hi)
     return _layer_arrays(fits, others, cols, {"beta_inf_reason": (
-        reason, "why beta_inf is NaN ('' where it is not)")}, FINITE_SIZE_VARS)
+        reason, ("why beta_inf is NaN", None, "'' where it is not"))}, FINITE_SIZE_VARS)
 
 
 def fmt(x, digits=4):
@@ -774,6 +890,7 @@ def fmt(x, digits=4):
 
 def table_rows(fits):
     """One dict per grid point: the grid values and the main fitted numbers."""
+    fits = with_omitted(fits)
     keys = [d for d in fits["beta"].dims]
     rows = []
     for point in itertools.product(*[fits[k].values.tolist() for k in keys]):
@@ -819,6 +936,7 @@ def interval_text(r, lo="beta_ci_low", hi="beta_ci_high"):
 def scaling_lines(fits, g=None):
     """One line per combination of the other grid keys: T ~ N^a and beta_inf."""
     g = g or fmt
+    fits = with_omitted(fits)
     out = []
     for name in ("convergence_exponent", "beta_inf"):
         if name not in fits:
@@ -851,6 +969,7 @@ def scaling_lines(fits, g=None):
 def format_table(fits):
     """A plain-text table of every grid point's fitted numbers."""
     conf = int(round(100 * float(fits.attrs.get("confidence", 0.95))))
+    fits = with_omitted(fits)
     keys = list(fits["beta"].dims)
     head = keys + ["beta", f"{conf}% interval", "predicted", "verdict", "window (s)",
                    "members", "T median (s)", f"{conf}% interval", "not conv."]

@@ -44,7 +44,7 @@ def _panels(keys, points, per_panel=8):
 def _styles(keys, points, plt):
     """(colour, line style) per point of a panel: colour by layer count where it is
     swept (light to dark), else by position; line style by profile kind."""
-    kinds = sorted({v for point in points for k, v in zip(keys, point) if k == "profile.kind"})
+    kinds = sorted({v for point in points for k, v in zip(keys, point) if k == "profile_kind"})
     dash = dict(zip(kinds, ["-", "--", ":", "-."] * 4))
     if "layers" in keys:
         ns = sorted({point[keys.index("layers")] for point in points})
@@ -52,7 +52,7 @@ def _styles(keys, points, plt):
         colors = [plt.cm.viridis(shade[point[keys.index("layers")]]) for point in points]
     else:
         colors = [plt.cm.tab10(i % 10) for i in range(len(points))]
-    styles = [dash.get(dict(zip(keys, point)).get("profile.kind"), "-") for point in points]
+    styles = [dash.get(dict(zip(keys, point)).get("profile_kind"), "-") for point in points]
     return list(zip(colors, styles))
 
 
@@ -76,9 +76,9 @@ def _figures(ds, fits, sw, folder, echo):
 
     obs = fits.attrs["observable"]
     conf = float(fits.attrs["confidence"])
-    t = ds["time"].values
+    t = ds["t"].values
     points = sw.points()[:MAX_CURVES]
-    keys = sw.keys
+    keys = sw.dims
     files = {}
 
     panels = _panels(keys, points)
@@ -227,6 +227,7 @@ def write_report(ds, fits, folder, title=None, echo=print, intro=""):
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     sw = grid_of(ds)
+    fits = fit_mod.with_omitted(fits)
     files = _figures(ds, fits, sw, folder, echo)
     conf = int(round(100 * float(fits.attrs["confidence"])))
     obs = fits.attrs["observable"]

@@ -21,6 +21,11 @@ finished. The parts are then combined into ``OUT`` (see :func:`combine`: the
 memory it needs does not grow with the number of parts). ``OUT`` carries the
 scene of every grid point as it was run (``scene``, JSON) and the point's index
 ``point``, so fits and reports read the dataset alone (:func:`grid_of`).
+
+In the dataset each grid key is a dimension with a coordinate named as a valid
+identifier (``profile.kind`` -> ``profile_kind``, :func:`dvf.store.dim_name`),
+the key itself in the coordinate's ``dvf_key`` attribute:
+``ds.sel(profile_kind="white", layers=1000)``.
 """
 
 import functools
@@ -44,9 +49,11 @@ SWEEP_KEYS = ("sweep", "base", "grid", "output")
 SWEEP_TABLE_KEYS = ("name", "members", "seed", "members_per_task")
 OUTPUT_KEYS = ("observables", "velocity")
 OBSERVABLES = tuple(obs.name for obs in SCHEMA)
-SCENE_ATTRS = {"long_name": "the scene of the grid point as run (JSON)"}
-POINT_ATTRS = {"long_name": "flat index p of the grid point (its members' seeds are "
-               "SeedSequence(seed, spawn_key=(p, k)))", "units": "1"}
+SCENE_ATTRS = store.attrs("scene of the grid point", comment="the scene of the grid point "
+                          "as it was run, as JSON")
+POINT_ATTRS = store.attrs("grid point index", "1", "flat index p of the grid point, C order "
+                          "over the grid keys; its members' seeds are "
+                          "SeedSequence(seed, spawn_key=(p, k))")
 
 
 def _set_dotted(table, key, value):
@@ -98,6 +105,13 @@ class Sweep:
                                      "as separate sweeps or set them in base")
             if len({json.dumps(v) for v in vals}) != len(vals):
                 raise InputError(f"grid.{key}", "has repeated values")
+            numeric = [v for v in vals if isinstance(v, (int, float)) and not isinstance(v, bool)]
+            if len(numeric) == len(vals) > 1:
+                steps = np.diff(np.asarray(vals, dtype=float))
+                if not (np.all(steps > 0) or np.all(steps < 0)):
+                    raise InputError(f"grid.{key}", "numbers must be in increasing or "
+                                     "decreasing order (they become a netCDF coordinate, "
+                                     "which CF requires to be monotonic)")
             if key == "run" or key.startswith("run."):
                 raise InputError(f"grid.{key}", "the output times are shared by all grid "
                                  "points: run keys cannot be swept")
@@ -119,6 +133,7 @@ class Sweep:
         if not isinstance(self.velocity, bool):
             raise InputError("output.velocity", f"must be true or false, got {self.velocity!r}")
         self.base = spec["base"]
+        self.dims = [store.dim_name(key) for key in self.keys]
         self.n_points = len(self.points())
         self._cache = {}
         # every point is validated up front, keeping only what the plan needs (not the
@@ -432,7 +447,7 @@ def _finished_sweep(output):
 
 
 def combine(sweep, folder, output, history):
-    """Combine the parts into one dataset with dimensions (grid keys..., member, time).
+    """Combine the parts into one dataset with dimensions (grid keys..., member, t).
 
     Count observables and scalars are read part by part and each file closed
     at once (memory: the output's own size, whatever the number of parts);
@@ -458,15 +473,15 @@ def combine(sweep, folder, output, history):
                            join="outer", combine_attrs="override")
             ds["scene"] = xr.Variable((), sweep.scene(p).to_json(), SCENE_ATTRS)
             ds["point"] = xr.Variable((), np.int32(p), POINT_ATTRS)
-            for key, value in reversed(list(zip(sweep.keys, point))):
-                ds = ds.expand_dims({key: [value]})  # the first grid key ends outermost
+            for dim, value in reversed(list(zip(sweep.dims, point))):
+                ds = ds.expand_dims({dim: [value]})  # the first grid key ends outermost
             points[p] = ds
         combined = (xr.combine_nested(points.reshape(sweep.shape).tolist(),
-                                      concat_dim=sweep.keys, join="outer",
+                                      concat_dim=sweep.dims, join="outer",
                                       combine_attrs="override")
                     if sweep.keys else points[0])
-        for key in sweep.keys:
-            combined[key].attrs["long_name"] = f"swept scene key {key}"
+        for key, dim in zip(sweep.keys, sweep.dims):
+            combined[dim].attrs = grid_attrs(key)
         for var in combined.variables.values():
             var.encoding = {}  # the parts' chunking does not fit the whole
         combined.attrs = {"title": f"dvf sweep {sweep.name}", "Conventions": store.CONVENTIONS,
@@ -479,6 +494,12 @@ def combine(sweep, folder, output, history):
     finally:
         for ds in opened:
             ds.close()
+
+
+def grid_attrs(key):
+    """Attributes of the coordinate of the swept scene key ``key``."""
+    return store.attrs(f"swept {key}"[:store.LONG_NAME_MAX], comment=f"the scene key "
+                       f"{key} of the sweep's grid", dvf_key=key)
 
 
 def complete(sweep, output):
@@ -526,7 +547,7 @@ def run(sweep, output, *, client, history, progress=None, restart=False, keep_pa
         fail = part_path(folder, task).with_suffix(".failed")
         if fut.status == "error":
             err = fut.exception()
-            point = dict(zip(sweep.keys, sweep.points()[task[0]]))
+            point = dict(zip(sweep.keys, sweep.points()[task[0]]))  # the keys as written
             failures.append((point, task, repr(err)))
             fail.write_text(json.dumps({"point": point, "task": task, "error": repr(err)}))
         else:
@@ -597,14 +618,16 @@ def run_file(path, output, *, client=None, workers=2, restart=False, history=Non
 class Grid:
     """The grid of a sweep dataset, read from the dataset alone (:func:`grid_of`).
 
-    ``keys`` and ``values`` as in the sweep file, ``points()`` in C order,
+    ``keys`` (the scene keys, as in the sweep file), ``dims`` (their names in the
+    dataset, valid identifiers), ``values``, ``points()`` in C order,
     ``scene(p)`` the scene of point ``p`` as run, ``point_index(p)`` its seed
     index; ``name``, ``members``, ``seed``, ``text``, ``digest`` of the sweep.
     """
 
     def __init__(self, ds):
-        self.keys = [d for d in ds["convergence_time"].dims if d != "member"]
-        self.values = [ds[k].values.tolist() for k in self.keys]
+        self.dims = [d for d in ds["convergence_time"].dims if d != "member"]
+        self.keys = [ds[d].attrs.get("dvf_key", d) for d in self.dims]
+        self.values = [ds[d].values.tolist() for d in self.dims]
         self.shape = tuple(len(v) for v in self.values)
         self.text = ds.attrs["sweep"]
         self.digest = ds.attrs.get("sweep_sha256", "")
@@ -631,9 +654,10 @@ def grid_of(ds):
     """The :class:`Grid` of a sweep dataset (InputError if it is not one dvf can read)."""
     if not ds.attrs.get("sweep"):
         raise InputError("dataset", "not a dvf sweep dataset (no 'sweep' attribute)")
-    if "scene" not in ds or "point" not in ds:
-        raise InputError("dataset", "made by an older dvf: it has no per-point scenes; "
-                         "rerun its sweep with --restart to combine it anew")
+    if "scene" not in ds or "point" not in ds or store.TIME not in ds.dims:
+        raise InputError("dataset", "made by an older dvf (no per-point scenes, or a time "
+                         "dimension not named t); rerun its sweep with --restart to combine "
+                         "it anew")
     return Grid(ds)
 
 

@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 
 from dvf.bench import catalogue as check
 from dvf.cli import main
+from helpers import assert_cf
 
 
 def test_check_quick_passes_and_writes_its_table(tmp_path):
@@ -33,6 +34,7 @@ def test_check_quick_passes_and_writes_its_table(tmp_path):
     assert skipped > 0 and failed == 0  # knife-edge cases are not run by the other solvers
     assert f"{passed} passed, {skipped} skipped, 0 failed" in res.stderr
     assert "skip" in res.stdout
+    assert_cf(out)
 
 
 def test_a_failing_case_fails_the_check(monkeypatch, tmp_path):

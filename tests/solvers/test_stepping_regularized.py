@@ -10,6 +10,7 @@ import dvf
 from dvf.errors import InputError
 from dvf.solvers import event, regularized, stepping
 from dvf.solvers.stepping._tv import tv_prox, tv_work
+from helpers import assert_cf
 
 
 def prox(y, m, lam):
@@ -244,6 +245,7 @@ def test_work_precision_bench_writes_dataset_figure_and_report(tmp_path):
         assert (exact.velocity_error_max < 1e-12).all() and exact.sizes["run"] == 6
     assert (out / "work_precision.png").read_bytes()[:4] == b"\x89PNG"
     assert "fastest regularized / exact" in (out / "report.md").read_text()
+    assert_cf(out / "work_precision.nc")
 
 
 @pytest.mark.parametrize("table,moves", [

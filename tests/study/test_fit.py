@@ -100,7 +100,8 @@ class _LayersGrid:
     """The part of a sweep's grid that :func:`fit.finite_size` reads."""
 
     def __init__(self, ns):
-        self.keys, self.values = ["layers"], [list(ns)]
+        self.keys = self.dims = ["layers"]
+        self.values = [list(ns)]
 
 
 def _fits_over_n(ns, beta, half):
@@ -157,10 +158,10 @@ def test_verdicts_give_the_reason_of_a_disagreement():
 def test_report_panels_by_kind_past_eight_curves_coloured_by_layers():
     import matplotlib.pyplot as plt
 
-    keys = ["profile.kind", "layers"]
+    keys = ["profile_kind", "layers"]
     points = [(k, n) for k in ("white", "random_walk", "smooth", "fbm") for n in (10, 100, 1000)]
     panels = report._panels(keys, points)
-    assert [title for title, _ in panels] == [f"profile.kind={k}" for k in
+    assert [title for title, _ in panels] == [f"profile_kind={k}" for k in
                                               ("white", "random_walk", "smooth", "fbm")]
     assert all(len(members) == 3 for _, members in panels)
     assert report._panels(keys, points[:6]) == [("", list(range(6)))]  # few: one panel
@@ -193,7 +194,7 @@ def test_parabola_sweep_gives_one_third_and_the_corrected_prefactor(tmp_path, cl
     paper's value, which every range excludes. The verdicts say so."""
     out, ds = _run("paper_parabola", tmp_path, client)
     fits = fit.fit_dataset(ds)
-    assert fits["beta"].dims == ("mu_d", "profile.curvature")
+    assert fits["beta"].dims == ("mu_d", "profile_curvature")
     assert (fits.ci_method == "slope_range").all()
     assert ((fits.beta_ci_low <= 1 / 3) & (1 / 3 <= fits.beta_ci_high)).all()
     assert (fits.beta_consistent == 1).all() and (fits.beta_verdict == "").all()
@@ -201,7 +202,7 @@ def test_parabola_sweep_gives_one_third_and_the_corrected_prefactor(tmp_path, cl
     assert (fits.beta_predicted == 1 / 3).all()
     pred = fits.prefactor_predicted
     lam = fits.mu_d * 1.0 / 1.0  # mu_d P / rho with P = rho = 1 in the sweep file
-    np.testing.assert_allclose(pred, 12 * lam / fits["profile.curvature"], rtol=1e-12)
+    np.testing.assert_allclose(pred, 12 * lam / fits["profile_curvature"], rtol=1e-12)
     assert ((fits.prefactor_ci_low <= pred) & (pred <= fits.prefactor_ci_high)).all()
     np.testing.assert_allclose(pred / fits.prefactor_paper, 18.0, rtol=1e-12)
     assert (fits.prefactor_paper < fits.prefactor_ci_low).all()
@@ -278,10 +279,13 @@ def test_cli_fit_writes_the_named_variables_and_report_uses_them(tmp_path, clien
     fits_path = Path(str(out).replace(".nc", ".fits.nc"))
     with xr.open_dataset(fits_path) as f:
         for name in ("beta", "beta_ci_low", "beta_ci_high", "window_start", "window_end",
-                     "members_used", "convergence_time_median", "convergence_time_ci_low",
-                     "convergence_time_ci_high", "nonconverged_fraction", "beta_predicted",
+                     "members_used", "nonconverged_fraction", "beta_predicted",
                      "prefactor_predicted"):
             assert name in f, name
+        # a parabola never becomes one cluster: the convergence times are left out, and why
+        assert (f.nonconverged_fraction == 1).all() and "convergence_time_median" not in f
+        assert "convergence_time_median: too few members converged" in f.attrs[
+            "omitted_variables"]
         assert f.attrs["confidence"] == 0.9
         lines = f.attrs["history"].splitlines()  # the sweep's line, then the fit's appended
         assert len(lines) == 2 and "dvf fit" in lines[1] and lines[0].endswith("test")

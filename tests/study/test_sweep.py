@@ -14,6 +14,7 @@ from dvf import profiles, store
 from dvf.study import sweep as sweep_mod
 from dvf.cli import main
 from dvf.solvers import event
+from helpers import assert_cf
 
 SWEEP = """\
 [sweep]
@@ -56,14 +57,22 @@ def test_sweep_equals_direct_runs_member_by_member(tmp_path, client):
     assert not failures
     with xr.open_dataset(out) as ds:
         ds.load()
-    assert ds.sizes == {"layers": 2, "profile.kind": 2, "member": 6, "time": 11}
+    assert ds.sizes == {"layers": 2, "profile_kind": 2, "member": 6, "t": 11}
     assert ds.member.attrs["standard_name"] == "realization"
+    # grid dimensions are identifiers, with the scene key kept beside them
+    assert sw.dims == ["layers", "profile_kind"]
+    assert ds.profile_kind.attrs["dvf_key"] == "profile.kind"
+    assert ds.sel(profile_kind="white", layers=80).cluster_count.dims == ("member", "t")
+    assert_cf(out)
+    with xr.open_dataset(out) as again:  # and so from the file, with xarray alone
+        for dim in again.dims:
+            assert dim not in again.sel({dim: again[dim].values[0]}).dims, dim
     for p, point in enumerate(sw.points()):
         sc = sw.scene(p)
         seeds = profiles.member_seeds(3, 6, point=p)
         v0 = profiles.generate(sc.profile, sc.layers, sc.width, seeds)
         ref = event.solve(sc, v0, velocity=False, events=False)
-        sel = dict(zip(sw.keys, point))
+        sel = dict(zip(sw.dims, point))
         np.testing.assert_array_equal(ds.convergence_time.sel(sel).values, ref.convergence_time)
         np.testing.assert_array_equal(ds.cluster_count.sel(sel).values, ref.observables["cluster_count"])
         # the point's inputs travel with the data: its scene as run and its seed index
@@ -97,6 +106,17 @@ def test_fit_and_report_read_the_dataset_alone(tmp_path, client, monkeypatch):
     monkeypatch.setattr(sweep_mod.Sweep, "__init__", no_sweep)
     again = fit.fit_dataset(ds)
     xr.testing.assert_identical(expected, again)
+    # the fits file: CF, integer counts and flags, the variables this sweep cannot have
+    # (no prefactor or onset: no parabola, no incline) left out and said why
+    store.write_netcdf(again, tmp_path / "fits.nc")
+    assert_cf(tmp_path / "fits.nc")
+    with xr.open_dataset(tmp_path / "fits.nc") as f:
+        assert "prefactor" not in f and "onset_layers" not in f
+        assert "prefactor: no grid point is a parabola" in f.attrs["omitted_variables"]
+        assert f.members_used.dtype.kind == "i" and f.window_points.dtype.kind == "i"
+        assert f.beta.sel(profile_kind="fbm", layers=40).size == 1
+    assert not [n for n, v in again.data_vars.items()
+                if v.dtype.kind == "f" and not np.isfinite(v.values).any()]
     assert report.write_report(ds, again, tmp_path / "rep", echo=lambda s: None).is_file()
     with pytest.raises(dvf.InputError, match="older dvf"):
         fit.fit_dataset(ds.drop_vars(["scene", "point"]))
@@ -108,14 +128,15 @@ def test_velocity_histories_kept_when_asked_and_padded_where_layers_differ(tmp_p
     assert not failures
     with xr.open_dataset(out) as ds:
         ds.load()
-    assert ds.velocity.dims == ("layers", "profile.kind", "member", "time", "layer")
+    assert ds.velocity.dims == ("layers", "profile_kind", "member", "t", "layer")
+    assert_cf(out)
     assert ds.sizes["layer"] == 80 and ds.velocity.attrs["units"] == "m s-1"
     for p, point in enumerate(sw.points()):
         sc = sw.scene(p)
         seeds = profiles.member_seeds(3, 6, point=p)
         v0 = profiles.generate(sc.profile, sc.layers, sc.width, seeds)
         ref = event.solve(sc, v0, velocity=True, events=False)
-        got = ds.velocity.sel(dict(zip(sw.keys, point))).values
+        got = ds.velocity.sel(dict(zip(sw.dims, point))).values
         np.testing.assert_array_equal(got[:, :, : sc.layers], ref.velocity)
         assert np.isnan(got[:, :, sc.layers:]).all()
     # without the key there is no velocity variable
