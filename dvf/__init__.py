@@ -1,6 +1,19 @@
 """dvf: exact simulation of da Vinci fluids (dense granular flow as Coulomb-friction layers).
 
-Public API: :class:`Scene`, :func:`load_scene`, :func:`simulate`, :func:`cluster_stats`.
+Public API (``docs/api.md`` has a runnable example of each):
+
+* runs: :class:`Scene`, :func:`load_scene`, :func:`as_scene`, :func:`simulate`,
+  :func:`cluster_stats`;
+* sweeps: :func:`load_sweep`, :func:`run_sweep` (``dvf.study.sweep``);
+* fits: :func:`fit_dataset`, :class:`FitOptions`, :func:`with_omitted`
+  (``dvf.study.fit``);
+* reports: :func:`write_report` (``dvf.study.report``);
+* files: :func:`write_netcdf`, the atomic, compressed, CF-encoded write every
+  dvf dataset goes through;
+* errors: :class:`InputError` (bad input, refused before work), :class:`RunError`.
+
+The sweep, fit and report functions are imported on first use, so that
+``import dvf`` does not load dask.
 """
 
 __version__ = "0.1.0"
@@ -9,6 +22,33 @@ from .api import as_scene, simulate  # noqa: E402
 from .errors import InputError, RunError  # noqa: E402
 from .observables import cluster_stats  # noqa: E402
 from .scene import Scene, load_scene  # noqa: E402
+from .store import write_netcdf  # noqa: E402
 
-__all__ = ["Scene", "load_scene", "as_scene", "simulate", "cluster_stats", "InputError",
-           "RunError", "__version__"]
+#: the names of the study API, by the module that defines them (imported lazily)
+_LAZY = {
+    "load_sweep": ("dvf.study.sweep", "load_sweep"),
+    "run_sweep": ("dvf.study.sweep", "run_file"),
+    "fit_dataset": ("dvf.study.fit", "fit_dataset"),
+    "FitOptions": ("dvf.study.fit", "FitOptions"),
+    "with_omitted": ("dvf.study.fit", "with_omitted"),
+    "write_report": ("dvf.study.report", "write_report"),
+}
+
+__all__ = ["Scene", "load_scene", "as_scene", "simulate", "cluster_stats", "load_sweep",
+           "run_sweep", "fit_dataset", "FitOptions", "with_omitted", "write_report",
+           "write_netcdf", "InputError", "RunError", "__version__"]
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        import importlib
+
+        module, attr = _LAZY[name]
+        value = getattr(importlib.import_module(module), attr)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'dvf' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

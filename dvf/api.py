@@ -70,7 +70,7 @@ def simulate(scene, *, member=0, seed=None, velocity=True, forces=False, events=
     seed : int or None
         Master seed; default the profile's ``seed`` key (0 if it has none).
     velocity, forces, events : bool
-        Keep ``velocity(time, layer)``, ``interface_force(time, interface)``
+        Keep ``velocity(t, layer)``, ``interface_force(t, interface)``
         and the event log.
     progress : callable or None
         Passed to the solver (the contract in :mod:`dvf.solvers.base`).
@@ -80,7 +80,7 @@ def simulate(scene, *, member=0, seed=None, velocity=True, forces=False, events=
     Returns
     -------
     xarray.Dataset
-        Variables and attributes as in the README ("Output").
+        Variables and attributes as in ``docs/formats.md`` ("``dvf run`` dataset").
     """
     where = (repr(str(scene)) if isinstance(scene, (str, os.PathLike)) else None)
     scene = as_scene(scene)

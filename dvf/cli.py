@@ -1,6 +1,6 @@
 """The ``dvf`` command line (click).
 
-Exit codes (``design.md``): 0 success; 2 bad input, reported as one line
+Exit codes (``docs/formats.md``): 0 success; 2 bad input, reported as one line
 naming the key or file, with nothing written; 1 a failure of the run itself.
 """
 
@@ -97,10 +97,12 @@ def check_output(path, option="-o", inputs=()):
 
 
 class Progress:
-    """A click progress bar over simulated time that appears once work passes ``delay`` s."""
+    """A click progress bar over the work of a run (``progress(done, total, member_fraction,
+    work)`` of the solvers), shown once the run passes ``delay`` s. The solvers report
+    the share of work done, not of simulated time, so click's ETA (remaining share at
+    the mean rate so far) holds."""
 
-    def __init__(self, t_end, members, delay=2.0, label="simulating"):
-        self.t_end = t_end
+    def __init__(self, members, delay=2.0, label="simulating"):
         self.members = members
         self.delay = delay
         self.label = label
@@ -108,14 +110,16 @@ class Progress:
         self.bar = None
         self.shown = 0
 
-    def __call__(self, done, total, sim_time, events):
+    def __call__(self, done, total, member_fraction, work):
         if self.bar is None:
             if time.perf_counter() - self.start < self.delay:
                 return
             self.bar = click.progressbar(length=1000, label=self.label, file=sys.stderr,
                                          show_eta=True, show_percent=True)
             self.bar.__enter__()
-        frac = (done + (sim_time / self.t_end if self.t_end > 0 else 0.0)) / total
+            # click's ETA is the mean rate since the bar began: start it from the run's start
+            self.bar.start = self.bar.start - (time.perf_counter() - self.start)
+        frac = (done + min(max(member_fraction, 0.0), 1.0)) / total
         target = min(1000, int(1000 * frac))
         if target > self.shown:
             self.bar.update(target - self.shown)
@@ -141,11 +145,11 @@ def main():
 @click.option("--seed", default=None, type=click.IntRange(min=0, max=2**63 - 1),
               help="Master seed (default: the profile's seed key).")
 @click.option("--velocity/--no-velocity", default=True, show_default=True,
-              help="Keep velocity(time, layer).")
+              help="Keep velocity(t, layer).")
 @click.option("--events/--no-events", default=True, show_default=True,
               help="Keep the event log.")
 @click.option("--forces/--no-forces", default=False, show_default=True,
-              help="Keep interface_force(time, interface).")
+              help="Keep interface_force(t, interface).")
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar or summary.")
 def run(scene_file, output, member, seed, velocity, events, forces, quiet):
     """Run SCENE_FILE (TOML) and write the dataset to OUTPUT."""
@@ -156,7 +160,7 @@ def run(scene_file, output, member, seed, velocity, events, forces, quiet):
         path = check_output(output, inputs=[scene_file])
     except InputError as err:
         _fail_input(err)
-    progress = None if quiet else Progress(scene.t_end, 1)
+    progress = None if quiet else Progress(1)
     try:
         ds = api.simulate(scene, member=member, seed=seed, velocity=velocity, forces=forces,
                           events=events, progress=progress, history=_history())

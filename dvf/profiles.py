@@ -16,7 +16,7 @@ kind           formula (keys, defaults)
                draws (``seed``) and ``power`` is not used. Increasing in ``i``.
                (mean 0, amplitude 1 > 0, power 1, random false, seed 0)
 ``parabola``   ``v_i = mean - curvature*|x_i - center|**power`` on plate A's side
-               of ``center``, ``curvature_b`` on plate B's side (physics.md E4).
+               of ``center``, ``curvature_b`` on plate B's side (docs/model.md E4).
                (mean 0, curvature required, curvature_b = curvature,
                center L/2, power 2)
 ``white``      ``v_i = mean + amplitude*xi_i`` (mean 0, amplitude 1, seed 0)

@@ -1,11 +1,11 @@
 """Scenes: the parameters of one da Vinci fluid run, validated, with derived arrays.
 
-A scene is the TOML table described in ``design.md`` (keys below). Build one
+A scene is the TOML table described in ``docs/formats.md`` (keys below). Build one
 with :func:`load_scene` (a file), :meth:`Scene.from_dict` (a mapping) or
 ``Scene.from_dict({...})`` in Python; every problem is reported as an
 :class:`~dvf.errors.InputError` naming the key, before anything runs.
 
-Derived quantities (physics.md section 1), interfaces ``j = 0..N``:
+Derived quantities (docs/model.md), interfaces ``j = 0..N``:
 
 * ``mass[i] = density_i * width`` (per unit area), ``body_force = mass*g*cos(tilt)``;
 * ``pressure[j] = P + sum_{k<=j} mass[k]*g*sin(tilt)`` (tilt loads towards plate B);

@@ -9,7 +9,7 @@ results). The repository's files take about 10 minutes on 2 cores; ``--layers
 1000 10000 100000 1000000`` about an hour; ``--layers 300 1000 3000 --members 20``
 a minute.
 
-physics.md E9 predicts that extremal plugs (plugs at local velocity extrema)
+docs/model.md E9 predicts that extremal plugs (plugs at local velocity extrema)
 grow as ``t^(1/(1+H))`` for a self-affine initial profile of roughness ``H``
 (white noise ``H = -1/2``: 2; random walk ``H = 1/2``: 2/3). This runs
 ``sweeps/coarsening.toml`` (white, random walk, smooth, fbm at H = 1/2, over N)
@@ -186,7 +186,7 @@ def main():
     figure(rows, extrapolated, folder / "beta_vs_H.png")
     head = ("| profile | H | N | members | 1/(1+H) | beta (width) | 95% CI | window (s) | "
             "verdict | beta (spacing) | 95% CI | window (s) | verdict |")
-    lines = ["# Coarsening: extremal-plug growth against roughness (physics.md E9)", "",
+    lines = ["# Coarsening: extremal-plug growth against roughness (docs/model.md E9)", "",
              "Exact runs of rough channels (both plates rough, mu_d = 0.3, mu_s = 0.5); for "
              "each grid point the ensemble-mean width and spacing (N / count) of extremal "
              "plugs are fitted in log-log over a window found by `dvf fit`'s rule (Lepski's, "

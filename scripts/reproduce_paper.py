@@ -6,7 +6,7 @@ Runs the paper's sweeps in ``sweeps/`` (graded profiles, eq. 8; the plug at a
 quadratic maximum, eq. 15; the incline, eq. 9) on a local dask cluster, fits
 them with :mod:`dvf.study.fit`, writes a report per sweep (:mod:`dvf.study.report`) and one
 ``report.md`` that puts every number of the paper beside ours, including where
-the paper is wrong (physics.md section 4 has the corrections). Built only on
+the paper is wrong (docs/model.md, "Where dvf differs from the paper", has the corrections). Built only on
 dvf's public API: ``dvf.study.sweep``, ``dvf.study.fit``, ``dvf.study.report``. A rerun resumes
 the sweeps from their parts.
 """
@@ -39,7 +39,7 @@ def graded_section(sw, ds, folder):
                     f"{g(f.convergence_time_max_rel_error.item(), 2)} |")
     a = fits.convergence_exponent.item()
     return [
-        "## Graded profiles: time to a single plug (paper eq. 7 and 8; physics.md E2)", "",
+        "## Graded profiles: time to a single plug (paper eq. 7 and 8; docs/model.md E2)", "",
         f"{sw.members} random graded profiles at each N. The paper's eq. (8), "
         "`T = rho d/(2 mu_d P) sum_m (v0_m - v0_1)`, is right: dvf's exact times equal it "
         "member by member to rounding. Its eq. (7) for the waiting time of layer `N-m` "
@@ -69,7 +69,7 @@ def parabola_section(sw, ds, folder):
                         f"{g(f.beta_ci_high.item())}] | 1/3 | {g(k)} | [{g(lo)}, {g(hi)}] | "
                         f"{g(pred)} | {g(paper)} | {g(k / paper, 3)} |")
     return [
-        "## Plug at a quadratic maximum (paper eq. 15; physics.md E4)", "",
+        "## Plug at a quadratic maximum (paper eq. 15; docs/model.md E4)", "",
         "One deterministic parabola `v = u0 - C x^2` per grid point, 4000 layers. The paper's "
         "exponent 1/3 is right. Its prefactor is not: it gives `w = (2 lambda t/(3C))^(1/3)`, "
         "dvf measures `w^3/t = 12 lambda/C` (lambda = mu_d P/rho), 18 times the paper's value "
@@ -82,7 +82,7 @@ def incline_section(sw, ds, folder):
     fits = fit.with_omitted(fit.fit_dataset(ds))
     t = ds["t"].values
     first = t[np.nonzero(t > 0)[0][0]]
-    rows = ["| tilt (deg) | onset rule | k* | n, physics.md E8 | paper: n >= k* | "
+    rows = ["| tilt (deg) | onset rule | k* | n, docs/model.md E8 | paper: n >= k* | "
             f"rest holds (E8) | top plug at t = {g(first, 3)} s (dvf) | layers moving |",
             "|---|---|---|---|---|---|---|---|"]
     for tilt, onset in sw.points():
@@ -98,13 +98,13 @@ def incline_section(sw, ds, folder):
                     f"{int(f.onset_layers.item())} | "
                     f"{int(np.count_nonzero(v))} |")
     return [
-        "## Incline from rest (paper eq. 9; physics.md E8)", "",
+        "## Incline from rest (paper eq. 9; docs/model.md E8)", "",
         "Plate A smooth on top, plate B rough below, 40 layers at rest. Interface k is "
         "overloaded iff `k > k* = mu_s P/(rho g d (cos a - mu_s sin a))`. With the "
         "`shallowest` onset rule the top `floor(k*) + 1` layers go first (the paper's "
         "eq. 9 writes `n >= k*`, which differs at integer `k*`, where the interface holds); "
         "with the `ratio` rule the whole stack slides on plate B as one rigid plug. Where the "
-        "stack below the first plug cannot hold (physics.md E8: `(k-n) m g cos a + mu_d P_n > "
+        "stack below the first plug cannot hold (docs/model.md E8: `(k-n) m g cos a + mu_d P_n > "
         "mu_s P_k` for some deeper k) it breaks too, and the parts that would then run into "
         "the first plug move with it, so the top cluster is larger than n.", ""] + rows + [""]
 
@@ -126,7 +126,7 @@ def main():
              "Every number below comes from the exact event-driven solver on the sweeps in "
              "`sweeps/`; intervals are 95% (bootstrap over members where there are several, "
              "the least-squares interval otherwise). Where the paper and dvf differ, "
-             "physics.md section 4 was checked.", ""]
+             "docs/model.md (\"Where dvf differs from the paper\") was checked.", ""]
     lines += graded_section(*graded, folder)
     lines += parabola_section(*parabola, folder)
     lines += incline_section(*incline, folder)

@@ -5,6 +5,7 @@ import math
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 import xarray as xr
 from click.testing import CliRunner
@@ -220,28 +221,55 @@ def test_demo_job_runs_a_sweep_fits_it_and_reports(tmp_path):
 def test_progress_bar_appears_after_its_delay_and_completes(capsys):
     from dvf.cli import Progress
 
-    quiet = Progress(t_end=10.0, members=2, delay=3600.0)
-    quiet(0, 2, 5.0, 100)
+    quiet = Progress(members=2, delay=3600.0)
+    quiet(0, 2, 0.5, 100)
     assert quiet.bar is None  # short work shows nothing
-    bar = Progress(t_end=10.0, members=2, delay=0.0)
-    bar(0, 2, 5.0, 100)
-    bar(1, 2, 5.0, 200)
+    bar = Progress(members=2, delay=0.0)
+    bar(0, 2, 0.5, 100)
+    bar(1, 2, 0.5, 200)
     assert bar.shown == 750
     bar.close()
     assert "simulating" in capsys.readouterr().err
 
 
-def test_solver_reports_progress_between_kernel_calls():
-    from dvf.solvers import event
+_CHANNEL = {"width": 1e-3, "density": 1.0, "pressure": 1.0, "mu_d": 0.3, "mu_s": 0.5}
 
-    sc = dvf.Scene.from_dict({"layers": 2000, "width": 1e-3, "density": 1.0, "pressure": 1.0,
-                              "mu_d": 0.3, "mu_s": 0.5, "profile": {"kind": "white", "mean": 3.0},
-                              "run": {"t_end": 50.0}})
+
+@pytest.mark.parametrize("solver,table,members", [
+    # merge-only: N - 1 merges to go; log-spaced output, where simulated time is no
+    # measure of work at all (nearly every event happens in the first 1% of it)
+    ("event", dict(_CHANNEL, layers=60000, profile={"kind": "white", "mean": 3.0},
+                   run={"t_end": 10.0, "samples": 30, "spacing": "log"}), 1),
+    # splits possible (an incline): the mean events of the members already done
+    ("event", dict(_CHANNEL, layers=10000, tilt=10.0, profile={
+        "kind": "random_walk", "mean": 0.0, "amplitude": 0.01}, run={"t_end": 1.0}), 4),
+    ("stepping", dict(_CHANNEL, layers=300, profile={"kind": "white", "mean": 3.0},
+                      run={"t_end": 1.0, "solver": "stepping", "dt": 1e-4}), 2),
+])
+def test_solvers_report_progress_that_rises_with_their_work(monkeypatch, solver, table,
+                                                            members):
+    """The fraction the bar shows is, at every report past 10% of the work, within a
+    factor of 2 of the share of work (events or steps) done, and never falls: click's
+    ETA, the remaining share at the mean rate so far, is then right within 2x."""
+    from dvf.solvers import SOLVERS, base
+
+    monkeypatch.setattr(base, "SLICE_SECONDS", 0.002)  # many reports in a short run
+    sc = dvf.Scene.from_dict(table)
+    if solver == "event":
+        from dvf.solvers import event
+
+        assert event.can_split(sc) == ("tilt" in table)
     calls = []
-    event.solve(sc, sc.initial_velocities(20), velocity=False,
-                progress=lambda *a: calls.append(a))
-    assert calls[-1][0] == 20 and calls[-1][1] == 20
-    assert all(c[0] <= 20 for c in calls)
+    res = SOLVERS[solver].solve(sc, sc.initial_velocities(members), velocity=False,
+                                 progress=lambda *a: calls.append(a))
+    shown = np.array([(done + share) / total for done, total, share, _ in calls])
+    work = np.array([w for *_, w in calls]) / res.work_count.sum()
+    assert len(calls) >= 10 and calls[-1][:2] == (members, members) and shown[-1] == 1.0
+    assert np.all(np.diff(shown) >= 0), shown
+    late = work >= 0.1
+    assert late.sum() >= 5
+    ratio = shown[late] / work[late]
+    assert ratio.min() >= 0.5 and ratio.max() <= 2.0, ratio
 
 
 def test_written_file_has_the_usual_permissions(tmp_path):

@@ -1,4 +1,5 @@
-"""The catalogue of stiff and extreme cases (physics.md section 7), run by ``dvf check``.
+"""The catalogue of stiff and extreme cases (``docs/model.md``, last section), run by
+``dvf check``.
 
 Every case is a scene with the behaviour it must show: an exact result, or an
 invariant. Every solver that applies runs it:
@@ -115,7 +116,7 @@ def _invariants_only(scene, res):
 
 
 def catalogue():
-    """The cases, in the order of physics.md section 7."""
+    """The cases, in the order of ``docs/model.md`` (stiff and extreme cases)."""
     rng = np.random.default_rng(7)
     gaps = np.cumsum(np.r_[0.0, np.array([1e-15, 1e-9, 1e-3, 1.0, 1e3, 1e6] * 3)])
     sym = np.r_[np.linspace(1, 4, 10), np.linspace(4, 1, 10)]

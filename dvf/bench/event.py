@@ -2,7 +2,7 @@
 
 Events per second per core on white-noise channels (both plates rough, every
 layer moving down faster than the plates, so the run is the merge-only path of
-physics.md section 3), and the memory the solver needs per layer. Each figure
+``docs/model.md``, exact dynamics), and the memory the solver needs per layer. Each figure
 is the best of ``repeat`` runs after a warm-up run that compiles the kernel.
 """
 

@@ -24,8 +24,11 @@ a solver touches its own folder and that line. A solver module must:
    d. keeps velocities, interface forces, the event log or diagnostics only
       where asked and where it can; what it cannot keep stays ``None`` / empty,
       and its docstring says which;
-   e. calls ``progress(done_members, total_members, sim_time, work_done)``, if
-      given, at least once per member (more often on long members);
+   e. calls ``progress(done_members, total_members, member_fraction, work_done)``,
+      if given, at least once per member and about every :data:`SLICE_SECONDS`
+      on long members: ``member_fraction`` (0..1) is its estimate of the share of
+      the running member's *work* (steps, events or evaluations, which is what
+      costs wall time) already done, not of its simulated time;
    f. returns a :class:`BatchResult`, or raises :class:`dvf.errors.RunError`
       when a member cannot finish (a budget ran out) and
       :class:`dvf.errors.InputError` when an option turns out unusable for this
@@ -50,6 +53,10 @@ WORK_COUNTERS = {"n_events": "events", "n_steps": "steps",
                  "n_rhs": "right-hand-side evaluations"}
 
 STATUS_OK = 0  # per-member status of a finished member
+
+#: wall time of one kernel call of the solvers that run in slices (s): Ctrl-C and
+#: progress reports happen between calls
+SLICE_SECONDS = 0.2
 
 
 @dataclass(frozen=True)

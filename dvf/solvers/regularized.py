@@ -1,6 +1,6 @@
 """Regularised friction through scipy: ``[run] solver = "regularized"``.
 
-The baseline most users write first (physics.md section 6): ``sign(dv)``
+The baseline most users write first (``docs/model.md``, numerical methods): ``sign(dv)``
 replaced by ``tanh(dv/eps)``, so every interface carries ``mu_d P tanh(dv/eps)``
 and the model becomes a smooth ODE, integrated by
 :func:`scipy.integrate.solve_ivp` (``method`` = ``RK45``, ``LSODA``, ``Radau``
@@ -32,6 +32,7 @@ import time
 import numpy as np
 
 from .. import validators
+from . import base
 from ..errors import InputError, RunError
 from ..observables import cluster_stats
 from .base import BatchResult, Option, OptionSpec, choice, initial_batch, positive
@@ -110,6 +111,24 @@ def _system(scene, eps):
     return rhs, jac_sparse, jac_banded
 
 
+def _reporting(fun, progress, row, members, t_end, before):
+    """``fun`` that also calls ``progress`` about every ``base.SLICE_SECONDS`` from inside
+    the integration: the member's share of simulated time (an estimate of its share
+    of evaluations; stiff stretches make it run ahead) and evaluations so far."""
+    state = {"calls": 0, "next": time.perf_counter() + base.SLICE_SECONDS}
+
+    def reporting(t, v):
+        state["calls"] += 1
+        now = time.perf_counter()
+        if now >= state["next"]:
+            state["next"] = now + base.SLICE_SECONDS
+            progress(row, members, min(max(t / (t_end or 1.0), 0.0), 0.99),
+                     before + state["calls"])
+        return fun(t, v)
+
+    return reporting
+
+
 def solve(scene, v0, *, velocity=True, forces=False, events=False, diagnostics=False,
           wall_limit=None, progress=None, **options):
     """Integrate the regularised model for every member of ``v0`` (members x N).
@@ -151,6 +170,9 @@ def solve(scene, v0, *, velocity=True, forces=False, events=False, diagnostics=F
     for r in range(members):
         t0 = time.perf_counter()
         fun = rhs if wall_limit is None else _limited(rhs, t0, wall_limit)
+        if progress is not None:
+            fun = _reporting(fun, progress, r, members, float(scene.t_end),
+                             int(nfev[:r].sum()))
         try:
             sol = solve_ivp(fun, (0.0, float(scene.t_end)), v0[r], method=method,
                             t_eval=times, rtol=rtol, atol=atol, events=merged, **kw)
@@ -167,7 +189,7 @@ def solve(scene, v0, *, velocity=True, forces=False, events=False, diagnostics=F
         nfev[r] = sol.nfev
         wall[r] = time.perf_counter() - t0
         if progress is not None:
-            progress(r + 1, members, float(scene.t_end), int(nfev[: r + 1].sum()))
+            progress(r + 1, members, 0.0, int(nfev[: r + 1].sum()))
     stats = cluster_stats(vel, scene.plate_a, scene.plate_b, tol=plug_tol)
     return BatchResult(solver=NAME, times=times, initial_velocity=v0, observables=stats,
                        convergence_time=conv, work={WORK: nfev}, wall_time=wall,

@@ -3,7 +3,7 @@
 In about a minute on 2 cores (cluster start-up included) it runs:
 
 1. an exact check: a graded-profile channel against the time to a single plug
-   (physics.md E2, eq. 8 of the paper);
+   (docs/model.md E2, eq. 8 of the paper);
 2. a sweep (``demo_sweep.toml``, written into the output folder) of white-noise
    and random-walk channels over three layer counts, on a local dask cluster:
    ``sweep.nc``;
@@ -28,7 +28,7 @@ from . import fit, report
 from . import sweep as sweep_mod
 
 SWEEP = """\
-# dvf demo: coarsening of rough channels (physics.md E9), written by `dvf demo`
+# dvf demo: coarsening of rough channels (docs/model.md E9), written by `dvf demo`
 [sweep]
 name = "demo"
 members = {members}
@@ -85,7 +85,7 @@ def _graded_check(echo):
     echo(f"graded profile, {graded.layers} layers: T = {T:.12g} s, eq. (8) gives "
          f"{T_exact:.12g} s (relative difference {abs(T / T_exact - 1):.1e})")
     return "\n".join([
-        "## Exact check first: a graded profile (physics.md E2)", "",
+        "## Exact check first: a graded profile (docs/model.md E2)", "",
         f"{graded.layers} layers with random increasing velocities; the time to a single plug "
         "is `T = rho d / (2 mu_d P) * sum_m (v0_m - v0_1)` (the paper's eq. 8, which is right; "
         "its eq. 7 for the waiting times has the sign of the velocity difference wrong).", "",

@@ -339,7 +339,7 @@ def _notes(fits):
     notes = []
     if "prefactor_paper" in fits and np.isfinite(fits["prefactor_paper"].values).any():
         notes.append("- The paper's eq. (15) prefactor `2 lambda/(3C)` is 18 times smaller "
-                     "than `12 lambda/C` in `w^3/t` (18^(1/3) = 2.62 in `w`): physics.md E4 "
+                     "than `12 lambda/C` in `w^3/t` (18^(1/3) = 2.62 in `w`): docs/model.md E4 "
                      "corrects a dropped factor 2 and a wrong integration of `w^2 dw = K dt`.")
     if (fits["window_flat"].values == 0).any() and not fits.attrs.get(
             "window_rule", "").startswith("given"):
@@ -354,7 +354,8 @@ def _notes(fits):
                      "toward the prediction) is resolved by larger N or by `beta_inf`.")
     if "convergence_time_predicted" in fits and np.isfinite(
             fits["convergence_time_predicted"].values).any():
-        notes.append("- `T from E2`: physics.md eq. (8), `rho d/(2 mu_d P) sum_m (v0_m - v0_1)`, "
+        notes.append("- `T from E2`: eq. (8) of the paper (docs/model.md E2), "
+                     "`rho d/(2 mu_d P) sum_m (v0_m - v0_1)`, "
                      "recomputed member by member from the seeds (the paper's eq. 7 prints "
                      "the velocity difference with the wrong sign; eq. 8 is right).")
     return notes

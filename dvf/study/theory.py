@@ -1,7 +1,7 @@
 """What theory predicts for a grid point, set beside the measurements by :mod:`.fit`.
 
-The exact results (E1-E9) are derived in the README's "The exact solver" and
-the model notes; here each is a function of a scene:
+The exact results (E1-E9) are stated in ``docs/model.md``; here each is a
+function of a scene:
 
 * :func:`predictions`: growth exponents of extremal plugs, E4 on parabola
   profiles (``1/(p+1)``, and on quadratic maxima the prefactor ``w^3/t``
@@ -21,7 +21,8 @@ def _channel(scene):
 
 
 def predictions(scene, observable):
-    """What physics.md predicts for a grid point (NaN where it predicts nothing)."""
+    """What the exact results of ``docs/model.md`` predict for a grid point (NaN where
+    they predict nothing)."""
     prof = scene.profile
     kind = prof["kind"]
     out = {"beta_predicted": np.nan, "prefactor_predicted": np.nan, "prefactor_paper": np.nan}
@@ -44,7 +45,7 @@ def predictions(scene, observable):
 
 
 def incline_onset(scene):
-    """physics.md E8 for an incline from rest (plate A smooth, plate B rough, uniform
+    """docs/model.md E8 for an incline from rest (plate A smooth, plate B rough, uniform
     layers and mu_s): ``(k*, n predicted, n of the paper, whether the rest holds)``;
     None otherwise."""
     prof = scene.profile

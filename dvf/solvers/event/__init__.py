@@ -1,11 +1,11 @@
-"""Exact event-driven solver (physics.md section 3): front end of the numba kernel.
+"""Exact event-driven solver (``docs/model.md``, exact dynamics): the numba kernel's front end.
 
 Between events every cluster has a constant acceleration, so the solution is
 piecewise linear in time and every event time is closed-form. The kernel
 (:mod:`dvf.solvers.event._kernel`) runs a whole batch of members in one call,
 with no Python-level work per event.
 
-Scenes that provably cannot split (physics.md section 3, "Leave out what a
+Scenes that provably cannot split (``docs/model.md``, "Merge-only scenes"; "Leave out what a
 scene does not need") skip the O(cluster size) split checks: only merges and
 plate stick/release happen, and each event costs O(1) amortized with the
 radix heap of event times keyed by cluster boundary (:mod:`._heap`; each
@@ -76,6 +76,14 @@ def _grow(arr):
     return out
 
 
+def _member_share(events_done, finished, n, split_checks, time_share):
+    """Estimated share of the running member's work done (see :func:`solve`,
+    ``progress``): ``finished`` are the event counts of the members already done."""
+    in_member = events_done - float(finished.sum())
+    expected = float(finished.mean()) if split_checks and finished.size else max(n - 1, 1)
+    return min(max(in_member / max(expected, 1.0), min(max(time_share, 0.0), 1.0)), 0.99)
+
+
 def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=False,
           split_checks=None, progress=None, **options):
     """Run the exact solver on initial profiles ``v0`` (members x N).
@@ -93,9 +101,13 @@ def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=Fa
         Force the full split checks on (True) or off (False; only valid for
         merge-only scenes); None chooses from :func:`can_split`.
     progress : callable or None
-        ``progress(done_members, total_members, sim_time, events)``, called
-        about every 0.2 s: members finished, the simulated time reached in the
-        member running now, and events so far.
+        ``progress(done_members, total_members, member_fraction, events)``,
+        called about every ``base.SLICE_SECONDS``: members finished, the share of
+        the running member's events done, and events so far. The share is
+        estimated as events over the events a member needs: at most N - 1 on
+        a merge-only scene (each merge removes one of N clusters), elsewhere the
+        mean of the members already finished (N - 1 until one is); never less
+        than the share of simulated time, and below 1 until the member ends.
 
     Returns
     -------
@@ -139,7 +151,7 @@ def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=Fa
     model = (m, float(scene.gz), cd, cs)
     run = (opt, times, float(scene.t_end))
     first_row = 0
-    budget = 1 << 16  # events per kernel call; adapted to about 0.2 s
+    budget = 1 << 12  # events per kernel call; adapted to about base.SLICE_SECONDS
     events_done = 0
     ctr[L.C_ROW] = 0
     ctr[L.C_PHASE] = 0
@@ -159,7 +171,8 @@ def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=Fa
         used = budget - int(ctr[L.C_BUDGET])
         events_done += used
         if used == budget:
-            budget = int(min(max(1 << 10, budget * 0.2 / max(spent, 1e-6)), 1 << 26))
+            budget = int(min(max(1 << 10, budget * base.SLICE_SECONDS / max(spent, 1e-6)),
+                             1 << 26))
         row = int(ctr[L.C_ROW])
         if row > first_row:
             now = time.perf_counter()
@@ -167,7 +180,8 @@ def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=Fa
             first_row, t_row = row, now
         if progress is not None:
             sim_t = float(np.array(ctr[L.C_LAST]).view(np.float64)) if ctr[L.C_PHASE] == 1 else 0.0
-            progress(row, members, min(sim_t, float(scene.t_end)), events_done)
+            progress(row, members, _member_share(events_done, scalars[:row, 1], n, split_checks,
+                                                 sim_t / (float(scene.t_end) or 1.0)), events_done)
         if result == R.DONE:
             break
 

@@ -14,7 +14,7 @@ from ._layout import C_STUCK_A, C_STUCK_B, F_M, I_S
 
 RULE_RATIO, RULE_SHALLOWEST = 0, 1
 
-STICK_TOL = 1e-12  # relative slack of the static bound, physics.md section 3
+STICK_TOL = 1e-12  # relative slack of the static bound, docs/model.md (exact dynamics)
 TIE_TOL = 1e-9  # relative tie in the ratio onset rule
 ROUND_TOL = 1e-13  # absolute slack, relative to the forces acting on a cluster
 

@@ -1,4 +1,4 @@
-"""Compiled core of the exact event-driven solver (physics.md section 3).
+"""Compiled core of the exact event-driven solver (``docs/model.md``, exact dynamics).
 
 Pure numba functions over preallocated arrays (layout in :mod:`._layout`);
 forces inside clusters and the static checks are in :mod:`._forces`,

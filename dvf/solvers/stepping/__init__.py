@@ -1,4 +1,6 @@
-"""Moreau-Jean time-stepping (physics.md section 6): ``[run] solver = "stepping"``, option ``dt``.
+"""Moreau-Jean time-stepping (``docs/model.md``, numerical methods).
+
+``[run] solver = "stepping"``, option ``dt``.
 
 Implicit Euler in velocities; every step is an exact weighted total-variation
 proximal problem solved in O(N) by dynamic programming (:mod:`._tv`), so plugs
@@ -46,7 +48,8 @@ def solve(scene, v0, *, velocity=True, forces=False, events=False, diagnostics=F
     ``dt`` (keyword) overrides ``[run] dt``. Forces, event logs and diagnostics
     are not available (they stay None / empty). The kernel runs a bounded number
     of steps a call (about 0.2 s), so Ctrl-C stops a run at once and ``progress``
-    is called between calls (with the simulated time reached) and after every member.
+    is called between calls (the share of the member's steps done, which with a
+    fixed ``dt`` is its share of simulated time) and after every member.
     """
     v0 = initial_batch(scene, v0)
     members, n = v0.shape
@@ -79,9 +82,9 @@ def solve(scene, v0, *, velocity=True, forces=False, events=False, diagnostics=F
             spent = time.perf_counter() - t_call
             if done:
                 break
-            budget = int(min(max(1, budget * 0.2 / max(spent, 1e-6)), 1 << 40))
-            if progress is not None:
-                progress(r, members, float(state[1][S.F_NOW]),
+            budget = int(min(max(1, budget * base.SLICE_SECONDS / max(spent, 1e-6)), 1 << 40))
+            if progress is not None:  # fixed dt: the share of time is the share of steps
+                progress(r, members, min(float(state[1][S.F_NOW]) / float(scene.t_end), 0.99),
                          int(steps[:r].sum() + state[2][S.S_STEPS]))
         conv[r] = state[1][S.F_CONV]
         steps[r] = state[2][S.S_STEPS]
@@ -89,5 +92,5 @@ def solve(scene, v0, *, velocity=True, forces=False, events=False, diagnostics=F
         if state[2][S.S_STATUS]:
             raise RunError(f"member {r}: more than {max_steps} steps")
         if progress is not None:
-            progress(r + 1, members, float(scene.t_end), int(steps[: r + 1].sum()))
+            progress(r + 1, members, 0.0, int(steps[: r + 1].sum()))
     return base.result(NAME, times, v0, out, conv, {WORK: steps}, wall)

@@ -1,4 +1,4 @@
-"""Compiled core of the Moreau-Jean time-stepping solver (physics.md section 6).
+"""Compiled core of the Moreau-Jean time-stepping solver (``docs/model.md``, numerical methods).
 
 One implicit Euler step in velocities of size ``h`` is the weighted TV proximal
 problem of :mod:`._tv` with ``y_i = v_i + h g cos(tilt)`` and edge weights

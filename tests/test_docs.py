@@ -1,0 +1,47 @@
+"""The documentation: its examples run, and it points only inside the repository."""
+
+import doctest
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+#: what users get: the package, the scripts, the sweep files, the README and docs/
+SHIPPED = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")),
+           *sorted((ROOT / "dvf").rglob("*.py")), *sorted((ROOT / "scripts").glob("*.py")),
+           *sorted((ROOT / "sweeps").glob("*.toml"))]
+
+
+def test_api_examples_run_as_written(tmp_path, monkeypatch):
+    """Every example of docs/api.md, as a doctest, in an empty folder."""
+    monkeypatch.chdir(tmp_path)
+    result = doctest.testfile(str(ROOT / "docs" / "api.md"), module_relative=False,
+                              optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE,
+                              verbose=False)
+    assert result.attempted >= 20 and result.failed == 0, result
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: str(p.relative_to(ROOT)))
+def test_nothing_shipped_refers_outside_the_repository(path):
+    """The team's notes beside the repository (physics.md, design.md, ../shared) are not
+    what users get: code, scripts and docs cite files inside the repository only."""
+    text = path.read_text()
+    for pattern in (r"physics\.md", r"design\.md", r"\.\./shared", r"/work/", r"\bseed/0"):
+        assert not re.search(pattern, text), f"{path.name} refers to {pattern}"
+
+
+@pytest.mark.parametrize("path", [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))],
+                         ids=lambda p: p.name)
+def test_links_between_documents_resolve(path):
+    for target in re.findall(r"\]\(([^)#:]+)(?:#[^)]*)?\)", path.read_text()):
+        if not target.endswith(".png"):
+            assert (path.parent / target).exists(), f"{path.name}: {target}"
+
+
+def test_public_api_is_exported():
+    import dvf
+
+    for name in dvf.__all__:
+        assert getattr(dvf, name) is not None, name
+    assert {"run_sweep", "load_sweep", "fit_dataset", "write_report"} <= set(dvf.__all__)
