@@ -5,8 +5,9 @@ the bar's fraction predicts (elapsed x (1 - f) / f, which is what click's bar sh
     python scripts/progress_eta.py            # about a minute on 2 cores
     python scripts/progress_eta.py --quick    # smaller runs
 
-A ratio of 1 is a perfect ETA; the issue asked for within a factor of two after 10%.
-Figures vary with the machine's load: compare ratios, not seconds.
+A ratio of 1 is a perfect ETA; above 1 the bar promises more time than it takes.
+The aim is within a factor of two from 10% of the work on. Figures vary with the
+machine's load: compare ratios, not seconds.
 """
 
 import argparse
@@ -30,10 +31,10 @@ def scenes(scale):
         ("stepping, white noise", dict(
             CHANNEL, layers=int(20_000 * scale), profile={"kind": "white", "mean": 3.0},
             run={"t_end": 1.0, "samples": 11, "solver": "stepping", "dt": 1e-4}), 1),
-        ("regularized LSODA, white noise", dict(
+        ("regularized LSODA, white noise, 3 members", dict(
             CHANNEL, layers=int(400 * scale), profile={"kind": "white", "mean": 3.0},
             run={"t_end": 0.5, "samples": 11, "solver": "regularized", "eps": 1e-3,
-                 "method": "LSODA"}), 1),
+                 "method": "LSODA"}), 3),
     ]
 
 

@@ -250,20 +250,26 @@ def test_solvers_report_progress_that_rises_with_their_work(monkeypatch, solver,
                                                             members):
     """The fraction the bar shows is, at every report past 10% of the work, within a
     factor of 2 of the share of work (events or steps) done, and never falls: click's
-    ETA, the remaining share at the mean rate so far, is then right within 2x."""
+    ETA, the remaining share at the mean rate so far, then follows the work (how
+    close it comes in seconds is measured by scripts/progress_eta.py, not here)."""
     from dvf.solvers import SOLVERS, base
 
     monkeypatch.setattr(base, "SLICE_SECONDS", 0.002)  # many reports in a short run
     sc = dvf.Scene.from_dict(table)
-    if solver == "event":
-        from dvf.solvers import event
+    from dvf.solvers import event
 
+    if solver == "event":
         assert event.can_split(sc) == ("tilt" in table)
     calls = []
     res = SOLVERS[solver].solve(sc, sc.initial_velocities(members), velocity=False,
                                  progress=lambda *a: calls.append(a))
     shown = np.array([(done + share) / total for done, total, share, _ in calls])
-    work = np.array([w for *_, w in calls]) / res.work_count.sum()
+    # the work: events or steps; each member's set-up of the exact solver counts as
+    # SETUP_EVENTS_PER_LAYER x N events (it is done by the first report)
+    setup = event.SETUP_EVENTS_PER_LAYER * sc.layers if solver == "event" else 0.0
+    done = [min(d + 1, members) for d, *_ in calls]
+    work = ((np.array([w for *_, w in calls]) + setup * np.array(done))
+            / (res.work_count.sum() + setup * members))
     assert len(calls) >= 10 and calls[-1][:2] == (members, members) and shown[-1] == 1.0
     assert np.all(np.diff(shown) >= 0), shown
     late = work >= 0.1

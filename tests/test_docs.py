@@ -7,10 +7,12 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-#: what users get: the package, the scripts, the sweep files, the README and docs/
+#: what users get: the package, the scripts, the sweep files, the tests, the README and
+#: docs/ (this file names the patterns it looks for, so it is left out)
 SHIPPED = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")),
            *sorted((ROOT / "dvf").rglob("*.py")), *sorted((ROOT / "scripts").glob("*.py")),
-           *sorted((ROOT / "sweeps").glob("*.toml"))]
+           *sorted((ROOT / "sweeps").glob("*.toml")),
+           *sorted(p for p in (ROOT / "tests").rglob("*.py") if p.name != "test_docs.py")]
 
 
 def test_api_examples_run_as_written(tmp_path, monkeypatch):

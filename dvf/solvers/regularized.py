@@ -111,10 +111,12 @@ def _system(scene, eps):
     return rhs, jac_sparse, jac_banded
 
 
-def _reporting(fun, progress, row, members, t_end, before):
+def _reporting(fun, progress, row, members, t_end, before, expected):
     """``fun`` that also calls ``progress`` about every ``base.SLICE_SECONDS`` from inside
-    the integration: the member's share of simulated time (an estimate of its share
-    of evaluations; stiff stretches make it run ahead) and evaluations so far."""
+    the integration, with the member's estimated share of its evaluations: those done
+    over ``expected`` (the mean of the members already finished), and never less
+    than its share of simulated time. The first member has only the latter, which
+    lags where the start is stiff (most evaluations come first)."""
     state = {"calls": 0, "next": time.perf_counter() + base.SLICE_SECONDS}
 
     def reporting(t, v):
@@ -122,8 +124,8 @@ def _reporting(fun, progress, row, members, t_end, before):
         now = time.perf_counter()
         if now >= state["next"]:
             state["next"] = now + base.SLICE_SECONDS
-            progress(row, members, min(max(t / (t_end or 1.0), 0.0), 0.99),
-                     before + state["calls"])
+            share = max(t / (t_end or 1.0), state["calls"] / expected if expected else 0.0)
+            progress(row, members, min(max(share, 0.0), 0.99), before + state["calls"])
         return fun(t, v)
 
     return reporting
@@ -172,7 +174,7 @@ def solve(scene, v0, *, velocity=True, forces=False, events=False, diagnostics=F
         fun = rhs if wall_limit is None else _limited(rhs, t0, wall_limit)
         if progress is not None:
             fun = _reporting(fun, progress, r, members, float(scene.t_end),
-                             int(nfev[:r].sum()))
+                             int(nfev[:r].sum()), float(nfev[:r].mean()) if r else None)
         try:
             sol = solve_ivp(fun, (0.0, float(scene.t_end)), v0[r], method=method,
                             t_eval=times, rtol=rtol, atol=atol, events=merged, **kw)

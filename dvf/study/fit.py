@@ -163,7 +163,10 @@ FLAG_VARS = ("window_flat", "beta_consistent", "onset_rest_holds",
 #: the reason, written into the ``omitted_variables`` attribute
 OMITTED_BECAUSE = {
     "prefactor": "no grid point is a parabola with a quadratic maximum (E4)",
-    "onset": "no grid point is an incline from rest with velocities kept (E8)",
+    "onset": "no grid point is an incline from rest (E8)",
+    "onset_layers": "no grid point is an incline from rest with velocities kept (E8)",
+    "onset_layers_predicted": "no grid point is an incline from rest (E8)",
+    "onset_layers_paper": "no grid point is an incline from rest (E8)",
     "critical_depth": "no grid point is an incline from rest (E8)",
     "convergence_time_predicted": "no grid point is a graded channel (E2)",
     "convergence_time_max_rel_error": "no grid point is a graded channel (E2)",
@@ -700,12 +703,14 @@ def _omit_empty(fits):
     ``omitted_variables`` attribute names each with the reason (:data:`OMITTED_BECAUSE`)."""
     gone = [name for name, var in fits.data_vars.items()
             if var.dtype.kind == "f" and not np.isfinite(var.values).any()]
-    reasons = []
+    by_reason = {}
     for name in gone:
         prefix = max((p for p in OMITTED_BECAUSE if name.startswith(p)), key=len, default=None)
-        reasons.append(f"{name}: {OMITTED_BECAUSE.get(prefix, 'NaN at every grid point')}")
+        by_reason.setdefault(OMITTED_BECAUSE.get(prefix, "NaN at every grid point"),
+                             []).append(name)
     fits = fits.drop_vars(gone)
-    fits.attrs["omitted_variables"] = "; ".join(reasons)
+    fits.attrs["omitted_variables"] = "; ".join(f"{', '.join(names)}: {why}"
+                                                for why, names in by_reason.items())
     return fits
 
 

@@ -1,4 +1,4 @@
-"""``dvf check``: the catalogue of stiff and extreme cases (physics.md section 7), and
+"""``dvf check``: the catalogue of stiff and extreme cases (docs/model.md, last section), and
 bad input fuzzed through the scene and sweep readers."""
 
 import datetime

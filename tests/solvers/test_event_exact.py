@@ -1,7 +1,7 @@
-"""The exact solver against every exact result of physics.md section 4 that it covers.
+"""The exact solver against every exact result of docs/model.md ("Exact results") that it covers.
 
 Tolerances are stated per test. Indexing in the solver output: interface ``j``
-lies between layers ``j`` and ``j+1`` (1-based), as in physics.md.
+lies between layers ``j`` and ``j+1`` (1-based), as in docs/model.md.
 """
 
 import math
@@ -222,7 +222,7 @@ def test_e8_shallowest_rule_top_n_layers_go_first(k_target):
     n_expected = math.floor(k_target + 1e-9) + 1
     mu_d = 0.2 * mu_s
 
-    def rest_holds(n):  # physics.md E8: the stack below the top n layers stays at rest
+    def rest_holds(n):  # docs/model.md E8: the stack below the top n layers stays at rest
         pk = p + np.arange(n + 1) * rho * d * G * math.sin(a)
         return all((k - n_expected) * rho * d * G * math.cos(a) + mu_d * pk[n_expected]
                    <= mu_s * pk[k] for k in range(n_expected + 1, n + 1))
@@ -308,7 +308,7 @@ def tv_prox(v0, m, w):
 def test_e6_smooth_plates_equal_coefficients_is_tv_denoising(seed, masses):
     """v(t) - g t equals the TV prox of v0 with weight t mu_d P (1e-9 relative).
 
-    Uniform mu_d P as in physics.md E6 (with per-interface coefficients a plug can split
+    Uniform mu_d P as in docs/model.md E6 (with per-interface coefficients a plug can split
     at a weak interface, and the flow is no longer the prox).
     """
     rng = np.random.default_rng(seed)

@@ -1,4 +1,4 @@
-"""Time-stepping (Moreau-Jean with an exact TV prox) and regularised solvers (physics.md 6)."""
+"""Time-stepping (Moreau-Jean with an exact TV prox) and regularised solvers (docs/model.md, numerical methods)."""
 
 import numpy as np
 import pytest

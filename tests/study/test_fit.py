@@ -1,6 +1,7 @@
 """``dvf fit`` / ``dvf report``: exponent fits and their intervals, on synthetic data with a
-known answer and on the paper's sweeps (physics.md E2, E4)."""
+known answer and on the paper's sweeps (docs/model.md E2, E4)."""
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -218,7 +219,7 @@ def test_parabola_sweep_gives_one_third_and_the_corrected_prefactor(tmp_path, cl
 
 
 def test_graded_sweep_gives_the_e2_time_member_by_member(tmp_path, client):
-    """sweeps/paper_graded.toml (physics.md E2, eq. 8): every member's T equals
+    """sweeps/paper_graded.toml (docs/model.md E2, eq. 8): every member's T equals
     rho d/(2 mu_d P) sum_m (v0_m - v0_1) recomputed from its seed, to 1e-10 relative;
     T grows about linearly with N (the sum has N terms of the same order)."""
     out, ds = _run("paper_graded", tmp_path, client)
@@ -239,7 +240,7 @@ def test_graded_sweep_gives_the_e2_time_member_by_member(tmp_path, client):
 
 
 def test_incline_sweep_gives_the_e8_onset_layers(tmp_path, client):
-    """sweeps/paper_incline.toml (physics.md E8): with the shallowest rule the top
+    """sweeps/paper_incline.toml (docs/model.md E8): with the shallowest rule the top
     floor(k*) + 1 layers go first and, where the stack below holds, stay the top cluster;
     where it does not, the deeper part breaks too and joins them (the top cluster is
     larger). The ratio rule slides the whole stack; nothing moves where k* > N."""
@@ -284,8 +285,8 @@ def test_cli_fit_writes_the_named_variables_and_report_uses_them(tmp_path, clien
             assert name in f, name
         # a parabola never becomes one cluster: the convergence times are left out, and why
         assert (f.nonconverged_fraction == 1).all() and "convergence_time_median" not in f
-        assert "convergence_time_median: too few members converged" in f.attrs[
-            "omitted_variables"]
+        assert re.search(r"convergence_time_median[^;]*: too few members converged",
+                         f.attrs["omitted_variables"])
         assert f.attrs["confidence"] == 0.9
         lines = f.attrs["history"].splitlines()  # the sweep's line, then the fit's appended
         assert len(lines) == 2 and "dvf fit" in lines[1] and lines[0].endswith("test")

@@ -1,6 +1,7 @@
 """``dvf sweep`` / ``dvf status``: grid, seeds, parts, resume, refusal of bad sweeps."""
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -105,14 +106,18 @@ def test_fit_and_report_read_the_dataset_alone(tmp_path, client, monkeypatch):
 
     monkeypatch.setattr(sweep_mod.Sweep, "__init__", no_sweep)
     again = fit.fit_dataset(ds)
+    for made in (expected, again):  # the history lines differ in their timestamps
+        assert made.attrs.pop("history").startswith("test\n")
     xr.testing.assert_identical(expected, again)
     # the fits file: CF, integer counts and flags, the variables this sweep cannot have
     # (no prefactor or onset: no parabola, no incline) left out and said why
+    again.attrs["history"] = "test"
     store.write_netcdf(again, tmp_path / "fits.nc")
     assert_cf(tmp_path / "fits.nc")
     with xr.open_dataset(tmp_path / "fits.nc") as f:
         assert "prefactor" not in f and "onset_layers" not in f
-        assert "prefactor: no grid point is a parabola" in f.attrs["omitted_variables"]
+        assert re.search(r"(^|; )prefactor, [^;]*: no grid point is a parabola",
+                         f.attrs["omitted_variables"])
         assert f.members_used.dtype.kind == "i" and f.window_points.dtype.kind == "i"
         assert f.beta.sel(profile_kind="fbm", layers=40).size == 1
     assert not [n for n, v in again.data_vars.items()

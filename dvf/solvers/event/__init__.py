@@ -76,12 +76,21 @@ def _grow(arr):
     return out
 
 
+#: the cost of a member's set-up (clusters, forces and the queue of N layers) in events
+#: per layer: measured 0.44 s for 10^6 white-noise layers, whose 10^6 events then took
+#: 2.3 s (``scripts/progress_eta.py``)
+SETUP_EVENTS_PER_LAYER = 0.2
+
+
 def _member_share(events_done, finished, n, split_checks, time_share):
     """Estimated share of the running member's work done (see :func:`solve`,
-    ``progress``): ``finished`` are the event counts of the members already done."""
+    ``progress``): ``finished`` are the event counts of the members already done.
+    The set-up, done by the first report, counts as :data:`SETUP_EVENTS_PER_LAYER` x N."""
     in_member = events_done - float(finished.sum())
     expected = float(finished.mean()) if split_checks and finished.size else max(n - 1, 1)
-    return min(max(in_member / max(expected, 1.0), min(max(time_share, 0.0), 1.0)), 0.99)
+    setup = SETUP_EVENTS_PER_LAYER * n
+    share = (in_member + setup) / (max(expected, 1.0) + setup)
+    return min(max(share, min(max(time_share, 0.0), 1.0)), 0.99)
 
 
 def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=False,
@@ -180,8 +189,9 @@ def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=Fa
             first_row, t_row = row, now
         if progress is not None:
             sim_t = float(np.array(ctr[L.C_LAST]).view(np.float64)) if ctr[L.C_PHASE] == 1 else 0.0
-            progress(row, members, _member_share(events_done, scalars[:row, 1], n, split_checks,
-                                                 sim_t / (float(scene.t_end) or 1.0)), events_done)
+            share = 0.0 if row >= members else _member_share(
+                events_done, scalars[:row, 1], n, split_checks, sim_t / (float(scene.t_end) or 1.0))
+            progress(row, members, share, events_done)
         if result == R.DONE:
             break
 
