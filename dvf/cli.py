@@ -566,7 +566,7 @@ def bench_event(members, layers, big, repeat):
               help="Wall-clock seconds allowed to each regularised run.")
 @click.option("--repeat", default=3, show_default=True, type=click.IntRange(min=1),
               help="Runs of each measurement; the best is reported.")
-@click.option("--quick", is_flag=True, help="Three scenes and a shorter ladder.")
+@click.option("--quick", is_flag=True, help="Three scenes, a shorter ladder and two prox sizes.")
 def bench_work_precision(output, limit, repeat, quick):
     """Error against run time of every solver on fixed scenes, against the exact solution."""
     from . import store

@@ -171,7 +171,7 @@ def run(limit=60.0, repeat=3, quick=False, echo=print):
             rows += _nivp_rows(name, scene, v0, ref, ladder[:1] if quick else ladder, limit,
                                scale, echo)
     ds = _dataset(rows, limit)
-    return ds, condat_comparison(echo)
+    return ds, condat_comparison(echo, sizes=(4000, 16000) if quick else (4000, 16000, 64000))
 
 
 def _no_errors():

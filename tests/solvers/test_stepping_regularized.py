@@ -235,7 +235,7 @@ def test_work_precision_bench_writes_dataset_figure_and_report(tmp_path):
 
     out = tmp_path / "wp"
     res = CliRunner().invoke(main, ["bench", "work-precision", "-o", str(out), "--quick",
-                                    "--limit", "5", "--repeat", "1"])
+                                    "--limit", "2", "--repeat", "1"])
     assert res.exit_code == 0, res.output
     import xarray as xr
 
