@@ -26,7 +26,13 @@ from .errors import InputError
 from .solvers import SOLVERS
 
 SCENE_KEYS = ("layers", "width", "density", "gravity", "pressure", "mu_d", "mu_s", "tilt",
-              "plate_a", "plate_b", "onset", "profile", "run")
+              "plate_a", "plate_b", "onset", "profile", "run", "friction")
+#: friction laws (``[friction] law``): constant coefficients mu_d and mu_s, or the
+#: rate-dependent mu(I) = mu_s + (mu_2 - mu_s) / (1 + i_0 / I) of the inertial number
+LAWS = ("constant", "mu_of_i")
+FRICTION_KEYS = {"constant": ("law",), "mu_of_i": ("law", "mu_2", "i_0")}
+#: the largest i_0 of mu(I) (measured: steps solve to 1e7, not at 1e8)
+MAX_I0 = 1e7
 PLATES = ("rough", "smooth")
 ONSETS = ("ratio", "shallowest")
 SPACINGS = ("linear", "log")
@@ -141,9 +147,59 @@ def _check_magnitudes(mass, gravity, pressure, mu_s, t_end):
                              f"{t_end:.3g} s could reach speeds beyond {MAX_SPEED:g} m/s")
 
 
-def _run_table(run, n):
+def _law(d):
+    """The friction law of a scene mapping (``[friction] law``, default constant)."""
+    table = d.get("friction", {"law": "constant"})
+    validators.table(table, "friction")
+    law = validators.choice(table.get("law", "constant"), "friction.law", LAWS)
+    validators.no_unknown(table, FRICTION_KEYS[law], "friction", f' for law "{law}"')
+    return law
+
+
+def _rate_law(table, n, plates, mu_s):
+    """``mu_2`` and ``i_0`` per interface of a mu(I) scene, validated against ``mu_s``."""
+    for key in ("mu_2", "i_0"):
+        if key not in table:
+            raise InputError(f"friction.{key}", 'required with law = "mu_of_i"')
+    mu_2 = _friction(table["mu_2"], "friction.mu_2", n, plates)
+    listed = isinstance(table["mu_2"], (list, tuple))
+    bad = np.nonzero(mu_2 < mu_s)[0]
+    if bad.size:
+        j = int(bad[0])
+        raise InputError(f"friction.mu_2[{j}]" if listed else "friction.mu_2",
+                         f"mu_2 = {mu_2[j]} is below mu_s = {mu_s[j]} at interface {j}: mu(I) "
+                         "must rise from mu_s to mu_2")
+    rough = mu_s > 0.0
+    equal = (mu_2 == mu_s) & rough
+    if equal.any() and not equal[rough].all():
+        j = int(np.nonzero(equal)[0][0])
+        raise InputError(f"friction.mu_2[{j}]" if listed else "friction.mu_2",
+                         f"mu_2 = mu_s at interface {j} but not at every interface: give "
+                         "mu_2 > mu_s everywhere, or mu_2 = mu_s everywhere (constant friction)")
+    if isinstance(table["i_0"], (list, tuple)):
+        i_0 = np.array(validators.real_list(table["i_0"], "friction.i_0", length=n + 1,
+                                            positive=True))
+    else:
+        i_0 = np.full(n + 1, validators.real(table["i_0"], "friction.i_0", positive=True))
+    if i_0.max() > MAX_I0:
+        j = int(np.argmax(i_0))
+        raise InputError(f"friction.i_0[{j}]" if isinstance(table["i_0"], (list, tuple))
+                         else "friction.i_0", f"i_0 = {i_0[j]:g} is above {MAX_I0:g}: the slip "
+                         "law is then too steep for a float64 step (mu(I) is mu_s to within "
+                         "1/i_0 anyway: use law = \"constant\" with mu_d = mu_s)")
+    return mu_2, i_0
+
+
+def _run_table(run, n, law="constant"):
     validators.table(run, "run")
-    solver = validators.choice(run.get("solver", "event"), "run.solver", tuple(SOLVERS))
+    default = "event" if law == "constant" else "stepping"
+    solver = validators.choice(run.get("solver", default), "run.solver", tuple(SOLVERS))
+    if law not in getattr(SOLVERS[solver], "LAWS", ("constant",)):
+        able = [name for name, mod in SOLVERS.items() if law in getattr(mod, "LAWS", ())]
+        why = (" (between events the accelerations are no longer constant)"
+               if solver == "event" else "")
+        raise InputError("run.solver", f'solver "{solver}" cannot run friction.law = "{law}"'
+                         f"{why}; use {' or '.join(repr(a) for a in able)}")
     spec = SOLVERS[solver].OPTIONS
     validators.no_unknown(run, set(RUN_KEYS) | set(spec.names), "run", f" for solver {solver!r}")
     times, t_end = _times(run)
@@ -181,15 +237,30 @@ class Scene:
     mu_d: np.ndarray
     gz: float  # g*cos(tilt): body force per unit mass along the flow
     solver_options: dict = None  # [run] options of the chosen solver, defaults filled in
+    friction: str = "constant"  # the friction law, one of LAWS
+    mu_2: np.ndarray = None  # mu(I): the coefficient as I -> inf, per interface (N+1)
+    i_0: np.ndarray = None  # mu(I): the inertial number of the midpoint, per interface
+    interface_density: np.ndarray = None  # rho at each interface (mean of its two layers)
+
+    @property
+    def slip_scale(self):
+        """mu(I) scenes: ``i_0 sqrt(P_j / rho_j)`` per interface (m/s), the slip velocity at
+        which mu is half-way from mu_s to mu_2."""
+        return self.i_0 * np.sqrt(self.pressure / self.interface_density)
 
     @classmethod
     def from_dict(cls, d):
         """Validate a scene mapping (the TOML table) and derive its arrays."""
         validators.table(d, "scene")
         validators.no_unknown(d, SCENE_KEYS, "")
-        for key in ("layers", "width", "density", "pressure", "mu_d", "mu_s", "profile", "run"):
+        law = _law(d)
+        for key in ("layers", "width", "density", "pressure", "mu_s", "profile", "run") + (
+                ("mu_d",) if law == "constant" else ()):
             if key not in d:
                 raise InputError(key, "required")
+        if law == "mu_of_i" and "mu_d" in d:
+            raise InputError("mu_d", 'not used with friction.law = "mu_of_i" (mu(I) rises from '
+                             "mu_s to mu_2): remove it")
         n = validators.integer(d["layers"], "layers", minimum=1)
         if n > MAX_LAYERS:
             raise InputError("layers", f"{n} is more than the solvers index ({MAX_LAYERS}: "
@@ -208,14 +279,20 @@ class Scene:
                   validators.choice(d.get("plate_b", "rough"), "plate_b", PLATES))
         onset = validators.choice(d.get("onset", "ratio"), "onset", ONSETS)
         mu_s = _friction(d["mu_s"], "mu_s", n, plates)
-        mu_d = _friction(d["mu_d"], "mu_d", n, plates)
-        bad = np.nonzero(mu_d > mu_s)[0]
-        if bad.size:
-            j = int(bad[0])
-            key = "mu_d" if not isinstance(d["mu_d"], (list, tuple)) else f"mu_d[{j}]"
-            raise InputError(key, f"mu_d = {mu_d[j]} exceeds mu_s = {mu_s[j]} at interface {j}")
+        mu_2 = i_0 = None
+        if law == "constant":
+            mu_d = _friction(d["mu_d"], "mu_d", n, plates)
+            bad = np.nonzero(mu_d > mu_s)[0]
+            if bad.size:
+                j = int(bad[0])
+                key = "mu_d" if not isinstance(d["mu_d"], (list, tuple)) else f"mu_d[{j}]"
+                raise InputError(key, f"mu_d = {mu_d[j]} exceeds mu_s = {mu_s[j]} at "
+                                 f"interface {j}")
+        else:
+            mu_d = mu_s.copy()  # mu(I) at I = 0: what the constant-law code paths read
+            mu_2, i_0 = _rate_law(d["friction"], n, plates, mu_s)
         profile = profiles.validate(d["profile"], n)
-        run = _run_table(d["run"], n)
+        run = _run_table(d["run"], n, law)
         rad = math.radians(tilt)
         cos_t = 0.0 if tilt == 90.0 else math.cos(rad)
         sin_t = math.sin(rad)
@@ -229,12 +306,14 @@ class Scene:
             j = int(np.nonzero(p_int < 0)[0][0])
             raise InputError("gravity", f"with this tilt the pressure at interface {j} "
                              f"would be negative ({p_int[j]:.3g})")
-        _check_magnitudes(mass, gravity, p_int, mu_s, run["t_end"])
+        _check_magnitudes(mass, gravity, p_int, mu_s if mu_2 is None else mu_2, run["t_end"])
+        rho = np.concatenate([[density[0]], 0.5 * (density[:-1] + density[1:]), [density[-1]]])
         return cls(source=_plain(d), layers=n, width=width, gravity=gravity, tilt=tilt,
                    plate_a=plates[0], plate_b=plates[1], onset=onset, profile=profile,
                    solver=run["solver"], times=run["times"], t_end=run["t_end"],
                    max_events=run["max_events"], mass=mass, pressure=p_int, mu_s=mu_s,
-                   mu_d=mu_d, gz=gravity * cos_t, solver_options=run["options"])
+                   mu_d=mu_d, gz=gravity * cos_t, solver_options=run["options"],
+                   friction=law, mu_2=mu_2, i_0=i_0, interface_density=rho)
 
     @property
     def body_force(self):

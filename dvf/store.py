@@ -99,6 +99,15 @@ def ensemble_dataset(result, members, observables=None, attrs=None):
             for name in names}
     for name, meta in SCALAR_ATTRS.items():
         data[name] = _var("member", _scalar(result, name), *meta)
+    if result.solve_iterations is not None:
+        data["solve_iterations"] = _var("member", result.solve_iterations,
+                                        "Newton iterations of the run", "1",
+                                        "mu(I) friction: Newton iterations of all the implicit "
+                                        "steps of the member")
+        data["solve_iterations_max"] = _var("member", result.solve_iterations_max,
+                                            "most Newton iterations of a step", "1",
+                                            "mu(I) friction: the most Newton iterations one "
+                                            "implicit step of the member needed")
     coords = {
         "member": _var("member", np.asarray(members, dtype=np.int32), "ensemble member", "1",
                        "member index k of the initial profile stream", standard_name="realization"),
@@ -109,6 +118,18 @@ def ensemble_dataset(result, members, observables=None, attrs=None):
         coords["layer"] = _layer_coord(n)
         data["velocity"] = _var(("member", TIME, "layer"), result.velocity, *VELOCITY_ATTRS)
     return xr.Dataset(data, coords=coords, attrs=attrs or {})
+
+
+def friction_variables(scene):
+    """The friction coefficients of ``scene`` beyond ``mu_s``, per interface: ``mu_d`` for
+    constant friction, ``mu_2`` and ``i_0`` for mu(I) (``mu_d`` is not used there)."""
+    if scene.friction == "constant":
+        return {"mu_d": _var("interface", scene.mu_d, "dynamic friction coefficient", "1")}
+    return {"mu_2": _var("interface", scene.mu_2, "friction coefficient as I -> inf", "1",
+                         "mu(I) = mu_s + (mu_2 - mu_s) / (1 + i_0 / I), the limit at large "
+                         "inertial number I"),
+            "i_0": _var("interface", scene.i_0, "inertial number of the midpoint", "1",
+                        "i_0 of mu(I): where mu is half-way from mu_s to mu_2")}
 
 
 def _scalar(result, name):
@@ -166,10 +187,10 @@ def run_dataset(scene, result, row=0, member=0, seed=None, history=""):
         "pressure": _var("interface", scene.pressure, "normal pressure", "Pa",
                          "normal pressure at the interface"),
         "mu_s": _var("interface", scene.mu_s, "static friction coefficient", "1"),
-        "mu_d": _var("interface", scene.mu_d, "dynamic friction coefficient", "1"),
         "initial_velocity": _var("layer", result.initial_velocity[row], "initial velocity",
                                  "m s-1", "velocity of the layer along the flow at time 0"),
     }
+    data.update(friction_variables(scene))
     if result.velocity is not None:
         data["velocity"] = _var((TIME, "layer"), result.velocity[row], *VELOCITY_ATTRS)
     if result.interface_force is not None:
@@ -209,6 +230,10 @@ def run_dataset(scene, result, row=0, member=0, seed=None, history=""):
         "event_count": int(result.work_count[row]),
         "split_checks": int(result.split_checks),
         "onset": scene.onset,
+        "friction_law": scene.friction,
+        **({} if result.solve_iterations is None else {
+            "solve_iterations": int(result.solve_iterations[row]),
+            "solve_iterations_max": int(result.solve_iterations_max[row])}),
         "member": int(member),
         "seed": -1 if seed is None else int(seed),
         "scene": scene.to_json(),

@@ -38,11 +38,12 @@ STATIC_TOL = 1e-9
 
 
 def _scene(n=20, **kw):
+    """A case's scene: a white-noise channel with ``kw`` changed (``None``: left out)."""
     d = {"layers": n, "width": 0.01, "density": 1500.0, "pressure": 100.0, "mu_d": 0.3,
          "mu_s": 0.5, "profile": {"kind": "white", "mean": 5.0, "amplitude": 1.0, "seed": 3},
          "run": {"t_end": 1.0, "samples": 11}}
     d.update(kw)
-    return d
+    return {k: v for k, v in d.items() if v is not None}
 
 
 def _values(v):
@@ -57,6 +58,7 @@ class Case:
     quick: bool = True
     what: str = ""
     compare: bool = True  # compare the other solvers with the exact result
+    solver: str = "event"  # the solver that makes the reference result and is checked
 
 
 def _ok(cond, detail):
@@ -167,7 +169,78 @@ def catalogue():
         Case("P = 1e9", _scene(pressure=1e9, run={"t_end": 1e-6, "samples": 11}),
              _invariants_only),
         Case("symmetric, simultaneous events", _scene(profile=_values(sym)), _symmetric),
+        # rate-dependent friction (E10): the regime boundaries of an incline, glass beads
+        Case("mu(I): slope just below mu_s", _mui_incline(20.8, 20.0), _mui_arrests,
+             solver="stepping", what="tan(theta) < mu_s: the flow stops and stays at rest"),
+        Case("mu(I): slope just above mu_s", _mui_incline(21.0, 60.0), _mui_steady,
+             solver="stepping", what="mu_s < tan(theta): the steady Bagnold profile"),
+        Case("mu(I): slope just below mu_2", _mui_incline(32.7, 20.0), _mui_below_steady,
+             solver="stepping", what="still steady below mu_2, approached slowly from below"),
+        Case("mu(I): slope just above mu_2", _mui_incline(32.8, 20.0), _mui_accelerates,
+             solver="stepping", what="tan(theta) > mu_2: accelerates without bound"),
+        Case("mu(I): i_0 = 1e7", _scene(mu_d=None, friction={"law": "mu_of_i", "mu_2": 0.8,
+                                                             "i_0": 1e7},
+                                        run={"t_end": 1.0, "samples": 11, "dt": 5e-4}),
+             _mui_constant_limit, solver="stepping",
+             what="a huge i_0: constant friction at mu_s, to within about 1/i_0"),
     ]
+
+
+#: glass beads (Jop, Forterre and Pouliquen 2006): mu_s, mu_2, i_0
+MUI_BEADS = (math.tan(math.radians(20.9)), math.tan(math.radians(32.76)), 0.279)
+
+
+def _mui_incline(theta, t_end):
+    mu_s, mu_2, i_0 = MUI_BEADS
+    return _scene(20, width=1e-3, plate_a="smooth", plate_b="rough", tilt=90.0 - theta,
+                  pressure=0.0, mu_d=None, mu_s=mu_s,
+                  friction={"law": "mu_of_i", "mu_2": mu_2, "i_0": i_0},
+                  profile={"kind": "white", "mean": 0.1, "amplitude": 0.02, "seed": 3},
+                  run={"t_end": t_end, "samples": 11, "dt": 0.01})
+
+
+def _mui_arrests(scene, res):
+    return _ok(np.isfinite(res.convergence_time[0]) and (res.velocity[0, -1] == 0).all(),
+               f"stops at {res.convergence_time[0]:.3g} s and stays at rest")
+
+
+def _mui_steady(scene, res):
+    from ..study import theory
+
+    expect = theory.bagnold(scene)[1]
+    err = float(np.abs(res.velocity[0, -1] - expect).max() / expect[0])
+    return _ok(err < 1e-6, f"E10 profile at t_end to {err:.1e} of its surface velocity")
+
+
+def _mui_below_steady(scene, res):
+    from ..study import theory
+
+    expect = theory.bagnold(scene)[1]
+    v = res.velocity[0]
+    gain = np.diff(v.mean(axis=1))
+    return _ok(bool((v <= expect * (1 + 1e-12)).all() and (gain[1:] > 0).all()),
+               f"rising, below the E10 profile (surface {v[-1, 0]:.3g} of {expect[0]:.3g} m/s)")
+
+
+def _mui_accelerates(scene, res):
+    mu_2 = float(scene.mu_2[-1])
+    theta = math.radians(90.0 - scene.tilt)
+    least = scene.gravity * math.cos(theta) * (math.tan(theta) - mu_2) * np.diff(scene.times)
+    gain = np.diff(res.velocity[0].mean(axis=1))
+    return _ok(bool((gain > least).all()),
+               f"mean velocity gains at least g cos(theta) (tan(theta) - mu_2) per s "
+               f"(smallest ratio {float((gain / least).min()):.3g})")
+
+
+def _mui_constant_limit(scene, res):
+    from ..solvers import stepping
+
+    table = {k: v for k, v in scene.source.items() if k != "friction"}
+    const = Scene.from_dict(dict(table, mu_d=table["mu_s"], run=dict(table["run"],
+                                                                     solver="stepping")))
+    ref = stepping.solve(const, res.initial_velocity)
+    err = float(np.abs(res.velocity - ref.velocity).max() / np.abs(ref.velocity).max())
+    return _ok(err < 1e-5, f"constant friction at mu_s to {err:.1e}")
 
 
 def _log(t_end):
@@ -227,6 +300,8 @@ def run_case(case, solvers=("event", *COMPARE)):
     """Rows (dicts) of the check table for one case."""
     scene = Scene.from_dict(case.table)
     v0 = scene.initial_velocities(1)
+    if case.solver != "event":
+        return _run_other_reference(case, scene, v0, solvers)
     rows = []
     t0 = time.perf_counter()
     diag = scene.layers <= 10_000
@@ -264,6 +339,29 @@ def run_case(case, solvers=("event", *COMPARE)):
                          momentum_residual=np.nan, static_violation=np.nan,
                          count=int(res.work_count[0]), seconds=seconds))
     return rows
+
+
+def _run_other_reference(case, scene, v0, solvers):
+    """A case only ``case.solver`` can run (rate-dependent friction): its own result is
+    checked; the other solvers are reported as skipped."""
+    rows = []
+    for name in solvers:
+        if name != case.solver:
+            rows.append(dict(case=case.name, solver=name, passed=True, skipped=True,
+                             detail=f"skipped: cannot run friction.law = {scene.friction}",
+                             momentum_residual=np.nan, static_violation=np.nan, count=0,
+                             seconds=0.0))
+            continue
+        t0 = time.perf_counter()
+        res = SOLVERS[name].solve(scene, v0)
+        seconds = time.perf_counter() - t0
+        ok, detail = case.check(scene, res)
+        rows.append(dict(case=case.name, solver=name,
+                         passed=ok and bool(np.isfinite(res.velocity).all()), detail=detail,
+                         momentum_residual=np.nan, static_violation=np.nan,
+                         count=int(res.work_count[0]), seconds=seconds))
+    order = {name: k for k, name in enumerate(solvers)}
+    return sorted(rows, key=lambda r: order[r["solver"]])
 
 
 #: the variables of ``check.nc``: name -> (long_name, units, comment)

@@ -120,11 +120,31 @@ FIT_VARS = {
                                        "largest |T - T_E2| / T_E2 over the members"),
     "convergence_time_consistent": ("T equals its E2 time", None,
                                     "whether every member's T equals its E2 time to 1e-8"),
+    "surface_velocity": ("surface velocity at t_end", "m s-1", "mu(I) incline: the "
+                         "velocity of layer 1 (the free surface) at t_end, member mean"),
+    "surface_velocity_predicted": ("steady surface velocity, E10", "m s-1",
+                                   "the discrete Bagnold profile's layer 1 (steady regime)"),
+    "profile_error": ("steady profile error", "1", "largest |v - v_E10| at t_end over "
+                      "layers and members, over the predicted surface velocity"),
+    "profile_exponent": ("profile exponent against depth", "1", "log-log slope of "
+                         "v_1 - v_i against the depth i - 1 at t_end (Bagnold: 3/2)"),
+    "profile_exponent_predicted": ("profile exponent of E10", "1", "the same fit on the "
+                                   "exact discrete profile (3/2 in the continuum limit)"),
 }
 
 #: reasons given beside a measurement that disagrees with its prediction
 VERDICT_VARS = {"beta_verdict": ("why beta differs from prediction", None,
                                  "'' where beta and beta_predicted agree")}
+
+#: mu(I) on an incline: the regime, measured and predicted
+REGIME_VARS = {
+    "flow_regime": ("flow regime at t_end", None, "mu(I) incline: arrest (every member at "
+                    "rest), steady (mean velocity changing by less than 1e-6 of itself over "
+                    "the last output interval), accelerating (gaining speed, and faster than "
+                    "any steady state), or transient (not yet settled); '' elsewhere"),
+    "flow_regime_predicted": ("predicted flow regime", None, "arrest (tan theta < mu_s), "
+                              "steady (mu_s < tan theta < mu_2) or accelerating"),
+}
 
 SCALING_VARS = {
     "convergence_exponent": ("exponent of median T against N", "1", "NaN unless 3 or "
@@ -183,6 +203,9 @@ OMITTED_BECAUSE = {
     "convergence_exponent_predicted": "no grid point is a graded channel (E2)",
     "convergence_exponent": "see convergence_exponent_reason",
     "beta": "no grid point has a fit window (see window_points)",
+    "surface_velocity": "no grid point is a mu(I) incline with velocities kept (E10)",
+    "profile": "no grid point is a mu(I) incline in its steady regime with velocities "
+               "kept (E10)",
     "window": "no grid point has a fit window (see window_points)",
     "slope_at_window_end": "no grid point has a fit window (see window_points)",
 }
@@ -613,6 +636,46 @@ def beta_verdict(row, members_needed=10):
     return 0.0, distance, reason
 
 
+def _depth_exponent(v):
+    """Log-log slope of ``v_1 - v_i`` against the depth ``i - 1`` (layers 2..N)."""
+    depth = np.arange(1, v.size, dtype=float)
+    drop = v[0] - v[1:]
+    ok = drop > 0
+    if ok.sum() < 3:
+        return np.nan
+    return float(np.polyfit(np.log(depth[ok]), np.log(drop[ok]), 1)[0])
+
+
+def steady_flow(t, v, scene):
+    """mu(I) on an incline (E10): the regime reached, and in the steady regime the
+    profile against the discrete Bagnold profile. ``v``: velocities (members, time,
+    layer)."""
+    predicted = theory.incline_regime(scene)
+    mean = v.mean(axis=(0, 2))
+    out = {"flow_regime_predicted": predicted,
+           "surface_velocity": float(v[:, -1, 0].mean())}
+    if np.all(v[:, -1] == 0.0):
+        regime = "arrest"
+    elif t.size >= 2 and abs(mean[-1] - mean[-2]) <= 1e-6 * abs(mean[-1]):
+        regime = "steady"
+    else:
+        regime = "transient"
+    bag = theory.bagnold(scene)
+    # still gaining speed: accelerating only once past the steady state theory allows (a
+    # flow near tan(theta) = mu_2 approaches its steady state slowly, from below)
+    rising = t.size >= 3 and mean[-1] - mean[-2] > 0 and mean[-2] - mean[-3] > 0
+    if regime == "transient" and rising and (bag is None or out["surface_velocity"] > bag[1][0]):
+        regime = "accelerating"
+    out["flow_regime"] = regime
+    if bag is not None:
+        expect = bag[1]
+        out["surface_velocity_predicted"] = float(expect[0])
+        out["profile_error"] = float(np.abs(v[:, -1] - expect).max() / expect[0])
+        out["profile_exponent"] = _depth_exponent(v[:, -1].mean(axis=0))
+        out["profile_exponent_predicted"] = _depth_exponent(expect)
+    return out
+
+
 def fit_dataset(ds, opts=None, progress=None, history=None):
     """Fit every grid point of a sweep dataset; returns the fits as an ``xarray.Dataset``.
 
@@ -630,6 +693,7 @@ def fit_dataset(ds, opts=None, progress=None, history=None):
     cols = {name: np.full(shape, np.nan) for name in FIT_VARS}
     method = np.full(shape, "none", dtype=object)
     verdicts = np.full(shape, "", dtype=object)
+    regimes = {name: np.full(shape, "", dtype=object) for name in REGIME_VARS}
     points = sw.points()
     for p, point in enumerate(points):
         at = np.unravel_index(p, shape) if shape else ()
@@ -666,6 +730,11 @@ def fit_dataset(ds, opts=None, progress=None, history=None):
             if "velocity" in sub and first.size:
                 v = sub["velocity"].isel(member=0, t=first[0]).values[: scene.layers]
                 row["onset_layers"] = theory.top_cluster(v)
+        if "velocity" in sub and theory.incline_regime(scene) is not None:
+            flow = steady_flow(t, sub["velocity"].values[..., : scene.layers], scene)
+            regimes["flow_regime"][at] = flow.pop("flow_regime")
+            regimes["flow_regime_predicted"][at] = flow.pop("flow_regime_predicted")
+            row.update(flow)
         for name, value in row.items():
             cols[name][at] = value
         if progress is not None:
@@ -679,6 +748,9 @@ def fit_dataset(ds, opts=None, progress=None, history=None):
         "range of the local slopes over the window, not a confidence interval; 'given "
         "window': the bootstrap with the window held; none: no window"))
     data["beta_verdict"] = (dims, verdicts.astype(str), store.attrs(*VERDICT_VARS["beta_verdict"]))
+    if any(col.any() for col in regimes.values()):
+        for name, col in regimes.items():
+            data[name] = (dims, col.astype(str), store.attrs(*REGIME_VARS[name]))
     fits = xr.Dataset(data, coords=coords)
     fits.update(convergence_scaling(ds, sw, opts, fits))
     fits.update(finite_size(fits, sw, opts))

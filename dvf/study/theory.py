@@ -26,6 +26,8 @@ def predictions(scene, observable):
     prof = scene.profile
     kind = prof["kind"]
     out = {"beta_predicted": np.nan, "prefactor_predicted": np.nan, "prefactor_paper": np.nan}
+    if scene.friction != "constant":  # E1-E9 are results of constant friction
+        return out
     extremal = observable in ("extremal_plug_width", "extremal_plug_spacing")
     if kind == "parabola" and observable == "extremal_plug_width":
         out["beta_predicted"] = 1.0 / (prof["power"] + 1.0)
@@ -50,7 +52,7 @@ def incline_onset(scene):
     None otherwise."""
     prof = scene.profile
     v0 = np.asarray(prof.get("values") or [1.0])
-    if (scene.plate_a != "smooth" or scene.plate_b != "rough" or scene.tilt <= 0.0
+    if (scene.friction != "constant" or scene.plate_a != "smooth" or scene.plate_b != "rough" or scene.tilt <= 0.0
             or prof["kind"] != "values" or np.any(v0 != 0.0) or np.ptp(scene.mass) > 0
             or np.ptp(scene.mu_s[1:]) > 0):
         return None
@@ -85,8 +87,45 @@ def e2_times(scene, seeds):
     ``seeds``: the members' seed sequences (:func:`dvf.profiles.member_seeds`)."""
     cd = scene.mu_d * scene.pressure
     m = scene.mass
-    if (scene.profile["kind"] != "graded" or not _channel(scene)
+    if (scene.friction != "constant" or scene.profile["kind"] != "graded" or not _channel(scene)
             or np.ptp(cd) > 1e-12 * cd[0] or np.ptp(m) > 1e-12 * m[0]):
         return None
     v0 = profiles.generate(scene.profile, scene.layers, scene.width, seeds)
     return m[0] / (2.0 * cd[0]) * np.sum(v0 - v0[:, :1], axis=1)
+
+
+def bagnold(scene):
+    """E10, the steady flow of mu(I) friction down an incline: ``(I_theta, velocities)``,
+    or None unless the scene is an incline with a free surface (plate A smooth, ``P = 0``),
+    a rough plate B, uniform layers and coefficients, and ``mu_s < tan(theta) < mu_2``
+    (``theta = 90 - tilt``, the slope from horizontal). Steady sliding needs
+    ``mu(I_j) = tan(theta)`` at every interface, so ``I_theta = i_0 (tan(theta) - mu_s)
+    / (mu_2 - tan(theta))``; the slip across interface ``j`` is
+    ``I_theta sqrt(j d g cos(theta))``, and layer ``i`` moves at
+    ``I_theta sqrt(d g cos(theta)) sum_(k=i..N) sqrt(k)``."""
+    if (scene.friction != "mu_of_i" or scene.plate_a != "smooth" or scene.plate_b != "rough"
+            or scene.pressure[0] != 0.0 or np.ptp(scene.mass) > 0 or scene.tilt <= 0.0
+            or np.ptp(scene.mu_s[1:]) > 0 or np.ptp(scene.mu_2[1:]) > 0
+            or np.ptp(scene.i_0[1:]) > 0):
+        return None
+    theta = np.radians(90.0 - scene.tilt)
+    slope = np.tan(theta)
+    mu_s, mu_2, i_0 = float(scene.mu_s[-1]), float(scene.mu_2[-1]), float(scene.i_0[-1])
+    if not mu_s < slope < mu_2:
+        return None
+    i_theta = i_0 * (slope - mu_s) / (mu_2 - slope)
+    k = np.sqrt(np.arange(1, scene.layers + 1, dtype=float))
+    return i_theta, i_theta * np.sqrt(scene.width * scene.gravity * np.cos(theta)) * \
+        np.cumsum(k[::-1])[::-1]
+
+
+def incline_regime(scene):
+    """mu(I) on an incline: ``"arrest"`` (tan(theta) < mu_s: any flow stops in finite
+    time), ``"steady"`` (mu_s < tan(theta) < mu_2: it tends to :func:`bagnold`) or
+    ``"accelerating"`` (tan(theta) >= mu_2); None where the scene is not such an incline."""
+    if (scene.friction != "mu_of_i" or scene.plate_a != "smooth" or scene.plate_b != "rough"
+            or scene.tilt <= 0.0):
+        return None
+    slope = np.tan(np.radians(90.0 - scene.tilt))
+    mu_s, mu_2 = float(scene.mu_s[-1]), float(scene.mu_2[-1])
+    return "arrest" if slope < mu_s else "steady" if slope < mu_2 else "accelerating"

@@ -25,8 +25,9 @@ def test_check_quick_passes_and_writes_its_table(tmp_path):
     with xr.open_dataset(out) as ds:
         assert ds.passed.all()
         names = set(ds.case.values.tolist())
-        assert {"N = 1", "P = 0", "tilt at critical", "jam after motion"} <= names
-        ev = ds.where(ds.solver == "event", drop=True)
+        assert {"N = 1", "P = 0", "tilt at critical", "jam after motion",
+                "mu(I): slope just above mu_2", "mu(I): i_0 = 1e7"} <= names
+        ev = ds.where((ds.solver == "event") & (ds.skipped == 0), drop=True)
         assert (ev.momentum_residual <= check.MOMENTUM_TOL).all()
         assert set(ds.solver.values.tolist()) == {"event", "stepping", "regularized"}
         passed, skipped, failed = check.counts(ds)

@@ -19,12 +19,15 @@ from ...errors import InputError, RunError
 from .. import base
 from ..base import Option, OptionSpec, allocate, initial_batch, positive
 from . import _kernel as S
+from ._mui import MAX_ITER
 from ._tv import tv_prox, tv_work  # the prox step, public for the benchmarks
 
 __all__ = ["NAME", "OPTIONS", "WORK", "TOLERANCE", "solve", "tv_prox", "tv_work"]
 
 NAME = "stepping"
 WORK = "n_steps"
+#: friction laws it runs (``[friction] law``)
+LAWS = ("constant", "mu_of_i")
 TOLERANCE = 2e-2  # first order: relative velocity error at the default dt on the contract scenes
 
 
@@ -65,10 +68,15 @@ def solve(scene, v0, *, velocity=True, forces=False, events=False, diagnostics=F
     cd = scene.mu_d * scene.pressure
     cs = scene.mu_s * scene.pressure
     wall = np.zeros(members)
-    model = (m, float(scene.gz), cd, cs)
+    c2, us = np.zeros(0), np.zeros(0)
+    if rate_dependent(scene):
+        c2, us = scene.mu_2 * scene.pressure, np.asarray(scene.slip_scale, dtype=float)
+    model = (m, float(scene.gz), cd, cs, c2, us)
+    iterations = np.zeros(members, np.int64)
+    iterations_max = np.zeros(members, np.int64)
     run = (times, dt, max_steps, scene.plate_a == "rough", scene.plate_b == "rough",
            bool(velocity))
-    state = (np.empty(n), np.zeros(S.N_SF), np.zeros(S.N_SI, np.int64))
+    state = (np.empty(n), np.zeros(S.N_SF), np.zeros(S.N_SI, np.int64), np.zeros(n + 1))
     budget = max(1, (1 << 20) // n)  # steps per kernel call; adapted to about 0.2 s
     for r in range(members):
         t0 = time.perf_counter()
@@ -89,8 +97,24 @@ def solve(scene, v0, *, velocity=True, forces=False, events=False, diagnostics=F
         conv[r] = state[1][S.F_CONV]
         steps[r] = state[2][S.S_STEPS]
         wall[r] = time.perf_counter() - t0
-        if state[2][S.S_STATUS]:
+        if state[2][S.S_STATUS] == S.OUT_OF_STEPS:
             raise RunError(f"member {r}: more than {max_steps} steps")
+        if state[2][S.S_STATUS] == S.NOT_SOLVED:
+            raise RunError(f"member {r}: a mu(I) step did not solve to its tolerance in "
+                           f"{MAX_ITER} Newton iterations at t = {state[1][S.F_NOW]:.6g} s; "
+                           "a smaller run.dt helps")
+        iterations[r] = state[2][S.S_ITER]
+        iterations_max[r] = state[2][S.S_ITER_MAX]
         if progress is not None:
             progress(r + 1, members, 0.0, int(steps[: r + 1].sum()))
-    return base.result(NAME, times, v0, out, conv, {WORK: steps}, wall)
+    rate = rate_dependent(scene)
+    return base.result(NAME, times, v0, out, conv, {WORK: steps}, wall,
+                       solve_iterations=iterations if rate else None,
+                       solve_iterations_max=iterations_max if rate else None)
+
+
+def rate_dependent(scene):
+    """Whether ``scene`` needs the mu(I) step: friction.law = "mu_of_i" with mu_2 > mu_s
+    (with mu_2 = mu_s everywhere mu(I) is the constant mu_s, and the constant-friction
+    step is exact)."""
+    return scene.friction == "mu_of_i" and bool(np.any(scene.mu_2 > scene.mu_s))

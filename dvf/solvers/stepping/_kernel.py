@@ -12,6 +12,7 @@ import numpy as np
 
 from ...observables import row_stats
 from .._jit import jit
+from ._mui import mui_step
 from ._tv import tv_prox
 
 
@@ -33,31 +34,44 @@ def _one_cluster(v):
 
 
 #: per-member state between kernel calls: integers ``si`` and floats ``sf``
-S_OUT, S_STEP, S_COUNT, S_STEPS, S_PHASE, S_STATUS = 0, 1, 2, 3, 4, 5
-N_SI = 6
+S_OUT, S_STEP, S_COUNT, S_STEPS, S_PHASE, S_STATUS, S_ITER, S_ITER_MAX = 0, 1, 2, 3, 4, 5, 6, 7
+N_SI = 8
+#: ``si[S_STATUS]``: the member finished, ran out of steps, or a mu(I) step did not solve
+OK, OUT_OF_STEPS, NOT_SOLVED = 0, 1, 2
 F_NOW, F_START, F_SPAN, F_CONV = 0, 1, 2, 3
 N_SF = 4
 NEW_MEMBER, NEW_INTERVAL, STEPPING = 0, 1, 2
 
 
 @jit
+def n_work(n, rate):
+    """Columns of the mu(I) step's work array (1 for constant friction)."""
+    return n + 1 if rate else 1
+
+
+@jit
 def run_member(v0, model, run, out, state, budget):
     """Step one member from ``v0`` through the output times, at most ``budget`` steps a call.
 
-    ``model = (m, gz, cd, cs)``: layer masses, body force per unit mass, ``mu_d P``
-    and ``mu_s P`` per interface; ``run = (times, dt, max_steps, rough_a, rough_b,
-    keep_vel)``; ``out = (vel_out, counts, extw)``: this member's outputs, each with a
-    leading axis of length 1; ``state = (v, sf, si)``: its velocities and the
-    counters above, ``si[S_PHASE] = NEW_MEMBER`` to start. Resumable: returns False
-    when the budget is spent, True once every output time is recorded; then
-    ``sf[F_CONV]`` is the convergence time (first step end with one cluster; NaN if
-    none), ``si[S_STEPS]`` the steps taken and ``si[S_STATUS]`` 1 if ``max_steps`` ran
-    out.
+    ``model = (m, gz, cd, cs, c2, us)``: layer masses, body force per unit mass,
+    ``mu_d P`` and ``mu_s P`` per interface, and for rate-dependent friction ``mu_2 P``
+    and ``i_0 sqrt(P / rho)`` per interface (empty arrays for constant friction);
+    ``run = (times, dt, max_steps, rough_a, rough_b, keep_vel)``; ``out = (vel_out,
+    counts, extw)``: this member's outputs, each with a leading axis of length 1;
+    ``state = (v, sf, si, q)``: its velocities, the counters above and the interface
+    forces of the last mu(I) step, ``si[S_PHASE] = NEW_MEMBER`` to start. Resumable:
+    returns False when the budget is spent, True once every output time is recorded;
+    then ``sf[F_CONV]`` is the convergence time (first step end with one cluster; NaN
+    if none), ``si[S_STEPS]`` the steps taken, ``si[S_ITER]`` and ``si[S_ITER_MAX]``
+    the Newton iterations of the mu(I) steps in all and at most in one step, and
+    ``si[S_STATUS]`` :data:`OK`, :data:`OUT_OF_STEPS` or :data:`NOT_SOLVED`.
     """
-    m, gz, cd, cs = model
+    m, gz, cd, cs, c2, us = model
     times, dt, max_steps, rough_a, rough_b, keep_vel = run
     vel_out, counts, extw = out
-    v, sf, si = state
+    v, sf, si, q = state
+    rate = c2.shape[0] > 0
+    work = np.empty((8, n_work(v.shape[0], rate)))
     n = v.shape[0]
     nt = times.shape[0]
     y = np.empty(n)
@@ -73,7 +87,11 @@ def run_member(v0, model, run, out, state, budget):
         sf[F_NOW] = 0.0
         sf[F_CONV] = 0.0 if _one_cluster(v) else np.nan
         si[S_STEPS] = 0
-        si[S_STATUS] = 0
+        si[S_STATUS] = OK
+        si[S_ITER] = 0
+        si[S_ITER_MAX] = 0
+        for j in range(q.shape[0]):
+            q[j] = 0.0
         si[S_OUT] = 0
         si[S_PHASE] = NEW_INTERVAL
     while si[S_OUT] < nt:
@@ -93,7 +111,7 @@ def run_member(v0, model, run, out, state, budget):
         t_start = sf[F_START]
         while si[S_STEP] < count:
             if si[S_STEPS] >= max_steps:
-                si[S_STATUS] = 1
+                si[S_STATUS] = OUT_OF_STEPS
                 break
             if budget <= 0:
                 return False
@@ -101,6 +119,21 @@ def run_member(v0, model, run, out, state, budget):
             s = si[S_STEP]
             h = span / count
             t_new = target if s == count - 1 else t_start + (s + 1) * h
+            if rate:
+                for i in range(n):
+                    y[i] = v[i] + h * gz
+                its = mui_step(y, m, cs, c2, us, h, rough_a, rough_b, q, v, work)
+                if its < 0:
+                    si[S_STATUS] = NOT_SOLVED
+                    break
+                si[S_ITER] += its
+                si[S_ITER_MAX] = max(si[S_ITER_MAX], its)
+                sf[F_NOW] = t_new
+                si[S_STEPS] += 1
+                si[S_STEP] = s + 1
+                if np.isnan(sf[F_CONV]) and _one_cluster(v):
+                    sf[F_CONV] = t_new
+                continue
             # weights: static where stuck at the last step, dynamic where sliding
             lam[0] = h * (cs[0] if (rough_a and v[0] == 0.0) else cd[0])
             lam[n] = h * (cs[n] if (rough_b and v[n - 1] == 0.0) else cd[n])
@@ -118,6 +151,8 @@ def run_member(v0, model, run, out, state, budget):
             si[S_STEP] = s + 1
             if np.isnan(sf[F_CONV]) and _one_cluster(v):
                 sf[F_CONV] = t_new
+        if si[S_STATUS] != OK:
+            return True
         _record(v, rough_a, rough_b, 0, k, vel_out, keep_vel, counts, extw)
         si[S_OUT] = k + 1
         si[S_PHASE] = NEW_INTERVAL

@@ -1,0 +1,199 @@
+"""Rate-dependent friction mu(I) (docs/model.md, "Rate-dependent friction"): the
+implicit step, the steady Bagnold flow of E10 and the three regimes of an incline."""
+
+import math
+
+import numpy as np
+import pytest
+import xarray as xr
+
+import dvf
+from dvf.solvers import stepping
+from dvf.study import theory
+from helpers import assert_cf
+
+#: glass beads (Jop, Forterre and Pouliquen, Nature 441 (2006) 727)
+MU_S, MU_2, I_0 = math.tan(math.radians(20.9)), math.tan(math.radians(32.76)), 0.279
+
+
+def incline(theta, *, layers=40, profile=None, t_end=80.0, dt=1e-2, samples=9, **friction):
+    """A free-surface incline of slope ``theta`` degrees from horizontal (tilt = 90 - theta)."""
+    return {"layers": layers, "width": 1e-3, "density": 1500.0, "pressure": 0.0,
+            "mu_s": MU_S, "tilt": 90.0 - theta, "plate_a": "smooth", "plate_b": "rough",
+            "friction": {"law": "mu_of_i", "mu_2": MU_2, "i_0": I_0, **friction},
+            "profile": profile or {"kind": "values", "values": [0.0] * layers},
+            "run": {"t_end": t_end, "samples": samples, "dt": dt}}
+
+
+def _run(table, members=1):
+    sc = dvf.Scene.from_dict(table)
+    return sc, stepping.solve(sc, sc.initial_velocities(members))
+
+
+@pytest.mark.parametrize("profile", [None, {"kind": "white", "mean": 0.2, "amplitude": 0.05,
+                                            "seed": 3}], ids=["from rest", "white noise"])
+@pytest.mark.parametrize("dt", [1e-2, 1e-3])
+def test_steady_flow_is_the_discrete_bagnold_profile(profile, dt):
+    """E10: v_i = I_theta sqrt(d g cos theta) sum_(k=i..N) sqrt(k), whatever the start and
+    the step (a steady state of the implicit step is one of the model). Tolerance 1e-9
+    relative at t = 80 s (the approach is exponential, measured 1.5e-11 to 4e-11)."""
+    sc, res = _run(incline(25.0, profile=profile, dt=dt))
+    i_theta, v = theory.bagnold(sc)
+    assert sc.solver == "stepping"  # the default solver of a mu(I) scene
+    assert i_theta == pytest.approx(I_0 * (math.tan(math.radians(25)) - MU_S)
+                                    / (MU_2 - math.tan(math.radians(25))), rel=1e-14)
+    err = np.abs(res.velocity[0] - v).max(axis=1) / v.max()
+    assert err[-1] < 1e-9, err
+    assert np.all(np.diff(err[1:]) < 0)  # it approaches, never overshoots away
+    # every interface slides at the same inertial number I_theta
+    dv = -np.diff(np.r_[res.velocity[0, -1], 0.0])
+    np.testing.assert_allclose(dv / np.sqrt(sc.pressure[1:] / sc.interface_density[1:]),
+                               i_theta, rtol=1e-8)
+    assert res.solve_iterations_max[0] <= 20
+
+
+def test_three_regimes_of_the_incline():
+    """tan(theta) < mu_s: any flow stops in finite time and stays exactly at rest;
+    mu_s < tan(theta) < mu_2: steady (above); tan(theta) >= mu_2: the mean velocity
+    accelerates at least at g cos(theta) (tan(theta) - mu_2) (mu(I) < mu_2 always)."""
+    noise = {"kind": "white", "mean": 0.2, "amplitude": 0.05, "seed": 3}
+    sc, res = _run(incline(18.0, profile=noise, t_end=20.0))
+    assert theory.incline_regime(sc) == "arrest"
+    assert res.convergence_time[0] < 2.0
+    assert np.all(res.velocity[0, 1:] == 0.0)
+    sc, res = _run(incline(35.0, profile=noise, t_end=20.0))
+    assert theory.incline_regime(sc) == "accelerating" and theory.bagnold(sc) is None
+    th = math.radians(35.0)
+    least = 9.81 * math.cos(th) * (math.tan(th) - MU_2) * np.diff(sc.times)
+    gain = np.diff(res.velocity[0].mean(axis=1))
+    assert np.all(gain > least), (gain, least)
+    assert theory.incline_regime(dvf.Scene.from_dict(incline(25.0))) == "steady"
+
+
+def test_equal_coefficients_are_the_constant_law_bit_for_bit_and_huge_i0_tends_to_it():
+    """mu_2 = mu_s everywhere is constant friction at mu_s: the same run as the constant
+    law with mu_d = mu_s, bit for bit. As i_0 grows, mu(I) -> mu_s at any slip: the
+    difference falls like 1/i_0 (measured 2.4e-2, 2.4e-4, 2.4e-6 at i_0 = 1e2, 1e4, 1e6)."""
+    base = {"layers": 30, "width": 0.01, "density": 1.0, "pressure": 1.0, "mu_s": 0.5,
+            "profile": {"kind": "white", "mean": 3.0, "seed": 2},
+            "run": {"t_end": 2.0, "samples": 5, "solver": "stepping", "dt": 1e-3}}
+    _, ref = _run(dict(base, mu_d=0.5))
+    _, same = _run(dict(base, friction={"law": "mu_of_i", "mu_2": 0.5, "i_0": 0.3}))
+    np.testing.assert_array_equal(same.velocity, ref.velocity)
+    errs = []
+    for i_0 in (1e2, 1e4, 1e6):
+        _, res = _run(dict(base, friction={"law": "mu_of_i", "mu_2": 0.8, "i_0": i_0}))
+        errs.append(np.abs(res.velocity - ref.velocity).max() / np.abs(ref.velocity).max())
+        assert res.solve_iterations_max[0] <= 20
+    assert errs[0] < 0.1 and errs[1] < errs[0] / 30 and errs[2] < errs[1] / 30, errs
+
+
+def test_plugs_are_exact_and_the_run_is_deterministic():
+    """Stuck interfaces carry exactly equal velocities (the observables count plugs by
+    equality), in a channel where a plug forms; two runs are bit-identical."""
+    table = {"layers": 40, "width": 0.01, "density": 1.0, "pressure": 1.0, "mu_s": 0.5,
+             "friction": {"law": "mu_of_i", "mu_2": 0.8, "i_0": 3.0},
+             "profile": {"kind": "white", "mean": 3.0, "seed": 2},
+             "run": {"t_end": 0.5, "samples": 6, "dt": 1e-3}}
+    _, a = _run(table, members=2)
+    _, b = _run(table, members=2)
+    np.testing.assert_array_equal(a.velocity, b.velocity)
+    v = a.velocity[0, -1]
+    clusters = a.observables["cluster_count"][0, -1]
+    assert 1 < clusters < 40 and a.observables["plug_count"][0, -1] >= 1
+    assert np.sum(np.diff(v) == 0.0) == 40 - clusters
+
+
+def test_dataset_of_a_mu_of_i_run(tmp_path):
+    """mu_2 and i_0 instead of mu_d; the Newton iterations recorded; CF-compliant."""
+    ds = dvf.simulate(incline(25.0, t_end=5.0, samples=6))
+    assert "mu_d" not in ds and {"mu_2", "i_0"} <= set(ds.variables)
+    assert ds.attrs["friction_law"] == "mu_of_i" and ds.attrs["solver"] == "stepping"
+    assert 0 < ds.attrs["solve_iterations_max"] <= ds.attrs["solve_iterations"]
+    dvf.write_netcdf(ds, tmp_path / "mui.nc")
+    assert_cf(tmp_path / "mui.nc")
+    with xr.open_dataset(tmp_path / "mui.nc") as back:
+        assert float(back.mu_2.isel(interface=-1)) == pytest.approx(MU_2)
+
+
+@pytest.mark.parametrize("change,key", [
+    ({"friction": {"law": "mu_of_i", "mu_2": 0.3, "i_0": 0.3}}, "friction.mu_2"),
+    ({"friction": {"law": "mu_of_i", "mu_2": 0.8, "i_0": 0.0}}, "friction.i_0"),
+    ({"friction": {"law": "mu_of_i", "mu_2": 0.8, "i_0": 1e9}}, "friction.i_0"),
+    ({"friction": {"law": "mu_of_i", "mu_2": 0.8}}, "friction.i_0"),
+    ({"friction": {"law": "mu_of_i", "mu_2": 0.8, "i_0": 0.3, "mu_3": 1}}, "friction.mu_3"),
+    ({"friction": {"law": "mu_of_i", "mu_2": [0.8] * 10 + [0.5], "i_0": 0.3}},
+     "friction.mu_2[10]"),
+    ({"friction": {"law": "rate"}}, "friction.law"),
+    ({"friction": {"law": "mu_of_i", "mu_2": 0.8, "i_0": 0.3}, "mu_d": 0.3}, "mu_d"),
+    ({"friction": {"law": "mu_of_i", "mu_2": 0.8, "i_0": 0.3},
+      "run": {"t_end": 1.0, "solver": "event"}}, "run.solver"),
+    ({"friction": {"law": "mu_of_i", "mu_2": 0.8, "i_0": 0.3},
+      "run": {"t_end": 1.0, "solver": "regularized"}}, "run.solver"),
+])
+def test_bad_friction_tables_are_refused_naming_the_key(change, key):
+    table = {"layers": 10, "width": 0.01, "density": 1.0, "pressure": 1.0, "mu_s": 0.5,
+             "profile": {"kind": "white", "mean": 3.0}, "run": {"t_end": 1.0}}
+    table.update(change)
+    with pytest.raises(dvf.InputError) as err:
+        dvf.Scene.from_dict(table)
+    assert err.value.key == key, err.value
+
+
+def test_fit_of_an_incline_sweep_gives_regimes_and_the_bagnold_profile(tmp_path, client):
+    """dvf fit on a mu(I) incline sweep over the slope: the regime at each slope beside
+    its prediction, and in the steady regime the surface velocity, the profile error
+    against E10 and the exponent against depth beside the same fit of the exact profile."""
+    from dvf.study import fit
+    from dvf.study import sweep as sweep_mod
+
+    text = f"""
+[sweep]
+name = "mui"
+members = 2
+seed = 1
+[base]
+layers = 20
+width = 0.001
+density = 1500.0
+pressure = 0.0
+mu_s = {MU_S}
+tilt = 65.0
+plate_a = "smooth"
+plate_b = "rough"
+[base.friction]
+law = "mu_of_i"
+mu_2 = {MU_2}
+i_0 = {I_0}
+[base.profile]
+kind = "white"
+mean = 0.1
+amplitude = 0.02
+[base.run]
+t_end = 60.0
+samples = 31
+dt = 0.02
+[grid]
+tilt = [72.0, 67.0, 65.0, 50.0]
+[output]
+velocity = true
+"""
+    (tmp_path / "mui.toml").write_text(text)
+    sw = sweep_mod.load_sweep(tmp_path / "mui.toml")
+    out, failures = sweep_mod.run(sw, tmp_path / "mui.nc", client=client, history="test")
+    assert not failures
+    with xr.open_dataset(out) as ds:
+        ds.load()
+    f = fit.fit_dataset(ds)
+    assert f.flow_regime.values.tolist() == ["arrest", "steady", "steady", "accelerating"]
+    assert f.flow_regime_predicted.values.tolist() == f.flow_regime.values.tolist()
+    steady = f.sel(tilt=[67.0, 65.0])
+    np.testing.assert_allclose(steady.surface_velocity, steady.surface_velocity_predicted,
+                               rtol=1e-6)
+    assert (steady.profile_error < 1e-6).all()
+    np.testing.assert_allclose(steady.profile_exponent, steady.profile_exponent_predicted,
+                               rtol=1e-6)
+    assert 1.3 < float(steady.profile_exponent_predicted[0]) < 1.5  # discrete, N = 20
+    assert float(f.convergence_time_median.sel(tilt=72.0)) < 1.0  # the arrest time
+    dvf.write_netcdf(f, tmp_path / "mui.fits.nc")
+    assert_cf(tmp_path / "mui.fits.nc")
