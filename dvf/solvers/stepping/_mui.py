@@ -22,11 +22,10 @@ momentum-weighted velocity), so plugs are exact as in the constant-friction step
 
 import numpy as np
 
-from .._jit import jit
+from .._jit import jit, jit_inline
 
-#: the step is solved when every slip equation holds to this, relative to the step's
-#: velocity scale (the largest of |y|, |v| and h mu_2 P / m, the most a step's friction
-#: can change a velocity)
+#: the step is solved when every slip equation holds to this, relative to the velocity
+#: scale at its interface (the largest of its two layers' velocities, before and after)
 TOL = 1e-10
 #: where the slip law is extremely steep (i_0 of 10^6 and more) even the float64 rounding
 #: of a force drives more slip than TOL allows: a step is then solved once its forces
@@ -36,7 +35,7 @@ FORCE_ROUNDING = 1e-13
 MAX_ITER = 100
 
 
-@jit
+@jit_inline
 def _slip(q, cs, c2, u):
     a = abs(q)
     if a <= cs:
@@ -45,7 +44,7 @@ def _slip(q, cs, c2, u):
     return s if q > 0.0 else -s
 
 
-@jit
+@jit_inline
 def _g_change(a, b, cs, c2, u):
     """``G(b) - G(a)`` for force sizes ``a, b < c2``, without cancellation: ``G(x) = u ((c2
     - cs) ln((c2 - cs) / (c2 - x)) - (x - cs))`` above ``cs``, 0 below."""
@@ -79,11 +78,30 @@ def _energy_change(q, d, t, v, m, cs, c2, us, h, active):
     return de
 
 
+@jit_inline
+def _scale(j, y, v, c2, m, h):
+    """The velocity scale at interface ``j``: the largest of its two layers' velocities,
+    before (``y``, which includes the step's body-force impulse) and after (``v``) the
+    step. Where both are 0 the rounding floor of :func:`_unsolved` is what is left."""
+    n = y.shape[0]
+    scale = 0.0
+    for i in (j - 1, j):
+        if 0 <= i < n:
+            a = abs(y[i])
+            b = abs(v[i])
+            if a > scale:
+                scale = a
+            if b > scale:
+                scale = b
+    return scale
+
+
 @jit
-def _unsolved(q, f, m, cs, c2, us, h, active, tol):
-    """How far the worst slip equation is from solved: ``|f_j|`` over what is reachable,
-    ``tol`` or the slip that an error of :data:`FORCE_ROUNDING` x ``mu_2 P`` in ``q_j`` makes, whichever
-    is larger (the latter only where the slip law is extremely steep); <= 1: solved."""
+def _unsolved(q, f, y, v, m, cs, c2, us, h, active):
+    """How far the worst slip equation is from solved: ``|f_j|`` over what is asked of it,
+    :data:`TOL` of the velocity scale at that interface (:func:`_scale`) or the slip
+    that an error of :data:`FORCE_ROUNDING` x ``mu_2 P`` in ``q_j`` drives, whichever is
+    larger (the latter only where the slip law is extremely steep); at most 1: solved."""
     n = f.shape[0] - 1
     worst = 0.0
     for j in range(n + 1):
@@ -95,18 +113,17 @@ def _unsolved(q, f, m, cs, c2, us, h, active, tol):
             w = c2[j] - a
             gp = us[j] * (c2[j] - cs[j]) / (w * w)
         k = (h / m[j - 1] if j > 0 else 0.0) + (h / m[j] if j < n else 0.0)
-        worst = max(worst, abs(f[j]) / (tol + FORCE_ROUNDING * c2[j] * (gp + k)))
+        worst = max(worst, abs(f[j]) / (TOL * _scale(j, y, v, c2, m, h)
+                                        + FORCE_ROUNDING * c2[j] * (gp + k)))
     return worst
 
 
 @jit
 def _residual(q, y, m, cs, c2, us, h, active, v, f):
-    """Velocities ``v(q)`` and the residual ``f = g(q) - s(q)`` (0 where inactive);
-    returns its largest size."""
+    """Velocities ``v(q)`` and the residual ``f = g(q) - s(q)`` (0 where inactive)."""
     n = y.shape[0]
     for i in range(n):
         v[i] = y[i] + h / m[i] * (q[i + 1] - q[i])
-    worst = 0.0
     for j in range(n + 1):
         if not active[j]:
             f[j] = 0.0
@@ -118,8 +135,6 @@ def _residual(q, y, m, cs, c2, us, h, active, v, f):
         else:
             s = v[j] - v[j - 1]
         f[j] = _slip(q[j], cs[j], c2[j], us[j]) - s
-        worst = max(worst, abs(f[j]))
-    return worst
 
 
 @jit
@@ -138,9 +153,6 @@ def mui_step(y, m, cs, c2, us, h, rough_a, rough_b, q, v, work):
     qt = work[5]
     ft = work[6]
     vt = work[7, :n]
-    scale = 0.0
-    for i in range(n):
-        scale = max(scale, abs(y[i]))
     for j in range(n + 1):
         on = c2[j] > cs[j] and c2[j] > 0.0
         if j == 0:
@@ -151,11 +163,6 @@ def mui_step(y, m, cs, c2, us, h, rough_a, rough_b, q, v, work):
         if not on:
             q[j] = 0.0
             continue
-        # the largest velocity change friction can make in a step, at either layer
-        if j > 0:
-            scale = max(scale, h * c2[j] / m[j - 1])
-        if j < n:
-            scale = max(scale, h * c2[j] / m[j])
         if q[j] == 0.0:
             # no previous force (a member's first step): the static bound in the direction
             # of the free slip, where the constant-friction step would put it
@@ -169,12 +176,8 @@ def mui_step(y, m, cs, c2, us, h, rough_a, rough_b, q, v, work):
         lim = c2[j] * (1.0 - 1e-9)  # a start strictly inside the box
         q[j] = min(max(q[j], -lim), lim)
     it = 0
-    worst = _residual(q, y, m, cs, c2, us, h, active, v, f)
-    for i in range(n):
-        scale = max(scale, abs(v[i]))
-    scale = max(scale, 1e-300)
-    tol = TOL * scale
-    while _unsolved(q, f, m, cs, c2, us, h, active, tol) > 1.0:
+    _residual(q, y, m, cs, c2, us, h, active, v, f)
+    while _unsolved(q, f, y, v, m, cs, c2, us, h, active) > 1.0:
         if it >= MAX_ITER:
             return -1
         it += 1
@@ -215,7 +218,7 @@ def mui_step(y, m, cs, c2, us, h, rough_a, rough_b, q, v, work):
         slope = 0.0
         for j in range(n + 1):
             slope += f[j] * d[j]
-        now = _unsolved(q, f, m, cs, c2, us, h, active, tol)
+        now = _unsolved(q, f, y, v, m, cs, c2, us, h, active)
         noise = 0.0
         for i in range(n):
             noise += m[i] * v[i] * v[i]
@@ -232,24 +235,21 @@ def mui_step(y, m, cs, c2, us, h, rough_a, rough_b, q, v, work):
                 for j in range(n + 1):
                     qt[j] = q[j] + t * d[j]
                 _residual(qt, y, m, cs, c2, us, h, active, vt, ft)
-                if _unsolved(qt, ft, m, cs, c2, us, h, active, tol) < now:
+                if _unsolved(qt, ft, y, vt, m, cs, c2, us, h, active) < now:
                     break
             t *= 0.5
         for j in range(n + 1):
             q[j] += t * d[j]
-        worst = _residual(q, y, m, cs, c2, us, h, active, v, f)
-        for i in range(n):
-            scale = max(scale, abs(v[i]))
-        tol = TOL * scale
+        _residual(q, y, m, cs, c2, us, h, active, v, f)
     # exact plugs: a cluster of stuck interfaces moves with its momentum-weighted velocity
     # (zero where a stuck rough plate holds it)
     start = 0
     while start < n:
         end = start
-        while end + 1 < n and _stuck(q, end + 1, cs, c2, us, active, tol):
+        while end + 1 < n and _stuck(q, end + 1, cs, c2, us, active, y, v, m, h):
             end += 1
-        held = (start == 0 and rough_a and _stuck(q, 0, cs, c2, us, active, tol)) or \
-               (end == n - 1 and rough_b and _stuck(q, n, cs, c2, us, active, tol))
+        held = (start == 0 and rough_a and _stuck(q, 0, cs, c2, us, active, y, v, m, h)) or \
+               (end == n - 1 and rough_b and _stuck(q, n, cs, c2, us, active, y, v, m, h))
         mom = 0.0
         mass = 0.0
         for i in range(start, end + 1):
@@ -262,10 +262,11 @@ def mui_step(y, m, cs, c2, us, h, rough_a, rough_b, q, v, work):
     return it
 
 
-@jit
-def _stuck(q, j, cs, c2, us, active, tol):
+@jit_inline
+def _stuck(q, j, cs, c2, us, active, y, v, m, h):
     """Interface ``j`` carries two equal velocities: inactive interfaces never (they are
-    frictionless), active ones while the slip its force drives is below the tolerance."""
+    frictionless), active ones while the slip its force drives is within the solve
+    tolerance (:data:`TOL` of the interface's velocity scale)."""
     if not active[j]:
         return False
-    return abs(_slip(q[j], cs[j], c2[j], us[j])) <= tol
+    return abs(_slip(q[j], cs[j], c2[j], us[j])) <= TOL * _scale(j, y, v, c2, m, h)
