@@ -79,6 +79,18 @@ def _energy_change(q, d, t, v, m, cs, c2, us, h, active):
 
 
 @jit_inline
+def _across(w, j):
+    """The slip across interface ``j`` of layer velocities ``w``, B side minus A side
+    (the plates at rest)."""
+    n = w.shape[0]
+    if j == 0:
+        return w[0]
+    if j == n:
+        return -w[n - 1]
+    return w[j] - w[j - 1]
+
+
+@jit_inline
 def _scale(j, y, v, c2, m, h):
     """The velocity scale at interface ``j``: the largest of its two layers' velocities,
     before (``y``, which includes the step's body-force impulse) and after (``v``) the
@@ -128,13 +140,7 @@ def _residual(q, y, m, cs, c2, us, h, active, v, f):
         if not active[j]:
             f[j] = 0.0
             continue
-        if j == 0:
-            s = v[0]
-        elif j == n:
-            s = -v[n - 1]
-        else:
-            s = v[j] - v[j - 1]
-        f[j] = _slip(q[j], cs[j], c2[j], us[j]) - s
+        f[j] = _slip(q[j], cs[j], c2[j], us[j]) - _across(v, j)
 
 
 @jit
@@ -166,12 +172,7 @@ def mui_step(y, m, cs, c2, us, h, rough_a, rough_b, q, v, work):
         if q[j] == 0.0:
             # no previous force (a member's first step): the static bound in the direction
             # of the free slip, where the constant-friction step would put it
-            if j == 0:
-                free = y[0]
-            elif j == n:
-                free = -y[n - 1]
-            else:
-                free = y[j] - y[j - 1]
+            free = _across(y, j)
             q[j] = cs[j] if free > 0.0 else -cs[j] if free < 0.0 else 0.0
         lim = c2[j] * (1.0 - 1e-9)  # a start strictly inside the box
         q[j] = min(max(q[j], -lim), lim)
