@@ -783,7 +783,10 @@ def _calibrate(sweep, tasks, workers):
         member + layers * per_layer * b1 * (layers / n1) ** exponent))
     seconds = member_cost + len(tasks) * fixed
     combine = len(tasks) * read
-    return {"events_per_layer": per_layer, "seconds_per_event": b1,
+    from ..solvers import SOLVERS, WORK_COUNTERS
+
+    unit = WORK_COUNTERS[SOLVERS[sweep.scene(p_big).solver].WORK]  # what the solver counts
+    return {"events_per_layer": per_layer, "seconds_per_event": b1, "work_unit": unit,
             "event_cost_exponent": exponent, "seconds_per_task": fixed,
             "seconds_per_member": member, "load_seconds": load, "combine_seconds": combine,
             "seconds": seconds, "wall_seconds": load + seconds / max(workers, 1) + combine}
@@ -792,14 +795,15 @@ def _calibrate(sweep, tasks, workers):
 def format_plan(pl):
     """The plan in one line."""
     mib = 2.0**20
+    unit = pl.get("work_unit", "events")
     line = (f"plan: {pl['points']} point(s), {pl['tasks']} task(s) of up to "
             f"{pl['members_per_task']} member(s), about {pl['task_bytes'] / mib:.3g} MiB per "
             f"task, output about {pl['output_bytes'] / mib:.3g} MiB before compression")
     if np.isfinite(pl["seconds"]):
         line += (f", about {_duration(pl['wall_seconds'])} on {pl['workers']} worker(s) "
                  f"({pl['seconds']:.3g} s of compute, {pl['combine_seconds']:.2g} s to "
-                 f"combine; calibrated here: {pl['events_per_layer']:.3g} events per layer, "
-                 f"{1e9 * pl['seconds_per_event']:.3g} ns per event, "
+                 f"combine; calibrated here: {pl['events_per_layer']:.3g} {unit} per layer, "
+                 f"{1e9 * pl['seconds_per_event']:.3g} ns per {unit.split()[-1].rstrip('s')}, "
                  f"{1e3 * pl['seconds_per_task']:.2g} ms per task)")
     return line
 
