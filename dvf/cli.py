@@ -216,7 +216,9 @@ def _info(quiet):
 
 
 class _RunBar:
-    """Progress bar over finished runs of a sweep (``progress(done, total)``)."""
+    """Progress bar of a sweep: ``progress(done, total)`` over points or runs, or
+    ``progress(done, total, share)`` where the bar measures the share of the work done
+    (its ETA then holds across grid points of very different cost) and shows the runs."""
 
     def __init__(self, label, unit="runs", quiet=False):
         self.label = label
@@ -224,16 +226,22 @@ class _RunBar:
         self.quiet = quiet
         self.bar = None
         self.shown = 0
+        self.done = 0
 
-    def __call__(self, done, total):
+    def __call__(self, done, total, share=None):
         if self.quiet:
             return
+        self.done = done
         if self.bar is None:
-            self.bar = click.progressbar(length=total, label=f"{self.label} ({total} {self.unit})",
-                                         file=sys.stderr, show_eta=True, show_pos=True)
+            self.bar = click.progressbar(
+                length=total if share is None else 1000, file=sys.stderr, show_eta=True,
+                label=f"{self.label} ({total} {self.unit})", show_pos=share is None,
+                item_show_func=None if share is None else
+                (lambda _: f"{self.done}/{total} {self.unit}"))
             self.bar.__enter__()
-        self.bar.update(done - self.shown)
-        self.shown = done
+        at = done if share is None else int(round(1000 * share))
+        self.bar.update(at - self.shown, current_item=done)
+        self.shown = at
 
     def __enter__(self):
         return self

@@ -517,8 +517,10 @@ def finished(sweep, output):
 def run(sweep, output, *, client, history, progress=None, restart=False, keep_parts=True):
     """Run the pending tasks on a dask ``client`` and combine; returns (path, failures).
 
-    ``progress(finished_runs, total_runs)`` is called as tasks finish (failed ones
-    included, so the count reaches the total). Without ``keep_parts`` the parts
+    ``progress(finished_runs, total_runs, work_share)`` is called as tasks finish
+    (failed ones included, so the count reaches the total); ``work_share`` weighs each
+    run by its point's layer count (events, and steps' cost, grow in proportion), so
+    a bar over it keeps its ETA across points of very different size. Without ``keep_parts`` the parts
     folder is removed once the output is written (only what dvf made in it). An
     output that is already this sweep's finished dataset, its parts removed
     (:func:`finished`), is left as it is, unless ``restart``.
@@ -528,15 +530,18 @@ def run(sweep, output, *, client, history, progress=None, restart=False, keep_pa
     if not restart and finished(sweep, output):
         if progress is not None:
             total = sweep.members * sweep.n_points
-            progress(total, total)
+            progress(total, total, 1.0)
         return Path(output), []
     folder = prepare(sweep, output, restart=restart)
     tasks = sweep.tasks()
     pending = [t for t in tasks if not part_ok(part_path(folder, t), sweep, t)]
     total = sum(t[2] for t in tasks)
     done = total - sum(t[2] for t in pending)
+    weight = {t: t[2] * (sweep.layers[t[0]] if sweep.layers else 1) for t in tasks}
+    work_total = float(sum(weight.values()))
+    work = work_total - sum(weight[t] for t in pending)
     if progress is not None:
-        progress(done, total)
+        progress(done, total, work / work_total)
     futures = {client.submit(run_task, sweep.text, t, str(folder), retries=2, pure=False): t
                for t in pending}
     if futures:
@@ -553,8 +558,9 @@ def run(sweep, output, *, client, history, progress=None, restart=False, keep_pa
         else:
             fail.unlink(missing_ok=True)
         done += task[2]
+        work += weight[task]
         if progress is not None:
-            progress(done, total)
+            progress(done, total, work / work_total)
     if failures:
         return None, failures
     out = combine(sweep, folder, output, history)

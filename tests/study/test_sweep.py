@@ -54,8 +54,18 @@ def _sweep(tmp_path, text=SWEEP, name="s.toml"):
 
 def test_sweep_equals_direct_runs_member_by_member(tmp_path, client):
     sw = _sweep(tmp_path)
-    out, failures = sweep_mod.run(sw, tmp_path / "out.nc", client=client, history="test")
+    calls = []
+    out, failures = sweep_mod.run(sw, tmp_path / "out.nc", client=client, history="test",
+                                  progress=lambda *a: calls.append(a))
     assert not failures
+    # progress: runs done of 24, and the share of the work, each run weighed by its
+    # point's layers (a 80-layer run counts twice a 40-layer one)
+    assert calls[0] == (0, 24, 0.0) and calls[-1] == (24, 24, 1.0)
+    shares = [c[2] for c in calls]
+    assert shares == sorted(shares)
+    steps = {round(b[2] - a[2], 12) for a, b in zip(calls, calls[1:])}
+    assert steps == {round(4 * 40 / (12 * 40 + 12 * 80), 12), round(4 * 80 / 1440, 12),
+                     round(2 * 40 / 1440, 12), round(2 * 80 / 1440, 12)}
     with xr.open_dataset(out) as ds:
         ds.load()
     assert ds.sizes == {"layers": 2, "profile_kind": 2, "member": 6, "t": 11}
