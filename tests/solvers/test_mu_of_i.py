@@ -197,3 +197,43 @@ velocity = true
     assert float(f.convergence_time_median.sel(tilt=72.0)) < 1.0  # the arrest time
     dvf.write_netcdf(f, tmp_path / "mui.fits.nc")
     assert_cf(tmp_path / "mui.fits.nc")
+
+
+def test_friction_keys_sweep_like_any_scene_key(tmp_path):
+    """A grid over friction.i_0 and friction.mu_2: every point's scene has its values, and
+    the dataset dimensions are identifiers (friction_i_0)."""
+    from dvf import store
+    from dvf.study import sweep as sweep_mod
+
+    (tmp_path / "s.toml").write_text(f"""
+[sweep]
+members = 1
+[base]
+layers = 10
+width = 0.001
+density = 1500.0
+pressure = 0.0
+mu_s = {MU_S}
+tilt = 65.0
+plate_a = "smooth"
+plate_b = "rough"
+[base.friction]
+law = "mu_of_i"
+mu_2 = {MU_2}
+i_0 = {I_0}
+[base.profile]
+kind = "values"
+values = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+[base.run]
+t_end = 1.0
+[grid]
+"friction.i_0" = [0.1, 0.3]
+"friction.mu_2" = [0.5, 0.7]
+""")
+    sw = sweep_mod.load_sweep(tmp_path / "s.toml")
+    assert sw.dims == ["friction_i_0", "friction_mu_2"] and store.dim_name("friction.i_0") == \
+        "friction_i_0"
+    for p, (i_0, mu_2) in enumerate(sw.points()):
+        sc = sw.scene(p)
+        assert sc.friction == "mu_of_i" and sc.solver == "stepping"
+        assert sc.i_0[-1] == i_0 and sc.mu_2[-1] == mu_2
