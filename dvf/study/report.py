@@ -11,6 +11,7 @@ fitted number with its interval, window, member count and prediction.
 """
 
 import itertools
+import textwrap
 import warnings
 from pathlib import Path
 
@@ -140,9 +141,10 @@ def _figures(ds, fits, sw, folder, echo):
             axs.set_ylabel("local slope d log y / d log t")
         axs.set_xlabel("time (s)")
         axs.tick_params(labelbottom=True)
-    fig.suptitle(f"{obs}: {int(100 * conf)}% bootstrap band; thick lines: fit in its window "
-                 "(below: at the fitted beta, shaded its interval); dotted: predictions",
-                 fontsize=9)
+    # wrapped to the figure's width (about 14 characters an inch at this size)
+    caption = (f"{obs}: {int(100 * conf)}% bootstrap band; thick lines: fit in its window "
+               "(below: at the fitted beta, shaded its interval); dotted: predictions")
+    fig.suptitle(textwrap.fill(caption, int(14 * fig.get_figwidth())), fontsize=9)
     fig.tight_layout()
     files["growth"] = "growth.png"
     fig.savefig(folder / files["growth"], dpi=110)
