@@ -192,7 +192,7 @@ def _figures(ds, fits, sw, folder, echo):
     if "convergence_exponent" in fits:
         others = [k for k in keys if k != "layers"]
         ns = np.asarray(sw.values[keys.index("layers")], float)
-        fig, ax = plt.subplots(figsize=(7, 4.5))
+        fig, ax = plt.subplots(figsize=(8.5, 4.5))
         med = fits["convergence_time_median"]
         lo, hi = fits["convergence_time_ci_low"], fits["convergence_time_ci_high"]
         for combo in itertools.product(*[sw.values[keys.index(k)] for k in others]):
@@ -216,8 +216,45 @@ def _figures(ds, fits, sw, folder, echo):
         files["scaling"] = "scaling.png"
         fig.savefig(folder / files["scaling"], dpi=110)
         plt.close(fig)
+    if _steady_profiles(ds, sw, keys, plt, folder / "profile.png"):
+        files["profile"] = "profile.png"
     echo(f"figures: {', '.join(files.values())}")
     return files
+
+
+def _steady_profiles(ds, sw, keys, plt, path):
+    """mu(I) inclines in their steady regime: the velocity profile at t_end (member mean)
+    against depth, beside the discrete Bagnold profile of E10; False if there is none."""
+    from . import theory
+
+    if "velocity" not in ds:
+        return False
+    shown = []
+    for p, point in enumerate(sw.points()):
+        bag = theory.bagnold(sw.scene(p))
+        if bag is not None:
+            shown.append((p, point, bag[1]))
+    if not shown:
+        return False
+    fig, ax = plt.subplots(figsize=(8.5, 4.5))
+    for k, (p, point, expect) in enumerate(shown[:MAX_CURVES]):
+        sel = dict(zip(keys, point))
+        n = expect.size
+        v = (ds.sel(sel) if sel else ds)["velocity"].isel(t=-1).values[:, :n].mean(axis=0)
+        depth = np.arange(n)  # layers below layer 1, the free surface
+        color = plt.cm.viridis(0.85 * k / max(len(shown) - 1, 1))
+        ax.plot(depth, expect, color=color, lw=1.2, label=_label(keys, point))
+        ax.plot(depth, v, "o", color=color, ms=3, mfc="none")
+    ax.set_xlabel("depth below the free surface (layers)")
+    ax.set_ylabel("velocity at t_end (m/s)")
+    ax.set_yscale("log")
+    ax.set_title("steady mu(I) flow: lines E10 (discrete Bagnold), circles measured at t_end",
+                 fontsize=10)
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True
 
 
 def _g(x, digits=4):
@@ -260,6 +297,14 @@ def write_report(ds, fits, folder, title=None, echo=print, intro=""):
         f"![survival curves of the convergence time]({files['convergence']})", ""]
     if "scaling" in files:
         lines += [f"![median T against N]({files['scaling']})", ""]
+    if "profile" in files:
+        lines += ["## Steady mu(I) flow", "",
+                  "Where theory predicts a steady flow (mu_s < tan(theta) < mu_2, a free "
+                  "surface and a rough plate B), the velocity profile at `t_end` beside the "
+                  "discrete Bagnold profile E10, `v_i = I_theta sqrt(d g cos theta) "
+                  "sum_(k=i..N) sqrt(k)`; `flow_regime`, `profile_error` and "
+                  "`profile_exponent` in the fits say how close it came.", "",
+                  f"![steady profiles beside E10]({files['profile']})", ""]
     lines += ["## Every fitted number", "",
               _markdown_table(fits, conf), ""]
     notes = _notes(fits)

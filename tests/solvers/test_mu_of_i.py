@@ -197,6 +197,10 @@ velocity = true
     assert float(f.convergence_time_median.sel(tilt=72.0)) < 1.0  # the arrest time
     dvf.write_netcdf(f, tmp_path / "mui.fits.nc")
     assert_cf(tmp_path / "mui.fits.nc")
+    # the report draws the steady profiles beside E10
+    path = dvf.write_report(ds, f, tmp_path / "rep", echo=lambda line: None)
+    assert "## Steady mu(I) flow" in path.read_text()
+    assert (path.parent / "profile.png").read_bytes()[:4] == b"\x89PNG"
 
 
 def test_friction_keys_sweep_like_any_scene_key(tmp_path):
