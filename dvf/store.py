@@ -50,6 +50,15 @@ SCALAR_ATTRS = {
 }
 
 
+#: per-run counts of the mu(I) step's Newton iterations (results that have them)
+SOLVE_ATTRS = {
+    "solve_iterations": ("Newton iterations of the run", "1", "mu(I) friction: Newton "
+                         "iterations of all the implicit steps of the member"),
+    "solve_iterations_max": ("most Newton iterations of a step", "1", "mu(I) friction: the "
+                             "most Newton iterations one implicit step of the member needed"),
+}
+
+
 def attrs(long_name, units=None, comment=None, **extra):
     """CF attributes of a variable: a short ``long_name`` (at most :data:`LONG_NAME_MAX`
     characters), ``units`` (left out for strings and flags), the explanation in ``comment``."""
@@ -100,14 +109,8 @@ def ensemble_dataset(result, members, observables=None, attrs=None):
     for name, meta in SCALAR_ATTRS.items():
         data[name] = _var("member", _scalar(result, name), *meta)
     if result.solve_iterations is not None:
-        data["solve_iterations"] = _var("member", result.solve_iterations,
-                                        "Newton iterations of the run", "1",
-                                        "mu(I) friction: Newton iterations of all the implicit "
-                                        "steps of the member")
-        data["solve_iterations_max"] = _var("member", result.solve_iterations_max,
-                                            "most Newton iterations of a step", "1",
-                                            "mu(I) friction: the most Newton iterations one "
-                                            "implicit step of the member needed")
+        for name, meta in SOLVE_ATTRS.items():
+            data[name] = _var("member", getattr(result, name), *meta)
     coords = {
         "member": _var("member", np.asarray(members, dtype=np.int32), "ensemble member", "1",
                        "member index k of the initial profile stream", standard_name="realization"),
@@ -232,8 +235,7 @@ def run_dataset(scene, result, row=0, member=0, seed=None, history=""):
         "onset": scene.onset,
         "friction_law": scene.friction,
         **({} if result.solve_iterations is None else {
-            "solve_iterations": int(result.solve_iterations[row]),
-            "solve_iterations_max": int(result.solve_iterations_max[row])}),
+            name: int(getattr(result, name)[row]) for name in SOLVE_ATTRS}),
         "member": int(member),
         "seed": -1 if seed is None else int(seed),
         "scene": scene.to_json(),

@@ -765,7 +765,7 @@ def fit_dataset(ds, opts=None, progress=None, history=None):
         "sweep": sw.text, "sweep_sha256": sw.digest,
         "history": store.append_history(ds.attrs.get("history", ""), store.history_line(
             history or f"dvf.study.fit.fit_dataset(observable={opts.observable!r})")),
-        **{k: v for k, v in fits.attrs.items() if k == "omitted_variables"},
+        "omitted_variables": fits.attrs["omitted_variables"],  # set by _omit_empty
     }
     return fits
 

@@ -520,8 +520,8 @@ def run(sweep, output, *, client, history, progress=None, restart=False, keep_pa
     ``progress(finished_runs, total_runs, work_share)`` is called as tasks finish
     (failed ones included, so the count reaches the total); ``work_share`` weighs each
     run by its point's layer count (events, and steps' cost, grow in proportion), so
-    a bar over it keeps its ETA across points of very different size. Without ``keep_parts`` the parts
-    folder is removed once the output is written (only what dvf made in it). An
+    a bar over it keeps its ETA across points of very different size. Without
+    ``keep_parts`` the parts folder is removed once the output is written (only what dvf made in it). An
     output that is already this sweep's finished dataset, its parts removed
     (:func:`finished`), is left as it is, unless ``restart``.
     """

@@ -1,6 +1,6 @@
 """What theory predicts for a grid point, set beside the measurements by :mod:`.fit`.
 
-The exact results (E1-E9) are stated in ``docs/model.md``; here each is a
+The exact results (E1-E10) are stated in ``docs/model.md``; here each is a
 function of a scene:
 
 * :func:`predictions`: growth exponents of extremal plugs, E4 on parabola
@@ -8,7 +8,8 @@ function of a scene:
   against ``12 lambda / C`` and the paper's ``2 lambda / (3 C)``) and E9 on
   self-affine profiles (``1/(1+H)``);
 * :func:`e2_times`: E2, the time a graded channel takes to become one plug;
-* :func:`incline_onset`: E8, the layers that go first on an incline from rest.
+* :func:`incline_onset`: E8, the layers that go first on an incline from rest;
+* :func:`bagnold` and :func:`incline_regime`: E10, mu(I) friction on an incline.
 """
 
 import numpy as np
@@ -52,8 +53,8 @@ def incline_onset(scene):
     None otherwise."""
     prof = scene.profile
     v0 = np.asarray(prof.get("values") or [1.0])
-    if (scene.friction != "constant" or scene.plate_a != "smooth" or scene.plate_b != "rough" or scene.tilt <= 0.0
-            or prof["kind"] != "values" or np.any(v0 != 0.0) or np.ptp(scene.mass) > 0
+    if (scene.friction != "constant" or scene.plate_a != "smooth" or scene.plate_b != "rough"
+            or scene.tilt <= 0.0 or prof["kind"] != "values" or np.any(v0 != 0.0) or np.ptp(scene.mass) > 0
             or np.ptp(scene.mu_s[1:]) > 0):
         return None
     a = np.radians(scene.tilt)
@@ -94,6 +95,12 @@ def e2_times(scene, seeds):
     return m[0] / (2.0 * cd[0]) * np.sum(v0 - v0[:, :1], axis=1)
 
 
+def _mui_incline(scene):
+    """mu(I) friction on an incline: plate A smooth on top, plate B rough below."""
+    return (scene.friction == "mu_of_i" and scene.plate_a == "smooth"
+            and scene.plate_b == "rough" and scene.tilt > 0.0)
+
+
 def bagnold(scene):
     """E10, the steady flow of mu(I) friction down an incline: ``(I_theta, velocities)``,
     or None unless the scene is an incline with a free surface (plate A smooth, ``P = 0``),
@@ -103,8 +110,7 @@ def bagnold(scene):
     / (mu_2 - tan(theta))``; the slip across interface ``j`` is
     ``I_theta sqrt(j d g cos(theta))``, and layer ``i`` moves at
     ``I_theta sqrt(d g cos(theta)) sum_(k=i..N) sqrt(k)``."""
-    if (scene.friction != "mu_of_i" or scene.plate_a != "smooth" or scene.plate_b != "rough"
-            or scene.pressure[0] != 0.0 or np.ptp(scene.mass) > 0 or scene.tilt <= 0.0
+    if (not _mui_incline(scene) or scene.pressure[0] != 0.0 or np.ptp(scene.mass) > 0
             or np.ptp(scene.mu_s[1:]) > 0 or np.ptp(scene.mu_2[1:]) > 0
             or np.ptp(scene.i_0[1:]) > 0):
         return None
@@ -123,8 +129,7 @@ def incline_regime(scene):
     """mu(I) on an incline: ``"arrest"`` (tan(theta) < mu_s: any flow stops in finite
     time), ``"steady"`` (mu_s < tan(theta) < mu_2: it tends to :func:`bagnold`) or
     ``"accelerating"`` (tan(theta) >= mu_2); None where the scene is not such an incline."""
-    if (scene.friction != "mu_of_i" or scene.plate_a != "smooth" or scene.plate_b != "rough"
-            or scene.tilt <= 0.0):
+    if not _mui_incline(scene):
         return None
     slope = np.tan(np.radians(90.0 - scene.tilt))
     mu_s, mu_2 = float(scene.mu_s[-1]), float(scene.mu_2[-1])

@@ -25,6 +25,32 @@ def incline(theta, *, layers=40, profile=None, t_end=80.0, dt=1e-2, samples=9, *
             "run": {"t_end": t_end, "samples": samples, "dt": dt}}
 
 
+def _incline_sweep(head, *, layers, profile, run, grid):
+    """A sweep file over the glass-bead incline of :func:`incline` (tilt 65 degrees in
+    base): ``head`` its [sweep] table, then the base's profile, run and the grid."""
+    return f"""{head}
+[base]
+layers = {layers}
+width = 0.001
+density = 1500.0
+pressure = 0.0
+mu_s = {MU_S}
+tilt = 65.0
+plate_a = "smooth"
+plate_b = "rough"
+[base.friction]
+law = "mu_of_i"
+mu_2 = {MU_2}
+i_0 = {I_0}
+[base.profile]
+{profile}
+[base.run]
+{run}
+[grid]
+{grid}
+"""
+
+
 def _run(table, members=1):
     sc = dvf.Scene.from_dict(table)
     return sc, stepping.solve(sc, sc.initial_velocities(members))
@@ -147,37 +173,13 @@ def test_fit_of_an_incline_sweep_gives_regimes_and_the_bagnold_profile(tmp_path,
     from dvf.study import fit
     from dvf.study import sweep as sweep_mod
 
-    text = f"""
+    text = _incline_sweep("""
 [sweep]
 name = "mui"
 members = 2
-seed = 1
-[base]
-layers = 20
-width = 0.001
-density = 1500.0
-pressure = 0.0
-mu_s = {MU_S}
-tilt = 65.0
-plate_a = "smooth"
-plate_b = "rough"
-[base.friction]
-law = "mu_of_i"
-mu_2 = {MU_2}
-i_0 = {I_0}
-[base.profile]
-kind = "white"
-mean = 0.1
-amplitude = 0.02
-[base.run]
-t_end = 60.0
-samples = 31
-dt = 0.02
-[grid]
-tilt = [72.0, 67.0, 65.0, 50.0]
-[output]
-velocity = true
-"""
+seed = 1""", layers=20, profile='kind = "white"\nmean = 0.1\namplitude = 0.02',
+                          run="t_end = 60.0\nsamples = 31\ndt = 0.02",
+                          grid="tilt = [72.0, 67.0, 65.0, 50.0]\n[output]\nvelocity = true")
     (tmp_path / "mui.toml").write_text(text)
     sw = sweep_mod.load_sweep(tmp_path / "mui.toml")
     out, failures = sweep_mod.run(sw, tmp_path / "mui.nc", client=client, history="test")
@@ -209,31 +211,9 @@ def test_friction_keys_sweep_like_any_scene_key(tmp_path):
     from dvf import store
     from dvf.study import sweep as sweep_mod
 
-    (tmp_path / "s.toml").write_text(f"""
-[sweep]
-members = 1
-[base]
-layers = 10
-width = 0.001
-density = 1500.0
-pressure = 0.0
-mu_s = {MU_S}
-tilt = 65.0
-plate_a = "smooth"
-plate_b = "rough"
-[base.friction]
-law = "mu_of_i"
-mu_2 = {MU_2}
-i_0 = {I_0}
-[base.profile]
-kind = "values"
-values = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-[base.run]
-t_end = 1.0
-[grid]
-"friction.i_0" = [0.1, 0.3]
-"friction.mu_2" = [0.5, 0.7]
-""")
+    (tmp_path / "s.toml").write_text(_incline_sweep(
+        "[sweep]\nmembers = 1", layers=10, profile='kind = "values"\nvalues = ' + str([0.0] * 10),
+        run="t_end = 1.0", grid='"friction.i_0" = [0.1, 0.3]\n"friction.mu_2" = [0.5, 0.7]'))
     sw = sweep_mod.load_sweep(tmp_path / "s.toml")
     assert sw.dims == ["friction_i_0", "friction_mu_2"] and store.dim_name("friction.i_0") == \
         "friction_i_0"

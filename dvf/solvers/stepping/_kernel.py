@@ -119,33 +119,26 @@ def run_member(v0, model, run, out, state, budget):
             s = si[S_STEP]
             h = span / count
             t_new = target if s == count - 1 else t_start + (s + 1) * h
+            for i in range(n):
+                y[i] = v[i] + h * gz
             if rate:
-                for i in range(n):
-                    y[i] = v[i] + h * gz
                 its = mui_step(y, m, cs, c2, us, h, rough_a, rough_b, q, v, work)
                 if its < 0:
                     si[S_STATUS] = NOT_SOLVED
                     break
                 si[S_ITER] += its
                 si[S_ITER_MAX] = max(si[S_ITER_MAX], its)
-                sf[F_NOW] = t_new
-                si[S_STEPS] += 1
-                si[S_STEP] = s + 1
-                if np.isnan(sf[F_CONV]) and _one_cluster(v):
-                    sf[F_CONV] = t_new
-                continue
-            # weights: static where stuck at the last step, dynamic where sliding
-            lam[0] = h * (cs[0] if (rough_a and v[0] == 0.0) else cd[0])
-            lam[n] = h * (cs[n] if (rough_b and v[n - 1] == 0.0) else cd[n])
-            for j in range(1, n):
-                lam[j] = h * (cs[j] if v[j] == v[j - 1] else cd[j])
-            if not rough_a:
-                lam[0] = 0.0
-            if not rough_b:
-                lam[n] = 0.0
-            for i in range(n):
-                y[i] = v[i] + h * gz
-            tv_prox(y, m, lam, v, x, a, b, tm, tp)
+            else:
+                # weights: static where stuck at the last step, dynamic where sliding
+                lam[0] = h * (cs[0] if (rough_a and v[0] == 0.0) else cd[0])
+                lam[n] = h * (cs[n] if (rough_b and v[n - 1] == 0.0) else cd[n])
+                for j in range(1, n):
+                    lam[j] = h * (cs[j] if v[j] == v[j - 1] else cd[j])
+                if not rough_a:
+                    lam[0] = 0.0
+                if not rough_b:
+                    lam[n] = 0.0
+                tv_prox(y, m, lam, v, x, a, b, tm, tp)
             sf[F_NOW] = t_new
             si[S_STEPS] += 1
             si[S_STEP] = s + 1
