@@ -114,6 +114,73 @@ def test_equal_coefficients_are_the_constant_law_bit_for_bit_and_huge_i0_tends_t
     assert errs[0] < 0.1 and errs[1] < errs[0] / 30 and errs[2] < errs[1] / 30, errs
 
 
+def _check_step(y, v, q, m, cs, c2, us, h, rough_a, rough_b):
+    """The conditions that define one implicit step, checked from its output alone:
+    each run of equal velocities (a cluster) takes the impulse of the forces at its two
+    ends, every interface inside a cluster holds with a force within its static bound
+    (to the solve tolerance), and every interface between two clusters slips at the
+    rate its force drives. Tolerances are the solver's (``_mui.TOL`` of the velocity
+    scale, the larger velocity of the two layers before and after the step, or its
+    rounding floor), times 3 for the re-averaging of plugs."""
+    from dvf.solvers.stepping import _mui
+    n = y.size
+    ends = np.flatnonzero(np.diff(v) != 0.0) + 1
+    for a, b in zip(np.r_[0, ends], np.r_[ends, n]):  # layers a..b-1
+        impulse = h * (q[b] - q[a])
+        assert abs(np.sum(m[a:b] * (v[a:b] - y[a:b])) - impulse) <= \
+            1e-9 * (np.sum(m[a:b] * np.abs(y[a:b])) + abs(impulse) + 1e-300)
+    size = np.maximum(np.abs(y), np.abs(v))
+    scale = np.maximum(np.r_[0.0, size], np.r_[size, 0.0])
+    slip = np.r_[v[0], np.diff(v), -v[-1]]
+    aq = np.abs(q)
+    with np.errstate(divide="ignore", invalid="ignore"):  # 0 / 0 where frictionless
+        drive = np.where(aq <= cs, 0.0, us * (aq - cs) / (c2 - aq)) * np.sign(q)
+        steep = np.where(aq <= cs, 0.0, us * (c2 - cs) / (c2 - aq) ** 2)
+    on = np.ones(n + 1, bool)
+    on[0], on[-1] = rough_a, rough_b
+    on &= c2 > cs  # frictionless where there is no pressure
+    assert np.all(q[~on] == 0.0) and np.all(aq[on] < c2[on])
+    # ... or, where the slip law is extremely steep, the slip of a force FORCE_ROUNDING
+    # x mu_2 P from exact (k: the interface's diagonal of h D M^-1 D^T)
+    k = h / np.r_[np.inf, m] + h / np.r_[m, np.inf]
+    tol = 3 * (_mui.TOL * scale + _mui.FORCE_ROUNDING * c2 * (steep + k)) + 1e-300
+    held = on & (slip == 0.0)
+    assert np.all(np.abs(drive[held]) <= tol[held])
+    sliding = on & (slip != 0.0)
+    assert np.all(np.abs(drive[sliding] - slip[sliding]) <= tol[sliding])
+    return int(held.sum()), int(sliding.sum())
+
+
+def test_a_step_meets_its_defining_conditions_wherever_plugs_stick_and_slip():
+    """Steps of a white-noise channel (plugs form, stick and break: the hard case of the
+    block Newton solve) and of an incline from rest, each checked against the conditions
+    of the step itself, computed from its output (:func:`_check_step`)."""
+    from dvf.solvers.stepping import _mui
+    channel = {"layers": 3000, "width": 1e-3, "density": 1500.0, "pressure": 100.0,
+               "mu_s": 0.5, "friction": {"law": "mu_of_i", "mu_2": 0.8, "i_0": 0.3},
+               "profile": {"kind": "white", "mean": 1.0, "amplitude": 0.1, "seed": 1},
+               "run": {"t_end": 1.0, "samples": 2, "dt": 1e-3}}
+    slope = incline(25.0, layers=3000)
+    for table, both in ((channel, (True, True)), (slope, (False, True))):
+        sc = dvf.Scene.from_dict(table)
+        n, h = sc.layers, 1e-3
+        m = np.asarray(sc.mass, float)
+        cs, c2 = sc.mu_s * sc.pressure, sc.mu_2 * sc.pressure
+        us = np.asarray(sc.slip_scale, float)
+        v = sc.initial_velocities(1)[0].copy()
+        q = np.zeros(n + 1)
+        work, segs = np.empty((_mui.N_WORK, n + 2)), np.empty((4, n + 2), np.int64)
+        stuck = slipping = 0
+        for _ in range(30):
+            y = v + h * sc.gz
+            v = np.empty(n)
+            its = _mui.mui_step(y, m, cs, c2, us, h, *both, q, v, work, segs)
+            assert 0 < its <= _mui.MAX_ITER
+            a, b = _check_step(y, v, q, m, cs, c2, us, h, *both)
+            stuck, slipping = stuck + a, slipping + b
+        assert stuck > 0 and slipping > 0  # both kinds of interface were checked
+
+
 def test_plugs_are_exact_and_the_run_is_deterministic():
     """Stuck interfaces carry exactly equal velocities (the observables count plugs by
     equality), in a channel where a plug forms; two runs are bit-identical."""

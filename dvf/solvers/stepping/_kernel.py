@@ -12,7 +12,7 @@ import numpy as np
 
 from ...observables import row_stats
 from .._jit import jit
-from ._mui import mui_step
+from ._mui import N_WORK, mui_step
 from ._tv import tv_prox
 
 
@@ -45,8 +45,8 @@ NEW_MEMBER, NEW_INTERVAL, STEPPING = 0, 1, 2
 
 @jit
 def n_work(n, rate):
-    """Columns of the mu(I) step's work array (1 for constant friction)."""
-    return n + 1 if rate else 1
+    """Columns of the mu(I) step's work arrays (1 for constant friction)."""
+    return n + 2 if rate else 1
 
 
 @jit
@@ -71,7 +71,8 @@ def run_member(v0, model, run, out, state, budget):
     vel_out, counts, extw = out
     v, sf, si, q = state
     rate = c2.shape[0] > 0
-    work = np.empty((8, n_work(v.shape[0], rate)))
+    work = np.empty((N_WORK, n_work(v.shape[0], rate)))
+    segs = np.empty((4, n_work(v.shape[0], rate)), np.int64)
     n = v.shape[0]
     nt = times.shape[0]
     y = np.empty(n)
@@ -122,7 +123,7 @@ def run_member(v0, model, run, out, state, budget):
             for i in range(n):
                 y[i] = v[i] + h * gz
             if rate:
-                its = mui_step(y, m, cs, c2, us, h, rough_a, rough_b, q, v, work)
+                its = mui_step(y, m, cs, c2, us, h, rough_a, rough_b, q, v, work, segs)
                 if its < 0:
                     si[S_STATUS] = NOT_SOLVED
                     break

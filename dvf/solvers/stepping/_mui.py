@@ -18,6 +18,18 @@ strictly convex with its level sets inside the box); near the solution the step 
 Newton's on a piecewise-smooth gradient and converges superlinearly once the stuck
 set has settled. Stuck interfaces then get exactly equal velocities (each cluster its
 momentum-weighted velocity), so plugs are exact as in the constant-friction step.
+
+Only the first iteration of a step is over every interface: each later one is over
+blocks around the interfaces still unsolved, with the others frozen (:func:`_blocks`),
+each block with its own line search. Blocks are separated by frozen interfaces, so E
+splits into one independent part per block and each block's step lowers E; every
+unsolved interface is in a block, so the convergence argument above holds as it is.
+The work of a step then follows the interfaces that need it: a few hard regions no
+longer make every interface iterate, and the cost per step stays linear in N although
+the count of iterations, set by the hardest region, grows slowly with it.
+
+The hot loops read arrays directly and call scalar helpers only (numba's reference
+counting on array arguments of inlined helpers cost several times the arithmetic).
 """
 
 import numpy as np
@@ -33,6 +45,12 @@ TOL = 1e-10
 FORCE_ROUNDING = 1e-13
 #: Newton iterations allowed a step (the solve stops with an error past them)
 MAX_ITER = 100
+#: a block of a later iteration reaches this many interfaces beyond each unsolved one
+REACH = 4
+#: a Newton step moves a force at most this share of its way to the box edge mu_2 P
+BOX_STEP = 0.5
+#: rows of the float work array of :func:`mui_step` (each N+2 long)
+N_WORK = 11
 
 
 @jit_inline
@@ -58,108 +76,216 @@ def _g_change(a, b, cs, c2, u):
     return -u * (w * np.log(w / (c2 - a)) - (a - cs))
 
 
-@jit
-def _energy_change(q, d, t, v, m, cs, c2, us, h, active):
-    """``E(q + t d) - E(q)`` computed as a sum of small terms (E itself is large next to
-    its changes near the solution, so differencing two values of E would lose them);
-    ``v`` are the velocities at ``q``. +inf outside the box."""
-    n = v.shape[0]
-    de = 0.0
-    for j in range(n + 1):
-        if not active[j]:
-            continue
-        b = abs(q[j] + t * d[j])
-        if b >= c2[j]:
-            return np.inf
-        de += _g_change(abs(q[j]), b, cs[j], c2[j], us[j])
-    for i in range(n):
-        dd = t * (d[i + 1] - d[i])  # m_i dv_i / h
-        de += dd * (v[i] + 0.5 * h / m[i] * dd)
-    return de
+@jit_inline
+def _g_prime(a, cs, c2, u):
+    """``g'`` at force size ``a``: 0 where stuck, the slip law's slope beyond ``cs``."""
+    if a <= cs:
+        return 0.0
+    w = c2 - a
+    return u * (c2 - cs) / (w * w)
 
 
 @jit_inline
-def _across(w, j):
-    """The slip across interface ``j`` of layer velocities ``w``, B side minus A side
-    (the plates at rest)."""
-    n = w.shape[0]
-    if j == 0:
-        return w[0]
-    if j == n:
-        return -w[n - 1]
-    return w[j] - w[j - 1]
-
-
-@jit_inline
-def _scale(j, y, v, c2, m, h):
-    """The velocity scale at interface ``j``: the largest of its two layers' velocities,
-    before (``y``, which includes the step's body-force impulse) and after (``v``) the
-    step. Where both are 0 the rounding floor of :func:`_unsolved` is what is left."""
-    n = y.shape[0]
-    scale = 0.0
-    for i in (j - 1, j):
-        if 0 <= i < n:
-            a = abs(y[i])
-            b = abs(v[i])
-            if a > scale:
-                scale = a
-            if b > scale:
-                scale = b
-    return scale
+def _bad(fj, a, cs, c2, u, scale, k):
+    """How far a slip equation is from solved: its residual ``fj`` over what is asked of
+    it, :data:`TOL` of the velocity ``scale`` at the interface (the largest of its two
+    layers' velocities, before and after the step) or the slip that an error of
+    :data:`FORCE_ROUNDING` x ``mu_2 P`` in the force (size ``a``) drives, whichever is
+    larger (the latter only where the slip law is extremely steep); ``k`` is the
+    interface's diagonal of ``h D M^-1 D^T``. At most 1: solved."""
+    gp = _g_prime(a, cs, c2, u) if a < c2 else 0.0
+    return abs(fj) / (TOL * scale + FORCE_ROUNDING * c2 * (gp + k))
 
 
 @jit
-def _unsolved(q, f, y, v, m, cs, c2, us, h, active):
-    """How far the worst slip equation is from solved: ``|f_j|`` over what is asked of it,
-    :data:`TOL` of the velocity scale at that interface (:func:`_scale`) or the slip
-    that an error of :data:`FORCE_ROUNDING` x ``mu_2 P`` in ``q_j`` drives, whichever is
-    larger (the latter only where the slip law is extremely steep); at most 1: solved."""
-    n = f.shape[0] - 1
+def _unsolved(q, f, sv, kk, cs, c2, us, active, a, b):
+    """The worst of :func:`_bad` over interfaces ``a..b`` (``sv[j], sv[j + 1]``: the
+    velocity sizes of the layers beside interface ``j``, 0 beyond the plates)."""
     worst = 0.0
-    for j in range(n + 1):
-        if not active[j]:
-            continue
-        a = abs(q[j])
-        gp = 0.0
-        if cs[j] < a < c2[j]:
-            w = c2[j] - a
-            gp = us[j] * (c2[j] - cs[j]) / (w * w)
-        k = (h / m[j - 1] if j > 0 else 0.0) + (h / m[j] if j < n else 0.0)
-        worst = max(worst, abs(f[j]) / (TOL * _scale(j, y, v, c2, m, h)
-                                        + FORCE_ROUNDING * c2[j] * (gp + k)))
+    for j in range(max(a, 0), min(b, cs.shape[0] - 1) + 1):
+        if active[j]:
+            worst = max(worst, _bad(f[j], abs(q[j]), cs[j], c2[j], us[j],
+                                    max(sv[j], sv[j + 1]), kk[j]))
     return worst
 
 
 @jit
-def _residual(q, y, m, cs, c2, us, h, active, v, f):
-    """Velocities ``v(q)`` and the residual ``f = g(q) - s(q)`` (0 where inactive)."""
+def _residual(q, y, m, cs, c2, us, h, active, v, sv, f, a, b):
+    """After a change of ``q`` at interfaces ``a..b``: the velocities ``v(q)`` of the
+    layers they touch (and their sizes ``sv``, see :func:`_unsolved`) and the residual
+    ``f = g(q) - s(q)`` (0 where inactive) of every interface those layers touch."""
     n = y.shape[0]
-    for i in range(n):
+    for i in range(max(a - 1, 0), min(b, n - 1) + 1):
         v[i] = y[i] + h / m[i] * (q[i + 1] - q[i])
-    for j in range(n + 1):
+        sv[i + 1] = max(abs(y[i]), abs(v[i]))
+    for j in range(max(a - 1, 0), min(b + 1, n) + 1):
         if not active[j]:
             f[j] = 0.0
             continue
-        f[j] = _slip(q[j], cs[j], c2[j], us[j]) - _across(v, j)
+        across = v[0] if j == 0 else -v[n - 1] if j == n else v[j] - v[j - 1]
+        f[j] = _slip(q[j], cs[j], c2[j], us[j]) - across
 
 
 @jit
-def mui_step(y, m, cs, c2, us, h, rough_a, rough_b, q, v, work):
+def _energy_change(q, d, t, v, m, cs, c2, us, h, active, a, b):
+    """``E(q + t d) - E(q)`` where ``d`` moves only interfaces ``a..b``, computed as a sum of
+    small terms (E itself is large next to its changes near the solution, so differencing
+    two values of E would lose them); ``v`` are the velocities at ``q``. +inf outside the
+    box."""
+    n = v.shape[0]
+    de = 0.0
+    for j in range(a, b + 1):
+        if not active[j]:
+            continue
+        x = abs(q[j] + t * d[j])
+        if x >= c2[j]:
+            return np.inf
+        de += _g_change(abs(q[j]), x, cs[j], c2[j], us[j])
+    for i in range(max(a - 1, 0), min(b, n - 1) + 1):  # the layers these interfaces touch
+        lo = d[i] if i >= a else 0.0
+        hi = d[i + 1] if i + 1 <= b else 0.0
+        dd = t * (hi - lo)  # m_i dv_i / h
+        de += dd * (v[i] + 0.5 * h / m[i] * dd)
+    return de
+
+
+@jit
+def _blocks(q, f, sv, kk, cs, c2, us, active, cand, ncand, out):
+    """The blocks of the next iteration: every unsolved interface within the ``ncand``
+    candidate ranges ``cand[0, k]..cand[1, k]`` (sorted, disjoint; the last blocks with
+    one interface beyond each end) with :data:`REACH` interfaces on each side (more where
+    the last blocks leaked), and beyond them the rest of any stuck run they end in, so
+    that a block's frozen neighbours slide or are frictionless (a plug is never cut).
+    Blocks are separated by at least one frozen interface, so they are independent:
+    written to ``out`` (sorted), their number returned."""
+    n = cs.shape[0] - 1
+    count = 0
+    hi_cur = -2
+    for k in range(ncand):
+        first = cand[0, k]
+        last = cand[1, k]
+        for j in range(max(first, 0), min(last, n) + 1):
+            if not active[j] or _bad(f[j], abs(q[j]), cs[j], c2[j], us[j],
+                                     max(sv[j], sv[j + 1]), kk[j]) <= 1.0:
+                continue
+            # just outside the last blocks (the candidates' end points): their change has
+            # leaked out, as it does along a run of interfaces that slide at their static
+            # bound; reaching as far again as they did makes such a run take a number of
+            # iterations that grows with the log of its length, not with its length
+            reach = REACH if first < j < last else max(REACH, last - first + 1)
+            if j + reach <= hi_cur:
+                continue  # already inside the current block
+            lo = max(j - reach, 0)
+            if lo > hi_cur + 1:
+                while lo > 0 and active[lo - 1] and abs(q[lo - 1]) <= cs[lo - 1]:
+                    lo -= 1
+            hi = min(j + reach, n)
+            while hi < n and active[hi + 1] and abs(q[hi + 1]) <= cs[hi + 1]:
+                hi += 1
+            if lo <= hi_cur + 1 and count > 0:
+                hi_cur = max(hi_cur, hi)
+                out[1, count - 1] = hi_cur
+            else:
+                out[0, count] = lo
+                out[1, count] = hi
+                count += 1
+                hi_cur = hi
+    return count
+
+
+@jit
+def _newton(a, b, y, m, cs, c2, us, h, active, q, v, f, work):
+    """One damped Newton iteration on interfaces ``a..b`` with the others frozen; updates
+    ``q`` there and ``v``, ``f`` where they change (:func:`_residual`)."""
+    n = y.shape[0]
+    kk, sv = work[1], work[2]
+    d, diag, sub = work[3], work[4], work[5]
+    qt, ft, vt, svt = work[6], work[7], work[8, :n], work[9]
+    # the Hessian block: diag(g') + h D M^-1 D^T over the active interfaces
+    for j in range(a, b + 1):
+        if not active[j]:
+            diag[j] = 1.0
+            sub[j] = 0.0
+            d[j] = 0.0
+            continue
+        # between two rough plates the forces of a fully stuck stack are determined only
+        # up to a common shift (h D M^-1 D^T has the null vector 1, and the residual has no
+        # component along it): a tiny diagonal keeps the solve regular
+        diag[j] = max(_g_prime(abs(q[j]), cs[j], c2[j], us[j]), 1e-12 * kk[j]) + kk[j]
+        # coupling to interface j - 1 (through layer j - 1)
+        sub[j] = -h / m[j - 1] if (j > a and active[j - 1]) else 0.0
+        d[j] = -f[j]
+    # Thomas: symmetric tridiagonal, sub[j] couples j-1 and j
+    for j in range(a + 1, b + 1):
+        if sub[j] != 0.0:
+            r = sub[j] / diag[j - 1]
+            diag[j] -= r * sub[j]
+            d[j] -= r * d[j - 1]
+    d[b] /= diag[b]
+    for j in range(b - 1, a - 1, -1):
+        d[j] = (d[j] - sub[j + 1] * d[j + 1]) / diag[j]
+    # each force moves at most BOX_STEP of its way to the box edge mu_2 P (a direction
+    # scaled so is used only while it still descends)
+    slope = 0.0
+    cut = 0.0
+    for j in range(a, b + 1):
+        qt[j] = d[j]
+        if active[j]:
+            lim = abs(q[j]) + BOX_STEP * (c2[j] - abs(q[j]))
+            x = q[j] + d[j]
+            if abs(x) > lim:
+                qt[j] = (lim if x > 0.0 else -lim) - q[j]
+        slope += f[j] * d[j]
+        cut += f[j] * qt[j]
+    if cut < 0.0:
+        slope = cut
+        for j in range(a, b + 1):
+            d[j] = qt[j]
+    # backtracking line search on E, staying inside the box
+    now = _unsolved(q, f, sv, kk, cs, c2, us, active, a - 1, b + 1)
+    noise = 0.0
+    for i in range(max(a - 1, 0), min(b, n - 1) + 1):
+        noise += m[i] * v[i] * v[i]
+    noise *= 1e-14 / h
+    t = 1.0
+    for _ in range(80):
+        de = _energy_change(q, d, t, v, m, cs, c2, us, h, active, a, b)
+        if de <= 1e-4 * t * slope:
+            break
+        # across a kink of the slip law, or where E's changes are down to its rounding,
+        # a step that leaves E unchanged to rounding and brings the equations closer to
+        # solved is taken (it cannot cycle: each such step lowers that measure)
+        if de <= noise:
+            for j in range(max(a - 1, 0), min(b + 1, n) + 1):
+                qt[j] = q[j] + t * d[j] if a <= j <= b else q[j]
+                svt[j] = sv[j]
+            svt[min(b + 2, n + 1)] = sv[min(b + 2, n + 1)]
+            for i in range(max(a - 2, 0), min(b + 1, n - 1) + 1):
+                vt[i] = v[i]
+            _residual(qt, y, m, cs, c2, us, h, active, vt, svt, ft, a, b)
+            if _unsolved(qt, ft, svt, kk, cs, c2, us, active, a - 1, b + 1) < now:
+                break
+        t *= 0.5
+    for j in range(a, b + 1):
+        q[j] += t * d[j]
+    _residual(q, y, m, cs, c2, us, h, active, v, sv, f, a, b)
+
+
+@jit
+def mui_step(y, m, cs, c2, us, h, rough_a, rough_b, q, v, work, segs):
     """Solve one step: ``y`` the free velocities (``v_old + h g cos(tilt)``), ``m``
     masses, per interface ``cs = mu_s P``, ``c2 = mu_2 P``, ``us = i_0 sqrt(P / rho)``.
     ``q`` (length N+1) is the start (the last step's forces) and receives the forces;
-    ``v`` receives the velocities. ``work``: an (8, N+1) array. Returns the Newton
-    iterations used, or -1 if ``MAX_ITER`` were not enough."""
+    ``v`` receives the velocities. ``work``: an (N_WORK, N+2) float array, ``segs`` a
+    (4, N+2) integer array. Returns the Newton iterations used (the most any interface
+    took part in), or -1 if ``MAX_ITER`` were not enough.
+    """
     n = y.shape[0]
-    active = work[0]
-    f = work[1]
-    d = work[2]
-    diag = work[3]
-    sub = work[4]
-    qt = work[5]
-    ft = work[6]
-    vt = work[7, :n]
+    active, kk, sv, f = work[0], work[1], work[2], work[10]
+    sv[0] = 0.0
+    sv[n + 1] = 0.0
     for j in range(n + 1):
+        kk[j] = (h / m[j - 1] if j > 0 else 0.0) + (h / m[j] if j < n else 0.0)
         on = c2[j] > cs[j] and c2[j] > 0.0
         if j == 0:
             on = on and rough_a
@@ -172,85 +298,51 @@ def mui_step(y, m, cs, c2, us, h, rough_a, rough_b, q, v, work):
         if q[j] == 0.0:
             # no previous force (a member's first step): the static bound in the direction
             # of the free slip, where the constant-friction step would put it
-            free = _across(y, j)
+            free = y[0] if j == 0 else -y[n - 1] if j == n else y[j] - y[j - 1]
             q[j] = cs[j] if free > 0.0 else -cs[j] if free < 0.0 else 0.0
         lim = c2[j] * (1.0 - 1e-9)  # a start strictly inside the box
         q[j] = min(max(q[j], -lim), lim)
+    _residual(q, y, m, cs, c2, us, h, active, v, sv, f, 0, n)
+    cand = segs[:2]
+    blocks = segs[2:]
+    cand[0, 0] = -1  # every interface, none at the candidates' end points
+    cand[1, 0] = n + 1
+    ncand = 1
     it = 0
-    _residual(q, y, m, cs, c2, us, h, active, v, f)
-    while _unsolved(q, f, y, v, m, cs, c2, us, h, active) > 1.0:
+    while True:
+        nb = _blocks(q, f, sv, kk, cs, c2, us, active, cand, ncand, blocks)
+        if nb == 0:
+            break
         if it >= MAX_ITER:
             return -1
         it += 1
-        # the Hessian: diag(g') + h D M^-1 D^T over the active interfaces
-        for j in range(n + 1):
-            if not active[j]:
-                diag[j] = 1.0
-                sub[j] = 0.0
-                d[j] = 0.0
-                continue
-            a = abs(q[j])
-            gp = 0.0
-            if a > cs[j]:
-                w = c2[j] - a
-                gp = us[j] * (c2[j] - cs[j]) / (w * w)
-            k = 0.0
-            if j > 0:
-                k += h / m[j - 1]
-            if j < n:
-                k += h / m[j]
-            # between two rough plates the forces of a fully stuck stack are determined
-            # only up to a common shift (h D M^-1 D^T has the null vector 1, and the
-            # residual has no component along it): a tiny diagonal keeps the solve regular
-            diag[j] = max(gp, 1e-12 * k) + k
-            # coupling to interface j - 1 (through layer j - 1)
-            sub[j] = -h / m[j - 1] if (j > 0 and active[j - 1]) else 0.0
-            d[j] = -f[j]
-        # Thomas: symmetric tridiagonal, sub[j] couples j-1 and j
-        for j in range(1, n + 1):
-            if sub[j] != 0.0:
-                r = sub[j] / diag[j - 1]
-                diag[j] -= r * sub[j]
-                d[j] -= r * d[j - 1]
-        d[n] /= diag[n]
-        for j in range(n - 1, -1, -1):
-            d[j] = (d[j] - sub[j + 1] * d[j + 1]) / diag[j]
-        # backtracking line search on E, staying inside the box
-        slope = 0.0
-        for j in range(n + 1):
-            slope += f[j] * d[j]
-        now = _unsolved(q, f, y, v, m, cs, c2, us, h, active)
-        noise = 0.0
-        for i in range(n):
-            noise += m[i] * v[i] * v[i]
-        noise *= 1e-14 / h
-        t = 1.0
-        for _ in range(80):
-            de = _energy_change(q, d, t, v, m, cs, c2, us, h, active)
-            if de <= 1e-4 * t * slope:
-                break
-            # across a kink of the slip law, or where E's changes are down to its rounding,
-            # a step that leaves E unchanged to rounding and brings the equations closer
-            # to solved is taken (it cannot cycle: each such step lowers that measure)
-            if de <= noise:
-                for j in range(n + 1):
-                    qt[j] = q[j] + t * d[j]
-                _residual(qt, y, m, cs, c2, us, h, active, vt, ft)
-                if _unsolved(qt, ft, y, vt, m, cs, c2, us, h, active) < now:
-                    break
-            t *= 0.5
-        for j in range(n + 1):
-            q[j] += t * d[j]
-        _residual(q, y, m, cs, c2, us, h, active, v, f)
+        for k in range(nb):
+            _newton(blocks[0, k], blocks[1, k], y, m, cs, c2, us, h, active, q, v, f, work)
+        # next, look again where a residual changed: each block and one interface beyond
+        ncand = 0
+        for k in range(nb):
+            lo = blocks[0, k] - 1
+            hi = blocks[1, k] + 1
+            if ncand > 0 and lo <= cand[1, ncand - 1]:
+                cand[1, ncand - 1] = hi
+            else:
+                cand[0, ncand] = lo
+                cand[1, ncand] = hi
+                ncand += 1
     # exact plugs: a cluster of stuck interfaces moves with its momentum-weighted velocity
-    # (zero where a stuck rough plate holds it)
+    # (zero where a stuck rough plate holds it); an active interface is stuck while the
+    # slip its force drives is within the solve tolerance, TOL of its velocity scale
     start = 0
     while start < n:
         end = start
-        while end + 1 < n and _stuck(q, end + 1, cs, c2, us, active, y, v, m, h):
+        while end + 1 < n and active[end + 1] and abs(
+                _slip(q[end + 1], cs[end + 1], c2[end + 1], us[end + 1])) <= \
+                TOL * max(sv[end + 1], sv[end + 2]):
             end += 1
-        held = (start == 0 and rough_a and _stuck(q, 0, cs, c2, us, active, y, v, m, h)) or \
-               (end == n - 1 and rough_b and _stuck(q, n, cs, c2, us, active, y, v, m, h))
+        held = (start == 0 and rough_a and active[0]
+                and abs(_slip(q[0], cs[0], c2[0], us[0])) <= TOL * sv[1]) or \
+               (end == n - 1 and rough_b and active[n]
+                and abs(_slip(q[n], cs[n], c2[n], us[n])) <= TOL * sv[n])
         mom = 0.0
         mass = 0.0
         for i in range(start, end + 1):
@@ -261,13 +353,3 @@ def mui_step(y, m, cs, c2, us, h, rough_a, rough_b, q, v, work):
             v[i] = vel
         start = end + 1
     return it
-
-
-@jit_inline
-def _stuck(q, j, cs, c2, us, active, y, v, m, h):
-    """Interface ``j`` carries two equal velocities: inactive interfaces never (they are
-    frictionless), active ones while the slip its force drives is within the solve
-    tolerance (:data:`TOL` of the interface's velocity scale)."""
-    if not active[j]:
-        return False
-    return abs(_slip(q[j], cs[j], c2[j], us[j])) <= TOL * _scale(j, y, v, c2, m, h)
