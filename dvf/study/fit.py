@@ -130,6 +130,26 @@ FIT_VARS = {
                          "v_1 - v_i against the depth i - 1 at t_end (Bagnold: 3/2)"),
     "profile_exponent_predicted": ("profile exponent of E10", "1", "the same fit on the "
                                    "exact discrete profile (3/2 in the continuum limit)"),
+    "relaxation_time": ("relaxation time to E10", "s", "median over members of the "
+                        "e-folding time of the largest deviation from E10, fitted on the "
+                        "output times where it is between RELAX_FLOOR and RELAX_CAP of the "
+                        "predicted surface velocity (NaN with fewer than RELAX_POINTS)"),
+    "relaxation_time_min": ("shortest member relaxation time", "s", "the members' range, "
+                            "not a confidence interval: the time is a property of the "
+                            "scene, and the members differ only by what is left of their "
+                            "faster modes"),
+    "relaxation_time_max": ("longest member relaxation time", "s", "see relaxation_time_min"),
+    "relaxation_time_predicted": ("relaxation time of E11", "s", "1 over the smallest "
+                                  "eigenvalue of the flow linearised about E10 (dt -> 0)"),
+    "relaxation_time_predicted_dt": ("E11 relaxation time at the run's dt", "s",
+                                     "dt / ln(1 + dt / relaxation_time_predicted): E11 under "
+                                     "implicit Euler steps of the run's dt"),
+    "relaxation_time_continuum": ("continuum relaxation time, E11", "s", "N^(3/2) / (mu' "
+                                  "sqrt(g cos theta / d) (3 j / 4)^2), j the first zero of "
+                                  "J_(-1/3): the limit of many layers"),
+    "relaxation_time_consistent": ("relaxation time matches E11", None, "whether every "
+                                   "member's relaxation time is within RELAX_TOL of "
+                                   "relaxation_time_predicted_dt"),
 }
 
 #: reasons given beside a measurement that disagrees with its prediction
@@ -177,7 +197,7 @@ FINITE_SIZE_VARS = {
 COUNT_VARS = ("window_points", "members_used", "onset_layers", "onset_layers_predicted",
               "onset_layers_paper")
 FLAG_VARS = ("window_flat", "beta_consistent", "onset_rest_holds",
-             "convergence_time_consistent", "beta_inf_consistent")
+             "convergence_time_consistent", "beta_inf_consistent", "relaxation_time_consistent")
 
 #: why a variable can be left out of a fits file (all NaN there): its name's prefix ->
 #: the reason, written into the ``omitted_variables`` attribute
@@ -206,6 +226,14 @@ OMITTED_BECAUSE = {
     "surface_velocity": "no grid point is a mu(I) incline with velocities kept (E10)",
     "profile": "no grid point is a mu(I) incline in its steady regime with velocities "
                "kept (E10)",
+    "relaxation_time": "no grid point is a mu(I) incline in its steady regime with "
+                       "velocities kept (E11)",
+    "relaxation_time_min": "no grid point came close enough to E10 by t_end to measure "
+                           "its relaxation (see RELAX_CAP)",
+    "relaxation_time_max": "no grid point came close enough to E10 by t_end to measure "
+                           "its relaxation (see RELAX_CAP)",
+    "relaxation_time_consistent": "no grid point came close enough to E10 by t_end to "
+                                  "measure its relaxation (see RELAX_CAP)",
     "window": "no grid point has a fit window (see window_points)",
     "slope_at_window_end": "no grid point has a fit window (see window_points)",
 }
@@ -646,6 +674,32 @@ def _depth_exponent(v):
     return float(np.polyfit(np.log(depth[ok]), np.log(drop[ok]), 1)[0])
 
 
+#: the relaxation to E10 is measured where the deviation is small enough to be linear
+#: (below RELAX_CAP of the surface velocity) and well above the solve tolerance (above
+#: RELAX_FLOOR), on at least RELAX_POINTS output times; it matches E11 within RELAX_TOL
+RELAX_CAP, RELAX_FLOOR, RELAX_POINTS, RELAX_TOL = 1e-2, 1e-7, 4, 0.01
+
+
+def relaxation_times(t, v, expect):
+    """Per member, the e-folding time (s) of the largest deviation of ``v`` (members, time,
+    layer) from the steady profile ``expect``: the least-squares slope of its log against
+    time from the first output time it is below :data:`RELAX_CAP` of the surface
+    velocity until it first falls below :data:`RELAX_FLOOR`. NaN where fewer than
+    :data:`RELAX_POINTS` output times qualify or it does not decay."""
+    dev = np.abs(v - expect).max(axis=2) / expect[0]
+    out = np.full(dev.shape[0], np.nan)
+    for k, e in enumerate(dev):
+        above = np.nonzero(e >= RELAX_CAP)[0]
+        start = above[-1] + 1 if above.size else 0
+        low = np.nonzero(e[start:] <= RELAX_FLOOR)[0]
+        stop = start + low[0] if low.size else e.size
+        if stop - start >= RELAX_POINTS:
+            slope = np.polyfit(t[start:stop], np.log(e[start:stop]), 1)[0]
+            if slope < 0:
+                out[k] = -1.0 / slope
+    return out
+
+
 def steady_flow(t, v, scene):
     """mu(I) on an incline (E10): the regime reached, and in the steady regime the
     profile against the discrete Bagnold profile. ``v``: velocities (members, time,
@@ -673,6 +727,26 @@ def steady_flow(t, v, scene):
         out["profile_error"] = float(np.abs(v[:, -1] - expect).max() / expect[0])
         out["profile_exponent"] = _depth_exponent(v[:, -1].mean(axis=0))
         out["profile_exponent_predicted"] = _depth_exponent(expect)
+        out.update(_relaxation(t, v, expect, scene))
+    return out
+
+
+def _relaxation(t, v, expect, scene):
+    """The measured relaxation to E10 beside E11 (:func:`relaxation_times`)."""
+    from ..solvers import stepping
+
+    rate = theory.relaxation_rate(scene)
+    dt = float(stepping.OPTIONS.merge(scene, {})["dt"])
+    expected = float(theory.relaxation_time_implicit(rate, dt))
+    out = {"relaxation_time_predicted": 1.0 / rate, "relaxation_time_predicted_dt": expected,
+           "relaxation_time_continuum": theory.relaxation_continuum(scene)}
+    tau = relaxation_times(t, v, expect)
+    if np.isfinite(tau).any():
+        out.update(relaxation_time=float(np.nanmedian(tau)),
+                   relaxation_time_min=float(np.nanmin(tau)),
+                   relaxation_time_max=float(np.nanmax(tau)),
+                   relaxation_time_consistent=float(np.isfinite(tau).all() and np.all(
+                       np.abs(tau / expected - 1.0) <= RELAX_TOL)))
     return out
 
 
@@ -1043,10 +1117,46 @@ def scaling_lines(fits, g=None):
     return out
 
 
+def _columns(head, lines):
+    """``head`` and ``lines`` (lists of strings) as aligned plain-text lines."""
+    widths = [max(len(h), *(len(line[i]) for line in lines)) if lines else len(h)
+              for i, h in enumerate(head)]
+    out = ["  ".join(h.ljust(w) for h, w in zip(head, widths))]
+    return out + ["  ".join(c.ljust(w) for c, w in zip(line, widths)) for line in lines]
+
+
+def format_flow_table(fits):
+    """mu(I) inclines: per grid point the regime beside its prediction, the surface
+    velocity beside E10, the profile error, the relaxation time beside E11 at the run's
+    dt, and below mu_s the arrest time (the median convergence time)."""
+    fits = with_omitted(fits)
+    keys = list(fits["flow_regime"].dims)
+    slope = ["theta (deg)"] if "tilt" in keys else []  # the slope from horizontal
+    head = keys + slope + ["regime", "predicted", "v_surface (m/s)", "E10", "profile error",
+                           "tau (s)", "E11 at dt", "arrest (s)"]
+    lines = []
+    for point in itertools.product(*[fits[k].values.tolist() for k in keys]):
+        r = fits.sel(dict(zip(keys, point))) if keys else fits
+        regime = str(r["flow_regime"].item())
+        arrest = r["convergence_time_median"].item() if regime == "arrest" else np.nan
+        theta = [fmt(90.0 - point[keys.index("tilt")])] if slope else []
+        lines.append([str(v) for v in point] + theta + [
+            regime or "-", str(r["flow_regime_predicted"].item()) or "-",
+            fmt(r["surface_velocity"].item()), fmt(r["surface_velocity_predicted"].item()),
+            fmt(r["profile_error"].item(), 2), fmt(r["relaxation_time"].item()),
+            fmt(r["relaxation_time_predicted_dt"].item()), fmt(arrest)])
+    return "\n".join(_columns(head, lines))
+
+
 def format_table(fits):
-    """A plain-text table of every grid point's fitted numbers."""
+    """A plain-text table of every grid point's fitted numbers (mu(I) inclines: the
+    flow table of :func:`format_flow_table`, and the growth table only where some point
+    has a growth fit)."""
     conf = int(round(100 * float(fits.attrs.get("confidence", 0.95))))
     fits = with_omitted(fits)
+    flow = "flow_regime" in fits and bool((fits["flow_regime"] != "").any())
+    if flow and not np.isfinite(fits["beta"].values).any():
+        return format_flow_table(fits)
     keys = list(fits["beta"].dims)
     head = keys + ["beta", f"{conf}% interval", "predicted", "verdict", "window (s)",
                    "members", "T median (s)", f"{conf}% interval", "not conv."]
@@ -1058,9 +1168,7 @@ def format_table(fits):
             str(int(r["members_used"])), fmt(r["convergence_time_median"]),
             f"[{fmt(r['convergence_time_ci_low'])}, {fmt(r['convergence_time_ci_high'])}]",
             fmt(r["nonconverged_fraction"], 3)])
-    widths = [max(len(h), *(len(line[i]) for line in lines)) if lines else len(h)
-              for i, h in enumerate(head)]
-    out = ["  ".join(h.ljust(w) for h, w in zip(head, widths))]
-    out += ["  ".join(c.ljust(w) for c, w in zip(line, widths)) for line in lines]
-    out += scaling_lines(fits)
+    out = _columns(head, lines) + scaling_lines(fits)
+    if flow:
+        out += ["", format_flow_table(fits)]
     return "\n".join(out)

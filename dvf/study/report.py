@@ -218,6 +218,8 @@ def _figures(ds, fits, sw, folder, echo):
         plt.close(fig)
     if _steady_profiles(ds, sw, keys, plt, folder / "profile.png"):
         files["profile"] = "profile.png"
+    if _regimes(ds, fits, sw, keys, plt, folder / "regimes.png"):
+        files["regimes"] = "regimes.png"
     echo(f"figures: {', '.join(files.values())}")
     return files
 
@@ -257,6 +259,102 @@ def _steady_profiles(ds, sw, keys, plt, path):
     return True
 
 
+#: colours of the three regimes of a mu(I) incline (and of a flow not yet settled)
+REGIME_COLORS = {"arrest": "tab:blue", "steady": "tab:green", "accelerating": "tab:red",
+                 "transient": "tab:orange"}
+
+
+def _regimes(ds, fits, sw, keys, plt, path):
+    """mu(I) inclines over the slope: the three regimes in one figure, the surface
+    velocity against time at each slope (left) and at t_end against the slope beside
+    E10 and the regime boundaries (right); False unless 3 or more points are such
+    inclines with velocities kept."""
+    from . import theory
+
+    if "velocity" not in ds or "flow_regime" not in fits:
+        return False
+    shown = []
+    for p, point in enumerate(sw.points()):
+        scene = sw.scene(p)
+        if theory.incline_regime(scene) is not None:
+            shown.append((point, scene))
+    if len(shown) < 3:
+        return False
+    t = ds["t"].values
+    fig, (left, right) = plt.subplots(1, 2, figsize=(12, 4.8))
+    floor = np.inf
+    ends, still = [], []
+    for point, scene in shown:
+        sel = dict(zip(keys, point))
+        v = (ds.sel(sel) if sel else ds)["velocity"].values[:, :, 0].mean(axis=0)
+        regime = str((fits.sel(sel) if sel else fits)["flow_regime"].item())
+        theta = 90.0 - scene.tilt
+        moving = v > 0
+        left.plot(t[moving], v[moving], color=REGIME_COLORS.get(regime, "k"), lw=1.2)
+        if moving.any():
+            floor = min(floor, v[moving].min())
+        if moving.sum() > 1:
+            left.annotate(f"{theta:g}", (t[moving][-1], v[moving][-1]), fontsize=6,
+                          xytext=(2, 0), textcoords="offset points", va="center")
+        else:
+            still.append(theta)
+        ends.append((theta, v[-1], regime))
+    if still:
+        left.text(0.98, 0.03, "at rest by the first output time: theta = "
+                  + ", ".join(f"{x:g}" for x in sorted(still)) + " deg (arrest times: fits)",
+                  transform=left.transAxes, fontsize=7, color=REGIME_COLORS["arrest"],
+                  ha="right")
+    left.set_yscale("log")
+    left.set_xlabel("time (s)")
+    left.set_ylabel("surface velocity (m/s), member mean")
+    left.set_title("each slope theta (deg, at the curve's end) against time", fontsize=9)
+    base = shown[0][1]
+    mu_s, mu_2 = float(base.mu_s[-1]), float(base.mu_2[-1])
+    lo_s, lo_2 = np.degrees(np.arctan(mu_s)), np.degrees(np.arctan(mu_2))
+    thetas = np.array([e[0] for e in ends])
+    x = np.linspace(lo_s, lo_2, 400)[1:-1]
+    right.plot(x, theory.bagnold_surface(base, x), color="k", lw=1, label="E10 (steady)")
+    floor = floor if np.isfinite(floor) else 1e-3
+    for theta, v_end, regime in ends:
+        right.plot(theta, v_end if v_end > 0 else floor, "v" if v_end <= 0 else "o",
+                   color=REGIME_COLORS.get(regime, "k"), ms=6)
+    for name, color in REGIME_COLORS.items():
+        if any(e[2] == name for e in ends):
+            right.plot([], [], "o", color=color, label=name + (" (drawn at the floor: at rest)"
+                                                               if name == "arrest" else ""))
+    span = (min(thetas.min(), lo_s) - 1, max(thetas.max(), lo_2) + 1)
+    right.axvspan(span[0], lo_s, color=REGIME_COLORS["arrest"], alpha=0.08, lw=0)
+    right.axvspan(lo_s, lo_2, color=REGIME_COLORS["steady"], alpha=0.08, lw=0)
+    right.axvspan(lo_2, span[1], color=REGIME_COLORS["accelerating"], alpha=0.08, lw=0)
+    for at, name in ((lo_s, "atan mu_s"), (lo_2, "atan mu_2")):
+        right.axvline(at, color="k", ls=":", lw=1)
+        right.text(at, 1.01, f"{name} = {at:.2f}", transform=right.get_xaxis_transform(),
+                   fontsize=7, ha="center", va="bottom")
+    right.set_xlim(*span)
+    right.set_yscale("log")
+    right.set_xlabel("slope theta from horizontal (deg)")
+    right.set_ylabel("surface velocity at t_end (m/s)")
+    right.legend(fontsize=7, loc="upper left")
+    fig.suptitle("mu(I) incline: arrest below atan mu_s, steady flow (E10) between, "
+                 "acceleration above atan mu_2 (colour: the regime measured)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True
+
+
+#: how the report names each solver
+SOLVER_TEXT = {"event": "the exact event-driven solver",
+               "stepping": "the implicit time-stepping solver",
+               "regularized": "the regularized ODE solver"}
+
+
+def _solvers_text(sw):
+    """The solvers the sweep's points ran, in words."""
+    names = sorted({sw.scene(p).solver for p in range(len(sw.points()))})
+    return " and ".join(SOLVER_TEXT.get(n, f"the {n} solver") for n in names)
+
+
 def _g(x, digits=4):
     return fit_mod.fmt(x, digits)
 
@@ -277,7 +375,7 @@ def write_report(ds, fits, folder, title=None, echo=print, intro=""):
     lines += [
         "## What was run", "",
         f"Sweep `{sw.name}`: {len(sw.points())} grid point(s) x {sw.members} member(s) = "
-        f"{runs} runs of the exact event-driven solver, master seed {sw.seed}; dvf "
+        f"{runs} runs of {_solvers_text(sw)}, master seed {sw.seed}; dvf "
         f"{ds.attrs.get('dvf_version', '?')}; command `{ds.attrs.get('history', '?')}`.",
         "Grid: " + ("; ".join(f"`{k}` = {v}" for k, v in zip(sw.keys, sw.values)) or "none")
         + ".", "",
@@ -305,6 +403,13 @@ def write_report(ds, fits, folder, title=None, echo=print, intro=""):
                   "sum_(k=i..N) sqrt(k)`; `flow_regime`, `profile_error` and "
                   "`profile_exponent` in the fits say how close it came.", "",
                   f"![steady profiles beside E10]({files['profile']})", ""]
+    if "regimes" in files:
+        lines += ["## The three regimes of a mu(I) incline", "",
+                  "Surface velocity against time at each slope, and at `t_end` against the "
+                  "slope beside E10, coloured by the regime `dvf fit` measured "
+                  "(`flow_regime`; its prediction is `flow_regime_predicted`). Near a steady "
+                  "state the flow relaxes to it in `relaxation_time`, beside E11.", "",
+                  f"![the three regimes]({files['regimes']})", ""]
     lines += ["## Every fitted number", "",
               _markdown_table(fits, conf), ""]
     notes = _notes(fits)

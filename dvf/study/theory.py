@@ -1,6 +1,6 @@
 """What theory predicts for a grid point, set beside the measurements by :mod:`.fit`.
 
-The exact results (E1-E10) are stated in ``docs/model.md``; here each is a
+The exact results (E1-E11) are stated in ``docs/model.md``; here each is a
 function of a scene:
 
 * :func:`predictions`: growth exponents of extremal plugs, E4 on parabola
@@ -9,7 +9,8 @@ function of a scene:
   self-affine profiles (``1/(1+H)``);
 * :func:`e2_times`: E2, the time a graded channel takes to become one plug;
 * :func:`incline_onset`: E8, the layers that go first on an incline from rest;
-* :func:`bagnold` and :func:`incline_regime`: E10, mu(I) friction on an incline.
+* :func:`bagnold` and :func:`incline_regime`: E10, mu(I) friction on an incline;
+* :func:`relaxation_rate`: E11, how fast a flow near E10 relaxes to it.
 """
 
 import numpy as np
@@ -114,15 +115,32 @@ def bagnold(scene):
             or np.ptp(scene.mu_s[1:]) > 0 or np.ptp(scene.mu_2[1:]) > 0
             or np.ptp(scene.i_0[1:]) > 0):
         return None
-    theta = np.radians(90.0 - scene.tilt)
-    slope = np.tan(theta)
-    mu_s, mu_2, i_0 = float(scene.mu_s[-1]), float(scene.mu_2[-1]), float(scene.i_0[-1])
-    if not mu_s < slope < mu_2:
+    theta = 90.0 - scene.tilt
+    if not scene.mu_s[-1] < np.tan(np.radians(theta)) < scene.mu_2[-1]:
         return None
+    return _bagnold_at(scene, theta)
+
+
+def _bagnold_at(scene, theta):
+    """E10 with the scene's coefficients, layers and width at a slope of ``theta``
+    degrees (``mu_s < tan(theta) < mu_2``): ``(I_theta, velocities)``."""
+    slope = np.tan(np.radians(theta))
+    mu_s, mu_2, i_0 = float(scene.mu_s[-1]), float(scene.mu_2[-1]), float(scene.i_0[-1])
     i_theta = i_0 * (slope - mu_s) / (mu_2 - slope)
     k = np.sqrt(np.arange(1, scene.layers + 1, dtype=float))
-    return i_theta, i_theta * np.sqrt(scene.width * scene.gravity * np.cos(theta)) * \
-        np.cumsum(k[::-1])[::-1]
+    return i_theta, i_theta * np.sqrt(scene.width * scene.gravity * np.cos(np.radians(theta))) \
+        * np.cumsum(k[::-1])[::-1]
+
+
+def bagnold_surface(scene, thetas):
+    """E10's surface velocity (m/s) at each slope of ``thetas`` (degrees) with the
+    coefficients, layers and width of ``scene`` (an incline :func:`bagnold` applies to
+    at some slope); NaN where there is no steady state."""
+    out = np.full(len(thetas), np.nan)
+    for k, theta in enumerate(thetas):
+        if scene.mu_s[-1] < np.tan(np.radians(theta)) < scene.mu_2[-1]:
+            out[k] = _bagnold_at(scene, theta)[1][0]
+    return out
 
 
 def incline_regime(scene):
@@ -134,3 +152,54 @@ def incline_regime(scene):
     slope = np.tan(np.radians(90.0 - scene.tilt))
     mu_s, mu_2 = float(scene.mu_s[-1]), float(scene.mu_2[-1])
     return "arrest" if slope < mu_s else "steady" if slope < mu_2 else "accelerating"
+
+
+def relaxation_rate(scene):
+    """E11: the rate (1/s) at which a flow near the steady state of :func:`bagnold`
+    relaxes to it, or None where E10 does not apply. Near E10 every interface slides
+    at ``I_theta``, so a small change of the slips changes the forces by ``w_j =
+    sqrt(rho P_j) mu'(I_theta)`` times the change of slip (``mu'(I) = (mu_2 - mu_s) i_0 /
+    (I + i_0)^2``): the deviation obeys ``M dv/dt = -K v`` with ``K = D^T diag(w) D``
+    tridiagonal, and decays at last at the smallest eigenvalue of ``M^-1 K``."""
+    from scipy.linalg import eigh_tridiagonal
+
+    bag = bagnold(scene)
+    if bag is None:
+        return None
+    i_theta = bag[0]
+    mu_s, mu_2, i_0 = float(scene.mu_s[-1]), float(scene.mu_2[-1]), float(scene.i_0[-1])
+    w = np.sqrt(scene.interface_density * scene.pressure) * (mu_2 - mu_s) * i_0 / \
+        (i_theta + i_0) ** 2  # w[0] = 0: the free surface
+    m = np.asarray(scene.mass, dtype=float)
+    diag = (w[:-1] + w[1:]) / m
+    off = -w[1:-1] / np.sqrt(m[:-1] * m[1:])
+    return float(eigh_tridiagonal(diag, off, eigvals_only=True, select="i",
+                                  select_range=(0, 0))[0])
+
+
+#: the first zero of the Bessel function J_(-1/3) (E11's continuum limit)
+J_MINUS_THIRD = 1.8663508588738948
+
+
+def relaxation_continuum(scene):
+    """E11's limit of many layers: ``N^(3/2) / (mu'(I_theta) sqrt(g cos(theta) / d) (3 j
+    / 4)^2)``, ``j`` the first zero of ``J_(-1/3)``, or None where E10 does not apply.
+    In the continuum the deviation obeys ``dv/dt = mu' d sqrt(g cos(theta)) d/dz (sqrt(z)
+    dv/dz)`` with no stress at the free surface ``z = 0`` and ``v = 0`` at ``z = h``;
+    its slowest mode is ``z^(1/4) J_(-1/3)((4/3) sqrt(k) z^(3/4))``."""
+    bag = bagnold(scene)
+    if bag is None:
+        return None
+    mu_s, mu_2, i_0 = float(scene.mu_s[-1]), float(scene.mu_2[-1]), float(scene.i_0[-1])
+    slope = (mu_2 - mu_s) * i_0 / (bag[0] + i_0) ** 2
+    theta = np.radians(90.0 - scene.tilt)
+    rate = slope * np.sqrt(scene.gravity * np.cos(theta) / scene.width) * \
+        (0.75 * J_MINUS_THIRD) ** 2 * scene.layers ** -1.5
+    return float(1.0 / rate)
+
+
+def relaxation_time_implicit(rate, dt):
+    """E11 under implicit Euler steps of ``dt``: each step divides the deviation by ``1 +
+    dt * rate``, so it decays in ``dt / ln(1 + dt * rate)``, ``1 / rate`` as ``dt -> 0``
+    (first order: ``1 / rate + dt / 2 + O(dt^2)``)."""
+    return dt / np.log1p(dt * rate)

@@ -233,6 +233,37 @@ def test_bad_friction_tables_are_refused_naming_the_key(change, key):
     assert err.value.key == key, err.value
 
 
+def _relaxation(theta, layers, dt):
+    """The measured relaxation time (s) of a run from rest, and E11's rate."""
+    from dvf.study import fit
+
+    rate = theory.relaxation_rate(dvf.Scene.from_dict(incline(theta, layers=layers)))
+    sc, res = _run(incline(theta, layers=layers, t_end=25.0 / rate, samples=201, dt=dt))
+    expect = theory.bagnold(sc)[1]
+    return fit.relaxation_times(np.asarray(sc.times), res.velocity, expect)[0], rate
+
+
+def test_relaxation_to_the_steady_flow_is_e11():
+    """E11: near E10 the flow relaxes at the smallest eigenvalue of its linearisation.
+    (a) That time tends to the continuum's closed form at first order in 1/N (the
+    relative difference falls by 4 +- 0.4 when N grows by 4; measured 7.8e-2, 1.9e-2,
+    4.7e-3, 1.2e-3 at N = 10, 40, 160, 640). (b) The stepping solver's relaxation matches
+    E11 under implicit Euler steps, dt / ln(1 + dt rate), to 1e-3 (measured 2e-4).
+    (c) It converges to E11's dt -> 0 limit at first order: the difference halves with
+    dt (ratio 2 +- 0.25) and is dt / 2 to 10%."""
+    diffs = []
+    for n in (10, 40, 160, 640):
+        sc = dvf.Scene.from_dict(incline(25.0, layers=n))
+        diffs.append(1.0 / theory.relaxation_rate(sc) / theory.relaxation_continuum(sc) - 1)
+    assert all(3.6 < a / b < 4.4 for a, b in zip(diffs, diffs[1:])), diffs
+    for theta in (23.0, 28.0):
+        tau, rate = _relaxation(theta, 20, 1e-2)
+        assert abs(tau / theory.relaxation_time_implicit(rate, 1e-2) - 1) < 1e-3
+    (coarse, rate), (fine, _) = _relaxation(25.0, 20, 0.08), _relaxation(25.0, 20, 0.04)
+    assert 1.75 < (coarse - 1 / rate) / (fine - 1 / rate) < 2.25
+    assert abs((fine - 1 / rate) / 0.02 - 1) < 0.1
+
+
 def test_fit_of_an_incline_sweep_gives_regimes_and_the_bagnold_profile(tmp_path, client):
     """dvf fit on a mu(I) incline sweep over the slope: the regime at each slope beside
     its prediction, and in the steady regime the surface velocity, the profile error
@@ -264,12 +295,23 @@ seed = 1""", layers=20, profile='kind = "white"\nmean = 0.1\namplitude = 0.02',
                                rtol=1e-6)
     assert 1.3 < float(steady.profile_exponent_predicted[0]) < 1.5  # discrete, N = 20
     assert float(f.convergence_time_median.sel(tilt=72.0)) < 1.0  # the arrest time
+    # the relaxation to E10 beside E11 at the run's dt (E11's own test is above)
+    np.testing.assert_allclose(steady.relaxation_time, steady.relaxation_time_predicted_dt,
+                               rtol=fit.RELAX_TOL)
+    assert (steady.relaxation_time_consistent == 1).all()
     dvf.write_netcdf(f, tmp_path / "mui.fits.nc")
     assert_cf(tmp_path / "mui.fits.nc")
     # the report draws the steady profiles beside E10
     path = dvf.write_report(ds, f, tmp_path / "rep", echo=lambda line: None)
     assert "## Steady mu(I) flow" in path.read_text()
     assert (path.parent / "profile.png").read_bytes()[:4] == b"\x89PNG"
+    # ... and the three regimes in one figure
+    assert "## The three regimes of a mu(I) incline" in path.read_text()
+    assert (path.parent / "regimes.png").read_bytes()[:4] == b"\x89PNG"
+    # the CLI's table is the flow table: theta, the regime beside its prediction, E10, E11
+    table = fit.format_table(f)
+    assert table.splitlines()[0].split()[:3] == ["tilt", "theta", "(deg)"]
+    assert "steady        steady" in table and "E11 at dt" in table
 
 
 def test_friction_keys_sweep_like_any_scene_key(tmp_path):
