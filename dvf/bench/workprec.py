@@ -15,6 +15,15 @@ compared with the exact event-driven solution of the same scene:
   merge-only; elsewhere both are the same and the error is 0), timed for one
   call and per member of a batch of 64 (the cost of a run in an ensemble).
 
+One more scene, ``mu_of_i_incline``, has rate-dependent friction, which only the
+stepping solver runs: a glass-bead incline at 25 degrees from rest, stepped over
+the same ``dt`` ladder. With no exact solution of its transient, its errors are
+against what is exact for it: the final profile against the discrete Bagnold
+profile E10 (``final_error_max``; the steady state of the implicit step is exact
+at any ``dt``, so this is the distance left to it at ``t_end`` and the solve
+tolerance), and the measured relaxation time against E11's ``dt -> 0`` value
+(``relaxation_time_error``: first order in ``dt``).
+
 Errors: maximum and RMS velocity error over the output times relative to the
 largest exact speed (for the jammed stack, which stays at rest, relative to
 ``g t_end``) (``velocity_error_max``, ``velocity_error_rms``), the final
@@ -170,8 +179,42 @@ def run(limit=60.0, repeat=3, quick=False, echo=print):
         if nivp:
             rows += _nivp_rows(name, scene, v0, ref, ladder[:1] if quick else ladder, limit,
                                scale, echo)
+    rows += _mui_rows(repeat, quick, echo)
     ds = _dataset(rows, limit)
     return ds, condat_comparison(echo, sizes=(4000, 16000) if quick else (4000, 16000, 64000))
+
+
+#: the mu(I) scene: glass beads (Jop et al. 2006) at 25 degrees, 40 layers, from rest,
+#: long enough (25 relaxation times) to reach E10 to the solve tolerance
+MUI_SCENE = {"layers": 40, "width": 1e-3, "density": 1500.0, "pressure": 0.0,
+             "mu_s": math.tan(math.radians(20.9)), "tilt": 65.0, "plate_a": "smooth",
+             "plate_b": "rough", "profile": {"kind": "values", "values": [0.0] * 40},
+             "friction": {"law": "mu_of_i", "mu_2": math.tan(math.radians(32.76)),
+                          "i_0": 0.279},
+             "run": {"t_end": 80.0, "samples": 21}}
+
+
+def _mui_rows(repeat, quick, echo):
+    """The mu(I) incline over the ``dt`` ladder: errors against E10 and E11."""
+    from ..study import fit, theory
+
+    scene = Scene.from_dict(MUI_SCENE)
+    v0 = scene.initial_velocities(1)
+    expect = theory.bagnold(scene)[1]
+    tau = 1.0 / theory.relaxation_rate(scene)
+    rows = []
+    for dt in [scene.t_end / 30 * 10.0 ** -k for k in range(4 if not quick else 3)]:
+        sec, res = _timed(lambda: stepping.solve(scene, v0, dt=dt), repeat)
+        err = _no_errors()
+        err["final_error_max"] = float(np.abs(res.velocity[0, -1] - expect).max() / expect[0])
+        measured = fit.relaxation_times(np.asarray(scene.times), res.velocity, expect)[0]
+        rows.append(dict(scene="mu_of_i_incline", solver="stepping", method="moreau-jean",
+                         resolution=dt, seconds=sec, status="ok",
+                         relaxation_time_error=abs(measured / tau - 1.0), **err))
+        echo(f"mu_of_i_incline: stepping dt={dt:.1e}: {sec:.2e} s, final error against E10 "
+             f"{err['final_error_max']:.1e}, relaxation time error "
+             f"{rows[-1]['relaxation_time_error']:.1e}")
+    return rows
 
 
 def _no_errors():
@@ -229,6 +272,9 @@ WP_VARS = {
                             "cluster count at the output times, over N"),
     "misclassified_fraction": ("misclassified fraction", "1", "fraction of interfaces "
                                "whose stuck / slipping state differs from the exact one"),
+    "relaxation_time_error": ("relaxation time error, E11", "1", "mu_of_i_incline: "
+                              "relative error of the measured relaxation time against "
+                              "E11 as dt -> 0 (NaN for the other scenes)"),
 }
 
 
@@ -239,8 +285,8 @@ def _dataset(rows, limit):
         data[key] = ("run", np.array([r[key] for r in rows], dtype=str))
     for key in ("seconds", "velocity_error_max", "velocity_error_rms",
                 "final_error_max", "convergence_time_error", "cluster_count_error",
-                "misclassified_fraction"):
-        data[key] = ("run", np.array([r[key] for r in rows], dtype=float))
+                "misclassified_fraction", "relaxation_time_error"):
+        data[key] = ("run", np.array([r.get(key, np.nan) for r in rows], dtype=float))
     # the resolution of the ladder has the units of its method: a time step or a velocity
     resolution = np.array([r["resolution"] for r in rows], dtype=float)
     regularized = np.array([r["solver"] == "regularized" for r in rows], dtype=bool)
@@ -303,6 +349,23 @@ def figure(ds, path):
               ("solve-nivp", "backward euler"): ("C4", "v")}
     for ax, name in zip(axes.flat, names):
         sub = ds.where(ds.scene == name, drop=True)
+        if np.isfinite(sub.relaxation_time_error.values).any():  # mu(I): E10 and E11
+            order = np.argsort(sub.seconds.values)
+            for key, label, mk in (("final_error_max", "final profile vs E10", "o"),
+                                   ("relaxation_time_error", "relaxation time vs E11", "s")):
+                ax.loglog(sub.seconds.values[order],
+                          np.maximum(sub[key].values[order], 1e-16), color="C0", marker=mk,
+                          ls="-" if mk == "o" else "--", label=f"stepping: {label}")
+            for dt, sec, err in zip(sub.time_step.values, sub.seconds.values,
+                                    sub.relaxation_time_error.values):
+                ax.annotate(f"dt={dt:.2g}", (sec, err), fontsize=6, xytext=(3, 3),
+                            textcoords="offset points")
+            ax.set_title(f"{name} (no exact solver: against E10 and E11)", fontsize=9)
+            ax.set_xlabel("run time (s)")
+            ax.set_ylabel("relative error (floor 1e-16)")
+            ax.grid(True, which="major", alpha=0.3)
+            ax.legend(fontsize=7)
+            continue
         for (solver, method), (c, mk) in styles.items():
             sel = (sub.solver == solver) & (sub.method == method) & (sub.status == "ok")
             if not bool(sel.any()):
@@ -330,6 +393,8 @@ def summary(ds):
     for name in dict.fromkeys(ds.scene.values.tolist()):
         sub = ds.where(ds.scene == name, drop=True)
         ev = (sub.solver == "event").values
+        if not ev.any():  # mu(I): no exact solver (see mui_table)
+            continue
         exact = float(sub.seconds.values[ev][0])
         member = float(sub.seconds.values[ev][1])
         exact_err = float(sub.velocity_error_max.values[ev][0])
@@ -416,5 +481,25 @@ def report(ds, condat, limit):
         for c in condat:
             lines.append(f"| {c['case']} | {c['n']} | {c['dvf']:.2e} | {c['condat2013']:.2e} | "
                          f"{c['condat2017']:.2e} | {c['diff']:.1e} |")
+    mui = mui_table(ds)
+    if mui:
+        lines += ["", "## Rate-dependent friction: the mu(I) incline", "",
+                  "No exact solver runs mu(I) friction, so the errors are against what is "
+                  "exact: the profile at t_end against the discrete Bagnold profile E10, "
+                  "and the measured relaxation time against E11 (dt -> 0).", "", mui]
     lines += ["", "## Every run", "", table(ds), ""]
+    return "\n".join(lines)
+
+
+def mui_table(ds):
+    """The mu(I) rows as a markdown table ('' if there are none)."""
+    rows = np.isfinite(ds.relaxation_time_error.values)
+    if not rows.any():
+        return ""
+    lines = ["| dt (s) | run time (s) | final profile vs E10 | relaxation time vs E11 |",
+             "|---|---|---|---|"]
+    for i in np.nonzero(rows)[0]:
+        r = ds.isel(run=int(i))
+        lines.append(f"| {r.time_step.item():.2g} | {r.seconds.item():.2e} | "
+                     f"{r.final_error_max.item():.1e} | {r.relaxation_time_error.item():.1e} |")
     return "\n".join(lines)

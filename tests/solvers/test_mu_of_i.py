@@ -106,6 +106,18 @@ def test_equal_coefficients_are_the_constant_law_bit_for_bit_and_huge_i0_tends_t
     _, ref = _run(dict(base, mu_d=0.5))
     _, same = _run(dict(base, friction={"law": "mu_of_i", "mu_2": 0.5, "i_0": 0.3}))
     np.testing.assert_array_equal(same.velocity, ref.velocity)
+    # ... and through it the exact solver, within the stepping solver's first-order
+    # tolerance (stepping.TOLERANCE, 2e-2; measured 6e-14 and 4e-14 on this channel)
+    from dvf.solvers import event
+
+    sc = dvf.Scene.from_dict(dict(base, mu_d=0.5))
+    exact = event.solve(sc, sc.initial_velocities(1)).velocity
+    gaps = []
+    for dt in (2e-3, 1e-3):
+        mui = dict(base, friction={"law": "mu_of_i", "mu_2": 0.5, "i_0": 0.3},
+                   run=dict(base["run"], dt=dt))
+        gaps.append(np.abs(_run(mui)[1].velocity - exact).max() / np.abs(exact).max())
+    assert max(gaps) < stepping.TOLERANCE, gaps
     errs = []
     for i_0 in (1e2, 1e4, 1e6):
         _, res = _run(dict(base, friction={"law": "mu_of_i", "mu_2": 0.8, "i_0": i_0}))

@@ -243,8 +243,16 @@ def test_work_precision_bench_writes_dataset_figure_and_report(tmp_path):
         assert set(ds.solver.values) == {"event", "stepping", "regularized", "solve-nivp"}
         exact = ds.where(ds.solver == "event", drop=True)
         assert (exact.velocity_error_max < 1e-12).all() and exact.sizes["run"] == 6
+        # mu(I): the steady state is E10 to 1e-8 at every dt (measured 1.5e-9 at the
+        # coarsest), and the relaxation time converges to E11 at first order (its error
+        # falls 10x +- 3x per decade of dt; measured 0.28, 0.040, 0.0040)
+        mui = ds.where(ds.scene == "mu_of_i_incline", drop=True)
+        assert mui.sizes["run"] == 3 and (mui.final_error_max < 1e-8).all()
+        err = mui.relaxation_time_error.values
+        assert np.all((err[:-1] / err[1:] > 7) & (err[:-1] / err[1:] < 13)), err
     assert (out / "work_precision.png").read_bytes()[:4] == b"\x89PNG"
     assert "fastest regularized / exact" in (out / "report.md").read_text()
+    assert "## Rate-dependent friction: the mu(I) incline" in (out / "report.md").read_text()
     assert_cf(out / "work_precision.nc")
 
 
