@@ -136,11 +136,6 @@ def _check_step(y, v, q, m, cs, c2, us, h, rough_a, rough_b):
     rounding floor), times 3 for the re-averaging of plugs."""
     from dvf.solvers.stepping import _mui
     n = y.size
-    ends = np.flatnonzero(np.diff(v) != 0.0) + 1
-    for a, b in zip(np.r_[0, ends], np.r_[ends, n]):  # layers a..b-1
-        impulse = h * (q[b] - q[a])
-        assert abs(np.sum(m[a:b] * (v[a:b] - y[a:b])) - impulse) <= \
-            1e-9 * (np.sum(m[a:b] * np.abs(y[a:b])) + abs(impulse) + 1e-300)
     size = np.maximum(np.abs(y), np.abs(v))
     scale = np.maximum(np.r_[0.0, size], np.r_[size, 0.0])
     slip = np.r_[v[0], np.diff(v), -v[-1]]
@@ -156,6 +151,14 @@ def _check_step(y, v, q, m, cs, c2, us, h, rough_a, rough_b):
     # x mu_2 P from exact (k: the interface's diagonal of h D M^-1 D^T)
     k = h / np.r_[np.inf, m] + h / np.r_[m, np.inf]
     tol = 3 * (_mui.TOL * scale + _mui.FORCE_ROUNDING * c2 * (steep + k)) + 1e-300
+    ends = np.flatnonzero(np.diff(v) != 0.0) + 1
+    for a, b in zip(np.r_[0, ends], np.r_[ends, n]):  # layers a..b-1
+        # (a cluster held at rest by a plate has its solved velocities, each within the
+        # slip tolerance of its neighbour's, set to 0: up to N + 1 tolerances each)
+        impulse = h * (q[b] - q[a])
+        assert abs(np.sum(m[a:b] * (v[a:b] - y[a:b])) - impulse) <= \
+            (n + 1) * tol[a:b + 1].max() * np.sum(m[a:b]) + \
+            1e-12 * (np.sum(m[a:b] * np.abs(y[a:b])) + abs(impulse))
     held = on & (slip == 0.0)
     assert np.all(np.abs(drive[held]) <= tol[held])
     sliding = on & (slip != 0.0)

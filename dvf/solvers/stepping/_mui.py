@@ -49,8 +49,11 @@ MAX_ITER = 100
 REACH = 4
 #: a Newton step moves a force at most this share of its way to the box edge mu_2 P
 BOX_STEP = 0.5
+#: a line search that ends below this step length tries the other side of the kinks
+#: its step crosses (:func:`_newton`)
+RESCUE = 1e-3
 #: rows of the float work array of :func:`mui_step` (each N+2 long)
-N_WORK = 11
+N_WORK = 13
 
 
 @jit_inline
@@ -194,13 +197,11 @@ def _blocks(q, f, sv, kk, cs, c2, us, active, cand, ncand, out):
 
 
 @jit
-def _newton(a, b, y, m, cs, c2, us, h, active, q, v, f, work):
-    """One damped Newton iteration on interfaces ``a..b`` with the others frozen; updates
-    ``q`` there and ``v``, ``f`` where they change (:func:`_residual`)."""
-    n = y.shape[0]
-    kk, sv = work[1], work[2]
-    d, diag, sub = work[3], work[4], work[5]
-    qt, ft, vt, svt = work[6], work[7], work[8, :n], work[9]
+def _direction(a, b, m, cs, c2, us, h, active, q, f, work):
+    """The Newton direction on interfaces ``a..b`` (the others frozen) into ``work[3]``;
+    returns its slope ``f . d``. Where ``work[11]`` is 1 an interface takes the slip law's
+    slope from the other side of its static bound (see :func:`_newton`)."""
+    kk, d, diag, sub, qt, other = work[1], work[3], work[4], work[5], work[6], work[11]
     # the Hessian block: diag(g') + h D M^-1 D^T over the active interfaces
     for j in range(a, b + 1):
         if not active[j]:
@@ -208,10 +209,13 @@ def _newton(a, b, y, m, cs, c2, us, h, active, q, v, f, work):
             sub[j] = 0.0
             d[j] = 0.0
             continue
+        gp = _g_prime(abs(q[j]), cs[j], c2[j], us[j])
+        if other[j] != 0.0:
+            gp = 0.0 if abs(q[j]) > cs[j] else us[j] / (c2[j] - cs[j])
         # between two rough plates the forces of a fully stuck stack are determined only
         # up to a common shift (h D M^-1 D^T has the null vector 1, and the residual has no
         # component along it): a tiny diagonal keeps the solve regular
-        diag[j] = max(_g_prime(abs(q[j]), cs[j], c2[j], us[j]), 1e-12 * kk[j]) + kk[j]
+        diag[j] = max(gp, 1e-12 * kk[j]) + kk[j]
         # coupling to interface j - 1 (through layer j - 1)
         sub[j] = -h / m[j - 1] if (j > a and active[j - 1]) else 0.0
         d[j] = -f[j]
@@ -241,13 +245,23 @@ def _newton(a, b, y, m, cs, c2, us, h, active, q, v, f, work):
         slope = cut
         for j in range(a, b + 1):
             d[j] = qt[j]
-    # backtracking line search on E, staying inside the box
+    return slope
+
+
+@jit
+def _search(a, b, slope, y, m, cs, c2, us, h, active, q, v, f, work):
+    """Backtracking line search on E along ``work[3]`` from 1, staying inside the box:
+    the step length and E's change there."""
+    n = y.shape[0]
+    kk, sv, d = work[1], work[2], work[3]
+    qt, ft, vt, svt = work[6], work[7], work[8, :n], work[9]
     now = _unsolved(q, f, sv, kk, cs, c2, us, active, a - 1, b + 1)
     noise = 0.0
     for i in range(max(a - 1, 0), min(b, n - 1) + 1):
         noise += m[i] * v[i] * v[i]
     noise *= 1e-14 / h
     t = 1.0
+    de = 0.0
     for _ in range(80):
         de = _energy_change(q, d, t, v, m, cs, c2, us, h, active, a, b)
         if de <= 1e-4 * t * slope:
@@ -266,9 +280,45 @@ def _newton(a, b, y, m, cs, c2, us, h, active, q, v, f, work):
             if _unsolved(qt, ft, svt, kk, cs, c2, us, active, a - 1, b + 1) < now:
                 break
         t *= 0.5
+    return t, de
+
+
+@jit
+def _newton(a, b, y, m, cs, c2, us, h, active, q, v, f, work):
+    """One damped Newton iteration on interfaces ``a..b`` with the others frozen; updates
+    ``q`` there and ``v``, ``f`` where they change (:func:`_residual`).
+
+    At a kink of the slip law (a force at its static bound) the Newton model of one side
+    can say little about the other: a force just above ``mu_s P`` that must stick, seen
+    with the steep slope of the sliding side, asks for a step too small to get there.
+    When the line search stalls below :data:`RESCUE`, the interfaces whose full step
+    crosses their kink take the slope of the side they cross to (0 or the slope just
+    past the kink, both in the generalised Jacobian there), and that direction is taken
+    if it lowers E more."""
+    d, other, saved = work[3], work[11], work[12]
+    for j in range(a, b + 1):
+        other[j] = 0.0
+    slope = _direction(a, b, m, cs, c2, us, h, active, q, f, work)
+    t, de = _search(a, b, slope, y, m, cs, c2, us, h, active, q, v, f, work)
+    if t < RESCUE:
+        crossed = False
+        for j in range(a, b + 1):
+            saved[j] = d[j]
+            if active[j] and (abs(q[j]) - cs[j]) * (abs(q[j] + d[j]) - cs[j]) <= 0.0 \
+                    and abs(q[j] + d[j]) != abs(q[j]):
+                other[j] = 1.0
+                crossed = True
+        if crossed:
+            slope2 = _direction(a, b, m, cs, c2, us, h, active, q, f, work)
+            t2, de2 = _search(a, b, slope2, y, m, cs, c2, us, h, active, q, v, f, work)
+            if slope2 < 0.0 and de2 < de:
+                t = t2
+            else:
+                for j in range(a, b + 1):
+                    d[j] = saved[j]
     for j in range(a, b + 1):
         q[j] += t * d[j]
-    _residual(q, y, m, cs, c2, us, h, active, v, sv, f, a, b)
+    _residual(q, y, m, cs, c2, us, h, active, v, work[2], f, a, b)
 
 
 @jit
