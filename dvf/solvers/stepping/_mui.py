@@ -1,5 +1,6 @@
 """One implicit step with rate-dependent friction mu(I) (``docs/model.md``, "Rate-dependent
-friction"): a damped semismooth Newton method on the interface forces, O(N) a step.
+friction"): a damped semismooth Newton method on the interface forces, O(N) an
+iteration.
 
 The step minimises ``sum m_i/2 (v_i - y_i)^2 + h sum_j Phi_j(s_j)`` over the velocities,
 ``s_j`` the slip across interface ``j`` and ``Phi_j`` convex with the static threshold
@@ -19,14 +20,15 @@ Newton's on a piecewise-smooth gradient and converges superlinearly once the stu
 set has settled. Stuck interfaces then get exactly equal velocities (each cluster its
 momentum-weighted velocity), so plugs are exact as in the constant-friction step.
 
-Only the first iteration of a step is over every interface: each later one is over
-blocks around the interfaces still unsolved, with the others frozen (:func:`_blocks`),
-each block with its own line search. Blocks are separated by frozen interfaces, so E
-splits into one independent part per block and each block's step lowers E; every
-unsolved interface is in a block, so the convergence argument above holds as it is.
-The work of a step then follows the interfaces that need it: a few hard regions no
-longer make every interface iterate, and the cost per step stays linear in N although
-the count of iterations, set by the hardest region, grows slowly with it.
+Every iteration is over blocks around the interfaces still unsolved (at the first,
+typically all of them), with the others frozen (:func:`_blocks`), each block with its
+own line search. Blocks are separated by frozen interfaces, so E splits into one
+independent part per block and each block's step lowers E; every unsolved interface
+is in a block, so the convergence argument above holds as it is. The work of a step
+then follows the interfaces that need it: a few hard regions no longer make every
+interface iterate (on white noise about 6 N interfaces are iterated a step at every N
+measured), while the count of iterations, set by the hardest region, grows slowly
+with N.
 
 The hot loops read arrays directly and call scalar helpers only (numba's reference
 counting on array arguments of inlined helpers cost several times the arithmetic).
