@@ -102,6 +102,13 @@ def _bad(fj, a, cs, c2, u, scale, k):
     return abs(fj) / (TOL * scale + FORCE_ROUNDING * c2 * (gp + k))
 
 
+@jit_inline
+def _holds(on, qj, cs, c2, u, scale):
+    """An interface is stuck: active (``on``), and the slip its force ``qj`` drives within
+    the solve tolerance, :data:`TOL` of its velocity ``scale``."""
+    return on != 0.0 and abs(_slip(qj, cs, c2, u)) <= TOL * scale
+
+
 @jit
 def _unsolved(q, f, sv, kk, cs, c2, us, active, a, b):
     """The worst of :func:`_bad` over interfaces ``a..b`` (``sv[j], sv[j + 1]``: the
@@ -382,19 +389,17 @@ def mui_step(y, m, cs, c2, us, h, rough_a, rough_b, q, v, work, segs):
                 cand[1, ncand] = hi
                 ncand += 1
     # exact plugs: a cluster of stuck interfaces moves with its momentum-weighted velocity
-    # (zero where a stuck rough plate holds it); an active interface is stuck while the
-    # slip its force drives is within the solve tolerance, TOL of its velocity scale
+    # (zero where a stuck rough plate holds it)
     start = 0
     while start < n:
         end = start
-        while end + 1 < n and active[end + 1] and abs(
-                _slip(q[end + 1], cs[end + 1], c2[end + 1], us[end + 1])) <= \
-                TOL * max(sv[end + 1], sv[end + 2]):
-            end += 1
-        held = (start == 0 and rough_a and active[0]
-                and abs(_slip(q[0], cs[0], c2[0], us[0])) <= TOL * sv[1]) or \
-               (end == n - 1 and rough_b and active[n]
-                and abs(_slip(q[n], cs[n], c2[n], us[n])) <= TOL * sv[n])
+        j = end + 1
+        while j < n and _holds(active[j], q[j], cs[j], c2[j], us[j], max(sv[j], sv[j + 1])):
+            end = j
+            j += 1
+        # (a plate interface is active only where that plate is rough)
+        held = (start == 0 and _holds(active[0], q[0], cs[0], c2[0], us[0], sv[1])) or \
+               (end == n - 1 and _holds(active[n], q[n], cs[n], c2[n], us[n], sv[n]))
         mom = 0.0
         mass = 0.0
         for i in range(start, end + 1):
