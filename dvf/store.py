@@ -53,9 +53,14 @@ SCALAR_ATTRS = {
 #: per-run counts of the mu(I) step's Newton iterations (results that have them)
 SOLVE_ATTRS = {
     "solve_iterations": ("Newton iterations of the run", "1", "mu(I) friction: Newton "
-                         "iterations of all the implicit steps of the member"),
+                         "iterations of all the implicit steps of the member, failed "
+                         "attempts included"),
     "solve_iterations_max": ("most Newton iterations of a step", "1", "mu(I) friction: the "
-                             "most Newton iterations one implicit step of the member needed"),
+                             "most Newton iterations one implicit step of the member needed, "
+                             "failed attempts included"),
+    "solve_retries": ("steps solved on a retry", "1", "mu(I) friction: implicit steps whose "
+                      "first solve failed, solved from the constant-friction step's forces "
+                      "or in substeps"),
 }
 
 

@@ -203,9 +203,11 @@ class BatchResult:
     diagnostics: dict = field(default_factory=dict)
     event_kind_names: tuple = ()
     #: rate-dependent friction: Newton iterations of the implicit steps per member, in
-    #: all and at most in one step (None for other scenes)
+    #: all and at most in one step, and the steps that needed a second start or
+    #: substeps (None for other scenes)
     solve_iterations: np.ndarray = None
     solve_iterations_max: np.ndarray = None
+    solve_retries: np.ndarray = None
 
     def __post_init__(self):
         members = self.initial_velocity.shape[0]

@@ -133,7 +133,8 @@ def _check_step(y, v, q, m, cs, c2, us, h, rough_a, rough_b):
     (to the solve tolerance), and every interface between two clusters slips at the
     rate its force drives. Tolerances are the solver's (``_mui.TOL`` of the velocity
     scale, the larger velocity of the two layers before and after the step, or its
-    rounding floor), times 3 for the re-averaging of plugs."""
+    rounding floor), times 3, and at an interface between two clusters the slip may
+    also move by the summed tolerances of their interfaces (the plugs' averaging)."""
     from dvf.solvers.stepping import _mui
     n = y.size
     size = np.maximum(np.abs(y), np.abs(v))
@@ -143,6 +144,8 @@ def _check_step(y, v, q, m, cs, c2, us, h, rough_a, rough_b):
     with np.errstate(divide="ignore", invalid="ignore"):  # 0 / 0 where frictionless
         drive = np.where(aq <= cs, 0.0, us * (aq - cs) / (c2 - aq)) * np.sign(q)
         steep = np.where(aq <= cs, 0.0, us * (c2 - cs) / (c2 - aq) ** 2)
+        # (within that error of the kink, the sliding side's slope)
+        steep = np.where((aq <= cs) & (aq > cs - _mui.FORCE_ROUNDING * c2), us / (c2 - cs), steep)
     on = np.ones(n + 1, bool)
     on[0], on[-1] = rough_a, rough_b
     on &= c2 > cs  # frictionless where there is no pressure
@@ -161,39 +164,85 @@ def _check_step(y, v, q, m, cs, c2, us, h, rough_a, rough_b):
             1e-12 * (np.sum(m[a:b] * np.abs(y[a:b])) + abs(impulse))
     held = on & (slip == 0.0)
     assert np.all(np.abs(drive[held]) <= tol[held])
+    # a cluster's common velocity is its solved velocities' momentum-weighted mean, each
+    # within the tolerance of its neighbour's: at an interface between two clusters the
+    # slip may move by up to their interfaces' tolerances, summed
+    starts = np.r_[0, ends]
+    which = np.searchsorted(starts, np.arange(n), side="right") - 1  # cluster of each layer
+    inner = np.r_[0.0, np.where(np.diff(v) == 0.0, tol[1:n], 0.0)]  # by the layer after it
+    spread = np.bincount(which, weights=inner, minlength=starts.size)
+    moved = np.zeros(n + 1)
+    moved[:n] += spread[which]  # through the layer after interface j
+    moved[1:] += spread[which]  # through the layer before it
     sliding = on & (slip != 0.0)
-    assert np.all(np.abs(drive[sliding] - slip[sliding]) <= tol[sliding])
+    assert np.all(np.abs(drive[sliding] - slip[sliding]) <= tol[sliding] + moved[sliding])
     return int(held.sum()), int(sliding.sum())
+
+
+def _steps(table, count):
+    """Step ``table``'s scene ``count`` times with the solver's own step
+    (``_mui.mui_advance``), checking each that was solved whole (:func:`_check_step`);
+    yields how it was solved (0: first solve, 1: from the constant-friction forces, 2:
+    in substeps) and the interfaces checked, stuck and slipping."""
+    from dvf.solvers.stepping import _mui
+    from dvf.solvers.stepping._tv import tv_work
+    sc = dvf.Scene.from_dict(table)
+    n, h = sc.layers, table["run"]["dt"]
+    both = (sc.plate_a == "rough", sc.plate_b == "rough")
+    m = np.asarray(sc.mass, float)
+    cs, c2 = sc.mu_s * sc.pressure, sc.mu_2 * sc.pressure
+    us = np.asarray(sc.slip_scale, float)
+    v = sc.initial_velocities(1)[0].copy()
+    q = np.zeros(n + 1)
+    work, segs = np.empty((_mui.N_WORK, n + 2)), np.empty((4, n + 2), np.int64)
+    y, keep_v, keep_q, lam = np.empty(n), np.empty(n), np.empty(n + 1), np.empty(n + 1)
+    spent = np.zeros(3, np.int64)
+    for _ in range(count):
+        assert _mui.mui_advance(v, sc.gz, m, cs, c2, us, h, *both, q, y, work, segs, lam,
+                                tv_work(n), keep_v, keep_q, spent)
+        checked = (0, 0) if spent[1] == 2 else _check_step(y, v, q, m, cs, c2, us, h, *both)
+        yield int(spent[1]), checked
 
 
 def test_a_step_meets_its_defining_conditions_wherever_plugs_stick_and_slip():
     """Steps of a white-noise channel (plugs form, stick and break: the hard case of the
     block Newton solve) and of an incline from rest, each checked against the conditions
     of the step itself, computed from its output (:func:`_check_step`)."""
-    from dvf.solvers.stepping import _mui
     channel = {"layers": 3000, "width": 1e-3, "density": 1500.0, "pressure": 100.0,
                "mu_s": 0.5, "friction": {"law": "mu_of_i", "mu_2": 0.8, "i_0": 0.3},
                "profile": {"kind": "white", "mean": 1.0, "amplitude": 0.1, "seed": 1},
                "run": {"t_end": 1.0, "samples": 2, "dt": 1e-3}}
-    slope = incline(25.0, layers=3000)
-    for table, both in ((channel, (True, True)), (slope, (False, True))):
-        sc = dvf.Scene.from_dict(table)
-        n, h = sc.layers, 1e-3
-        m = np.asarray(sc.mass, float)
-        cs, c2 = sc.mu_s * sc.pressure, sc.mu_2 * sc.pressure
-        us = np.asarray(sc.slip_scale, float)
-        v = sc.initial_velocities(1)[0].copy()
-        q = np.zeros(n + 1)
-        work, segs = np.empty((_mui.N_WORK, n + 2)), np.empty((4, n + 2), np.int64)
-        stuck = slipping = 0
-        for _ in range(30):
-            y = v + h * sc.gz
-            v = np.empty(n)
-            its = _mui.mui_step(y, m, cs, c2, us, h, *both, q, v, work, segs)
-            assert 0 < its <= _mui.MAX_ITER
-            a, b = _check_step(y, v, q, m, cs, c2, us, h, *both)
-            stuck, slipping = stuck + a, slipping + b
-        assert stuck > 0 and slipping > 0  # both kinds of interface were checked
+    for table in (channel, incline(25.0, layers=3000)):
+        done = list(_steps(table, 30))
+        assert all(how == 0 for how, _ in done)  # these need no retry
+        assert sum(a for _, (a, b) in done) > 0 and sum(b for _, (a, b) in done) > 0
+
+
+def test_a_step_that_does_not_solve_is_retried_and_then_meets_its_conditions():
+    """Two scenes from a random search over steep slip laws (i_0 in the thousands), each
+    with a step that the Newton solve from the last step's forces does not finish: the
+    first is solved from the constant-friction step's forces (which is near the solution
+    where mu(I) is close to mu_s) and then meets the step's conditions; the second, with
+    mu_2 - mu_s = 0.002, needs substeps. Every step solved whole is checked; the run
+    records its retries."""
+    channel = {"layers": 33, "width": 0.0193625, "density": 19.199, "pressure": 115.915,
+               "mu_s": 0.286808, "friction": {"law": "mu_of_i", "mu_2": 0.454913, "i_0": 1099.76},
+               "profile": {"kind": "white", "mean": -0.0381686, "amplitude": 0.0134098,
+                           "seed": 947755},
+               "plate_a": "rough", "plate_b": "smooth",
+               "run": {"t_end": 0.2, "samples": 3, "dt": 0.001015007}}
+    slope = {"layers": 68, "width": 0.00459313, "density": 2.71833, "pressure": 0.0,
+             "mu_s": 0.115128, "friction": {"law": "mu_of_i", "mu_2": 0.117148, "i_0": 3025.55},
+             "profile": {"kind": "white", "mean": 0.68896, "amplitude": 0.0133332,
+                         "seed": 438911},
+             "plate_a": "smooth", "plate_b": "rough", "tilt": 72.7148,
+             "run": {"t_end": 0.2, "samples": 3, "dt": 0.00203226}}
+    for table, needs in ((channel, 1), (slope, 2)):
+        done = list(_steps(table, 60))
+        assert needs in [how for how, _ in done], table["layers"]
+    res = stepping.solve(dvf.Scene.from_dict(channel), dvf.Scene.from_dict(channel)
+                         .initial_velocities(1))
+    assert res.solve_retries[0] >= 1 and res.solve_iterations_max[0] > stepping.MAX_ITER
 
 
 def test_plugs_are_exact_and_the_run_is_deterministic():
@@ -213,11 +262,13 @@ def test_plugs_are_exact_and_the_run_is_deterministic():
 
 
 def test_dataset_of_a_mu_of_i_run(tmp_path):
-    """mu_2 and i_0 instead of mu_d; the Newton iterations recorded; CF-compliant."""
+    """mu_2 and i_0 instead of mu_d; the Newton iterations and retries recorded;
+    CF-compliant."""
     ds = dvf.simulate(incline(25.0, t_end=5.0, samples=6))
     assert "mu_d" not in ds and {"mu_2", "i_0"} <= set(ds.variables)
     assert ds.attrs["friction_law"] == "mu_of_i" and ds.attrs["solver"] == "stepping"
     assert 0 < ds.attrs["solve_iterations_max"] <= ds.attrs["solve_iterations"]
+    assert ds.attrs["solve_retries"] == 0
     dvf.write_netcdf(ds, tmp_path / "mui.nc")
     assert_cf(tmp_path / "mui.nc")
     with xr.open_dataset(tmp_path / "mui.nc") as back:

@@ -19,7 +19,7 @@ from ...errors import InputError, RunError
 from .. import base
 from ..base import Option, OptionSpec, allocate, initial_batch, positive
 from . import _kernel as S
-from ._mui import MAX_ITER
+from ._mui import MAX_ITER, SPLIT_MAX
 from ._tv import tv_prox, tv_work  # the prox step, public for the benchmarks
 
 __all__ = ["NAME", "OPTIONS", "WORK", "TOLERANCE", "solve", "tv_prox", "tv_work"]
@@ -74,6 +74,7 @@ def solve(scene, v0, *, velocity=True, forces=False, events=False, diagnostics=F
     model = (m, float(scene.gz), cd, cs, c2, us)
     iterations = np.zeros(members, np.int64)
     iterations_max = np.zeros(members, np.int64)
+    retries = np.zeros(members, np.int64)
     run = (times, dt, max_steps, scene.plate_a == "rough", scene.plate_b == "rough",
            bool(velocity))
     state = (np.empty(n), np.zeros(S.N_SF), np.zeros(S.N_SI, np.int64), np.zeros(n + 1))
@@ -100,17 +101,20 @@ def solve(scene, v0, *, velocity=True, forces=False, events=False, diagnostics=F
         if state[2][S.S_STATUS] == S.OUT_OF_STEPS:
             raise RunError(f"member {r}: more than {max_steps} steps")
         if state[2][S.S_STATUS] == S.NOT_SOLVED:
-            raise RunError(f"member {r}: a mu(I) step did not solve to its tolerance in "
-                           f"{MAX_ITER} Newton iterations at t = {state[1][S.F_NOW]:.6g} s; "
-                           "a smaller run.dt helps")
+            raise RunError(f"member {r}: a mu(I) step at t = {state[1][S.F_NOW]:.6g} s did "
+                           f"not solve to its tolerance in {MAX_ITER} Newton iterations, "
+                           f"from either start, whole or in up to {SPLIT_MAX} substeps; "
+                           "try a smaller run.dt")
         iterations[r] = state[2][S.S_ITER]
         iterations_max[r] = state[2][S.S_ITER_MAX]
+        retries[r] = state[2][S.S_RETRY]
         if progress is not None:
             progress(r + 1, members, 0.0, int(steps[: r + 1].sum()))
     rate = rate_dependent(scene)
     return base.result(NAME, times, v0, out, conv, {WORK: steps}, wall,
                        solve_iterations=iterations if rate else None,
-                       solve_iterations_max=iterations_max if rate else None)
+                       solve_iterations_max=iterations_max if rate else None,
+                       solve_retries=retries if rate else None)
 
 
 def rate_dependent(scene):

@@ -12,7 +12,7 @@ import numpy as np
 
 from ...observables import row_stats
 from .._jit import jit
-from ._mui import N_WORK, mui_step
+from ._mui import N_WORK, mui_advance
 from ._tv import tv_prox
 
 
@@ -34,8 +34,8 @@ def _one_cluster(v):
 
 
 #: per-member state between kernel calls: integers ``si`` and floats ``sf``
-S_OUT, S_STEP, S_COUNT, S_STEPS, S_PHASE, S_STATUS, S_ITER, S_ITER_MAX = 0, 1, 2, 3, 4, 5, 6, 7
-N_SI = 8
+S_OUT, S_STEP, S_COUNT, S_STEPS, S_PHASE, S_STATUS, S_ITER, S_ITER_MAX, S_RETRY = range(9)
+N_SI = 9
 #: ``si[S_STATUS]``: the member finished, ran out of steps, or a mu(I) step did not solve
 OK, OUT_OF_STEPS, NOT_SOLVED = 0, 1, 2
 F_NOW, F_START, F_SPAN, F_CONV = 0, 1, 2, 3
@@ -63,7 +63,9 @@ def run_member(v0, model, run, out, state, budget):
     returns False when the budget is spent, True once every output time is recorded;
     then ``sf[F_CONV]`` is the convergence time (first step end with one cluster; NaN
     if none), ``si[S_STEPS]`` the steps taken, ``si[S_ITER]`` and ``si[S_ITER_MAX]``
-    the Newton iterations of the mu(I) steps in all and at most in one step, and
+    the Newton iterations of the mu(I) steps in all and at most in one step (failed
+    attempts included),
+    ``si[S_RETRY]`` the mu(I) steps that needed a second start or substeps, and
     ``si[S_STATUS]`` :data:`OK`, :data:`OUT_OF_STEPS` or :data:`NOT_SOLVED`.
     """
     m, gz, cd, cs, c2, us = model
@@ -82,6 +84,9 @@ def run_member(v0, model, run, out, state, budget):
     b = np.empty(2 * n + 4)
     tm = np.empty(n)
     tp = np.empty(n)
+    keep_v = np.empty(n if rate else 0)
+    keep_q = np.empty(n + 1 if rate else 0)
+    spent = np.zeros(3, np.int64)
     if si[S_PHASE] == NEW_MEMBER:
         for i in range(n):
             v[i] = v0[i]
@@ -91,6 +96,7 @@ def run_member(v0, model, run, out, state, budget):
         si[S_STATUS] = OK
         si[S_ITER] = 0
         si[S_ITER_MAX] = 0
+        si[S_RETRY] = 0
         for j in range(q.shape[0]):
             q[j] = 0.0
         si[S_OUT] = 0
@@ -120,16 +126,18 @@ def run_member(v0, model, run, out, state, budget):
             s = si[S_STEP]
             h = span / count
             t_new = target if s == count - 1 else t_start + (s + 1) * h
-            for i in range(n):
-                y[i] = v[i] + h * gz
             if rate:
-                its = mui_step(y, m, cs, c2, us, h, rough_a, rough_b, q, v, work, segs)
-                if its < 0:
+                solved = mui_advance(v, gz, m, cs, c2, us, h, rough_a, rough_b, q, y, work,
+                                     segs, lam, (x, a, b, tm, tp), keep_v, keep_q, spent)
+                si[S_ITER] += spent[0]
+                si[S_ITER_MAX] = max(si[S_ITER_MAX], spent[0])
+                si[S_RETRY] += 1 if spent[1] > 0 else 0
+                if not solved:
                     si[S_STATUS] = NOT_SOLVED
                     break
-                si[S_ITER] += its
-                si[S_ITER_MAX] = max(si[S_ITER_MAX], its)
             else:
+                for i in range(n):
+                    y[i] = v[i] + h * gz
                 # weights: static where stuck at the last step, dynamic where sliding
                 lam[0] = h * (cs[0] if (rough_a and v[0] == 0.0) else cd[0])
                 lam[n] = h * (cs[n] if (rough_b and v[n - 1] == 0.0) else cd[n])

@@ -26,9 +26,9 @@ own line search. Blocks are separated by frozen interfaces, so E splits into one
 independent part per block and each block's step lowers E; every unsolved interface
 is in a block, so the convergence argument above holds as it is. The work of a step
 then follows the interfaces that need it: a few hard regions no longer make every
-interface iterate (on white noise about 6 N interfaces are iterated a step at every N
-measured), while the count of iterations, set by the hardest region, grows slowly
-with N.
+interface iterate (on white noise about 4.8 N interfaces are iterated a step at every N
+from 10^4 to 10^6), while the count of iterations, set by the hardest region, grows
+slowly with N. A step that does not solve is retried (:func:`mui_advance`).
 
 The hot loops read arrays directly and call scalar helpers only (numba's reference
 counting on array arguments of inlined helpers cost several times the arithmetic).
@@ -37,6 +37,7 @@ counting on array arguments of inlined helpers cost several times the arithmetic
 import numpy as np
 
 from .._jit import jit, jit_inline
+from ._tv import tv_prox
 
 #: the step is solved when every slip equation holds to this, relative to the velocity
 #: scale at its interface (the largest of its two layers' velocities, before and after)
@@ -54,6 +55,8 @@ BOX_STEP = 0.5
 #: a line search that ends below this step length tries the other side of the kinks
 #: its step crosses (:func:`_newton`)
 RESCUE = 1e-3
+#: a step that does not solve is retried in up to this many equal substeps (2, 4, ...)
+SPLIT_MAX = 64
 #: rows of the float work array of :func:`mui_step` (each N+2 long)
 N_WORK = 13
 
@@ -96,10 +99,14 @@ def _bad(fj, a, cs, c2, u, scale, k):
     it, :data:`TOL` of the velocity ``scale`` at the interface (the largest of its two
     layers' velocities, before and after the step) or the slip that an error of
     :data:`FORCE_ROUNDING` x ``mu_2 P`` in the force (size ``a``) drives, whichever is
-    larger (the latter only where the slip law is extremely steep); ``k`` is the
+    larger (the latter only where the slip law is extremely steep: at the slope of the
+    sliding side where the force is within that error of its kink); ``k`` is the
     interface's diagonal of ``h D M^-1 D^T``. At most 1: solved."""
+    r = FORCE_ROUNDING * c2
     gp = _g_prime(a, cs, c2, u) if a < c2 else 0.0
-    return abs(fj) / (TOL * scale + FORCE_ROUNDING * c2 * (gp + k))
+    if cs - r < a <= cs:
+        gp = u / (c2 - cs)
+    return abs(fj) / (TOL * scale + r * (gp + k))
 
 
 @jit_inline
@@ -331,13 +338,14 @@ def _newton(a, b, y, m, cs, c2, us, h, active, q, v, f, work):
 
 
 @jit
-def mui_step(y, m, cs, c2, us, h, rough_a, rough_b, q, v, work, segs):
+def mui_step(y, m, cs, c2, us, h, rough_a, rough_b, q, v, work, segs, spent):
     """Solve one step: ``y`` the free velocities (``v_old + h g cos(tilt)``), ``m``
     masses, per interface ``cs = mu_s P``, ``c2 = mu_2 P``, ``us = i_0 sqrt(P / rho)``.
     ``q`` (length N+1) is the start (the last step's forces) and receives the forces;
     ``v`` receives the velocities. ``work``: an (N_WORK, N+2) float array, ``segs`` a
-    (4, N+2) integer array. Returns the Newton iterations used (the most any interface
-    took part in), or -1 if ``MAX_ITER`` were not enough.
+    (4, N+2) integer array; ``spent[2]`` (integers) gains the interfaces iterated, summed
+    over the iterations. Returns the Newton iterations used (the most any interface took
+    part in), or -1 if ``MAX_ITER`` were not enough.
     """
     n = y.shape[0]
     active, kk, sv, f = work[0], work[1], work[2], work[10]
@@ -376,6 +384,7 @@ def mui_step(y, m, cs, c2, us, h, rough_a, rough_b, q, v, work, segs):
             return -1
         it += 1
         for k in range(nb):
+            spent[2] += blocks[1, k] - blocks[0, k] + 1
             _newton(blocks[0, k], blocks[1, k], y, m, cs, c2, us, h, active, q, v, f, work)
         # next, look again where a residual changed: each block and one interface beyond
         ncand = 0
@@ -410,3 +419,102 @@ def mui_step(y, m, cs, c2, us, h, rough_a, rough_b, q, v, work, segs):
             v[i] = vel
         start = end + 1
     return it
+
+
+@jit
+def _prox_start(y, m, cs, c2, us, h, rough_a, rough_b, q, v, lam, tv):
+    """Start forces from the exact constant-friction step at ``mu_s`` (into ``v``; ``lam``
+    and ``tv`` are :func:`._tv.tv_prox`'s weights and work arrays): its forces where it
+    sticks, summed from a plate whose force it fixes, and where it slides the mu(I) force
+    at its slip. That slip is at least the mu(I) step's (mu(I) >= mu_s), so the start is
+    on the sliding side of every kink it slides across; for a steep slip law (large
+    ``i_0``), where mu(I) is close to mu_s, it is close to the solution."""
+    n = y.shape[0]
+    for j in range(n + 1):
+        lam[j] = h * cs[j]
+    if not rough_a:
+        lam[0] = 0.0
+    if not rough_b:
+        lam[n] = 0.0
+    x, a, b, tm, tp = tv
+    tv_prox(y, m, lam, v, x, a, b, tm, tp)
+    # momentum of layer i: m_i (v_i - y_i) = h (q_(i+1) - q_i)
+    if not rough_a or v[0] != 0.0:
+        q[0] = 0.0 if not rough_a else (cs[0] if v[0] > 0.0 else -cs[0])
+        for i in range(n):
+            q[i + 1] = q[i] + m[i] * (v[i] - y[i]) / h
+    else:
+        q[n] = 0.0 if (not rough_b or v[n - 1] == 0.0) else (cs[n] if v[n - 1] < 0.0 else -cs[n])
+        for i in range(n - 1, -1, -1):
+            q[i] = q[i + 1] - m[i] * (v[i] - y[i]) / h
+    for j in range(n + 1):
+        s = v[0] if j == 0 else -v[n - 1] if j == n else v[j] - v[j - 1]
+        if s != 0.0 and c2[j] > cs[j]:
+            u = abs(s)
+            x0 = cs[j] + (c2[j] - cs[j]) * u / (u + us[j])
+            q[j] = x0 if s > 0.0 else -x0
+        else:
+            q[j] = min(max(q[j], -cs[j]), cs[j])
+
+
+@jit
+def _attempt(y, m, cs, c2, us, h, rough_a, rough_b, q, v, work, segs, lam, tv, spent):
+    """:func:`mui_step` from the forces in ``q``, and if that does not solve, once more
+    from :func:`_prox_start`. Adds the iterations spent to ``spent[0]``, and sets
+    ``spent[1]`` to at least 1 if the second start was needed. Whether it solved."""
+    its = mui_step(y, m, cs, c2, us, h, rough_a, rough_b, q, v, work, segs, spent)
+    if its >= 0:
+        spent[0] += its
+        return True
+    spent[0] += MAX_ITER
+    spent[1] = max(spent[1], 1)
+    _prox_start(y, m, cs, c2, us, h, rough_a, rough_b, q, v, lam, tv)
+    its = mui_step(y, m, cs, c2, us, h, rough_a, rough_b, q, v, work, segs, spent)
+    spent[0] += its if its >= 0 else MAX_ITER
+    return its >= 0
+
+
+@jit
+def mui_advance(v, gz, m, cs, c2, us, h, rough_a, rough_b, q, y, work, segs, lam, tv,
+                keep_v, keep_q, spent):
+    """One implicit step of size ``h`` in place: ``v`` the velocities (in: at the start, out:
+    at the end), ``q`` the forces (in: the last step's, the start of the solve; out:
+    this step's), ``gz`` the body force per unit mass. A step :func:`_attempt` does not
+    solve is retried from its start in 2, 4, ... :data:`SPLIT_MAX` equal substeps, each
+    an :func:`_attempt`. ``spent[0]`` receives the Newton iterations spent (all attempts),
+    ``spent[1]`` 0 if the first solve did it, 1 if the second start did, 2 if it took
+    substeps, ``spent[2]`` the
+    interfaces iterated (see :func:`mui_step`). ``y``, ``keep_v``
+    (length N), ``keep_q`` (N+1), ``lam`` (N+1) and ``tv`` are work arrays. Whether it
+    solved."""
+    n = v.shape[0]
+    spent[0] = 0
+    spent[1] = 0
+    spent[2] = 0
+    for i in range(n):
+        keep_v[i] = v[i]
+        y[i] = v[i] + h * gz
+    for j in range(n + 1):
+        keep_q[j] = q[j]
+    if _attempt(y, m, cs, c2, us, h, rough_a, rough_b, q, v, work, segs, lam, tv, spent):
+        return True
+    spent[1] = 2
+    k = 2
+    while k <= SPLIT_MAX:
+        for i in range(n):
+            v[i] = keep_v[i]
+        for j in range(n + 1):
+            q[j] = keep_q[j]
+        hk = h / k
+        ok = True
+        for _ in range(k):
+            for i in range(n):
+                y[i] = v[i] + hk * gz
+            if not _attempt(y, m, cs, c2, us, hk, rough_a, rough_b, q, v, work, segs, lam,
+                            tv, spent):
+                ok = False
+                break
+        if ok:
+            return True
+        k *= 2
+    return False
