@@ -9,7 +9,11 @@ Derived quantities (docs/model.md), interfaces ``j = 0..N``:
 
 * ``mass[i] = density_i * width`` (per unit area), ``body_force = mass*g*cos(tilt)``;
 * ``pressure[j] = P + sum_{k<=j} mass[k]*g*sin(tilt)`` (tilt loads towards plate B);
-* ``mu_s[j]``, ``mu_d[j]``: the given scalars or lists, zero at a smooth plate.
+* ``mu_s[j]``, ``mu_d[j]``: the given scalars or lists, zero at a smooth plate;
+* ``area[j]``: the area of interface ``j`` per unit area (a channel: 1), or in a pipe
+  (``geometry = "pipe"``: coaxial shells, layer 1 the central rod) per unit length,
+  ``2 pi j d``, with ``mass[i] = density_i pi d^2 (2i - 1)`` (1-based ``i``); the friction
+  capacities are ``mu P area`` (:attr:`Scene.static_capacity` and the others).
 """
 
 import hashlib
@@ -26,7 +30,10 @@ from .errors import InputError
 from .solvers import SOLVERS
 
 SCENE_KEYS = ("layers", "width", "density", "gravity", "pressure", "mu_d", "mu_s", "tilt",
-              "plate_a", "plate_b", "onset", "profile", "run", "friction")
+              "plate_a", "plate_b", "onset", "profile", "run", "friction", "geometry")
+#: ``geometry``: parallel layers between two plates, or coaxial shells in a pipe (plate A
+#: is then the axis, plate B the wall)
+GEOMETRIES = ("channel", "pipe")
 #: friction laws (``[friction] law``): constant coefficients mu_d and mu_s, or the
 #: rate-dependent mu(I) = mu_s + (mu_2 - mu_s) / (1 + i_0 / I) of the inertial number
 LAWS = ("constant", "mu_of_i")
@@ -132,7 +139,8 @@ MAX_SPEED = 1e150
 
 def _check_magnitudes(mass, gravity, pressure, mu_s, t_end):
     """Refuse scenes whose derived quantities overflow float64, or whose accelerations
-    over ``t_end`` could carry velocities beyond :data:`MAX_SPEED`."""
+    over ``t_end`` could carry velocities beyond :data:`MAX_SPEED` (``mu_s``: the largest
+    coefficient per interface, times the interface's area)."""
     with np.errstate(over="ignore", invalid="ignore"):
         if not np.all(np.isfinite(mass)):
             raise InputError("width", "density x width overflows float64")
@@ -241,6 +249,24 @@ class Scene:
     mu_2: np.ndarray = None  # mu(I): the coefficient as I -> inf, per interface (N+1)
     i_0: np.ndarray = None  # mu(I): the inertial number of the midpoint, per interface
     interface_density: np.ndarray = None  # rho at each interface (mean of its two layers)
+    geometry: str = "channel"  # one of GEOMETRIES
+    area: np.ndarray = None  # area of each interface (N+1) per unit area or pipe length
+
+    @property
+    def static_capacity(self):
+        """``mu_s P area`` per interface: the largest force a stuck interface holds."""
+        return self.mu_s * self.pressure * self.area
+
+    @property
+    def dynamic_capacity(self):
+        """``mu_d P area`` per interface: the force of a sliding interface (constant
+        friction)."""
+        return self.mu_d * self.pressure * self.area
+
+    @property
+    def rate_capacity(self):
+        """mu(I) scenes: ``mu_2 P area`` per interface, the force as I -> infinity."""
+        return self.mu_2 * self.pressure * self.area
 
     @property
     def slip_scale(self):
@@ -274,9 +300,19 @@ class Scene:
             density = np.full(n, validators.real(d["density"], "density", positive=True))
         gravity = validators.real(d.get("gravity", 9.81), "gravity")
         pressure = validators.real(d["pressure"], "pressure", minimum=0.0)
+        geometry = validators.choice(d.get("geometry", "channel"), "geometry", GEOMETRIES)
+        pipe = geometry == "pipe"
         tilt = validators.real(d.get("tilt", 0.0), "tilt", minimum=0.0, maximum=90.0)
-        plates = (validators.choice(d.get("plate_a", "rough"), "plate_a", PLATES),
+        if pipe and tilt != 0.0:
+            raise InputError("tilt", f"{tilt:g} with geometry = \"pipe\": a tilted pipe's "
+                             "weight is not axisymmetric, so its flow is not uni-directional "
+                             "shells; a pipe runs along gravity (tilt = 0)")
+        plates = (validators.choice(d.get("plate_a", "smooth" if pipe else "rough"), "plate_a",
+                                    PLATES),
                   validators.choice(d.get("plate_b", "rough"), "plate_b", PLATES))
+        if pipe and plates[0] == "rough":
+            raise InputError("plate_a", 'with geometry = "pipe" plate A is the axis, which '
+                             'has no area and no friction: make it "smooth" or leave it out')
         onset = validators.choice(d.get("onset", "ratio"), "onset", ONSETS)
         mu_s = _friction(d["mu_s"], "mu_s", n, plates)
         mu_2 = i_0 = None
@@ -297,7 +333,12 @@ class Scene:
         cos_t = 0.0 if tilt == 90.0 else math.cos(rad)
         sin_t = math.sin(rad)
         with np.errstate(over="ignore", invalid="ignore"):  # overflow is refused below
-            mass = density * width
+            if pipe:
+                mass = density * (math.pi * width * width) * (2.0 * np.arange(1, n + 1) - 1.0)
+                area = 2.0 * math.pi * width * np.arange(n + 1, dtype=float)
+            else:
+                mass = density * width
+                area = np.ones(n + 1)
             load = np.concatenate([[0.0], np.cumsum(mass * gravity * sin_t)])
             p_int = pressure + load
         if not np.all(np.isfinite(mass)):
@@ -306,14 +347,16 @@ class Scene:
             j = int(np.nonzero(p_int < 0)[0][0])
             raise InputError("gravity", f"with this tilt the pressure at interface {j} "
                              f"would be negative ({p_int[j]:.3g})")
-        _check_magnitudes(mass, gravity, p_int, mu_s if mu_2 is None else mu_2, run["t_end"])
+        _check_magnitudes(mass, gravity, p_int, (mu_s if mu_2 is None else mu_2) * area,
+                          run["t_end"])
         rho = np.concatenate([[density[0]], 0.5 * (density[:-1] + density[1:]), [density[-1]]])
         return cls(source=_plain(d), layers=n, width=width, gravity=gravity, tilt=tilt,
                    plate_a=plates[0], plate_b=plates[1], onset=onset, profile=profile,
                    solver=run["solver"], times=run["times"], t_end=run["t_end"],
                    max_events=run["max_events"], mass=mass, pressure=p_int, mu_s=mu_s,
                    mu_d=mu_d, gz=gravity * cos_t, solver_options=run["options"],
-                   friction=law, mu_2=mu_2, i_0=i_0, interface_density=rho)
+                   friction=law, mu_2=mu_2, i_0=i_0, interface_density=rho,
+                   geometry=geometry, area=area)
 
     @property
     def body_force(self):

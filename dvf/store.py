@@ -188,10 +188,15 @@ def run_dataset(scene, result, row=0, member=0, seed=None, history=""):
                           "interface index: interface j lies between layers j and j+1 "
                           "(0 touches plate A, N plate B)"),
     }
+    # a channel's layers are per unit area of plate, a pipe's shells per unit length
+    pipe = scene.geometry == "pipe"
+    per, mass_units, force_units = (("unit length", "kg m-1", "N m-1") if pipe else
+                                    ("unit area", "kg m-2", "Pa"))
     data = {
-        "mass": _var("layer", scene.mass, "layer mass per unit area", "kg m-2"),
-        "body_force": _var("layer", scene.body_force, "body force per unit area", "Pa",
-                           "body force per unit area along the flow, m g cos(tilt)"),
+        "mass": _var("layer", scene.mass, f"layer mass per {per}", mass_units,
+                     "shell i (1-based): rho pi d^2 (2i - 1)" if pipe else None),
+        "body_force": _var("layer", scene.body_force, f"body force per {per}", force_units,
+                           f"body force per {per} along the flow, m g cos(tilt)"),
         "pressure": _var("interface", scene.pressure, "normal pressure", "Pa",
                          "normal pressure at the interface"),
         "mu_s": _var("interface", scene.mu_s, "static friction coefficient", "1"),
@@ -199,13 +204,18 @@ def run_dataset(scene, result, row=0, member=0, seed=None, history=""):
                                  "m s-1", "velocity of the layer along the flow at time 0"),
     }
     data.update(friction_variables(scene))
+    if pipe:
+        data["interface_area"] = _var("interface", scene.area, "interface area per unit length",
+                                      "m", "the cylinder between shells j and j+1: 2 pi j d "
+                                      "(0 on the axis)")
     if result.velocity is not None:
         data["velocity"] = _var((TIME, "layer"), result.velocity[row], *VELOCITY_ATTRS)
     if result.interface_force is not None:
         data["interface_force"] = _var(
-            (TIME, "interface"), result.interface_force[row], "interface shear stress", "Pa",
-            "tangential force per unit area that the B side of the interface exerts on its "
-            "A side")
+            (TIME, "interface"), result.interface_force[row],
+            "interface force per unit length" if pipe else "interface shear stress",
+            force_units, f"tangential force per {per} that the B side of the interface "
+            "exerts on its A side")
     for obs in SCHEMA:
         data[obs.name] = _var(TIME, result.observables[obs.name][row].astype(obs.dtype),
                               *obs.meta)
@@ -239,6 +249,7 @@ def run_dataset(scene, result, row=0, member=0, seed=None, history=""):
         "split_checks": int(result.split_checks),
         "onset": scene.onset,
         "friction_law": scene.friction,
+        "geometry": scene.geometry,
         **({} if result.solve_iterations is None else {
             name: int(getattr(result, name)[row]) for name in SOLVE_ATTRS}),
         "member": int(member),

@@ -65,10 +65,17 @@ def _ok(cond, detail):
     return bool(cond), detail
 
 
+def _plates(scene):
+    """The dynamic friction force of both plates on a plug spanning the stack."""
+    cd = scene.dynamic_capacity
+    return cd[0] + cd[scene.layers]
+
+
 def _rigid(scene, res):
-    """One plug between rough plates: V(t) = V0 + (g - 2 mu_d P / (rho L)) t (E1, E7)."""
+    """One plug between rough plates: V(t) = V0 + (g - 2 mu_d P / (rho L)) t (E1, E7); in a
+    pipe V0 + (g - 2 mu_d P / (rho R)) t (E12a)."""
     v0 = res.initial_velocity[0, 0]
-    acc = scene.gz - 2 * scene.mu_d[1] * scene.pressure[1] / scene.mass.sum()
+    acc = scene.gz - _plates(scene) / scene.mass.sum()
     t = res.times
     expect = np.where(v0 + acc * t > 0, v0 + acc * t, 0.0) if acc < 0 else v0 + acc * t
     err = np.abs(res.velocity[0] - expect[:, None]).max() / max(abs(v0), 1e-300)
@@ -92,9 +99,10 @@ def _free_fall(scene, res):
 
 
 def _stops(scene, res):
-    """g = 0: a plug at V0 stops at T = N rho d V0 / (2 mu_d P) and stays stuck (E7)."""
+    """g = 0: a plug at V0 stops at T = N rho d V0 / (2 mu_d P) and stays stuck (E7; in a
+    pipe T = rho R V0 / (2 mu_d P))."""
     v0 = res.initial_velocity[0, 0]
-    T = scene.mass.sum() * v0 / (2 * scene.mu_d[1] * scene.pressure[1])
+    T = scene.mass.sum() * v0 / _plates(scene)
     t = res.times
     expect = np.maximum(v0 * (1 - t / T), 0.0)
     err = np.abs(res.velocity[0] - expect[:, None]).max() / v0
@@ -169,6 +177,20 @@ def catalogue():
         Case("P = 1e9", _scene(pressure=1e9, run={"t_end": 1e-6, "samples": 11}),
              _invariants_only),
         Case("symmetric, simultaneous events", _scene(profile=_values(sym)), _symmetric),
+        # a pipe (E12): shells round a smooth axis, the wall rough; R = N d = 0.2 m
+        Case("pipe: N = 1", _scene(1, geometry="pipe", profile=_values([2.0])), _rigid,
+             what="the central rod alone against the wall: g - 2 mu_d P / (rho R)"),
+        Case("pipe: one plug", _scene(geometry="pipe", profile=_values([3.0] * 20)), _rigid),
+        Case("pipe: jammed", _scene(geometry="pipe", profile=_values([0.0] * 20),
+                                    pressure=3000.0), _at_rest,
+             what="rho g R = 2943 Pa below 2 mu_s P = 3000 Pa: held by the wall"),
+        Case("pipe: not held", _scene(geometry="pipe", profile=_values([0.0] * 20),
+                                      pressure=2900.0), _moves,
+             what="rho g R = 2943 Pa above 2 mu_s P = 2900 Pa"),
+        Case("pipe: arrest after motion", _scene(geometry="pipe", profile=_values([1.0] * 20),
+                                                 gravity=0.0, run={"t_end": 10.0, "samples": 21}),
+             _stops, what="g = 0: stops at rho R V0 / (2 mu_d P)"),
+        Case("pipe: white noise", _scene(geometry="pipe"), _invariants_only),
         # rate-dependent friction (E10): the regime boundaries of an incline, glass beads
         Case("mu(I): slope just below mu_s", _mui_incline(20.8, 20.0), _mui_arrests,
              solver="stepping", what="tan(theta) < mu_s: the flow stops and stays at rest"),

@@ -46,7 +46,7 @@ def velocity_scale(scene, v0):
     """A speed that is not zero for a start from rest: the largest initial speed plus what
     the body force and the strongest friction per unit mass can add by ``t_end``."""
     return float(np.abs(v0).max()) + scene.t_end * (
-        abs(float(scene.gz)) + float(np.max(scene.mu_s * scene.pressure) / np.min(scene.mass)))
+        abs(float(scene.gz)) + float(np.max(scene.static_capacity / scene.mass.min())))
 
 
 class _System:
@@ -61,8 +61,8 @@ class _System:
         self.k = k
         self.m = np.asarray(scene.mass, float)
         self.gz = float(scene.gz)
-        self.cd = (scene.mu_d * scene.pressure)[self.j]
-        self.cs = (scene.mu_s * scene.pressure)[self.j]
+        self.cd = scene.dynamic_capacity[self.j]
+        self.cs = scene.static_capacity[self.j]
         self.zero = 1e-9 * scale
         # s = D v: interface j is between layers j-1 and j (a plate is at rest)
         rows = np.concatenate((np.arange(k), np.arange(k)))

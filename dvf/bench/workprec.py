@@ -79,6 +79,8 @@ def scenes():
                          profile={"kind": "values", "values": [0.0] * 40},
                          run={"t_end": 0.5, "samples": 21}),
         "random_friction": _base(100, mu_d=mu_d.round(6).tolist(), mu_s=mu_s.round(6).tolist()),
+        # 100 coaxial shells round a smooth axis, the wall rough (docs/model.md, E12)
+        "pipe_100": _base(100, geometry="pipe"),
         # a stack at rest that static friction holds and dynamic friction would not: its
         # weight (2943 Pa) is above the plates' 2 mu_d P = 2400 Pa, below 2 mu_s P = 4000 Pa
         "jammed": _base(20, width=0.01, pressure=4000.0, mu_d=0.3, mu_s=0.5,

@@ -70,7 +70,7 @@ def _limited(rhs, t0, limit):
 
 def _system(scene, eps):
     m = np.asarray(scene.mass, float)
-    cd = np.asarray(scene.mu_d * scene.pressure, float)
+    cd = np.asarray(scene.dynamic_capacity, float)
     n = m.size
     rough_a = scene.plate_a == "rough"
     rough_b = scene.plate_b == "rough"

@@ -30,6 +30,8 @@ def predictions(scene, observable):
     out = {"beta_predicted": np.nan, "prefactor_predicted": np.nan, "prefactor_paper": np.nan}
     if scene.friction != "constant":  # E1-E9 are results of constant friction
         return out
+    if scene.geometry != "channel":  # not derived for a pipe (docs/model.md, E12)
+        return out
     extremal = observable in ("extremal_plug_width", "extremal_plug_spacing")
     if kind == "parabola" and observable == "extremal_plug_width":
         out["beta_predicted"] = 1.0 / (prof["power"] + 1.0)
@@ -84,16 +86,60 @@ def top_cluster(v):
 
 
 def e2_times(scene, seeds):
-    """E2, eq. (8), per member: ``rho d / (2 mu_d P) * sum_m (v0_m - v0_1)``;
-    None unless the point is a graded profile in a channel with uniform ``mu_d P``.
+    """The convergence time of a graded profile, per member: E2, eq. (8), in a channel,
+    ``rho d / (2 mu_d P) * sum_m (v0_m - v0_1)``, or E12(c) in a pipe (:func:`pipe_graded`).
+    None unless the point is a graded profile of constant friction with uniform layers
+    and ``mu_d P``, in a channel or in a pipe whose wall the flow slides on throughout.
     ``seeds``: the members' seed sequences (:func:`dvf.profiles.member_seeds`)."""
-    cd = scene.mu_d * scene.pressure
-    m = scene.mass
-    if (scene.friction != "constant" or scene.profile["kind"] != "graded" or not _channel(scene)
+    pipe = scene.geometry == "pipe"
+    cd = (scene.mu_d * scene.pressure)[1 if pipe else 0:]  # (a pipe's axis has none)
+    m = scene.mass / (2.0 * np.arange(1, scene.layers + 1) - 1.0 if pipe else 1.0)
+    if (scene.friction != "constant" or scene.profile["kind"] != "graded"
             or np.ptp(cd) > 1e-12 * cd[0] or np.ptp(m) > 1e-12 * m[0]):
         return None
     v0 = profiles.generate(scene.profile, scene.layers, scene.width, seeds)
+    if pipe:
+        return pipe_graded(scene, v0)
+    if not _channel(scene):
+        return None
     return m[0] / (2.0 * cd[0]) * np.sum(v0 - v0[:, :1], axis=1)
+
+
+def pipe_graded(scene, v0):
+    """E12(c): the convergence time of monotone profiles ``v0`` (members, N) in a pipe,
+    ``T = max_j t_j`` over the interfaces ``j = 1..N-1`` with ``S_j = sum_(k<=j) m_k (v0_k -
+    mean)``, ``t_j = -S_j / (c_j + c_N W_j / M)`` where the inner shells are slower
+    (``S_j < 0``) and ``S_j / (c_j - c_N W_j / M)`` where they are faster (``c`` the
+    dynamic capacities, ``W_j`` the mass of shells 1..j, ``M`` the total). It holds while
+    the flow slides on the wall, which :func:`pipe_wall_slides` makes sure of; None
+    otherwise (or for a single shell, which is one plug from the start)."""
+    v0 = np.atleast_2d(np.asarray(v0, dtype=float))
+    n = scene.layers
+    if n < 2 or not pipe_wall_slides(scene, v0):
+        return None
+    m, c = scene.mass, scene.dynamic_capacity
+    total = m.sum()
+    mean = v0 @ m / total
+    inner = np.cumsum(m)[:-1]
+    s = np.cumsum(m * (v0 - mean[:, None]), axis=1)[:, :-1]
+    pull = c[n] * inner / total
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(s < 0.0, -s / (c[1:n] + pull), s / (c[1:n] - pull))
+    return np.max(np.where(s == 0.0, 0.0, t), axis=1)
+
+
+def pipe_wall_slides(scene, v0):
+    """Whether every member of ``v0`` slides on the pipe wall until it is one plug: it
+    moves forward everywhere (``v0 > 0``) and no cluster that touches the wall can slow
+    down. The hardest pull on a cluster of shells a..N is the wall's and its inner
+    neighbour's, ``(c_N + c_(a-1)) / (m_a + ... + m_N)``; ``g`` must be at least its
+    largest (for uniform shells, the outer shell's: ``2 mu_d P / (rho d)``)."""
+    n = scene.layers
+    c = scene.dynamic_capacity
+    outer = np.cumsum(scene.mass[::-1])[::-1]  # mass of shells a..N, a = 1..N
+    pull = np.max((c[n] + c[:n]) / outer)
+    return bool(scene.plate_b == "rough" and np.all(np.asarray(v0) > 0.0)
+                and scene.gz >= pull)
 
 
 def _mui_incline(scene):

@@ -334,3 +334,20 @@ def test_cli_fit_refuses_an_observable_the_sweep_did_not_keep(tmp_path, client):
     assert res.exit_code == 2 and "extremal_plug_width is not in the dataset" in res.stderr
     assert len(res.stderr.strip().splitlines()) == 1
     assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
+def test_pipe_against_channel_sweep_fits_both_and_predicts_only_for_the_channel(tmp_path,
+                                                                                 client):
+    """sweeps/pipe_vs_channel.toml (docs/model.md, E12): the geometry swept like any key;
+    each point's datasets say which it is; the fit gives the channel its E9 prediction
+    (2, white noise) and the pipe none (not derived there); the report overlays both."""
+    out, ds = _run("pipe_vs_channel", tmp_path, client)
+    fits = fit.fit_dataset(ds, fit.FitOptions(resamples=300))
+    assert list(fits.geometry.values) == ["channel", "pipe"]
+    pred = fits.beta_predicted.sel(geometry="channel").item()
+    assert pred == 2.0 and np.isnan(fits.beta_predicted.sel(geometry="pipe").item())
+    assert np.all(np.isfinite(fits.beta.values))
+    rows = {line.split()[0]: line.split() for line in fit.format_table(fits).splitlines()[1:3]}
+    assert rows["channel"][4] == "2" and rows["pipe"][4] == "-"  # the predicted column
+    folder = report.write_report(ds, fits, tmp_path / "rep", echo=lambda s: None).parent
+    _check_report(folder, ["growth.png", "convergence.png"])

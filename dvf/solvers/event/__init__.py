@@ -42,8 +42,8 @@ def can_split(scene):
     the ratio rule lets the plate go first (its ratio is the largest). Only with
     ``onset = "ratio"`` and a positive internal strength.
     """
-    cd = scene.mu_d * scene.pressure
-    cs = scene.mu_s * scene.pressure
+    cd = scene.dynamic_capacity
+    cs = scene.static_capacity
     n = scene.layers
     if n == 1:
         return False
@@ -133,8 +133,8 @@ def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=Fa
     times = np.asarray(scene.times, dtype=float)
     nt = times.size
     m = np.ascontiguousarray(scene.mass, dtype=float)
-    cd = scene.mu_d * scene.pressure
-    cs = scene.mu_s * scene.pressure
+    cd = scene.dynamic_capacity
+    cs = scene.static_capacity
     opt = np.zeros(K.N_OPT, np.int64)
     opt[K.O_ROUGH_A] = scene.plate_a == "rough"
     opt[K.O_ROUGH_B] = scene.plate_b == "rough"

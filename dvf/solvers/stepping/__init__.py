@@ -65,12 +65,12 @@ def solve(scene, v0, *, velocity=True, forces=False, events=False, diagnostics=F
     conv = np.full(members, np.nan)
     steps = np.zeros(members, np.int64)
     m = np.ascontiguousarray(scene.mass, dtype=float)
-    cd = scene.mu_d * scene.pressure
-    cs = scene.mu_s * scene.pressure
+    cd = scene.dynamic_capacity
+    cs = scene.static_capacity
     wall = np.zeros(members)
     c2, us = np.zeros(0), np.zeros(0)
     if rate_dependent(scene):
-        c2, us = scene.mu_2 * scene.pressure, np.asarray(scene.slip_scale, dtype=float)
+        c2, us = scene.rate_capacity, np.asarray(scene.slip_scale, dtype=float)
     model = (m, float(scene.gz), cd, cs, c2, us)
     iterations = np.zeros(members, np.int64)
     iterations_max = np.zeros(members, np.int64)
