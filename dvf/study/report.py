@@ -456,7 +456,9 @@ def _markdown_table(fits, conf):
         head += ["w^3/t (m^3/s)", f"{conf}% CI", "12 lambda/C", "paper 2 lambda/(3C)"]
     head += ["T median (s)", f"{conf}% CI", "not conv."]
     if has_e2:
-        head += ["T from E2 (median)", "max rel. diff."]
+        pipe = "geometry" in fits.coords and "pipe" in set(np.ravel(fits["geometry"].values))
+        head += ["T from E2 or E12c (median)" if pipe else "T from E2 (median)",
+                 "max rel. diff."]
     if has_e8:
         head += ["k* (layers)", "n, E8", "n, paper eq. 9", "n, dvf (top cluster)"]
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -510,4 +512,9 @@ def _notes(fits):
                      "`rho d/(2 mu_d P) sum_m (v0_m - v0_1)`, "
                      "recomputed member by member from the seeds (the paper's eq. 7 prints "
                      "the velocity difference with the wrong sign; eq. 8 is right).")
+        if "geometry" in fits.coords and "pipe" in set(np.ravel(fits["geometry"].values)):
+            notes.append("- In a pipe the prediction is E12c (docs/model.md, \"Flow in a "
+                         "pipe\"): the largest over the interfaces of the time at which the "
+                         "shells inside and outside them would reach one velocity, made "
+                         "only where the flow slides on the wall throughout.")
     return notes

@@ -338,16 +338,26 @@ def test_cli_fit_refuses_an_observable_the_sweep_did_not_keep(tmp_path, client):
 
 def test_pipe_against_channel_sweep_fits_both_and_predicts_only_for_the_channel(tmp_path,
                                                                                  client):
-    """sweeps/pipe_vs_channel.toml (docs/model.md, E12): the geometry swept like any key;
-    each point's datasets say which it is; the fit gives the channel its E9 prediction
-    (2, white noise) and the pipe none (not derived there); the report overlays both."""
+    """sweeps/pipe_vs_channel.toml (docs/model.md, E12): the geometry swept like any key.
+    From white noise the fit gives the channel its E9 prediction (2) and the pipe none (not
+    derived there); graded profiles converge member by member at E2 in the channel and at
+    E12c in the pipe (to 1e-10), which is several times sooner; the report overlays all."""
     out, ds = _run("pipe_vs_channel", tmp_path, client)
     fits = fit.fit_dataset(ds, fit.FitOptions(resamples=300))
     assert list(fits.geometry.values) == ["channel", "pipe"]
-    pred = fits.beta_predicted.sel(geometry="channel").item()
-    assert pred == 2.0 and np.isnan(fits.beta_predicted.sel(geometry="pipe").item())
-    assert np.all(np.isfinite(fits.beta.values))
-    rows = {line.split()[0]: line.split() for line in fit.format_table(fits).splitlines()[1:3]}
-    assert rows["channel"][4] == "2" and rows["pipe"][4] == "-"  # the predicted column
+    white = fits.sel(profile_kind="white")
+    assert white.beta_predicted.sel(geometry="channel").item() == 2.0
+    assert np.isnan(white.beta_predicted.sel(geometry="pipe").item())
+    assert np.all(np.isfinite(white.beta.values))
+    rows = {tuple(line.split()[:2]): line.split()
+            for line in fit.format_table(fits).splitlines()[1:5]}
+    assert rows["channel", "white"][5] == "2" and rows["pipe", "white"][5] == "-"
+    graded = fits.sel(profile_kind="graded")
+    assert (graded.convergence_time_max_rel_error < 1e-10).all()
+    np.testing.assert_allclose(graded.convergence_time_predicted,
+                               graded.convergence_time_median, rtol=1e-10)
+    T = graded.convergence_time_median
+    assert T.sel(geometry="pipe") < 0.5 * T.sel(geometry="channel")
     folder = report.write_report(ds, fits, tmp_path / "rep", echo=lambda s: None).parent
     _check_report(folder, ["growth.png", "convergence.png"])
+    assert "E12c" in (folder / "report.md").read_text()
