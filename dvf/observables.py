@@ -28,8 +28,8 @@ class Observable:
 
     ``long_name`` is short (it labels plots); ``comment`` says exactly what is
     counted. ``column``: its column in the integer counts that kernels fill (see
-    :func:`row_stats`), or None for ``extremal_plug_width``, the one float
-    observable (a mean over plugs). The reference computation of every
+    :func:`row_stats`), or None for the float observables (:data:`FLOAT_COLUMNS`: the
+    mean extremal plug width and the largest plug's share of the section). The reference computation of every
     observable from a velocity row is :func:`cluster_stats`; the exact solver
     computes the same numbers in its kernel and is tested against it.
     """
@@ -63,8 +63,15 @@ SCHEMA = (
                "(a rough plate counts as a neighbour at rest, a smooth plate not at all)"),
     Observable("extremal_plug_width", "mean extremal plug width", "1", "float64", None,
                "mean width of the extremal plugs, in layers (NaN if there is none)"),
+    Observable("max_plug_area_fraction", "largest plug share of the section", "1", "float64",
+               None, "the largest share of the cross-section that one plug covers: its width "
+               "over N in a channel; shells a..b of a pipe cover (b^2 - (a-1)^2) / N^2 (0 if "
+               "there is no plug)"),
 )
 BY_NAME = {obs.name: obs for obs in SCHEMA}
+#: columns of the float observables (the last axis of the kernels' ``extw`` arrays)
+FLOAT_COLUMNS = {"extremal_plug_width": 0, "max_plug_area_fraction": 1}
+N_FLOATS = len(FLOAT_COLUMNS)
 
 #: names of the integer observables, in the order of their columns
 COUNT_NAMES = tuple(o.name for o in sorted((o for o in SCHEMA if o.column is not None),
@@ -72,24 +79,27 @@ COUNT_NAMES = tuple(o.name for o in sorted((o for o in SCHEMA if o.column is not
 
 
 @njit(cache=True, inline="always")
-def add_cluster(width, v, has_l, left, has_r, right, n_plugs, max_w, n_ext, sum_ext):
-    """Add a cluster of ``width`` layers at velocity ``v`` to the plug counts.
+def add_cluster(width, share, v, has_l, left, has_r, right, n_plugs, max_w, n_ext, sum_ext,
+                max_share):
+    """Add a cluster of ``width`` layers covering ``share`` of the cross-section, at
+    velocity ``v``, to the plug counts.
 
     ``left`` / ``right`` are the neighbouring cluster velocities, used only where
     ``has_l`` / ``has_r`` (a smooth plate is no neighbour; a rough one is at rest).
-    Returns the updated ``(n_plugs, max_w, n_ext, sum_ext)``. Shared with the
+    Returns the updated ``(n_plugs, max_w, n_ext, sum_ext, max_share)``. Shared with the
     exact solver's kernel.
     """
     if width >= 2:
         n_plugs += 1
         max_w = max(max_w, width)
+        max_share = max(max_share, share)
         if has_l or has_r:
             is_max = (not has_l or v > left) and (not has_r or v > right)
             is_min = (not has_l or v < left) and (not has_r or v < right)
             if is_max or is_min:
                 n_ext += 1
                 sum_ext += width
-    return n_plugs, max_w, n_ext, sum_ext
+    return n_plugs, max_w, n_ext, sum_ext, max_share
 
 
 @njit(cache=True, inline="always")
@@ -104,15 +114,18 @@ def put_counts(out, k, n_clusters, n_plugs, max_w, n_ext, sum_ext):
 
 
 @njit(cache=True)
-def row_stats(v, rough_a, rough_b, tol, out, k):
-    """Counts of profile ``v`` into ``out[k]`` (columns of :data:`COUNT_NAMES`); returns the
-    mean extremal plug width. Shared with the time-stepping kernel."""
+def row_stats(v, rough_a, rough_b, tol, cum, out, k, floats):
+    """Counts of profile ``v`` into ``out[k]`` (columns of :data:`COUNT_NAMES`) and its
+    float observables into ``floats[k]`` (:data:`FLOAT_COLUMNS`); ``cum[i]`` is the share
+    of the cross-section of layers ``1..i`` (:func:`section_cumulative`). Shared with the
+    time-stepping kernel."""
     n = v.shape[0]
     n_clusters = 0
     n_plugs = 0
     max_w = 0
     n_ext = 0
     sum_ext = 0
+    max_share = 0.0
     has_l = rough_a
     left = 0.0
     a = 0
@@ -128,21 +141,30 @@ def row_stats(v, rough_a, rough_b, tol, out, k):
             vn = 0.0
             has_r = rough_b
         n_clusters += 1
-        n_plugs, max_w, n_ext, sum_ext = add_cluster(b - a + 1, vc, has_l, left, has_r, vn,
-                                                     n_plugs, max_w, n_ext, sum_ext)
+        n_plugs, max_w, n_ext, sum_ext, max_share = add_cluster(
+            b - a + 1, cum[b + 1] - cum[a], vc, has_l, left, has_r, vn, n_plugs, max_w,
+            n_ext, sum_ext, max_share)
         has_l = True
         left = vc
         a = b + 1
-    return put_counts(out, k, n_clusters, n_plugs, max_w, n_ext, sum_ext)
+    floats[k, 0] = put_counts(out, k, n_clusters, n_plugs, max_w, n_ext, sum_ext)
+    floats[k, 1] = max_share
 
 
 @njit(cache=True)
-def _stats(v2, rough_a, rough_b, tol, counts, extw):
+def _stats(v2, rough_a, rough_b, tol, cum, counts, extw):
     for k in range(v2.shape[0]):
-        extw[k] = row_stats(v2[k], rough_a, rough_b, tol, counts, k)
+        row_stats(v2[k], rough_a, rough_b, tol, cum, counts, k, extw)
 
 
-def cluster_stats(velocity, plate_a="rough", plate_b="rough", tol=0.0):
+def section_cumulative(n, geometry="channel"):
+    """``cum[i]``, the share of the cross-section of layers ``1..i`` (``i = 0..N``): ``i /
+    N`` in a channel, ``i^2 / N^2`` in a pipe (shell ``i`` covers ``(2i - 1) / N^2``)."""
+    i = np.arange(n + 1, dtype=float)
+    return i * i / float(n) ** 2 if geometry == "pipe" else i / float(n)
+
+
+def cluster_stats(velocity, plate_a="rough", plate_b="rough", tol=0.0, geometry="channel"):
     """Count observables of velocity profiles.
 
     Parameters
@@ -155,13 +177,16 @@ def cluster_stats(velocity, plate_a="rough", plate_b="rough", tol=0.0):
         Neighbouring layers whose velocities differ by at most ``tol`` (m/s)
         belong to one cluster. 0 for the exact solver, whose plugs have exactly
         one velocity.
+    geometry : {"channel", "pipe"}
+        How the layers share the cross-section (``max_plug_area_fraction``).
 
     Returns
     -------
     dict of ndarray, each of shape (...)
         ``cluster_count``, ``plug_count``, ``max_plug_width`` (layers; 0 if
         there is no plug), ``extremal_plug_count`` (int64) and
-        ``extremal_plug_width`` (mean width in layers, NaN if none; float).
+        ``extremal_plug_width`` (mean width in layers, NaN if none; float) and
+        ``max_plug_area_fraction`` (float).
     """
     v = np.asarray(velocity, dtype=float)
     if v.ndim == 0 or v.shape[-1] < 1:
@@ -171,12 +196,15 @@ def cluster_stats(velocity, plate_a="rough", plate_b="rough", tol=0.0):
     lead = v.shape[:-1]
     v2 = np.ascontiguousarray(v.reshape(-1, v.shape[-1]))
     counts = np.zeros((v2.shape[0], len(COUNT_NAMES)), np.int64)
-    extw = np.zeros(v2.shape[0])
-    _stats(v2, plate_a == "rough", plate_b == "rough", float(tol), counts, extw)
+    extw = np.zeros((v2.shape[0], N_FLOATS))
+    _stats(v2, plate_a == "rough", plate_b == "rough", float(tol),
+           section_cumulative(v.shape[-1], geometry), counts, extw)
     return {name: values.reshape(lead) for name, values in by_name(counts, extw).items()}
 
 
 def by_name(counts, extw):
     """The schema's observables as ``name -> array`` from the integer ``counts`` (their
-    columns on the last axis) and the mean extremal plug widths ``extw``."""
-    return {obs.name: extw if obs.column is None else counts[..., obs.column] for obs in SCHEMA}
+    columns on the last axis) and the float observables ``extw`` (:data:`FLOAT_COLUMNS`
+    on the last axis)."""
+    return {obs.name: extw[..., FLOAT_COLUMNS[obs.name]] if obs.column is None
+            else counts[..., obs.column] for obs in SCHEMA}

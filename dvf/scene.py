@@ -253,6 +253,14 @@ class Scene:
     area: np.ndarray = None  # area of each interface (N+1) per unit area or pipe length
 
     @property
+    def section_cumulative(self):
+        """The share of the cross-section of layers ``1..i``, ``i = 0..N`` (a channel: ``i /
+        N``; a pipe: ``i^2 / N^2``), which ``max_plug_area_fraction`` sums."""
+        from .observables import section_cumulative
+
+        return section_cumulative(self.layers, self.geometry)
+
+    @property
     def static_capacity(self):
         """``mu_s P area`` per interface: the largest force a stuck interface holds."""
         return self.mu_s * self.pressure * self.area

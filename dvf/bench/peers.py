@@ -134,6 +134,7 @@ def nivp_solve(scene, v0, *, dt, velocity=True, wall_limit=None):
     steps = np.zeros(members, np.int64)
     wall = np.zeros(members)
     ra, rb = scene.plate_a == "rough", scene.plate_b == "rough"
+    cum = scene.section_cumulative
     for r in range(members):
         t_start = time.perf_counter()
         sysm = _System(scene, velocity_scale(scene, v0[r]))
@@ -166,7 +167,7 @@ def nivp_solve(scene, v0, *, dt, velocity=True, wall_limit=None):
                     raise RunError(f"solve-nivp: over the wall-clock limit of {wall_limit:g} s "
                                    f"at t = {t:g} of {scene.t_end:g}")
             vel_out[r, k] = y[:n]
-            extw[r, k] = row_stats(vel_out[r, k], ra, rb, sysm.zero, counts[r], k)
+            row_stats(vel_out[r, k], ra, rb, sysm.zero, cum, counts[r], k, extw[r])
         wall[r] = time.perf_counter() - t_start
     out.keep_velocity = bool(velocity)
     return base.result("solve-nivp", times, v0, out, conv, {"n_steps": steps}, wall)

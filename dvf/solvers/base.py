@@ -46,7 +46,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import validators
-from ..observables import COUNT_NAMES, by_name
+from ..observables import COUNT_NAMES, N_FLOATS, by_name
 
 #: work counters a solver may fill: name -> what one count is (for messages)
 WORK_COUNTERS = {"n_events": "events", "n_steps": "steps",
@@ -146,7 +146,9 @@ class Outputs:
 
     ``counts``: the integer observables of the schema, ``(members, time, k)`` in
     :data:`dvf.observables.COUNT_NAMES` order, -1 until recorded; ``extw``: the
-    mean extremal plug width ``(members, time)``; ``velocity``: ``(members, time,
+    float observables ``(members, time, 2)`` in :data:`dvf.observables.FLOAT_COLUMNS`
+    order (the mean extremal plug width, the largest plug's share of the section);
+    ``velocity``: ``(members, time,
     N)`` if kept, else a ``(members, 1, 1)`` placeholder for the kernels.
     """
 
@@ -164,7 +166,7 @@ def allocate(members, times, layers, velocity):
     """The output arrays every solver fills (see :class:`Outputs`)."""
     nt = np.asarray(times).size
     return Outputs(counts=np.full((members, nt, len(COUNT_NAMES)), -1, np.int64),
-                   extw=np.full((members, nt), np.nan),
+                   extw=np.full((members, nt, N_FLOATS), np.nan),
                    velocity=np.full((members, nt, layers) if velocity else (members, 1, 1),
                                     np.nan),
                    keep_velocity=bool(velocity))

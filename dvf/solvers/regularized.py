@@ -192,7 +192,8 @@ def solve(scene, v0, *, velocity=True, forces=False, events=False, diagnostics=F
         wall[r] = time.perf_counter() - t0
         if progress is not None:
             progress(r + 1, members, 0.0, int(nfev[: r + 1].sum()))
-    stats = cluster_stats(vel, scene.plate_a, scene.plate_b, tol=plug_tol)
+    stats = cluster_stats(vel, scene.plate_a, scene.plate_b, tol=plug_tol,
+                          geometry=scene.geometry)
     return BatchResult(solver=NAME, times=times, initial_velocity=v0, observables=stats,
                        convergence_time=conv, work={WORK: nfev}, wall_time=wall,
                        velocity=vel if velocity else None)

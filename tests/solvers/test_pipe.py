@@ -185,3 +185,27 @@ def test_mu_of_i_in_a_pipe_holds_and_slides_as_the_static_bound_says():
         del table["mu_d"]
         _, v = _velocities(table, "stepping")
         assert np.all(v == 0.0) == held
+
+
+@pytest.mark.parametrize("solver", ["event", "stepping"])
+def test_a_plugs_share_of_the_section_is_its_area_not_its_width(solver):
+    """max_plug_area_fraction: shells a..b cover (b^2 - (a-1)^2) / N^2 of the pipe's
+    section, so two plugs of 4 shells at the axis and at the wall cover 16 and 264 of 400
+    parts; in a channel each covers 4/20. Exact (rounding only), from every solver's own
+    observables, and the same as the reference computation from the velocities."""
+    from dvf.observables import cluster_stats
+
+    n = 20
+    v0 = np.r_[[3.0] * 4, np.linspace(1.0, 2.0, 12), [0.5] * 4]  # plugs 1..4 and 17..20
+    for geometry, share in (("pipe", (n**2 - 16**2) / n**2), ("channel", 4 / n)):
+        table = pipe(n, values(v0), geometry=geometry, run={"t_end": 1e-6, "times": [0.0]})
+        if geometry == "channel":
+            table["plate_a"] = "rough"
+        sc = dvf.Scene.from_dict(dict(table, run=dict(table["run"], solver=solver)))
+        res = {"event": event, "stepping": stepping}[solver].solve(sc, v0[None, :])
+        got = res.observables["max_plug_area_fraction"][0, 0]
+        assert abs(got - share) <= 1e-15, (geometry, got, share)
+        ref = cluster_stats(v0, sc.plate_a, sc.plate_b, geometry=geometry)
+        assert ref["max_plug_area_fraction"] == got
+    # no plug: 0
+    assert cluster_stats(np.arange(5.0), geometry="pipe")["max_plug_area_fraction"] == 0.0

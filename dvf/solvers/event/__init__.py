@@ -158,7 +158,7 @@ def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=Fa
     dg, dg_m = np.zeros((cap, 4)), np.zeros(cap, np.int32)
 
     model = (m, float(scene.gz), cd, cs)
-    run = (opt, times, float(scene.t_end))
+    run = (opt, times, float(scene.t_end), scene.section_cumulative)
     first_row = 0
     budget = 1 << 12  # events per kernel call; adapted to about base.SLICE_SECONDS
     events_done = 0

@@ -25,7 +25,7 @@ STATUS_OK, STATUS_MAX_EVENTS = 0, 1
 
 
 @jit
-def record(r, k, t, opt, F, I, vel_out, counts, extw):
+def record(r, k, t, opt, F, I, vel_out, counts, extw, cum):
     """Observables of row ``r`` at output index ``k`` (time ``t``); forces are
     :func:`record_forces`' (a call to it in here, even one never made, cost 80 ns a
     record: measured, one cluster of 20 layers, 6 ns without)."""
@@ -37,6 +37,7 @@ def record(r, k, t, opt, F, I, vel_out, counts, extw):
     max_w = 0
     n_ext = 0
     sum_ext = 0
+    max_share = 0.0
     has_l = rough_a
     left = 0.0
     a = 0
@@ -50,8 +51,9 @@ def record(r, k, t, opt, F, I, vel_out, counts, extw):
             vn = 0.0
             has_r = rough_b
         n_clusters += 1
-        n_plugs, max_w, n_ext, sum_ext = add_cluster(b - a + 1, vc, has_l, left, has_r, vn,
-                                                     n_plugs, max_w, n_ext, sum_ext)
+        n_plugs, max_w, n_ext, sum_ext, max_share = add_cluster(
+            b - a + 1, cum[b + 1] - cum[a], vc, has_l, left, has_r, vn, n_plugs, max_w,
+            n_ext, sum_ext, max_share)
         if opt[O_VEL] == 1:
             for i in range(a, b + 1):
                 vel_out[r, k, i] = vc
@@ -61,7 +63,8 @@ def record(r, k, t, opt, F, I, vel_out, counts, extw):
         left = vc
         vc = vn
         a = b + 1
-    extw[r, k] = put_counts(counts[r], k, n_clusters, n_plugs, max_w, n_ext, sum_ext)
+    extw[r, k, 0] = put_counts(counts[r], k, n_clusters, n_plugs, max_w, n_ext, sum_ext)
+    extw[r, k, 1] = max_share
 
 
 @jit
@@ -127,8 +130,8 @@ def advance(r, model, run, state, bufs, out):
     # NULL owners and drops the counting from the inlined per-event code
     m, gz, cd, cs = model
     m, cd, cs = unmanaged(m), unmanaged(cd), unmanaged(cs)
-    opt, t_out, t_end = run
-    opt, t_out = unmanaged(opt), unmanaged(t_out)
+    opt, t_out, t_end, cum = run
+    opt, t_out, cum = unmanaged(opt), unmanaged(t_out), unmanaged(cum)
     F, I, ctr = state
     F, I, ctr = unmanaged(F), unmanaged(I), unmanaged(ctr)
     log_t, log_i, dg, dg_m = bufs
@@ -146,7 +149,8 @@ def advance(r, model, run, state, bufs, out):
     while True:
         tnext, jnext = heap_min(F, I, ctr)
         while ctr[C_KOUT] < nt and t_out[ctr[C_KOUT]] < tnext:
-            record(r, ctr[C_KOUT], t_out[ctr[C_KOUT]], opt, F, I, vel_out, counts, extw)
+            record(r, ctr[C_KOUT], t_out[ctr[C_KOUT]], opt, F, I, vel_out, counts, extw,
+                   cum)
             if opt[O_FORCES] == 1:
                 record_forces(r, ctr[C_KOUT], model, F, I, ctr, force_out)
             ctr[C_KOUT] += 1
@@ -177,8 +181,9 @@ def run_batch(v0, model, run, state, bufs, out):
     """Rows of ``v0`` (members x N), one after the other; row ``r`` is member ``r``.
 
     ``model = (m, gz, cd, cs)``: layer masses, body force per unit mass, ``mu_d P`` and
-    ``mu_s P`` per interface; ``run = (opt, t_out, t_end)``: the integer options
-    (``O_*``), the output times and the end time; ``state = (F, I, ctr)`` (see
+    ``mu_s P`` per interface; ``run = (opt, t_out, t_end, cum)``: the integer options
+    (``O_*``), the output times, the end time and the cross-section share of layers
+    ``1..i`` (:attr:`dvf.Scene.section_cumulative`); ``state = (F, I, ctr)`` (see
     :mod:`._layout`); ``bufs = (log_t, log_i, dg, dg_m)``: the event log and the
     diagnostics; ``out = (vel_out, force_out, counts, extw, scalars, status)``: the
     outputs, ``scalars[r]`` receiving (convergence_time, event_count,
@@ -200,7 +205,7 @@ def run_batch(v0, model, run, state, bufs, out):
            unmanaged(scalars), unmanaged(status))
     scalars, status = out[4], out[5]
     model = (m, gz, cd, cs)
-    run = (opt, unmanaged(run[1]), run[2])
+    run = (opt, unmanaged(run[1]), run[2], unmanaged(run[3]))
     state = (F, I, ctr)
     bufs = (log_t, log_i, dg, dg_m)
     n = m.shape[0]

@@ -76,7 +76,7 @@ def solve(scene, v0, *, velocity=True, forces=False, events=False, diagnostics=F
     iterations_max = np.zeros(members, np.int64)
     retries = np.zeros(members, np.int64)
     run = (times, dt, max_steps, scene.plate_a == "rough", scene.plate_b == "rough",
-           bool(velocity))
+           bool(velocity), scene.section_cumulative)
     state = (np.empty(n), np.zeros(S.N_SF), np.zeros(S.N_SI, np.int64), np.zeros(n + 1))
     budget = max(1, (1 << 20) // n)  # steps per kernel call; adapted to about 0.2 s
     for r in range(members):

@@ -17,12 +17,12 @@ from ._tv import tv_prox
 
 
 @jit
-def _record(v, rough_a, rough_b, r, k, vel_out, keep_vel, counts, extw):
+def _record(v, rough_a, rough_b, cum, r, k, vel_out, keep_vel, counts, extw):
     if keep_vel:
         for i in range(v.shape[0]):
             vel_out[r, k, i] = v[i]
     # clusters are runs of exactly equal velocities: the prox copies them exactly
-    extw[r, k] = row_stats(v, rough_a, rough_b, 0.0, counts[r], k)
+    row_stats(v, rough_a, rough_b, 0.0, cum, counts[r], k, extw[r])
 
 
 @jit
@@ -56,7 +56,8 @@ def run_member(v0, model, run, out, state, budget):
     ``model = (m, gz, cd, cs, c2, us)``: layer masses, body force per unit mass,
     ``mu_d P`` and ``mu_s P`` per interface, and for rate-dependent friction ``mu_2 P``
     and ``i_0 sqrt(P / rho)`` per interface (empty arrays for constant friction);
-    ``run = (times, dt, max_steps, rough_a, rough_b, keep_vel)``; ``out = (vel_out,
+    ``run = (times, dt, max_steps, rough_a, rough_b, keep_vel, cum)`` (``cum``: the
+    cross-section share of layers ``1..i``, :attr:`dvf.Scene.section_cumulative`); ``out = (vel_out,
     counts, extw)``: this member's outputs, each with a leading axis of length 1;
     ``state = (v, sf, si, q)``: its velocities, the counters above and the interface
     forces of the last mu(I) step, ``si[S_PHASE] = NEW_MEMBER`` to start. Resumable:
@@ -69,7 +70,7 @@ def run_member(v0, model, run, out, state, budget):
     ``si[S_STATUS]`` :data:`OK`, :data:`OUT_OF_STEPS` or :data:`NOT_SOLVED`.
     """
     m, gz, cd, cs, c2, us = model
-    times, dt, max_steps, rough_a, rough_b, keep_vel = run
+    times, dt, max_steps, rough_a, rough_b, keep_vel, cum = run
     vel_out, counts, extw = out
     v, sf, si, q = state
     rate = c2.shape[0] > 0
@@ -155,7 +156,7 @@ def run_member(v0, model, run, out, state, budget):
                 sf[F_CONV] = t_new
         if si[S_STATUS] != OK:
             return True
-        _record(v, rough_a, rough_b, 0, k, vel_out, keep_vel, counts, extw)
+        _record(v, rough_a, rough_b, cum, 0, k, vel_out, keep_vel, counts, extw)
         si[S_OUT] = k + 1
         si[S_PHASE] = NEW_INTERVAL
     return True
