@@ -7,7 +7,8 @@ with :func:`load_scene` (a file), :meth:`Scene.from_dict` (a mapping) or
 
 Derived quantities (docs/model.md), interfaces ``j = 0..N``:
 
-* ``mass[i] = density_i * width`` (per unit area), ``body_force = mass*g*cos(tilt)``;
+* ``mass[i] = density_i * width`` (per unit area; a pipe's below), ``body_force =
+  mass*g*cos(tilt)``;
 * ``pressure[j] = P + sum_{k<=j} mass[k]*g*sin(tilt)`` (tilt loads towards plate B);
 * ``mu_s[j]``, ``mu_d[j]``: the given scalars or lists, zero at a smooth plate;
 * ``area[j]``: the area of interface ``j`` per unit area (a channel: 1), or in a pipe
@@ -368,7 +369,8 @@ class Scene:
 
     @property
     def body_force(self):
-        """Body force per unit area on each layer along the flow, ``m_i g cos(tilt)``."""
+        """Body force on each layer along the flow, ``m_i g cos(tilt)``: per unit area of
+        plate in a channel, per unit length in a pipe."""
         return self.mass * self.gz
 
     def initial_velocities(self, members=1, seed=None, first=0, point=None):
