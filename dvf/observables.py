@@ -29,8 +29,8 @@ class Observable:
     ``long_name`` is short (it labels plots); ``comment`` says exactly what is
     counted. ``column``: its column in the integer counts that kernels fill (see
     :func:`row_stats`), or None for the float observables (:data:`FLOAT_COLUMNS`: the
-    mean extremal plug width and the largest plug's share of the section). The reference computation of every
-    observable from a velocity row is :func:`cluster_stats`; the exact solver
+    mean extremal plug width and the largest plug's share of the section). The
+    reference computation of every observable from a velocity row is :func:`cluster_stats`; the exact solver
     computes the same numbers in its kernel and is tested against it.
     """
 
@@ -70,7 +70,8 @@ SCHEMA = (
 )
 BY_NAME = {obs.name: obs for obs in SCHEMA}
 #: columns of the float observables (the last axis of the kernels' ``extw`` arrays)
-FLOAT_COLUMNS = {"extremal_plug_width": 0, "max_plug_area_fraction": 1}
+EXT_WIDTH, AREA_SHARE = 0, 1
+FLOAT_COLUMNS = {"extremal_plug_width": EXT_WIDTH, "max_plug_area_fraction": AREA_SHARE}
 N_FLOATS = len(FLOAT_COLUMNS)
 
 #: names of the integer observables, in the order of their columns
@@ -147,8 +148,8 @@ def row_stats(v, rough_a, rough_b, tol, cum, out, k, floats):
         has_l = True
         left = vc
         a = b + 1
-    floats[k, 0] = put_counts(out, k, n_clusters, n_plugs, max_w, n_ext, sum_ext)
-    floats[k, 1] = max_share
+    floats[k, EXT_WIDTH] = put_counts(out, k, n_clusters, n_plugs, max_w, n_ext, sum_ext)
+    floats[k, AREA_SHARE] = max_share
 
 
 @njit(cache=True)

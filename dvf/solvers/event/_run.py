@@ -11,7 +11,7 @@ the kernel allocates.
 
 import numpy as np
 
-from ...observables import add_cluster, put_counts
+from ...observables import AREA_SHARE, EXT_WIDTH, add_cluster, put_counts
 from ._forces import RULE_RATIO, check_cluster, force_line
 from ._kernel import (O_DIAG, O_EVENTS, O_FORCES, O_MAX_EVENTS, O_ROUGH_A, O_ROUGH_B,
                             O_VEL, init_state, process, vel)
@@ -63,8 +63,9 @@ def record(r, k, t, opt, F, I, vel_out, counts, extw, cum):
         left = vc
         vc = vn
         a = b + 1
-    extw[r, k, 0] = put_counts(counts[r], k, n_clusters, n_plugs, max_w, n_ext, sum_ext)
-    extw[r, k, 1] = max_share
+    extw[r, k, EXT_WIDTH] = put_counts(counts[r], k, n_clusters, n_plugs, max_w, n_ext,
+                                       sum_ext)
+    extw[r, k, AREA_SHARE] = max_share
 
 
 @jit
