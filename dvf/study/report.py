@@ -349,6 +349,11 @@ SOLVER_TEXT = {"event": "the exact event-driven solver",
                "regularized": "the regularized ODE solver"}
 
 
+def _has_pipe(sw):
+    """Whether any point of the sweep is a pipe (swept, or in its base)."""
+    return any(sw.scene(p).geometry == "pipe" for p in range(len(sw.points())))
+
+
 def _solvers_text(sw):
     """The solvers the sweep's points ran, in words."""
     names = sorted({sw.scene(p).solver for p in range(len(sw.points()))})
@@ -410,9 +415,10 @@ def write_report(ds, fits, folder, title=None, echo=print, intro=""):
                   "(`flow_regime`; its prediction is `flow_regime_predicted`). Near a steady "
                   "state the flow relaxes to it in `relaxation_time`, beside E11.", "",
                   f"![the three regimes]({files['regimes']})", ""]
+    pipe = _has_pipe(sw)
     lines += ["## Every fitted number", "",
-              _markdown_table(fits, conf), ""]
-    notes = _notes(fits)
+              _markdown_table(fits, conf, pipe), ""]
+    notes = _notes(fits, pipe)
     if notes:
         lines += ["## Notes", ""] + notes + [""]
     path = folder / "report.md"
@@ -445,7 +451,7 @@ def _window_text(fits, conf):
     return text + ("; ".join(parts) + "." if parts else "")
 
 
-def _markdown_table(fits, conf):
+def _markdown_table(fits, conf, pipe=False):
     keys = list(fits["beta"].dims)
     rows = fit_mod.table_rows(fits)
     has_pref = any(np.isfinite(r["prefactor"]) for r in rows)
@@ -456,7 +462,6 @@ def _markdown_table(fits, conf):
         head += ["w^3/t (m^3/s)", f"{conf}% CI", "12 lambda/C", "paper 2 lambda/(3C)"]
     head += ["T median (s)", f"{conf}% CI", "not conv."]
     if has_e2:
-        pipe = "geometry" in fits.coords and "pipe" in set(np.ravel(fits["geometry"].values))
         head += ["T from E2 or E12c (median)" if pipe else "T from E2 (median)",
                  "max rel. diff."]
     if has_e8:
@@ -489,7 +494,7 @@ def _markdown_table(fits, conf):
     return "\n".join(out)
 
 
-def _notes(fits):
+def _notes(fits, pipe=False):
     notes = []
     if "prefactor_paper" in fits and np.isfinite(fits["prefactor_paper"].values).any():
         notes.append("- The paper's eq. (15) prefactor `2 lambda/(3C)` is 18 times smaller "
@@ -512,7 +517,7 @@ def _notes(fits):
                      "`rho d/(2 mu_d P) sum_m (v0_m - v0_1)`, "
                      "recomputed member by member from the seeds (the paper's eq. 7 prints "
                      "the velocity difference with the wrong sign; eq. 8 is right).")
-        if "geometry" in fits.coords and "pipe" in set(np.ravel(fits["geometry"].values)):
+        if pipe:
             notes.append("- In a pipe the prediction is E12c (docs/model.md, \"Flow in a "
                          "pipe\"): the largest over the interfaces of the time at which the "
                          "shells inside and outside them would reach one velocity, made "
