@@ -148,8 +148,8 @@ class Outputs:
     :data:`dvf.observables.COUNT_NAMES` order, -1 until recorded; ``extw``: the
     float observables ``(members, time, 2)`` in :data:`dvf.observables.FLOAT_COLUMNS`
     order (the mean extremal plug width, the largest plug's share of the section);
-    ``velocity``: ``(members, time,
-    N)`` if kept, else a ``(members, 1, 1)`` placeholder for the kernels.
+    ``velocity``: ``(members, time, N)`` if kept, else a ``(members, 1, 1)`` placeholder
+    for the kernels.
     """
 
     counts: np.ndarray

@@ -57,16 +57,16 @@ def run_member(v0, model, run, out, state, budget):
     ``mu_d P`` and ``mu_s P`` per interface, and for rate-dependent friction ``mu_2 P``
     and ``i_0 sqrt(P / rho)`` per interface (empty arrays for constant friction);
     ``run = (times, dt, max_steps, rough_a, rough_b, keep_vel, cum)`` (``cum``: the
-    cross-section share of layers ``1..i``, :attr:`dvf.Scene.section_cumulative`); ``out = (vel_out,
-    counts, extw)``: this member's outputs, each with a leading axis of length 1;
+    cross-section share of layers ``1..i``, :attr:`dvf.Scene.section_cumulative`);
+    ``out = (vel_out, counts, extw)``: this member's outputs, each with a leading axis of length 1;
     ``state = (v, sf, si, q)``: its velocities, the counters above and the interface
     forces of the last mu(I) step, ``si[S_PHASE] = NEW_MEMBER`` to start. Resumable:
     returns False when the budget is spent, True once every output time is recorded;
     then ``sf[F_CONV]`` is the convergence time (first step end with one cluster; NaN
     if none), ``si[S_STEPS]`` the steps taken, ``si[S_ITER]`` and ``si[S_ITER_MAX]``
     the Newton iterations of the mu(I) steps in all and at most in one step (failed
-    attempts included),
-    ``si[S_RETRY]`` the mu(I) steps that needed a second start or substeps, and
+    attempts included), ``si[S_RETRY]`` the mu(I) steps that needed a second start or
+    substeps, and
     ``si[S_STATUS]`` :data:`OK`, :data:`OUT_OF_STEPS` or :data:`NOT_SOLVED`.
     """
     m, gz, cd, cs, c2, us = model

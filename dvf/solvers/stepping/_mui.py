@@ -483,10 +483,9 @@ def mui_advance(v, gz, m, cs, c2, us, h, rough_a, rough_b, q, y, work, segs, lam
     solve is retried from its start in 2, 4, ... :data:`SPLIT_MAX` equal substeps, each
     an :func:`_attempt`. ``spent[0]`` receives the Newton iterations spent (all attempts),
     ``spent[1]`` 0 if the first solve did it, 1 if the second start did, 2 if it took
-    substeps, ``spent[2]`` the
-    interfaces iterated (see :func:`mui_step`). ``y``, ``keep_v``
-    (length N), ``keep_q`` (N+1), ``lam`` (N+1) and ``tv`` are work arrays. Whether it
-    solved."""
+    substeps, ``spent[2]`` the interfaces iterated (see :func:`mui_step`). ``y``,
+    ``keep_v`` (length N), ``keep_q`` (N+1), ``lam`` (N+1) and ``tv`` are work arrays.
+    Whether it solved."""
     n = v.shape[0]
     spent[0] = 0
     spent[1] = 0
