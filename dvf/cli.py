@@ -321,9 +321,8 @@ def sweep(sweep_file, output, workers, threads_per_worker, scheduler, restart, d
             _quiet_shutdown(client, cluster)
             client = cluster = None
             lock.release()
-            kept = sum(sweep_mod.part_path(sweep_mod.parts_dir(path), t).exists()
-                       for t in sw.tasks())
-            click.echo(f"\ndvf: interrupted; {kept} of {len(sw.tasks())} parts kept; resume "
+            kept = sweep_mod.kept(sw, path)
+            click.echo(f"\ndvf: interrupted; {kept} of {len(sw.tasks())} tasks kept; resume "
                        f"with: {shlex.join(['dvf'] + sys.argv[1:])}", err=True)
             sys.exit(130)
         finally:
@@ -399,7 +398,7 @@ def _connect(address):
 @main.command("status")
 @click.argument("output", type=click.Path())
 def status_cmd(output):
-    """Task and member counts of a sweep OUTPUT, from its parts (each part's data verified)."""
+    """Task and member counts of a sweep OUTPUT, from its journal (each record verified)."""
     from .study import sweep as sweep_mod
 
     try:
@@ -411,8 +410,8 @@ def status_cmd(output):
                f"of {st['members']}" + ("; combined into the output" if st.get("combined")
                                         else ""))
     if st["bad"]:
-        click.echo(f"dvf: {st['bad']} part(s) did not verify and are recomputed on the "
-                   "next run", err=True)
+        click.echo(f"dvf: {st['bad']} journal record(s) did not verify; their tasks are "
+                   "recomputed on the next run", err=True)
 
 
 def _fit_options(observable, window, confidence, resamples):

@@ -101,6 +101,43 @@ def dim_name(key):
     return key.replace(".", "_")
 
 
+def ensemble_arrays(result, members, observables=None):
+    """The per-member arrays of a batch result, as an ensemble dataset stores them:
+    ``member``, the count observables ``(member, t)`` (``observables``: a subset of the
+    names of :data:`dvf.observables.SCHEMA`, default all), the per-run scalars
+    ``(member)`` (:data:`SCALAR_ATTRS`, and :data:`SOLVE_ATTRS` where the result has
+    them) and, if the result kept them, ``velocity`` ``(member, t, layer)``."""
+    names = [o.name for o in SCHEMA] if observables is None else list(observables)
+    out = {"member": np.asarray(members, dtype=np.int32)}
+    out.update((name, result.observables[name]) for name in names)
+    out.update((name, _scalar(result, name)) for name in SCALAR_ATTRS)
+    if result.solve_iterations is not None:
+        out.update((name, getattr(result, name)) for name in SOLVE_ATTRS)
+    if result.velocity is not None:
+        out["velocity"] = result.velocity
+    return out
+
+
+def member_attrs(name):
+    """The attributes of the per-member variable ``name`` of an ensemble dataset."""
+    if name in BY_NAME:
+        return attrs(*BY_NAME[name].meta)
+    if name == "velocity":
+        return attrs(*VELOCITY_ATTRS)
+    return attrs(*{**SCALAR_ATTRS, **SOLVE_ATTRS}[name])
+
+
+def member_coord(members):
+    """The ``member`` coordinate: member indices ``k`` of the profile stream."""
+    return _var("member", np.asarray(members, dtype=np.int32), "ensemble member", "1",
+                "member index k of the initial profile stream", standard_name="realization")
+
+
+#: the dimensions of a per-member variable, by its number of axes: scalars (member),
+#: count observables (member, t), velocity (member, t, layer); a sweep puts its grid first
+MEMBER_DIMS = ("member", TIME, "layer")
+
+
 def ensemble_dataset(result, members, observables=None, attrs=None):
     """Count observables ``(member, t)`` and per-run scalars ``(member)`` of a batch result.
 
@@ -108,23 +145,12 @@ def ensemble_dataset(result, members, observables=None, attrs=None):
     a subset of the names of :data:`dvf.observables.SCHEMA` (default all). If the
     result kept velocities, they are added as ``velocity`` ``(member, t, layer)``.
     """
-    names = [o.name for o in SCHEMA] if observables is None else list(observables)
-    data = {name: _var(("member", TIME), result.observables[name], *BY_NAME[name].meta)
-            for name in names}
-    for name, meta in SCALAR_ATTRS.items():
-        data[name] = _var("member", _scalar(result, name), *meta)
-    if result.solve_iterations is not None:
-        for name, meta in SOLVE_ATTRS.items():
-            data[name] = _var("member", getattr(result, name), *meta)
-    coords = {
-        "member": _var("member", np.asarray(members, dtype=np.int32), "ensemble member", "1",
-                       "member index k of the initial profile stream", standard_name="realization"),
-        TIME: time_coord(result.times),
-    }
+    arrays = ensemble_arrays(result, members, observables)
+    coords = {"member": member_coord(arrays.pop("member")), TIME: time_coord(result.times)}
     if result.velocity is not None:
-        n = result.velocity.shape[2]
-        coords["layer"] = _layer_coord(n)
-        data["velocity"] = _var(("member", TIME, "layer"), result.velocity, *VELOCITY_ATTRS)
+        coords["layer"] = layer_coord(result.velocity.shape[2])
+    data = {name: xr.Variable(MEMBER_DIMS[:a.ndim], a, member_attrs(name))
+            for name, a in arrays.items()}
     return xr.Dataset(data, coords=coords, attrs=attrs or {})
 
 
@@ -145,7 +171,8 @@ def _scalar(result, name):
     return result.work_count if name == "event_count" else getattr(result, name)
 
 
-def _layer_coord(n):
+def layer_coord(n):
+    """The ``layer`` coordinate, 1 .. ``n`` from plate A."""
     return _var("layer", np.arange(1, n + 1, dtype=np.int32), "layer", "1",
                 "layer index from plate A (1) to plate B (N)")
 
@@ -183,7 +210,7 @@ def run_dataset(scene, result, row=0, member=0, seed=None, history=""):
     times = result.times
     coords = {
         TIME: time_coord(times),
-        "layer": _layer_coord(n),
+        "layer": layer_coord(n),
         "interface": _var("interface", np.arange(0, n + 1, dtype=np.int32), "interface", "1",
                           "interface index: interface j lies between layers j and j+1 "
                           "(0 touches plate A, N plate B)"),
@@ -263,7 +290,8 @@ def run_dataset(scene, result, row=0, member=0, seed=None, history=""):
 #: the code that computes what a sweep stores (paths below the package): a change here
 #: refuses the resume of a sweep; reports, fits, benchmarks and the CLI are left out
 RESULT_CODE = ("__init__.py", "validators.py", "api.py", "errors.py", "observables.py",
-               "profiles.py", "scene.py", "store.py", "solvers", "study/sweep.py")
+               "profiles.py", "scene.py", "store.py", "solvers", "study/sweep.py",
+               "study/journal.py")
 
 
 def result_code_files():

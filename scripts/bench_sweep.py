@@ -1,6 +1,7 @@
 """Overhead of the sweep layer: N runs through `dvf sweep` against one direct solver call.
 
     python scripts/bench_sweep.py [--runs 10000] [--layers 1000] [--no-memory]
+                                  [--tasks 10000] [--only-tasks]
 
 All in one script run, the same members (same seeds) of a white-noise channel:
 
@@ -17,7 +18,15 @@ All in one script run, the same members (same seeds) of a white-noise channel:
    worker included: the fixed cost of a sweep, whatever its size), beside
    the direct call of (1) run the same way, in a fresh process;
 4. peak resident memory of the process running the sweep and of its worker,
-   each in a fresh process, for the same runs cut into more and more tasks.
+   each in a fresh process, for the same runs cut into more and more tasks;
+5. many small tasks (``--tasks``, one member of 100 layers each) on the warm
+   cluster of one worker: the elapsed time per task beyond the direct call of
+   the same members (what dask, the journal and the bookkeeping cost a task;
+   the sweep's own process runs beside the worker, on the other core), the
+   time from the last task's result to the written output, and the files left
+   in the parts folder. ``--only-tasks`` runs this alone (it also runs on a
+   build before the journal, with ``PYTHONPATH`` pointing at it, for a side by
+   side comparison).
 """
 
 import argparse
@@ -128,13 +137,60 @@ def memory_probe(path, out):
     print(json.dumps({"tasks": len(sw.tasks()), "client": own / 1024, "worker": worker / 1024}))
 
 
+def many_tasks(folder, tasks, workers=1):
+    """(5): ``tasks`` one-member tasks of 100 layers; returns the figures as a dict."""
+    path = _sweep_file(folder, tasks, 100, per_task=1, name="many.toml")
+    sw = sweep_mod.load_sweep(path)
+    scene = sw.scene(0)
+    seeds = profiles.member_seeds(1, tasks, point=0)
+    t0 = time.perf_counter()
+    v0 = profiles.generate(scene.profile, scene.layers, scene.width, seeds)
+    event.solve(scene, v0, velocity=False, events=False)
+    direct = time.perf_counter() - t0
+    out = Path(folder) / "many.nc"
+    cluster, client = _cluster(workers)
+    last = []
+
+    def progress(done, total, share):
+        if done == total:
+            last.append(time.perf_counter())
+    try:
+        t0 = time.perf_counter()
+        _, failures = sweep_mod.run(sw, out, client=client, history="bench_sweep",
+                                    progress=progress)
+        end = time.perf_counter()
+        assert not failures, failures
+    finally:
+        client.close()
+        cluster.close()
+    files = sum(1 for _ in sweep_mod.parts_dir(out).iterdir())
+    return {"tasks": tasks, "seconds": end - t0, "direct": direct,
+            "per_task_ms": 1e3 * ((end - t0) - direct) / tasks, "after_last": end - last[-1],
+            "files": files}
+
+
+def print_many(fig):
+    print(f"(5) {fig['tasks']} tasks of one 100-layer member, 1 worker x 1 thread, warm "
+          f"cluster: {fig['seconds']:.1f} s (direct call {fig['direct']:.2f} s)")
+    print(f"    per task beyond the solver: {fig['per_task_ms']:.2f} ms; from the last "
+          f"task's result to the output: {fig['after_last']:.2f} s; files in the parts "
+          f"folder: {fig['files']}")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=10_000)
     ap.add_argument("--layers", type=int, default=1000)
     ap.add_argument("--no-memory", action="store_true", help="skip the memory figures")
     ap.add_argument("--memory-probe", nargs=2, help=argparse.SUPPRESS)
+    ap.add_argument("--tasks", type=int, default=10_000, help="tasks of (5)")
+    ap.add_argument("--only-tasks", action="store_true", help="run (5) alone")
     args = ap.parse_args()
+    if args.only_tasks:
+        _warm()
+        with tempfile.TemporaryDirectory() as tmp:
+            print_many(many_tasks(tmp, args.tasks))
+        return
     if args.memory_probe:
         memory_probe(*args.memory_probe)
         return
@@ -170,18 +226,23 @@ def main():
               f"   (fixed start-up: {cli - layer1:.2f} s)")
         print(f"    the direct call end to end, fresh process:          {fresh:6.2f} s"
               f"   ratio of the two: {cli / fresh:.2f}")
-        if args.no_memory:
-            return
-        print("(4) peak resident memory, same runs, each in a fresh process:")
-        runs_per_task = [args.runs // t for t in (5, 50, 500) if args.runs // t >= 1]
-        for per_task in runs_per_task:
-            probe = _sweep_file(tmp, args.runs, args.layers, per_task, f"m{per_task}.toml")
-            out = subprocess.run([sys.executable, __file__, "--memory-probe", str(probe),
-                                  str(Path(tmp) / f"m{per_task}.nc")], check=True,
-                                 capture_output=True, text=True).stdout
-            fig = json.loads(out.strip().splitlines()[-1])
-            print(f"    {fig['tasks']:5d} tasks of {per_task:5d} runs: sweep process "
-                  f"{fig['client']:6.0f} MiB, worker {fig['worker']:6.0f} MiB")
+        if not args.no_memory:
+            memory(tmp, args)
+        print_many(many_tasks(tmp, args.tasks))
+
+
+def memory(tmp, args):
+    """(4): peak resident memory of the sweep's process and its worker."""
+    print("(4) peak resident memory, same runs, each in a fresh process:")
+    runs_per_task = [args.runs // t for t in (5, 50, 500) if args.runs // t >= 1]
+    for per_task in runs_per_task:
+        probe = _sweep_file(tmp, args.runs, args.layers, per_task, f"m{per_task}.toml")
+        out = subprocess.run([sys.executable, __file__, "--memory-probe", str(probe),
+                              str(Path(tmp) / f"m{per_task}.nc")], check=True,
+                             capture_output=True, text=True).stdout
+        fig = json.loads(out.strip().splitlines()[-1])
+        print(f"    {fig['tasks']:5d} tasks of {per_task:5d} runs: sweep process "
+              f"{fig['client']:6.0f} MiB, worker {fig['worker']:6.0f} MiB")
 
 
 if __name__ == "__main__":

@@ -15,11 +15,14 @@ written) draws its profile from ``SeedSequence(seed, spawn_key=(p, k))``
 seed, the grid point and the member index: not on workers, chunking or
 interruptions.
 
-Each task writes its own part (``OUT.parts/p<p>_m<first>.nc``, atomically);
-a rerun skips the parts that exist and open, so a killed sweep loses nothing
-finished. The parts are then combined into ``OUT`` (see :func:`combine`: the
-memory it needs does not grow with the number of parts). ``OUT`` carries the
-scene of every grid point as it was run (``scene``, JSON) and the point's index
+Each task returns its arrays to the process that runs the sweep, which appends
+them to the sweep's journal (``OUT.parts/journal.dvfj``, one file however many
+tasks: :mod:`dvf.study.journal`) and into the output's arrays as they arrive;
+a rerun skips the tasks the journal holds, so a killed sweep loses nothing
+finished, and once the last task is in only the output's write is left
+(:func:`write_output`: the memory it needs is the output's count arrays;
+velocity histories are copied from the journal block by block). ``OUT``
+carries the scene of every grid point as it was run (``scene``, JSON) and the point's index
 ``point``, so fits and reports read the dataset alone (:func:`grid_of`).
 
 In the dataset each grid key is a dimension with a coordinate named as a valid
@@ -40,6 +43,7 @@ import numpy as np
 import xarray as xr
 
 from .. import __version__, profiles, store, validators
+from . import journal
 from ..api import check_output_memory, run_members
 from ..errors import InputError, RunError
 from ..observables import SCHEMA
@@ -203,7 +207,7 @@ class Sweep:
         if self.members_per_task:
             return self.members_per_task
         layers = max(self.layers)
-        size = 2_000_000 // max(layers, 1)
+        size = LAYER_RUNS // max(layers, 1)
         if self.velocity:
             size = min(size, 64 * 2**20 // (8 * layers * len(self.times)))
         return int(min(self.members, max(1, size)))
@@ -213,6 +217,32 @@ class Sweep:
         size = self.chunk()
         return [(p, first, min(size, self.members - first))
                 for p in range(self.n_points) for first in range(0, self.members, size)]
+
+
+#: layer-runs (members x layers) of a task that :meth:`Sweep.chunk` aims at
+LAYER_RUNS = 2_000_000
+#: layer-runs that :func:`groups` fills a dask task with: a few tens of ms of solver
+#: time, so that a Ctrl-C or a lost worker finds short tasks
+GROUP_RUNS = 200_000
+#: the most tasks :func:`groups` puts into one dask task
+GROUP_MAX = 64
+
+
+def groups(sweep, tasks, workers):
+    """``tasks`` in dask tasks of several each, so that small ones do not each pay dask's
+    fixed cost (a few ms): consecutive tasks up to :data:`GROUP_RUNS` layer-runs and
+    :data:`GROUP_MAX` tasks, and at least four dask tasks per worker where there are
+    enough tasks. A task sized by :meth:`Sweep.chunk` fills a dask task alone."""
+    most = int(min(GROUP_MAX, max(1, -(-len(tasks) // (4 * max(workers, 1))))))
+    out, group, runs = [], [], 0
+    for task in tasks:
+        work = task[2] * sweep.layers[task[0]]
+        if group and (len(group) == most or runs + work > GROUP_RUNS):
+            out.append(group)
+            group, runs = [], 0
+        group.append(task)
+        runs += work
+    return out + ([group] if group else [])
 
 
 def _int(table, key, minimum, default=...):
@@ -245,29 +275,53 @@ def parts_dir(output):
     return Path(str(output) + ".parts")
 
 
-def part_path(folder, task):
-    p, first, _ = task
-    return Path(folder) / f"p{p:05d}_m{first:07d}.nc"
+def journal_of(folder):
+    """The journal of the parts folder ``folder`` (:mod:`dvf.study.journal`)."""
+    return journal.Journal(Path(folder) / journal.NAME)
 
 
-def part_ok(path, sweep, task):
-    """Whether the part at ``path`` is done: it is task ``task`` of ``sweep`` made by this
-    code (its point, members, sweep and code digests), and all its data read back
-    with their checksums intact. Anything else is recomputed."""
+def _acceptor(sweep):
+    """Whether a journal record that reads back intact is a task of ``sweep`` by this
+    code, with the member indices of its task: what :meth:`Journal.scan` asks."""
+    plan = set(sweep.tasks())
+    code = store.code_digest()
+
+    def accept(header, members):
+        task = tuple(header.get("task", ()))
+        if not (task in plan and header.get("sweep_sha256") == sweep.digest
+                and header.get("dvf_code_sha256") == code):
+            return False
+        if members is None:  # a failure note
+            return True
+        _, first, count = task
+        names = {spec[0] for spec in header.get("arrays", [])}
+        return (np.array_equal(members, np.arange(first, first + count))
+                and set(sweep.observables) <= names and "convergence_time" in names
+                and sweep.velocity == ("velocity" in names))
+    return accept
+
+
+def scan(sweep, folder, repair=False):
+    """The journal of ``folder`` read against ``sweep``: ``(done, failed, bad)``, the
+    records of finished tasks (task -> Record), of tasks whose last attempt failed and
+    the count of records that did not verify (recomputed)."""
+    records, bad = journal_of(folder).scan(_acceptor(sweep), repair=repair)
+    done, failed = {}, {}
+    for rec in records:
+        if rec.status == "done":
+            done[rec.task] = rec
+            failed.pop(rec.task, None)
+        elif rec.task not in done:
+            failed[rec.task] = rec
+    return done, failed, bad
+
+
+def task_arrays(sw, scene, task):
+    """Run the members of ``task`` on ``scene``: the arrays of its journal record."""
     p, first, count = task
-    try:
-        with store.NETCDF_LOCK, xr.open_dataset(path) as ds:
-            a = ds.attrs
-            if not (a.get("dvf_part") == "complete" and a.get("point") == p
-                    and a.get("first_member") == first and a.get("members") == count
-                    and a.get("sweep_sha256") == sweep.digest
-                    and a.get("dvf_code_sha256") == store.code_digest()
-                    and "convergence_time" in ds):
-                return False
-            ds.load()  # every chunk is read, so its Fletcher-32 checksum is verified
-            return bool(np.array_equal(ds["member"].values, np.arange(first, first + count)))
-    except Exception:  # truncated, corrupted, unreadable, half-written: recompute it
-        return False
+    res = run_members(scene, seed=sw.seed, members=count, first=first, point=p,
+                      velocity=sw.velocity, events=False)
+    return store.ensemble_arrays(res, np.arange(first, first + count), sw.observables)
 
 
 @functools.lru_cache(maxsize=4)
@@ -276,22 +330,16 @@ def _worker_sweep(text):
     return Sweep(read_toml_text(text), text, validate=False)
 
 
-def run_task(text, task, folder):
-    """Run one task of the sweep ``text`` and write its part; returns the part's path."""
+def run_tasks(text, tasks):
+    """Run tasks of the sweep ``text`` on a worker; returns the SHA-256 of the worker's
+    dvf code and the tasks' arrays, in order."""
     sw = _worker_sweep(text)
-    return str(_write_part(sw, sw.scene(task[0]), task, part_path(folder, task))[0])
+    return store.code_digest(), [task_arrays(sw, sw.scene(task[0]), task) for task in tasks]
 
 
-def _write_part(sw, scene, task, path):
-    """Run the members of ``task`` on ``scene`` and write them, verified, to ``path``."""
-    p, first, count = task
-    res = run_members(scene, seed=sw.seed, members=count, first=first, point=p,
-                      velocity=sw.velocity, events=False)
-    attrs = {"dvf_part": "complete", "point": p, "first_member": first, "members": count,
-             "sweep_sha256": sw.digest, "dvf_code_sha256": store.code_digest()}
-    ds = store.ensemble_dataset(res, np.arange(first, first + count), sw.observables,
-                                attrs=attrs)
-    return store.write_netcdf(ds, path, checksum=True), int(res.work_count.sum())
+def _header(sweep, task, status, **extra):
+    return {"task": list(task), "status": status, "sweep_sha256": sweep.digest,
+            "dvf_code_sha256": store.code_digest(), **extra}
 
 
 def warm_writer():
@@ -307,8 +355,10 @@ def read_toml_text(text):
     return parse_toml(text, "sweep text")
 
 
-#: the files dvf makes in a parts folder (``--restart`` removes these and nothing else)
-OWN_FILES = re.compile(r"p\d{5}_m\d{7}\.(nc|failed)|sweep\.json(\.tmp)?|\.p\d{5}_m\d{7}\.nc\..*\.part")
+#: the files dvf makes in a parts folder (``--restart`` removes these and nothing else;
+#: part files and failure notes are those of dvf before the journal)
+OWN_FILES = re.compile(r"journal\.dvfj(\.tmp)?|p\d{5}_m\d{7}\.(nc|failed)|sweep\.json(\.tmp)?"
+                       r"|\.p\d{5}_m\d{7}\.nc\..*\.part")
 
 
 def _clear(folder):
@@ -322,11 +372,11 @@ def _clear(folder):
         pass
 
 
-def _remove_temporaries(folder, output):
-    """Temporary files of writes that a kill interrupted (the caller holds the lock)."""
-    for path in folder.glob(".p*_m*.nc.*.part"):
-        path.unlink(missing_ok=True)
+def _remove_temporaries(output):
+    """Temporary files of writes that a kill interrupted: the output's, the journal's
+    rewrite (the caller holds the lock)."""
     out = Path(output)
+    (parts_dir(output) / (journal.NAME + ".tmp")).unlink(missing_ok=True)
     for path in (out.parent if str(out.parent) else Path(".")).glob(f".{out.name}.*.part"):
         path.unlink(missing_ok=True)
 
@@ -368,7 +418,7 @@ def prepare(sweep, output, restart=False):
                                  "parts and start again")
             _clear(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    _remove_temporaries(folder, output)
+    _remove_temporaries(output)
     if not manifest.exists():
         tmp = manifest.with_suffix(".json.tmp")
         tmp.write_text(json.dumps({"digest": sweep.digest, "text": sweep.text,
@@ -378,9 +428,10 @@ def prepare(sweep, output, restart=False):
 
 
 def status(output):
-    """Task counts of a sweep from its parts: ``{"done", "pending", "failed", "bad",
-    "tasks", "members_done", "members"}``; ``bad`` parts exist but do not verify (they are
-    recomputed on the next run). Reads every part's data."""
+    """Task counts of a sweep from its journal: ``{"done", "pending", "failed", "bad",
+    "tasks", "members_done", "members"}``; ``done``, ``pending`` and ``failed`` add up to
+    the tasks, and ``bad`` counts the journal's records that did not verify (their tasks
+    are pending, and recomputed on the next run). Reads the whole journal."""
     folder = check_parts_dir(output)
     manifest = folder / "sweep.json"
     if not manifest.is_file():
@@ -397,22 +448,12 @@ def status(output):
     except (OSError, ValueError, KeyError, TypeError, InputError) as err:
         raise InputError(str(manifest), f"is not a manifest dvf can read "
                          f"({type(err).__name__}); rerun the sweep with --restart") from None
-    out = {"done": 0, "pending": 0, "failed": 0, "bad": 0, "tasks": 0, "members_done": 0,
-           "members": 0, "combined": complete(sw, output)}
-    for t in sw.tasks():
-        path = part_path(folder, t)
-        out["tasks"] += 1
-        out["members"] += t[2]
-        if part_ok(path, sw, t):
-            out["done"] += 1
-            out["members_done"] += t[2]
-        elif path.exists():
-            out["bad"] += 1
-        elif path.with_suffix(".failed").exists():
-            out["failed"] += 1
-        else:
-            out["pending"] += 1
-    return out
+    done, failed, bad = scan(sw, folder)
+    tasks = sw.tasks()
+    return {"done": len(done), "pending": len(tasks) - len(done) - len(failed),
+            "failed": len(failed), "bad": bad, "tasks": len(tasks),
+            "members_done": sum(t[2] for t in done), "members": sum(t[2] for t in tasks),
+            "combined": complete(sw, output)}
 
 
 def _output_attrs(output):
@@ -446,54 +487,88 @@ def _finished_sweep(output):
     return sw if _made_by(attrs, sw) else None
 
 
-def combine(sweep, folder, output, history):
-    """Combine the parts into one dataset with dimensions (grid keys..., member, t).
+class _Assembly:
+    """The output's per-member arrays (grid..., member, ...), filled task by task as
+    results arrive; velocity histories stay in the journal, and only their records are
+    kept (:func:`write_output` copies them into the output block by block)."""
 
-    Count observables and scalars are read part by part and each file closed
-    at once (memory: the output's own size, whatever the number of parts);
-    velocity histories, which can be far larger, are opened lazily (dask) and
-    copied into ``output`` one block at a time. Where the layer count is swept,
-    ``velocity`` is padded with NaN beyond a point's last layer.
-    """
-    opened = []
-    points = np.empty(sweep.n_points, dtype=object)
+    def __init__(self, sweep):
+        self.sweep = sweep
+        self.shape = sweep.shape + (sweep.members,)
+        self.arrays, self.velocity = {}, {}
+
+    def add(self, task, arrays, record):
+        p, first, count = task
+        at = (np.unravel_index(p, self.sweep.shape) if self.sweep.keys else ()) + (
+            slice(first, first + count),)
+        for name, a in arrays.items():
+            if name in ("member", "velocity"):
+                continue
+            if name not in self.arrays:
+                self.arrays[name] = np.zeros(self.shape + a.shape[1:], dtype=a.dtype)
+            self.arrays[name][at] = a
+        if self.sweep.velocity:
+            self.velocity[task] = record
+
+    def variables(self):
+        """The per-member variables (every task's members filled: a sweep cannot swap
+        solvers or friction laws between points, so all its records hold one set)."""
+        out = {}
+        for name, a in self.arrays.items():
+            dims = tuple(self.sweep.dims) + store.MEMBER_DIMS[:a.ndim - len(self.sweep.dims)]
+            out[name] = xr.Variable(dims, a, store.member_attrs(name))
+        return out
+
+
+def _velocity(sweep, book, records):
+    """The velocity (grid..., member, t, layer) as a dask array over the journal's
+    records, each a block read from the file when it is written, NaN beyond a point's
+    last layer."""
+    import dask.array as da
+
+    nt, n_max = len(sweep.times), max(sweep.layers)
+    whole = book.mapped()
     by_point = [[] for _ in range(sweep.n_points)]
-    try:
-        for task in sweep.tasks():
-            with store.NETCDF_LOCK:
-                if sweep.velocity:
-                    ds = xr.open_dataset(part_path(folder, task), chunks={})
-                    opened.append(ds)
-                else:
-                    with xr.open_dataset(part_path(folder, task)) as part:
-                        ds = part.load()
-            by_point[task[0]].append(ds)
-        for p, point in enumerate(sweep.points()):
-            ds = xr.concat(by_point[p], dim="member", data_vars="all", coords="minimal",
-                           join="outer", combine_attrs="override")
-            ds["scene"] = xr.Variable((), sweep.scene(p).to_json(), SCENE_ATTRS)
-            ds["point"] = xr.Variable((), np.int32(p), POINT_ATTRS)
-            for dim, value in reversed(list(zip(sweep.dims, point))):
-                ds = ds.expand_dims({dim: [value]})  # the first grid key ends outermost
-            points[p] = ds
-        combined = (xr.combine_nested(points.reshape(sweep.shape).tolist(),
-                                      concat_dim=sweep.dims, join="outer",
-                                      combine_attrs="override")
-                    if sweep.keys else points[0])
-        for key, dim in zip(sweep.keys, sweep.dims):
-            combined[dim].attrs = grid_attrs(key)
-        for var in combined.variables.values():
-            var.encoding = {}  # the parts' chunking does not fit the whole
-        combined.attrs = {"title": f"dvf sweep {sweep.name}", "Conventions": store.CONVENTIONS,
-                          "source": store.SOURCE, "history": history,
-                          "dvf_version": __version__, "dvf_code_sha256": store.code_digest(),
-                          "sweep": sweep.text,
-                          "sweep_sha256": sweep.digest, "seed": sweep.seed,
-                          "members": sweep.members}
-        return store.write_netcdf(combined, output)
-    finally:
-        for ds in opened:
-            ds.close()
+    for task in sweep.tasks():
+        by_point[task[0]].append(task)
+    for p, tasks in enumerate(by_point):
+        blocks = []
+        for task in tasks:
+            rec = records[task]
+            v = book.view(rec, "velocity", whole)
+            block = da.from_array(v, chunks=v.shape, name=f"journal-velocity-{rec.payload_at}")
+            if v.shape[2] < n_max:
+                pad = da.full((v.shape[0], nt, n_max - v.shape[2]), np.nan, chunks=-1)
+                block = da.concatenate([block, pad], axis=2)
+            blocks.append(block)
+        by_point[p] = da.concatenate(blocks, axis=0)
+    return da.stack(by_point).reshape(sweep.shape + (sweep.members, nt, n_max))
+
+
+def write_output(sweep, asm, book, output, history):
+    """Write the sweep's dataset, dimensions (grid keys..., member, t), from the arrays
+    filled as tasks finished (:class:`_Assembly`) and, for velocity, the journal
+    ``book``; a point with fewer layers has NaN beyond its last one."""
+    dims = list(sweep.dims)
+    data = asm.variables()
+    coords = {dim: xr.Variable(dim, np.asarray(values), grid_attrs(key))
+              for key, dim, values in zip(sweep.keys, sweep.dims, sweep.values)}
+    coords["member"] = store.member_coord(np.arange(sweep.members))
+    coords[store.TIME] = store.time_coord(sweep.times)
+    if sweep.velocity:
+        coords["layer"] = store.layer_coord(max(sweep.layers))
+        data["velocity"] = xr.Variable(dims + ["member", store.TIME, "layer"],
+                                       _velocity(sweep, book, asm.velocity),
+                                       store.member_attrs("velocity"))
+    scenes = np.array([sweep.scene(p).to_json() for p in range(sweep.n_points)])
+    data["scene"] = xr.Variable(dims, scenes.reshape(sweep.shape), SCENE_ATTRS)
+    data["point"] = xr.Variable(dims, np.arange(sweep.n_points, dtype=np.int32)
+                                .reshape(sweep.shape), POINT_ATTRS)
+    attrs = {"title": f"dvf sweep {sweep.name}", "Conventions": store.CONVENTIONS,
+             "source": store.SOURCE, "history": history, "dvf_version": __version__,
+             "dvf_code_sha256": store.code_digest(), "sweep": sweep.text,
+             "sweep_sha256": sweep.digest, "seed": sweep.seed, "members": sweep.members}
+    return store.write_netcdf(xr.Dataset(data, coords=coords, attrs=attrs), output)
 
 
 def grid_attrs(key):
@@ -515,15 +590,19 @@ def finished(sweep, output):
 
 
 def run(sweep, output, *, client, history, progress=None, restart=False, keep_parts=True):
-    """Run the pending tasks on a dask ``client`` and combine; returns (path, failures).
+    """Run the pending tasks on a dask ``client`` and write the output; returns
+    ``(path, failures)``.
 
-    ``progress(finished_runs, total_runs, work_share)`` is called as tasks finish
-    (failed ones included, so the count reaches the total); ``work_share`` weighs each
-    run by its point's layer count (events, and steps' cost, grow in proportion), so
-    a bar over it keeps its ETA across points of very different size. Without
-    ``keep_parts`` the parts folder is removed once the output is written (only what dvf made in it). An
-    output that is already this sweep's finished dataset, its parts removed
-    (:func:`finished`), is left as it is, unless ``restart``.
+    Tasks return their arrays; this process appends each to the journal as it arrives
+    (:mod:`dvf.study.journal`) and into the output's arrays, so that once the last task
+    is in, only the output's write is left. ``progress(finished_runs, total_runs,
+    work_share)`` is called as tasks finish (failed ones included, so the count reaches
+    the total); ``work_share`` weighs each run by its point's layer count (events, and
+    steps' cost, grow in proportion), so a bar over it keeps its ETA across points of
+    very different size. Without ``keep_parts`` the parts folder is removed once the
+    output is written (only what dvf made in it). An output that is already this
+    sweep's finished dataset, its parts removed (:func:`finished`), is left as it is,
+    unless ``restart``.
     """
     from dask.distributed import as_completed
 
@@ -533,41 +612,66 @@ def run(sweep, output, *, client, history, progress=None, restart=False, keep_pa
             progress(total, total, 1.0)
         return Path(output), []
     folder = prepare(sweep, output, restart=restart)
+    book = journal_of(folder)
     tasks = sweep.tasks()
-    pending = [t for t in tasks if not part_ok(part_path(folder, t), sweep, t)]
+    done, _, _ = scan(sweep, folder, repair=True)
+    asm = _Assembly(sweep)
+    for task, rec in done.items():
+        asm.add(task, book.read(rec, exclude=("velocity",)), rec)
+    pending = [t for t in tasks if t not in done]
     total = sum(t[2] for t in tasks)
-    done = total - sum(t[2] for t in pending)
+    finished_runs = total - sum(t[2] for t in pending)
     weight = {t: t[2] * (sweep.layers[t[0]] if sweep.layers else 1) for t in tasks}
     work_total = float(sum(weight.values()))
     work = work_total - sum(weight[t] for t in pending)
     if progress is not None:
-        progress(done, total, work / work_total)
-    futures = {client.submit(run_task, sweep.text, t, str(folder), retries=2, pure=False): t
-               for t in pending}
-    if futures:
-        warm_writer()  # while the first tasks run, so that the combine does not pay it
+        progress(finished_runs, total, work / work_total)
     failures = []
-    for fut in as_completed(futures):
-        task = futures[fut]
-        fail = part_path(folder, task).with_suffix(".failed")
-        if fut.status == "error":
-            err = fut.exception()
-            point = dict(zip(sweep.keys, sweep.points()[task[0]]))  # the keys as written
-            failures.append((point, task, repr(err)))
-            fail.write_text(json.dumps({"point": point, "task": task, "error": repr(err)}))
-        else:
-            fail.unlink(missing_ok=True)
-        done += task[2]
-        work += weight[task]
-        if progress is not None:
-            progress(done, total, work / work_total)
+    with book:
+        if pending:
+            batches = groups(sweep, pending, len(client.scheduler_info().get("workers", {})))
+            futures = client.map(run_tasks, [sweep.text] * len(batches), batches, retries=2,
+                                 pure=False)
+            tasks_of = {fut.key: batch for fut, batch in zip(futures, batches)}
+            warm_writer()  # while the first tasks run, so that the output's write does not
+            running = as_completed(futures)
+            del futures  # each future is let go once its results are in the journal
+            for arrived in running.batches():
+                good = [fut for fut in arrived if fut.status == "finished"]
+                other = {}
+                for fut, (code, results) in zip(good, client.gather(good)):
+                    if code != store.code_digest():  # results of two builds are not one
+                        other[fut.key] = code
+                        continue
+                    for task, arrays in zip(tasks_of[fut.key], results):
+                        asm.add(task, arrays, book.append(_header(sweep, task, "done"), arrays))
+                for fut in arrived:
+                    for task in tasks_of.pop(fut.key):
+                        if fut.status != "finished" or fut.key in other:
+                            err = (f"the worker runs other dvf code (dvf source SHA-256 "
+                                   f"{other[fut.key][:12]}..., here "
+                                   f"{store.code_digest()[:12]}...): "
+                                   "install this dvf on the workers" if fut.key in other
+                                   else repr(fut.exception()))
+                            point = dict(zip(sweep.keys, sweep.points()[task[0]]))  # as written
+                            failures.append((point, task, err))
+                            book.append(_header(sweep, task, "failed", point=point, error=err))
+                        finished_runs += task[2]
+                        work += weight[task]
+                        if progress is not None:
+                            progress(finished_runs, total, work / work_total)
+                del arrived, good
     if failures:
         return None, failures
-    out = combine(sweep, folder, output, history)
+    out = write_output(sweep, asm, book, output, history)
     if not keep_parts:
         _clear(folder)
     return out, []
 
+
+def kept(sweep, output):
+    """How many of ``sweep``'s tasks are finished in the journal of ``output``."""
+    return len(scan(sweep, parts_dir(output))[0])
 
 
 def local_cluster(workers, threads_per_worker=1):
@@ -688,22 +792,23 @@ def plan(sweep, workers=2, calibrate=True, worker_memory=None):
     here into a temporary folder (scene, members, part written with its checksums):
 
     - a task of one member and of four at the point with the fewest layers give the
-      fixed cost of a task (its scene, dataset and part) and of a member;
+      fixed cost of a task (its scene, arrays and journal record) and of a member;
     - one member at the point with the most layers, at up to 20 000 layers (and at
       up to 200 000 where the grid goes beyond: the cost of an event grows with N
       as the stack leaves the caches, and is extrapolated as a power of N from
       these two), gives events per layer and seconds per event;
-    - reading one part back, as the combine does, gives the combine's cost.
+    - writing a one-member dataset gives the fixed cost of the output's write, and
+      its bytes are taken at :data:`WRITE_RATE`.
 
     Every point is then costed as its tasks' fixed costs plus ``members x (member
     cost + layers x events/layer x s/event)``, its events taken as proportional to
     its layers (the merge-only channels' N - 1; scenes that split cost more, and the
     estimate is then low). ``seconds`` is the total over the workers and
     ``wall_seconds`` the elapsed time: the kernels' loading (timed here), the tasks
-    shared over ``workers``, then the combine, which runs in this process. Not
-    counted: the local cluster's start (a few seconds) and dask's scheduling (a few
-    ms a task). ``worker_memory``: bytes one worker may use (default: available
-    memory / ``workers``).
+    shared over ``workers``, then the output's write, which runs in this process. Not
+    counted: the local cluster's start (a few seconds) and dask's scheduling (about
+    1.5 ms a task, small tasks sent in groups: :func:`groups`). ``worker_memory``:
+    bytes one worker may use (default: available memory / ``workers``).
     """
     tasks = sweep.tasks()
     per_task = sweep.chunk()
@@ -723,14 +828,18 @@ def plan(sweep, workers=2, calibrate=True, worker_memory=None):
            "workers": workers}
     if calibrate:
         try:
-            out.update(_calibrate(sweep, tasks, workers))
+            out.update(_calibrate(sweep, tasks, workers, out_bytes))
         except RunError:  # a calibration member itself ran out of its budget: no estimate
             pass
     return out
 
 
-def _calibrate(sweep, tasks, workers):
-    """The cost model of :func:`plan`, measured here."""
+#: bytes per second assumed for the output's write (zlib level 4) in the plan
+WRITE_RATE = 100e6
+
+
+def _calibrate(sweep, tasks, workers, plan_bytes):
+    """The cost model of :func:`plan`, measured here (``plan_bytes``: the output's)."""
     import time
 
     layers = np.asarray(sweep.layers, dtype=float)
@@ -741,28 +850,34 @@ def _calibrate(sweep, tasks, workers):
         return sweep.scene(p)
 
     with tempfile.TemporaryDirectory() as tmp:
+        book = journal.Journal(Path(tmp) / journal.NAME).open()
+
         def timed(scene, members, repeat=1):
-            """Best seconds of a task of ``members`` on ``scene``, its events per member
-            and the path of its part."""
-            best, path = np.inf, Path(tmp) / "part.nc"
+            """Best seconds of a task of ``members`` on ``scene`` (its run and its journal
+            record), its events per member and its arrays."""
+            best = np.inf
             for _ in range(repeat):
-                path.unlink(missing_ok=True)
                 t0 = time.perf_counter()
-                _, events = _write_part(sweep, scene, (0, 0, members), path)
+                arrays = task_arrays(sweep, scene, (0, 0, members))
+                book.append(_header(sweep, (0, 0, members), "done"), arrays)
                 best = min(best, time.perf_counter() - t0)
-            return best, events / members, path
+            return best, float(arrays["event_count"].sum()) / members, arrays
 
         p_small, p_big = int(np.argmin(layers)), int(np.argmax(layers))
         small = scene_at(p_small, 2000)
         t0 = time.perf_counter()
-        timed(small, 1)  # the kernels compiled or loaded, the first file written
+        timed(small, 1)  # the kernels compiled or loaded
         load = time.perf_counter() - t0
-        one, e_small, part = timed(small, 1, repeat=3)
+        one, e_small, arrays = timed(small, 1, repeat=3)
         four, _, _ = timed(small, 4, repeat=3)
+        # the output's write: a one-member dataset's fixed cost (the first write in this
+        # process is paid while the tasks run), then the bytes at an assumed 100 MB/s
+        warm_writer()
         t0 = time.perf_counter()
-        with store.NETCDF_LOCK, xr.open_dataset(part) as ds:
-            ds.load()
-        read = time.perf_counter() - t0
+        store.write_netcdf(xr.Dataset({name: xr.Variable(store.MEMBER_DIMS[:a.ndim], a)
+                                       for name, a in arrays.items() if name != "member"}),
+                           Path(tmp) / "out.nc")
+        write = time.perf_counter() - t0
         member = max((four - one) / 3, 0.0)  # a member's own cost at the small point
         fixed = max(one - member, 0.0)
 
@@ -785,10 +900,11 @@ def _calibrate(sweep, tasks, workers):
             if n2 > n1 and b1 > 0 and b2 > 0:
                 exponent = float(np.clip(np.log(b2 / b1) / np.log(n2 / n1), 0.0, 0.5))
             b1, n1 = b2, n2
+        book.close()
     member_cost = sweep.members * float(np.sum(
         member + layers * per_layer * b1 * (layers / n1) ** exponent))
     seconds = member_cost + len(tasks) * fixed
-    combine = len(tasks) * read
+    combine = write + plan_bytes / WRITE_RATE
     from ..solvers import SOLVERS, WORK_COUNTERS
 
     unit = WORK_COUNTERS[SOLVERS[sweep.scene(p_big).solver].WORK]  # what the solver counts

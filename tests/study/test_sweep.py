@@ -170,28 +170,43 @@ def test_chunking_does_not_change_results(tmp_path, client):
             xr.testing.assert_identical(da[name], db[name])
 
 
-def test_resume_recomputes_only_missing_or_broken_parts(tmp_path, client):
+def _records(out):
+    """The good records of the journal of sweep output ``out``, in file order."""
+    return sweep_mod.journal_of(sweep_mod.parts_dir(out)).scan()[0]
+
+
+def test_resume_recomputes_only_missing_or_broken_tasks(tmp_path, client):
+    """A record cut out of the journal and one with a flipped byte: the rerun runs those
+    two tasks again and no other (the others' wall-clock times are the first run's), and
+    leaves a journal of good records alone."""
     sw = _sweep(tmp_path)
     out = tmp_path / "out.nc"
     sweep_mod.run(sw, out, client=client, history="t")
     with xr.open_dataset(out) as ds:
         first = ds.load()
-    folder = sweep_mod.parts_dir(out)
+    book = sweep_mod.journal_of(sweep_mod.parts_dir(out))
+    records = _records(out)
     tasks = sw.tasks()
-    gone = sweep_mod.part_path(folder, tasks[1])
-    gone.unlink()
-    broken = sweep_mod.part_path(folder, tasks[2])
-    broken.write_bytes(broken.read_bytes()[:200])  # truncated
-    kept = sweep_mod.part_path(folder, tasks[0])
-    stamp = kept.stat().st_mtime_ns
-    st = sweep_mod.status(out)  # a truncated part is bad, not done
-    assert (st["done"], st["pending"], st["failed"], st["bad"]) == (len(tasks) - 2, 1, 0, 1)
+    assert sorted(r.task for r in records) == sorted(tasks) and len(records) == len(tasks)
+    gone, broken = records[1], records[2]
+    data = bytearray(book.path.read_bytes())
+    data[broken.end - 3] ^= 0x01  # in the payload: the record's CRC-32 no longer matches
+    book.path.write_bytes(bytes(data[:gone.start] + data[gone.end:]))
+    st = sweep_mod.status(out)
+    assert (st["done"], st["pending"], st["failed"], st["bad"]) == (len(tasks) - 2, 2, 0, 1)
     sweep_mod.run(sw, out, client=client, history="t")
-    assert kept.stat().st_mtime_ns == stamp  # not recomputed
-    assert sweep_mod.part_ok(broken, sw, tasks[2]) and sweep_mod.part_ok(gone, sw, tasks[1])
-    with xr.open_dataset(out) as ds:  # everything but the wall-clock times of the reruns
-        xr.testing.assert_identical(ds.load().drop_vars("wall_time"),
-                                    first.drop_vars("wall_time"))
+    after = _records(out)
+    assert sorted(r.task for r in after) == sorted(tasks)
+    assert {r.task for r in after[-2:]} == {gone.task, broken.task}  # the two, appended
+    assert sweep_mod.status(out)["bad"] == 0
+    with xr.open_dataset(out) as ds:
+        again = ds.load()
+    xr.testing.assert_identical(again.drop_vars("wall_time"), first.drop_vars("wall_time"))
+    rerun = {gone.task, broken.task}
+    for p, first_member, count in (t for t in tasks if t not in rerun):
+        at = dict(zip(sw.dims, sw.points()[p]), member=slice(first_member,
+                                                              first_member + count - 1))
+        xr.testing.assert_identical(again.wall_time.sel(at), first.wall_time.sel(at))
 
 
 def test_changed_sweep_refused_without_restart(tmp_path, client):
@@ -220,7 +235,7 @@ def test_parts_of_other_code_refused_without_restart(tmp_path, client):
     with pytest.raises(sweep_mod.InputError, match="other dvf code.*--restart"):
         sweep_mod.prepare(sw, out)
     folder = sweep_mod.prepare(sw, out, restart=True)
-    assert not list(folder.glob("*.nc"))
+    assert not list(folder.glob("*.nc")) and not sweep_mod.journal_of(folder).path.exists()
     assert json.loads(manifest.read_text())["code"] == store.code_digest()
 
 
@@ -363,7 +378,7 @@ def test_sigkill_then_resume_is_bit_identical(tmp_path, client, kill_after):
     folder = sweep_mod.parts_dir(out)
     deadline = time.time() + 120
     while time.time() < deadline and proc.poll() is None:
-        if folder.exists() and len(list(folder.glob("p*.nc"))) >= kill_after:
+        if folder.exists() and len(_records(out)) >= kill_after:
             break
         time.sleep(0.02)
     os.killpg(proc.pid, signal.SIGKILL)
@@ -371,7 +386,7 @@ def test_sigkill_then_resume_is_bit_identical(tmp_path, client, kill_after):
     n_tasks = 4 * 12
     st = sweep_mod.status(out)
     done, pending, failed = st["done"], st["pending"], st["failed"]
-    assert done + pending + failed + st["bad"] == n_tasks and done >= kill_after
+    assert done + pending + failed == n_tasks and done >= kill_after
     assert not out.exists() or done == n_tasks
     res = subprocess.run(cmd, capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
@@ -443,6 +458,9 @@ def test_parts_are_removed_after_the_combine_unless_kept_and_a_rerun_does_nothin
     kept = tmp_path / "kept.nc"
     res = CliRunner().invoke(main, ["sweep", str(path), "-o", str(kept), "--workers", "1",
                                     "--keep-parts"])
-    assert res.exit_code == 0 and len(list(sweep_mod.parts_dir(kept).glob("p*.nc"))) == n
+    assert res.exit_code == 0 and len(_records(kept)) == n
+    # one journal holds every task: the files a sweep leaves do not grow with its tasks
+    assert sorted(p.name for p in sweep_mod.parts_dir(kept).iterdir()) == ["journal.dvfj",
+                                                                          "sweep.json"]
     with xr.open_dataset(out) as a, xr.open_dataset(kept) as b:
         xr.testing.assert_equal(_drop_wall(a.load()), _drop_wall(b.load()))

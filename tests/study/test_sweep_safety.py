@@ -170,7 +170,7 @@ def test_two_sweeps_on_one_output_at_once_never_mix(tmp_path, client):
     assert not Path(str(out) + ".lock").exists()
 
 
-# -- verified parts ----------------------------------------------------------------------
+# -- a verified journal ------------------------------------------------------------------
 
 def _done_sweep(tmp_path, client):
     path = tmp_path / "s.toml"
@@ -183,68 +183,126 @@ def _done_sweep(tmp_path, client):
         return sw, out, ds.load()
 
 
-def _load(path):
-    with xr.open_dataset(path) as ds:
-        return ds.load()
+def _book(out):
+    return sweep_mod.journal_of(sweep_mod.parts_dir(out))
 
 
-def test_flipped_bytes_anywhere_in_a_part_never_pass_as_good_data(tmp_path, client):
-    """16 flipped bytes at 40 places across a part: each copy is either refused (then
-    recomputed), or reads back exactly the data written (the bytes were unused)."""
+def _task_data(sw, out):
+    """Task -> its arrays, for every task the journal holds as done."""
+    done, _, _ = sweep_mod.scan(sw, sweep_mod.parts_dir(out))
+    return {task: _book(out).read(rec) for task, rec in done.items()}
+
+
+def test_flipped_bytes_anywhere_in_the_journal_never_pass_as_good_data(tmp_path, client):
+    """16 flipped bytes at 40 places across the journal: each copy either loses the
+    tasks it touched (then recomputed), or reads back exactly the data written."""
     sw, out, first = _done_sweep(tmp_path, client)
-    folder = sweep_mod.parts_dir(out)
-    task = sw.tasks()[-1]
-    part = sweep_mod.part_path(folder, task)
-    good = part.read_bytes()
-    original = _load(part)
+    book = _book(out)
+    good = book.path.read_bytes()
+    original = _task_data(sw, out)
     refused = []
     for at in np.linspace(0, len(good) - 16, 40).astype(int):
         data = bytearray(good)
         data[at:at + 16] = bytes(b ^ 0xFF for b in data[at:at + 16])
-        part.write_bytes(bytes(data))
-        if sweep_mod.part_ok(part, sw, task):
-            xr.testing.assert_identical(_load(part), original)
-        else:
+        book.path.write_bytes(bytes(data))
+        got = _task_data(sw, out)
+        for task, arrays in got.items():
+            assert arrays.keys() == original[task].keys()
+            for name in arrays:
+                np.testing.assert_array_equal(arrays[name], original[task][name])
+        if len(got) < len(original):
             refused.append(bytes(data))
-    assert len(refused) >= 5, len(refused)
-    part.write_bytes(refused[-1])
-    assert sweep_mod.status(out)["bad"] == 1
+    assert len(refused) >= 30, len(refused)  # nearly every byte is data or its frame
+    book.path.write_bytes(refused[len(refused) // 2])
+    assert sweep_mod.status(out)["bad"] >= 1
     sweep_mod.run(sw, out, client=client, history="t")
-    assert sweep_mod.part_ok(part, sw, task)
+    assert sweep_mod.status(out)["bad"] == 0 and len(_task_data(sw, out)) == len(sw.tasks())
     with xr.open_dataset(out) as ds:
         xr.testing.assert_identical(ds.load().drop_vars("wall_time"), first.drop_vars("wall_time"))
 
 
-def test_swapped_parts_are_detected_and_recomputed(tmp_path, client):
+def test_records_of_another_sweep_or_task_are_refused_and_recomputed(tmp_path, client):
+    """A journal copied from another sweep's folder (same code), and a well-formed
+    record whose members are not those of its task: neither counts."""
     sw, out, first = _done_sweep(tmp_path, client)
-    folder = sweep_mod.parts_dir(out)
-    tasks = sw.tasks()
-    a, b = sweep_mod.part_path(folder, tasks[0]), sweep_mod.part_path(folder, tasks[3])
-    tmp = folder / "swap"
-    a.rename(tmp)
-    b.rename(a)
-    tmp.rename(b)
-    assert not sweep_mod.part_ok(a, sw, tasks[0]) and not sweep_mod.part_ok(b, sw, tasks[3])
+    other = tmp_path / "b.toml"
+    other.write_text(sw.text.replace("seed = 3", "seed = 4"))
+    b_out = tmp_path / "b.nc"
+    sweep_mod.run(sweep_mod.load_sweep(other), b_out, client=client, history="t")
+    _book(out).path.write_bytes(_book(b_out).path.read_bytes())
+    assert sweep_mod.status(out)["done"] == 0
     sweep_mod.run(sw, out, client=client, history="t")
     with xr.open_dataset(out) as ds:
         xr.testing.assert_identical(ds.load().drop_vars("wall_time"), first.drop_vars("wall_time"))
+    tasks = sw.tasks()
+    arrays = _task_data(sw, out)[tasks[1]]
+    header = {"task": list(tasks[0]), "status": "done", "sweep_sha256": sw.digest,
+              "dvf_code_sha256": store.code_digest()}
+    with _book(out) as book:
+        book.append(header, arrays)  # task 0's header, task 1's members
+    records, bad = _book(out).scan(sweep_mod._acceptor(sw))
+    assert bad == 1 and len(records) == len(tasks)
 
 
-def test_a_kill_during_the_combine_loses_nothing(tmp_path, client):
-    """What a kill during the combine (or a part's write) leaves: every part, no output,
-    half-written temporary files. The rerun removes those and combines the same data."""
+_RUN_TASKS = sweep_mod.run_tasks
+
+
+def _other_build(text, tasks):
+    """A worker with other dvf code: its results, and a code digest not ours."""
+    return "0" * 64, _RUN_TASKS(text, tasks)[1]
+
+
+def test_results_of_a_worker_with_other_code_are_refused(tmp_path, client, monkeypatch):
+    path = tmp_path / "s.toml"
+    path.write_text(SWEEP)
+    sw = sweep_mod.load_sweep(path)
+    out = tmp_path / "out.nc"
+    monkeypatch.setattr(sweep_mod, "run_tasks", _other_build)
+    got, failures = sweep_mod.run(sw, out, client=client, history="t")
+    assert got is None and len(failures) == len(sw.tasks()) and not out.exists()
+    assert all("other dvf code" in err and "0" * 12 in err for _, _, err in failures)
+    st = sweep_mod.status(out)
+    assert (st["done"], st["failed"]) == (0, len(sw.tasks()))
+    monkeypatch.undo()
+    got, failures = sweep_mod.run(sw, out, client=client, history="t")
+    assert not failures and sweep_mod.status(out)["done"] == len(sw.tasks())
+
+
+def test_a_kill_during_the_output_write_loses_nothing(tmp_path, client):
+    """What a kill during the output's write (or the journal's repair) leaves: the whole
+    journal, no output, half-written temporary files. The rerun removes those and writes
+    the same data, running nothing."""
     sw, out, first = _done_sweep(tmp_path, client)
     folder = sweep_mod.parts_dir(out)
     out.unlink()
-    left = [folder / ".p00000_m0000000.nc.abc123.part", tmp_path / ".out.nc.xyz.part"]
+    left = [folder / "journal.dvfj.tmp", tmp_path / ".out.nc.xyz.part"]
     for path in left:
         path.write_bytes(b"half")
-    stamps = {p: p.stat().st_mtime_ns for p in folder.glob("p*.nc")}
+    book = _book(out)
+    stamp, size = book.path.stat().st_mtime_ns, book.path.stat().st_size
     sweep_mod.run(sw, out, client=client, history="t")
     assert not any(p.exists() for p in left)
-    assert all(p.stat().st_mtime_ns == t for p, t in stamps.items())  # nothing recomputed
+    assert (book.path.stat().st_mtime_ns, book.path.stat().st_size) == (stamp, size)
     with xr.open_dataset(out) as ds:
         xr.testing.assert_identical(ds.load(), first)
+
+
+def test_a_torn_record_at_the_end_is_cut_off_and_its_task_rerun(tmp_path, client):
+    """A kill while a record is being appended leaves its first bytes: that task is
+    pending, and the writer cuts them off before it appends."""
+    sw, out, first = _done_sweep(tmp_path, client)
+    book = _book(out)
+    last = book.scan()[0][-1]
+    data = book.path.read_bytes()
+    book.path.write_bytes(data[:last.start + (last.end - last.start) // 2])
+    st = sweep_mod.status(out)
+    assert (st["done"], st["pending"], st["bad"]) == (len(sw.tasks()) - 1, 1, 1)
+    sweep_mod.run(sw, out, client=client, history="t")
+    records = book.scan()[0]
+    assert len(records) == len(sw.tasks()) and records[-1].task == last.task
+    assert book.path.read_bytes()[:last.start] == data[:last.start]
+    with xr.open_dataset(out) as ds:
+        xr.testing.assert_identical(ds.load().drop_vars("wall_time"), first.drop_vars("wall_time"))
 
 
 # -- --restart removes only what dvf made; the parts folder must be a folder --------------
@@ -257,7 +315,7 @@ def test_restart_keeps_files_dvf_did_not_make(tmp_path, client):
     changed.write_text(sw.text.replace("seed = 3", "seed = 5"))
     sweep_mod.prepare(sweep_mod.load_sweep(changed), out, restart=True)
     assert (folder / "thesis.tex").read_text() == "years of work"
-    assert not list(folder.glob("p*.nc"))
+    assert not _book(out).path.exists()
 
 
 @pytest.mark.parametrize("kind", ["file", "symlink"])
@@ -375,14 +433,14 @@ def test_ctrl_c_on_a_sweep_prints_one_line_and_exits_130(tmp_path):
                             start_new_session=True)
     folder = sweep_mod.parts_dir(out)
     deadline = time.time() + 120
-    while time.time() < deadline and not list(folder.glob("p*.nc")):
+    while time.time() < deadline and not (folder.exists() and _book(out).scan()[0]):
         time.sleep(0.2)
     os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole process group
     err = proc.communicate(timeout=120)[1]
     assert proc.returncode == 130, err
     assert "Traceback" not in err
     said = [line for line in err.splitlines() if line.startswith("dvf: interrupted")]
-    assert len(said) == 1 and "parts kept" in said[0] and "resume with: dvf sweep" in said[0]
+    assert len(said) == 1 and "tasks kept" in said[0] and "resume with: dvf sweep" in said[0]
     assert not Path(str(out) + ".lock").exists() and not out.exists()
 
 
