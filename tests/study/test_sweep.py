@@ -154,10 +154,37 @@ def test_velocity_histories_kept_when_asked_and_padded_where_layers_differ(tmp_p
         got = ds.velocity.sel(dict(zip(sw.dims, point))).values
         np.testing.assert_array_equal(got[:, :, : sc.layers], ref.velocity)
         assert np.isnan(got[:, :, sc.layers:]).all()
+    # resumed with half its tasks from the journal: velocity histories read back from
+    # the records written before are the same, bit for bit
+    book = sweep_mod.journal_of(sweep_mod.parts_dir(out))
+    records = book.scan()[0]
+    keep = records[len(records) // 2].start
+    book.path.write_bytes(book.path.read_bytes()[:keep])
+    assert 0 < sweep_mod.status(out)["done"] < len(sw.tasks())
+    sweep_mod.run(sw, out, client=client, history="test")
+    with xr.open_dataset(out) as again:
+        xr.testing.assert_identical(again.load().drop_vars("wall_time"),
+                                    ds.drop_vars("wall_time"))
     # without the key there is no velocity variable
     with xr.open_dataset(sweep_mod.run(_sweep(tmp_path, SWEEP, "n.toml"), tmp_path / "n.nc",
                                        client=client, history="t")[0]) as ds:
         assert "velocity" not in ds
+
+
+def test_small_tasks_go_to_dask_in_groups_that_cover_the_plan(tmp_path):
+    """Every task once, in plan order; at most GROUP_MAX tasks or GROUP_RUNS layer-runs a
+    group (a task larger than that alone), and four groups a worker where tasks allow."""
+    sw = _sweep(tmp_path, SWEEP.replace("members_per_task = 4", "members_per_task = 1"))
+    tasks = sw.tasks()
+    for workers in (1, 2, 3):
+        groups = sweep_mod.groups(sw, tasks, workers)
+        assert [t for g in groups for t in g] == tasks
+        assert len(groups) >= min(len(tasks), 4 * workers)
+        assert all(len(g) <= sweep_mod.GROUP_MAX for g in groups)
+    big = sweep_mod.groups(sw, tasks, 1)
+    assert max(len(g) for g in big) == -(-len(tasks) // 4)  # 24 tasks of 40 or 80 runs
+    sw.layers = [sweep_mod.GROUP_RUNS] * len(sw.layers)  # as if each task filled a group
+    assert all(len(g) == 1 for g in sweep_mod.groups(sw, tasks, 1))
 
 
 def test_chunking_does_not_change_results(tmp_path, client):
