@@ -51,8 +51,12 @@ def record(r, k, t, opt, F, I, vel_out, counts, extw, cum):
             vn = 0.0
             has_r = rough_b
         n_clusters += 1
+        # a plug's share of the section, read only for plugs (most clusters early in a
+        # run are single layers): read for every cluster, it brought the rate of white
+        # channels recorded at 61 times to about 0.8 of the build before it (side by side)
+        share = cum[b + 1] - cum[a] if b > a else 0.0
         n_plugs, max_w, n_ext, sum_ext, max_share = add_cluster(
-            b - a + 1, cum[b + 1] - cum[a], vc, has_l, left, has_r, vn, n_plugs, max_w,
+            b - a + 1, share, vc, has_l, left, has_r, vn, n_plugs, max_w,
             n_ext, sum_ext, max_share)
         if opt[O_VEL] == 1:
             for i in range(a, b + 1):
