@@ -30,4 +30,5 @@ N_I = 8
  C_DIAGN, C_HSIZE, C_ROW, C_PHASE, C_RESULT, C_BUDGET, C_LAST) = range(16)
 C_BUCKET = 16  # 65 bucket heads of the radix heap follow
 C_MASK = C_BUCKET + 65  # bit b set: bucket b of the radix heap is not empty
-N_CTR = C_BUCKET + 66
+C_REC = C_BUCKET + 66  # events of the member when its last output was recorded
+N_CTR = C_BUCKET + 67

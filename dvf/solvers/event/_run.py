@@ -17,7 +17,7 @@ from ._kernel import (O_DIAG, O_EVENTS, O_FORCES, O_MAX_EVENTS, O_ROUGH_A, O_ROU
                             O_VEL, init_state, process, vel)
 from ._heap import heap_min
 from ._layout import (C_AMBIG, C_BUDGET, C_CLUSTERS, C_DIAGN, C_EVENTS, C_KOUT, C_LOGN,
-                      C_PHASE, C_RESULT, C_ROW, C_STATUS, F_M, I_CEND, I_CSTART)
+                      C_PHASE, C_REC, C_RESULT, C_ROW, C_STATUS, F_M, I_CEND, I_CSTART)
 from .._jit import jit, unmanaged
 
 DONE, NEED_LOG, NEED_DIAG, PAUSE = 0, 1, 2, 3
@@ -154,8 +154,16 @@ def advance(r, model, run, state, bufs, out):
     while True:
         tnext, jnext = heap_min(F, I, ctr)
         while ctr[C_KOUT] < nt and t_out[ctr[C_KOUT]] < tnext:
-            record(r, ctr[C_KOUT], t_out[ctr[C_KOUT]], opt, F, I, vel_out, counts, extw,
-                   cum)
+            k = ctr[C_KOUT]
+            if k > 0 and opt[O_VEL] == 0 and ctr[C_EVENTS] == ctr[C_REC]:
+                # no event since the last output: the clusters, and the order of each
+                # one's velocity against its neighbours' (which changes only where two
+                # meet, an event), are as they were, and so is every observable
+                counts[r, k] = counts[r, k - 1]
+                extw[r, k] = extw[r, k - 1]
+            else:
+                record(r, k, t_out[k], opt, F, I, vel_out, counts, extw, cum)
+            ctr[C_REC] = ctr[C_EVENTS]
             if opt[O_FORCES] == 1:
                 record_forces(r, ctr[C_KOUT], model, F, I, ctr, force_out)
             ctr[C_KOUT] += 1
