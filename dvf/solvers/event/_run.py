@@ -73,6 +73,20 @@ def record(r, k, t, opt, F, I, vel_out, counts, extw, cum):
 
 
 @jit
+def record_velocity(r, k, t, F, I, vel_out):
+    """The velocities of row ``r`` at output index ``k`` (time ``t``) alone, each
+    cluster's span filled as one block (what :func:`record` does beside the counts)."""
+    n = F.shape[1] - 1
+    a = 0
+    while a < n:
+        b = I[I_CEND, a]
+        vc = vel(F, a, t)
+        for i in range(a, b + 1):
+            vel_out[r, k, i] = vc
+        a = b + 1
+
+
+@jit
 def record_forces(r, k, model, F, I, ctr, force_out):
     """Interface forces of row ``r`` at output index ``k``, cluster by cluster."""
     m, gz, cd, cs = model
@@ -155,12 +169,14 @@ def advance(r, model, run, state, bufs, out):
         tnext, jnext = heap_min(F, I, ctr)
         while ctr[C_KOUT] < nt and t_out[ctr[C_KOUT]] < tnext:
             k = ctr[C_KOUT]
-            if k > 0 and opt[O_VEL] == 0 and ctr[C_EVENTS] == ctr[C_REC]:
+            if k > 0 and ctr[C_EVENTS] == ctr[C_REC]:
                 # no event since the last output: the clusters, and the order of each
                 # one's velocity against its neighbours' (which changes only where two
                 # meet, an event), are as they were, and so is every observable
                 counts[r, k] = counts[r, k - 1]
                 extw[r, k] = extw[r, k - 1]
+                if opt[O_VEL] == 1:
+                    record_velocity(r, k, t_out[k], F, I, vel_out)
             else:
                 record(r, k, t_out[k], opt, F, I, vel_out, counts, extw, cum)
             ctr[C_REC] = ctr[C_EVENTS]
