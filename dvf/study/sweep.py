@@ -545,10 +545,16 @@ def _velocity(sweep, book, records):
     return da.stack(by_point).reshape(sweep.shape + (sweep.members, nt, n_max))
 
 
-def write_output(sweep, asm, book, output, history):
+def _scene_texts(sweep):
+    """Every point's scene as run, as JSON (0.5 ms a point: built while tasks run)."""
+    return np.array([sweep.scene(p).to_json() for p in range(sweep.n_points)], dtype=object)
+
+
+def write_output(sweep, asm, book, output, history, scenes=None):
     """Write the sweep's dataset, dimensions (grid keys..., member, t), from the arrays
     filled as tasks finished (:class:`_Assembly`) and, for velocity, the journal
-    ``book``; a point with fewer layers has NaN beyond its last one."""
+    ``book``; a point with fewer layers has NaN beyond its last one. ``scenes``: the
+    points' :func:`_scene_texts`, if made already."""
     dims = list(sweep.dims)
     data = asm.variables()
     coords = {dim: xr.Variable(dim, np.asarray(values), grid_attrs(key))
@@ -560,7 +566,7 @@ def write_output(sweep, asm, book, output, history):
         data["velocity"] = xr.Variable(dims + ["member", store.TIME, "layer"],
                                        _velocity(sweep, book, asm.velocity),
                                        store.member_attrs("velocity"))
-    scenes = np.array([sweep.scene(p).to_json() for p in range(sweep.n_points)])
+    scenes = _scene_texts(sweep) if scenes is None else scenes
     data["scene"] = xr.Variable(dims, scenes.reshape(sweep.shape), SCENE_ATTRS)
     data["point"] = xr.Variable(dims, np.arange(sweep.n_points, dtype=np.int32)
                                 .reshape(sweep.shape), POINT_ATTRS)
@@ -626,14 +632,17 @@ def run(sweep, output, *, client, history, progress=None, restart=False, keep_pa
     work = work_total - sum(weight[t] for t in pending)
     if progress is not None:
         progress(finished_runs, total, work / work_total)
-    failures = []
+    failures, scenes = [], None
     with book:
         if pending:
             batches = groups(sweep, pending, len(client.scheduler_info().get("workers", {})))
             futures = client.map(run_tasks, [sweep.text] * len(batches), batches, retries=2,
                                  pure=False)
             tasks_of = {fut.key: batch for fut, batch in zip(futures, batches)}
-            warm_writer()  # while the first tasks run, so that the output's write does not
+            # while the first tasks run, so that the output's write does not wait for them:
+            # the first netCDF write in this process and the points' scenes
+            warm_writer()
+            scenes = _scene_texts(sweep)
             running = as_completed(futures)
             del futures  # each future is let go once its results are in the journal
             for arrived in running.batches():
@@ -663,7 +672,7 @@ def run(sweep, output, *, client, history, progress=None, restart=False, keep_pa
                 del arrived, good
     if failures:
         return None, failures
-    out = write_output(sweep, asm, book, output, history)
+    out = write_output(sweep, asm, book, output, history, scenes)
     if not keep_parts:
         _clear(folder)
     return out, []
