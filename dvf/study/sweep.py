@@ -332,9 +332,16 @@ def _worker_sweep(text):
 
 def run_tasks(text, tasks):
     """Run tasks of the sweep ``text`` on a worker; returns the SHA-256 of the worker's
-    dvf code and the tasks' arrays, in order."""
+    dvf code and, in order, each task's arrays or, where it raised, the ``repr`` of its
+    exception (one task's failure is its own, not its group's)."""
     sw = _worker_sweep(text)
-    return store.code_digest(), [task_arrays(sw, sw.scene(task[0]), task) for task in tasks]
+    out = []
+    for task in tasks:
+        try:
+            out.append(task_arrays(sw, sw.scene(task[0]), task))
+        except Exception as err:  # noqa: BLE001 -- reported with its task, as dask would
+            out.append(repr(err))
+    return store.code_digest(), out
 
 
 def _header(sweep, task, status, **extra):
@@ -647,29 +654,30 @@ def run(sweep, output, *, client, history, progress=None, restart=False, keep_pa
             del futures  # each future is let go once its results are in the journal
             for arrived in running.batches():
                 good = [fut for fut in arrived if fut.status == "finished"]
-                other = {}
-                for fut, (code, results) in zip(good, client.gather(good)):
-                    if code != store.code_digest():  # results of two builds are not one
-                        other[fut.key] = code
-                        continue
-                    for task, arrays in zip(tasks_of[fut.key], results):
-                        asm.add(task, arrays, book.append(_header(sweep, task, "done"), arrays))
+                results = dict(zip((fut.key for fut in good), client.gather(good)))
                 for fut in arrived:
-                    for task in tasks_of.pop(fut.key):
-                        if fut.status != "finished" or fut.key in other:
-                            err = (f"the worker runs other dvf code (dvf source SHA-256 "
-                                   f"{other[fut.key][:12]}..., here "
-                                   f"{store.code_digest()[:12]}...): "
-                                   "install this dvf on the workers" if fut.key in other
-                                   else repr(fut.exception()))
+                    batch = tasks_of.pop(fut.key)
+                    code, outcomes = results.pop(fut.key, (None, None))
+                    if outcomes is None:  # the group itself failed (dask's retries spent)
+                        outcomes = [repr(fut.exception())] * len(batch)
+                    elif code != store.code_digest():  # results of two builds are not one
+                        outcomes = [f"the worker runs other dvf code (dvf source SHA-256 "
+                                    f"{code[:12]}..., here {store.code_digest()[:12]}...): "
+                                    "install this dvf on the workers"] * len(batch)
+                    for task, arrays in zip(batch, outcomes):
+                        if isinstance(arrays, str):
                             point = dict(zip(sweep.keys, sweep.points()[task[0]]))  # as written
-                            failures.append((point, task, err))
-                            book.append(_header(sweep, task, "failed", point=point, error=err))
+                            failures.append((point, task, arrays))
+                            book.append(_header(sweep, task, "failed", point=point,
+                                                error=arrays))
+                        else:
+                            asm.add(task, arrays, book.append(_header(sweep, task, "done"),
+                                                              arrays))
                         finished_runs += task[2]
                         work += weight[task]
                         if progress is not None:
                             progress(finished_runs, total, work / work_total)
-                del arrived, good
+                del arrived, good, results
     if failures:
         return None, failures
     out = write_output(sweep, asm, book, output, history, scenes)
@@ -798,7 +806,7 @@ def plan(sweep, workers=2, calibrate=True, worker_memory=None):
     bytes per task and of the output (uncompressed), and seconds of compute.
 
     The run time comes from a short calibration on this machine, real tasks run
-    here into a temporary folder (scene, members, part written with its checksums):
+    here into a temporary journal (scene, members, record appended):
 
     - a task of one member and of four at the point with the fewest layers give the
       fixed cost of a task (its scene, arrays and journal record) and of a member;

@@ -423,7 +423,12 @@ def test_sigkill_then_resume_is_bit_identical(tmp_path, client, kill_after):
     assert sorted(got.member.values) == list(range(12))
 
 
-def test_failing_task_is_reported_and_the_rest_finishes(tmp_path, client):
+@pytest.mark.parametrize("grouped", [False, True], ids=["as planned", "one group"])
+def test_failing_task_is_reported_and_the_rest_finishes(tmp_path, client, monkeypatch,
+                                                         grouped):
+    """Also when every task travels in one dask task: a failure is its task's alone."""
+    if grouped:
+        monkeypatch.setattr(sweep_mod, "groups", lambda sweep, tasks, workers: [tasks])
     text = SWEEP.replace("samples = 11", "samples = 11\nmax_events = 2000").replace(
         "layers = [40, 80]", "layers = [40, 4000]").replace("t_end = 10.0", "t_end = 1000.0")
     sw = _sweep(tmp_path, text)
