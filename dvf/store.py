@@ -138,22 +138,6 @@ def member_coord(members):
 MEMBER_DIMS = ("member", TIME, "layer")
 
 
-def ensemble_dataset(result, members, observables=None, attrs=None):
-    """Count observables ``(member, t)`` and per-run scalars ``(member)`` of a batch result.
-
-    ``members`` are the member indices of the result's rows; ``observables``
-    a subset of the names of :data:`dvf.observables.SCHEMA` (default all). If the
-    result kept velocities, they are added as ``velocity`` ``(member, t, layer)``.
-    """
-    arrays = ensemble_arrays(result, members, observables)
-    coords = {"member": member_coord(arrays.pop("member")), TIME: time_coord(result.times)}
-    if result.velocity is not None:
-        coords["layer"] = layer_coord(result.velocity.shape[2])
-    data = {name: xr.Variable(MEMBER_DIMS[:a.ndim], a, member_attrs(name))
-            for name, a in arrays.items()}
-    return xr.Dataset(data, coords=coords, attrs=attrs or {})
-
-
 def friction_variables(scene):
     """The friction coefficients of ``scene`` beyond ``mu_s``, per interface: ``mu_d`` for
     constant friction, ``mu_2`` and ``i_0`` for mu(I) (``mu_d`` is not used there)."""
