@@ -264,8 +264,9 @@ class _RunBar:
 @click.option("--restart", is_flag=True, help="Discard the parts of a different sweep.")
 @click.option("--dry-run", is_flag=True, help="Print the plan (tasks, memory, output size, "
               "run time from a short calibration) and stop; nothing is written.")
-@click.option("--keep-parts", is_flag=True, help="Keep OUTPUT.parts/ after a successful "
-              "combine (default: removed; a rerun of a finished sweep has nothing to do).")
+@click.option("--keep-parts", is_flag=True, help="Keep OUTPUT.parts/ (the journal) once "
+              "the output is written (default: removed; a rerun of a finished sweep has "
+              "nothing to do).")
 @click.option("--force", is_flag=True, help="Run even where a task's memory or the output's "
               "size exceeds what the plan finds available.")
 @_quiet

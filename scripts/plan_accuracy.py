@@ -12,7 +12,7 @@ Printed per sweep:
   (the cost model alone: events per layer x ns per event);
 - est / elapsed: the estimate divided by the workers, over the command's
   elapsed time, which adds Python and cluster start-up, the calibration
-  itself, dask's scheduling, the writing of parts and the combine.
+  itself, dask's scheduling, the journal and the output's write.
 
 The sweeps: the README's demo; the repository's graded and parabola sweeps; many
 one-member tasks of 50 layers (scheduling-bound); few members at 2 x 10^5

@@ -352,7 +352,7 @@ def _header(sweep, task, status, **extra):
 def warm_writer():
     """Pay the one-off cost of the first dataset and netCDF write in this process (about
     0.6 s: xarray looks for the array libraries it supports on its first variable, netCDF4
-    and HDF5 start up on the first file), so that it does not fall on a part or the combine.
+    and HDF5 start up on the first file), so that it does not fall on the output's write.
     """
     with tempfile.TemporaryDirectory() as tmp:
         store.write_netcdf(xr.Dataset({"x": ("member", np.zeros(1))}), Path(tmp) / "warm.nc")
@@ -598,7 +598,7 @@ def complete(sweep, output):
 
 def finished(sweep, output):
     """Whether a run of ``sweep`` into ``output`` has nothing to do: the output is complete
-    and its parts were removed (where parts remain, they are verified and combined again)."""
+    and its parts were removed (where parts remain, the journal is verified and the output written again)."""
     return complete(sweep, output) and not parts_dir(output).exists()
 
 
@@ -941,7 +941,8 @@ def format_plan(pl):
     if np.isfinite(pl["seconds"]):
         line += (f", about {_duration(pl['wall_seconds'])} on {pl['workers']} worker(s) "
                  f"({pl['seconds']:.3g} s of compute, {pl['combine_seconds']:.2g} s to "
-                 f"combine; calibrated here: {pl['events_per_layer']:.3g} {unit} per layer, "
+                 f"write the output; calibrated here: {pl['events_per_layer']:.3g} {unit} "
+                 f"per layer, "
                  f"{1e9 * pl['seconds_per_event']:.3g} ns per {unit.split()[-1].rstrip('s')}, "
                  f"{1e3 * pl['seconds_per_task']:.2g} ms per task)")
     return line
