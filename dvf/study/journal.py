@@ -162,9 +162,16 @@ class Journal:
     def read(self, record, exclude=()):
         """The arrays of ``record`` (name -> array, copied out of the file), but those
         named in ``exclude``."""
+        return self.read_all([record], exclude)[0]
+
+    def read_all(self, records, exclude=()):
+        """:meth:`read` of each of ``records``, in order, through one map of the file."""
+        if not records:
+            return []
         with open(self.path, "rb") as fh, mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as mm:
-            return {spec[0]: _array(mm, record, spec[0]).copy()
-                    for spec in record.header["arrays"] if spec[0] not in exclude}
+            return [{spec[0]: _array(mm, rec, spec[0]).copy()
+                     for spec in rec.header["arrays"] if spec[0] not in exclude}
+                    for rec in records]
 
     def mapped(self):
         """The whole file as a read-only memory map of bytes (for :meth:`view`)."""

@@ -629,8 +629,9 @@ def run(sweep, output, *, client, history, progress=None, restart=False, keep_pa
     tasks = sweep.tasks()
     done, _, _ = scan(sweep, folder, repair=True)
     asm = _Assembly(sweep)
-    for task, rec in done.items():
-        asm.add(task, book.read(rec, exclude=("velocity",)), rec)
+    for (task, rec), arrays in zip(done.items(),
+                                   book.read_all(list(done.values()), exclude=("velocity",))):
+        asm.add(task, arrays, rec)
     pending = [t for t in tasks if t not in done]
     total = sum(t[2] for t in tasks)
     finished_runs = total - sum(t[2] for t in pending)
