@@ -867,9 +867,7 @@ def _calibrate(sweep, tasks, workers, plan_bytes):
             return _calibration_scene(sweep, p, n) or sweep.scene(p)
         return sweep.scene(p)
 
-    with tempfile.TemporaryDirectory() as tmp:
-        book = journal.Journal(Path(tmp) / journal.NAME).open()
-
+    with tempfile.TemporaryDirectory() as tmp, journal.Journal(Path(tmp) / journal.NAME) as book:
         def timed(scene, members, repeat=1):
             """Best seconds of a task of ``members`` on ``scene`` (its run and its journal
             record), its events per member and its arrays."""
@@ -918,7 +916,6 @@ def _calibrate(sweep, tasks, workers, plan_bytes):
             if n2 > n1 and b1 > 0 and b2 > 0:
                 exponent = float(np.clip(np.log(b2 / b1) / np.log(n2 / n1), 0.0, 0.5))
             b1, n1 = b2, n2
-        book.close()
     member_cost = sweep.members * float(np.sum(
         member + layers * per_layer * b1 * (layers / n1) ** exponent))
     seconds = member_cost + len(tasks) * fixed
