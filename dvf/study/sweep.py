@@ -598,7 +598,8 @@ def complete(sweep, output):
 
 def finished(sweep, output):
     """Whether a run of ``sweep`` into ``output`` has nothing to do: the output is complete
-    and its parts were removed (where parts remain, the journal is verified and the output written again)."""
+    and its parts were removed (where parts remain, the journal is verified and the output
+    written again)."""
     return complete(sweep, output) and not parts_dir(output).exists()
 
 
