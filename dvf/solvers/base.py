@@ -162,13 +162,17 @@ class Outputs:
         return by_name(self.counts, self.extw)
 
 
-def allocate(members, times, layers, velocity):
-    """The output arrays every solver fills (see :class:`Outputs`)."""
+def allocate(members, times, layers, velocity, fill_velocity=True):
+    """The output arrays every solver fills (see :class:`Outputs`).
+
+    With ``fill_velocity=False`` the kept velocities are left unset, for a kernel that
+    writes every value itself, NaN where it records nothing (it saves a pass over the
+    largest output: 1 ns a value on the work-precision parabola)."""
     nt = np.asarray(times).size
+    shape = (members, nt, layers) if velocity else (members, 1, 1)
     return Outputs(counts=np.full((members, nt, len(COUNT_NAMES)), -1, np.int64),
                    extw=np.full((members, nt, N_FLOATS), np.nan),
-                   velocity=np.full((members, nt, layers) if velocity else (members, 1, 1),
-                                    np.nan),
+                   velocity=np.full(shape, np.nan) if fill_velocity else np.empty(shape),
                    keep_velocity=bool(velocity))
 
 

@@ -157,6 +157,39 @@ def test_split_path_equals_merge_only_path_on_a_large_channel():
     _assert_same_run(full, fast)
 
 
+@pytest.mark.parametrize("splits", [False, True])
+def test_kernel_observables_equal_reference_across_bitmap_words(splits):
+    """The kernel finds its plugs through a bitmap of 64-layer words: plugs that start
+    at layers 0, 63, 127 and 256 (first and last bits of words, the sign bit among
+    them), across word edges and over several words, in 300 layers, merge-only and
+    (on an incline, with frictions that differ per interface) splitting and crossing,
+    all give the observables recomputed from the velocities at every output time."""
+    rng = np.random.default_rng(5)
+    v = rng.normal(2.0, 1.0, 300)
+    for a, b in ((0, 2), (63, 64), (65, 67), (127, 200), (256, 299)):
+        v[a:b + 1] = v[a]
+    mu_s = rng.uniform(0.05, 1.5, 301) if splits else np.full(301, 0.5)
+    mu_d = 0.8 * mu_s if splits else np.full(301, 0.3)
+    sc = dvf.Scene.from_dict({
+        "layers": 300, "width": 1e-2, "density": 1.0, "pressure": 1.0,
+        "mu_d": mu_d.tolist(), "mu_s": mu_s.tolist(), "gravity": 9.81,
+        "tilt": 30.0 if splits else 0.0, "profile": {"kind": "values", "values": v.tolist()},
+        "run": {"t_end": 2.0, "samples": 61, "spacing": "log", "t_first": 1e-9}})
+    assert event.can_split(sc) == splits
+    res = event.solve(sc, sc.initial_velocities(1))
+    names = list(res.event_kind_names)
+    kinds = np.bincount(res.events["kind"], minlength=len(names))
+    plugs = res.observables["plug_count"][0]
+    if splits:
+        assert kinds[names.index("split")] > 10 and plugs.max() > 20
+    else:
+        assert kinds.sum() == kinds[0] and plugs[0] == 5 and plugs.max() > 20
+    ref = cluster_stats(res.velocity[0, 1:], sc.plate_a, sc.plate_b)
+    for obs in SCHEMA:
+        np.testing.assert_array_equal(res.observables[obs.name][0, 1:], ref[obs.name],
+                                      err_msg=obs.name)
+
+
 def test_same_seed_bit_identical_and_batching_independent():
     """Same seed, same bits; a member's result does not depend on the batch it ran in."""
     sc = dvf.Scene.from_dict({

@@ -61,13 +61,14 @@ def can_split(scene):
 def _work(n):
     F = np.zeros((L.N_F, n + 1))
     I = np.full((L.N_I, n + 1), -1, np.int32)
-    ctr = np.zeros(L.N_CTR, np.int64)
+    ctr = np.zeros(L.ctr_size(n), np.int64)
     return F, I, ctr
 
 
 def state_bytes_per_layer():
-    """Bytes of solver state per layer (beyond inputs and requested outputs)."""
-    return L.N_F * 8 + L.N_I * 4
+    """Bytes of solver state per layer (beyond inputs and requested outputs): the
+    state arrays and the plug bitmap (one bit a layer)."""
+    return L.N_F * 8 + L.N_I * 4 + 1 / 8
 
 
 def _grow(arr):
@@ -146,7 +147,7 @@ def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=Fa
     opt[K.O_DIAG] = bool(diagnostics)
     opt[K.O_MAX_EVENTS] = scene.max_events
 
-    out = allocate(members, times, n, velocity)
+    out = allocate(members, times, n, velocity, fill_velocity=False)  # run_batch fills all
     force_out = np.full((members, nt, n + 1) if forces else (members, 1, 1), np.nan)
     scalars = np.zeros((members, 3))
     status = np.zeros(members, np.int64)

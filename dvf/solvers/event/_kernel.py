@@ -25,9 +25,9 @@ import numpy as np
 
 from ._forces import check_cluster, stuck
 from ._heap import heap_clear, heap_remove, heap_set, key_bits
-from ._layout import (C_AMBIG, C_CLUSTERS, C_EVENTS, C_LAST, C_LOGN, C_PLUGS, C_ROW, C_STUCK_A,
-                      C_STUCK_B, F_A, F_HKEY, F_M, F_T0, F_TSPLIT, F_V, I_CEND, I_CSTART,
-                      I_JOINS, I_S, I_STACK)
+from ._layout import (C_AMBIG, C_CLUSTERS, C_EVENTS, C_LAST, C_LOGN, C_PLUGMAP, C_PLUGS, C_ROW,
+                      C_STUCK_A, C_STUCK_B, F_A, F_HKEY, F_M, F_T0, F_TSPLIT, F_V, I_CEND,
+                      I_CSTART, I_JOINS, I_S, I_STACK)
 from .._jit import jit, jit_inline, unmanaged
 
 MERGE, CROSS, SPLIT, STICK, RELEASE = 0, 1, 2, 3, 4
@@ -53,6 +53,18 @@ def _accel(a, b, n, gz, cd, F, I, ctr):
     if sa or sb:
         return 0.0
     return gz + (cd[b + 1] * I[I_S, b + 1] - cd[a] * I[I_S, a]) / F[F_M, a]
+
+
+@jit_inline
+def mark_plug(ctr, a, plug):
+    """Set bit ``a`` of the plug bitmap if ``plug`` (a cluster of 2 layers or more starts
+    at ``a``), else clear it."""
+    w = C_PLUGMAP + (a >> 6)
+    bit = np.int64(1) << (a & 63)
+    if plug:
+        ctr[w] |= bit
+    else:
+        ctr[w] &= ~bit
 
 
 @jit_inline
@@ -125,6 +137,8 @@ def consolidate(a0, t, njoin, model, opt, F, I, ctr, log):
             F[F_T0, k] = F[F_T0, a]
             ctr[C_CLUSTERS] += 1
             ctr[C_PLUGS] += (k - a >= 2) + (b - k + 1 >= 2) - (size >= 2)
+            mark_plug(ctr, a, k - a >= 2)
+            mark_plug(ctr, k, b - k + 1 >= 2)
             I[I_STACK, top] = a
             I[I_STACK, top + 1] = k
             top += 2
@@ -229,6 +243,8 @@ def init_state(v0, model, opt, F, I, ctr, log):
     ctr[C_STUCK_A] = 0
     ctr[C_STUCK_B] = 0
     heap_clear(I, ctr, n)
+    for w in range(n // 64 + 1):
+        ctr[C_PLUGMAP + w] = 0
     for j in range(n + 1):
         I[I_CEND, j] = -1
         I[I_CSTART, j] = -1
@@ -248,6 +264,7 @@ def init_state(v0, model, opt, F, I, ctr, log):
         ctr[C_CLUSTERS] += 1
         if j > i:
             ctr[C_PLUGS] += 1
+            mark_plug(ctr, i, True)
         if j + 1 < n:
             I[I_S, j + 1] = 1 if v0[j + 1] > v0[j] else -1
         i = j + 1
@@ -352,6 +369,8 @@ def _join(j, t, n, F, I, ctr):
     I[I_CSTART, bR] = L
     I[I_CEND, j] = -1
     I[I_CSTART, j - 1] = -1
+    mark_plug(ctr, L, True)
+    mark_plug(ctr, j, False)
     return L
 
 

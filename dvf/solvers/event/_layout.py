@@ -16,8 +16,11 @@ stack of the onset rule), ``HID`` / ``HPREV`` / ``HPOS`` (event queue: next
 and previous entry in a bucket, the bucket of an interface or -1), ``JOINS``
 (interfaces joined at the current event time).
 
-``ctr`` (int64, ``C_*``): counters, flags and the resume point of a batch.
-That is 6*8 + 8*4 = 80 bytes per layer.
+``ctr`` (int64, ``C_*``): counters, flags and the resume point of a batch,
+then from ``C_PLUGMAP`` a bitmap of the plugs: bit ``a % 64`` of word
+``C_PLUGMAP + a // 64`` is set where a cluster of two layers or more starts at
+layer ``a`` (so a record visits the plugs, not every cluster).
+That is 6*8 + 8*4 = 80 bytes per layer, and 1/8 for the bitmap.
 """
 
 
@@ -31,4 +34,10 @@ N_I = 8
 C_BUCKET = 16  # 65 bucket heads of the radix heap follow
 C_MASK = C_BUCKET + 65  # bit b set: bucket b of the radix heap is not empty
 C_REC = C_BUCKET + 66  # events of the member when its last output was recorded
-N_CTR = C_BUCKET + 67
+C_PLUGMAP = C_BUCKET + 67  # the plug bitmap follows, ``N // 64 + 1`` words
+N_CTR = C_PLUGMAP  # counters before the bitmap
+
+
+def ctr_size(n):
+    """Length of ``ctr`` for ``n`` layers (counters and the plug bitmap)."""
+    return N_CTR + n // 64 + 1

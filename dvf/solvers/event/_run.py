@@ -10,6 +10,7 @@ the kernel allocates.
 """
 
 import numpy as np
+from numba.cpython.unsafe.numbers import trailing_zeros
 
 from ...observables import AREA_SHARE, EXT_WIDTH, add_cluster, put_counts
 from ._forces import RULE_RATIO, check_cluster, force_line
@@ -17,7 +18,8 @@ from ._kernel import (O_DIAG, O_EVENTS, O_FORCES, O_MAX_EVENTS, O_ROUGH_A, O_ROU
                             O_VEL, init_state, process, vel)
 from ._heap import heap_min
 from ._layout import (C_AMBIG, C_BUDGET, C_CLUSTERS, C_DIAGN, C_EVENTS, C_KOUT, C_LOGN,
-                      C_PHASE, C_REC, C_RESULT, C_ROW, C_STATUS, F_M, I_CEND, I_CSTART)
+                      C_PHASE, C_PLUGMAP, C_REC, C_RESULT, C_ROW, C_STATUS, F_A, F_M, F_T0,
+                      F_V, I_CEND, I_CSTART)
 from .._jit import jit, unmanaged
 
 DONE, NEED_LOG, NEED_DIAG, PAUSE = 0, 1, 2, 3
@@ -25,65 +27,74 @@ STATUS_OK, STATUS_MAX_EVENTS = 0, 1
 
 
 @jit
-def record(r, k, t, opt, F, I, vel_out, counts, extw, cum):
+def record(r, k, t, opt, F, I, ctr, vel_out, counts, extw, cum):
     """Observables of row ``r`` at output index ``k`` (time ``t``); forces are
     :func:`record_forces`' (a call to it in here, even one never made, cost 80 ns a
-    record: measured, one cluster of 20 layers, 6 ns without)."""
+    record: measured, one cluster of 20 layers, 6 ns without).
+
+    Every observable but the cluster count is a plug's, so the plugs are visited
+    through the bitmap kept at events (``C_PLUGMAP``), left to right, and the
+    clusters are not walked: a record costs N/64 words and a few loads per plug."""
     n = F.shape[1] - 1
     rough_a = opt[O_ROUGH_A] == 1
     rough_b = opt[O_ROUGH_B] == 1
-    n_clusters = 0
     n_plugs = 0
     max_w = 0
     n_ext = 0
     sum_ext = 0
     max_share = 0.0
-    has_l = rough_a
-    left = 0.0
-    a = 0
-    vc = vel(F, 0, t)
-    while True:
-        b = I[I_CEND, a]
-        has_r = True
-        if b + 1 < n:
-            vn = vel(F, b + 1, t)
-        else:
-            vn = 0.0
-            has_r = rough_b
-        n_clusters += 1
-        # a plug's share of the section, read only for plugs (most clusters early in a
-        # run are single layers): read for every cluster, it brought the rate of white
-        # channels recorded at 61 times to about 0.8 of the build before it (side by side)
-        share = cum[b + 1] - cum[a] if b > a else 0.0
-        n_plugs, max_w, n_ext, sum_ext, max_share = add_cluster(
-            b - a + 1, share, vc, has_l, left, has_r, vn, n_plugs, max_w,
-            n_ext, sum_ext, max_share)
-        if opt[O_VEL] == 1:
-            for i in range(a, b + 1):
-                vel_out[r, k, i] = vc
-        if b + 1 >= n:
-            break
-        has_l = True
-        left = vc
-        vc = vn
-        a = b + 1
-    extw[r, k, EXT_WIDTH] = put_counts(counts[r], k, n_clusters, n_plugs, max_w, n_ext,
+    for w in range(n // 64 + 1):
+        word = ctr[C_PLUGMAP + w]
+        while word != 0:
+            a = (w << 6) + trailing_zeros(word)
+            word &= word - 1
+            b = I[I_CEND, a]
+            if a > 0:
+                has_l = True
+                left = vel(F, I[I_CSTART, a - 1], t)
+            else:
+                has_l = rough_a
+                left = 0.0
+            if b + 1 < n:
+                has_r = True
+                right = vel(F, b + 1, t)
+            else:
+                has_r = rough_b
+                right = 0.0
+            n_plugs, max_w, n_ext, sum_ext, max_share = add_cluster(
+                b - a + 1, cum[b + 1] - cum[a], vel(F, a, t), has_l, left, has_r, right,
+                n_plugs, max_w, n_ext, sum_ext, max_share)
+    extw[r, k, EXT_WIDTH] = put_counts(counts[r], k, ctr[C_CLUSTERS], n_plugs, max_w, n_ext,
                                        sum_ext)
     extw[r, k, AREA_SHARE] = max_share
+    if opt[O_VEL] == 1:
+        record_velocity(r, k, t, F, I, ctr, vel_out)
 
 
 @jit
-def record_velocity(r, k, t, F, I, vel_out):
-    """The velocities of row ``r`` at output index ``k`` (time ``t``) alone, each
-    cluster's span filled as one block (what :func:`record` does beside the counts)."""
+def record_velocity(r, k, t, F, I, ctr, vel_out):
+    """The velocities of row ``r`` at output index ``k`` (time ``t``).
+
+    One pass over the layers computes ``V + A (t - T0)`` from every column of ``F``,
+    branch-free, so the compiler vectorizes it; it is right at cluster starts and
+    garbage elsewhere. Then each plug's span (from the bitmap) is filled with its
+    start's velocity. Single layers, most clusters early in a run, cost no
+    per-cluster work."""
     n = F.shape[1] - 1
-    a = 0
-    while a < n:
-        b = I[I_CEND, a]
-        vc = vel(F, a, t)
-        for i in range(a, b + 1):
-            vel_out[r, k, i] = vc
-        a = b + 1
+    out = vel_out[r, k]
+    v = F[F_V]
+    acc = F[F_A]
+    t0 = F[F_T0]
+    for i in range(n):
+        out[i] = v[i] + acc[i] * (t - t0[i])
+    for w in range(n // 64 + 1):
+        word = ctr[C_PLUGMAP + w]
+        while word != 0:
+            a = (w << 6) + trailing_zeros(word)
+            word &= word - 1
+            vc = out[a]
+            for i in range(a + 1, I[I_CEND, a] + 1):
+                out[i] = vc
 
 
 @jit
@@ -176,9 +187,9 @@ def advance(r, model, run, state, bufs, out):
                 counts[r, k] = counts[r, k - 1]
                 extw[r, k] = extw[r, k - 1]
                 if opt[O_VEL] == 1:
-                    record_velocity(r, k, t_out[k], F, I, vel_out)
+                    record_velocity(r, k, t_out[k], F, I, ctr, vel_out)
             else:
-                record(r, k, t_out[k], opt, F, I, vel_out, counts, extw, cum)
+                record(r, k, t_out[k], opt, F, I, ctr, vel_out, counts, extw, cum)
             ctr[C_REC] = ctr[C_EVENTS]
             if opt[O_FORCES] == 1:
                 record_forces(r, ctr[C_KOUT], model, F, I, ctr, force_out)
@@ -257,6 +268,10 @@ def run_batch(v0, model, run, state, bufs, out):
             ctr[C_PHASE] = 1
         if not advance(r, model, run, state, bufs, out):
             return
+        if opt[O_VEL] == 1:  # the output times not reached (past t_end): NaN
+            vel_out = out[0]
+            for k in range(ctr[C_KOUT], vel_out.shape[1]):
+                vel_out[r, k, :] = np.nan
         scalars[r, 1] = ctr[C_EVENTS]
         scalars[r, 2] = ctr[C_AMBIG]
         status[r] = ctr[C_STATUS]
