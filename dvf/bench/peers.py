@@ -22,6 +22,7 @@ prox. As in :mod:`dvf.solvers.stepping`, steps of at most ``dt`` are cut
 evenly to land on the output times.
 """
 
+import importlib.util
 import time
 
 import numpy as np
@@ -35,11 +36,7 @@ from ..solvers.base import allocate, initial_batch
 
 def available():
     """True when solve-nivp is installed."""
-    try:
-        import solve_nivp  # noqa: F401
-    except ImportError:
-        return False
-    return True
+    return importlib.util.find_spec("solve_nivp") is not None
 
 
 def velocity_scale(scene, v0):
