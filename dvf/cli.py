@@ -559,10 +559,19 @@ def bench():
               help="Layers of the single large channel.")
 @click.option("--repeat", default=3, show_default=True, type=click.IntRange(min=1),
               help="Runs of each measurement; the best is reported.")
-def bench_event(members, layers, big, repeat):
+@click.option("--scaling", is_flag=True,
+              help="Instead: ns per event on one channel of 10^3 layers up to --max-layers, "
+                   "with the cost of a cache miss at each size and the fitted exponent.")
+@click.option("--max-layers", default=10**7, show_default=True,
+              type=click.IntRange(min=10**3), help="Largest channel of --scaling.")
+def bench_event(members, layers, big, repeat, scaling, max_layers):
     """Events per second per core of the exact solver, and memory per layer."""
     from .bench import event as bench_mod
 
+    if scaling:
+        sizes = [10**k for k in range(3, 11) if 10**k <= max_layers]
+        bench_mod.scaling_benchmark(sizes=sizes, repeat=repeat, echo=click.echo)
+        return
     bench_mod.event_benchmark(members=members, layers=layers, big=big, repeat=repeat,
                               echo=click.echo)
 

@@ -13,6 +13,7 @@ import numpy as np
 
 from ..scene import Scene
 from ..solvers import event
+from ..solvers._jit import jit
 
 
 def white_channel(layers, samples=2, spacing="linear", t_end=1e6):
@@ -75,3 +76,60 @@ def event_benchmark(members=1000, layers=1000, big=1_000_000, repeat=3, echo=pri
          "no velocity or event output)")
     return {"ensemble": rate, "ensemble_61": rate61, "ensemble_log": rate_log, "big": rate_b,
             "bytes_per_layer": peak / big}
+
+
+@jit
+def _chase(nxt, steps):
+    j = 0
+    for _ in range(steps):
+        j = nxt[j]
+    return j
+
+
+def random_cycle(n, seed=0):
+    """``nxt`` of one cycle through all of ``0..n-1`` in random order."""
+    order = np.random.default_rng(seed).permutation(n)
+    nxt = np.empty(n, np.int64)
+    nxt[order] = np.roll(order, -1)
+    return nxt
+
+
+def load_latency(nbytes, steps=1_000_000, seed=0):
+    """Nanoseconds of one dependent memory load in a random cycle over ``nbytes``: what a
+    cache miss costs at that working-set size on this machine."""
+    nxt = random_cycle(max(int(nbytes) // 8, 2), seed)
+    _chase(nxt, 1000)
+    seconds, _ = best_of(lambda: _chase(nxt, steps), 2)
+    return 1e9 * seconds / steps
+
+
+def scaling_benchmark(sizes=(10**3, 10**4, 10**5, 10**6, 10**7), repeat=3, echo=print):
+    """Print ns per event on white channels of each size, the load latency at the size of
+    the solver state, and the fitted exponent of a member's run time against N from 10^4
+    up. Below 10^6 layers a batch of 10^6 / N members is run, so that the front end's
+    fixed cost per call (about 0.5 ms) does not count."""
+    echo(f"exact event solver, white channels, best of {repeat} after a warm-up, one core")
+    echo(f"{'N':>10} {'members':>7} {'events':>10} {'s':>8} {'ns/event':>9} {'load ns':>8} "
+         f"{'loads/event':>11}")
+    warm = white_channel(sizes[0])
+    event.solve(warm, warm.initial_velocities(1), velocity=False, events=False)
+    rows = []
+    for n in sizes:
+        scene = white_channel(n)
+        members = max(1, 10**6 // n)
+        v0 = scene.initial_velocities(members)
+        seconds, res = best_of(lambda: event.solve(scene, v0, velocity=False, events=False),
+                               repeat)
+        events = int(res.work_count.sum())
+        latency = load_latency(event.state_bytes_per_layer() * n)
+        ns = 1e9 * seconds / events
+        rows.append((n, seconds / members))
+        echo(f"{n:>10} {members:>7} {events:>10} {seconds:>8.3f} {ns:>9.0f} {latency:>8.1f} "
+             f"{ns / latency:>11.1f}")
+    fit = [(n, s) for n, s in rows if n >= 10**4]
+    slope = np.nan
+    if len(fit) >= 2:
+        slope = np.polyfit(np.log([n for n, _ in fit]), np.log([s for _, s in fit]), 1)[0]
+        echo(f"a member's run time ~ N^{slope:.2f} over N = {fit[0][0]}..{fit[-1][0]}; "
+             "load ns: one dependent load in a random cycle over the solver state's bytes")
+    return {"rows": rows, "exponent": slope}

@@ -1,0 +1,36 @@
+"""`dvf bench event`: the figures it prints come from real runs (nothing is timed here)."""
+
+import numpy as np
+from click.testing import CliRunner
+
+from dvf.bench import event as bench
+from dvf.cli import main
+
+
+def test_the_latency_chase_is_one_cycle_through_every_entry():
+    nxt = bench.random_cycle(1000, seed=3)
+    seen = np.zeros(1000, bool)
+    j = 0
+    for _ in range(1000):
+        assert not seen[j]
+        seen[j] = True
+        j = nxt[j]
+    assert j == 0 and seen.all()
+    assert np.isfinite(bench.load_latency(1 << 16, steps=10_000))
+
+
+def test_scaling_runs_every_size_and_counts_every_merge():
+    lines = []
+    out = bench.scaling_benchmark(sizes=(1000, 10_000, 100_000), repeat=1, echo=lines.append)
+    assert [n for n, _ in out["rows"]] == [1000, 10_000, 100_000]
+    # a white channel between rough plates only merges: N - 1 events a member
+    assert " 999000 " in lines[2] and " 999900 " in lines[3] and " 999990 " in lines[4]
+    assert np.isfinite(out["exponent"]) and "N^" in lines[-1]
+
+
+def test_the_scaling_flag_stops_at_max_layers():
+    res = CliRunner().invoke(main, ["bench", "event", "--scaling", "--max-layers", "1000",
+                                    "--repeat", "1"])
+    assert res.exit_code == 0, res.output
+    rows = [line for line in res.output.splitlines() if line.strip().startswith("1000 ")]
+    assert len(rows) == 1 and "10000 " not in res.output
