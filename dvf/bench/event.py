@@ -71,7 +71,7 @@ def event_benchmark(members=1000, layers=1000, big=1_000_000, repeat=3, echo=pri
     event.solve(scene_b, vb, velocity=False, events=False)
     peak = tracemalloc.get_traced_memory()[1] - base
     tracemalloc.stop()
-    echo(f"memory: solver state {event.state_bytes_per_layer()} B/layer; peak allocated "
+    echo(f"memory: solver state {event.state_bytes_per_layer(big):.1f} B/layer; peak allocated "
          f"during the (b) run {peak / big:.1f} B/layer (inputs m, mu_d P, mu_s P included, "
          "no velocity or event output)")
     return {"ensemble": rate, "ensemble_61": rate61, "ensemble_log": rate_log, "big": rate_b,
@@ -121,7 +121,7 @@ def scaling_benchmark(sizes=(10**3, 10**4, 10**5, 10**6, 10**7), repeat=3, echo=
         seconds, res = best_of(lambda: event.solve(scene, v0, velocity=False, events=False),
                                repeat)
         events = int(res.work_count.sum())
-        latency = load_latency(event.state_bytes_per_layer() * n)
+        latency = load_latency(event.state_bytes_per_layer(n) * n)
         ns = 1e9 * seconds / events
         rows.append((n, seconds / members))
         echo(f"{n:>10} {members:>7} {events:>10} {seconds:>8.3f} {ns:>9.0f} {latency:>8.1f} "

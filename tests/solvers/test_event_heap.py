@@ -1,6 +1,8 @@
-"""The event queue (radix heap) against a plain reference under random operations."""
+"""The event queue (radix heap), both ways of keeping its buckets (lists and blocks),
+against a plain reference under random operations."""
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from numba import njit
@@ -13,7 +15,7 @@ from dvf.solvers.event import _layout as L
 def _apply(F, I, ctr, n, ops):
     """ops rows: (kind, j, dt): 0 = set j to last + dt, 1 = remove j, 2 = pop min.
     Returns the popped (time, interface) pairs."""
-    H.heap_clear(I, ctr, n)
+    H.heap_clear(F, I, ctr, n)
     out = np.full((ops.shape[0], 2), -1.0)
     now = 0.0
     for i in range(ops.shape[0]):
@@ -22,29 +24,28 @@ def _apply(F, I, ctr, n, ops):
         if kind == 0:
             H.heap_set(F, I, ctr, j, now + ops[i, 2])
         elif kind == 1:
-            H.heap_remove(I, ctr, j)
+            H.heap_remove(F, I, ctr, j)
         else:
             t, k = H.heap_min(F, I, ctr)
             if k >= 0:
                 now = t
-                H.heap_remove(I, ctr, k)
+                H.heap_remove(F, I, ctr, k)
                 out[i, 0] = t
                 out[i, 1] = k
     return out
 
 
-@settings(max_examples=200, deadline=None)
-@given(st.integers(1, 30).flatmap(lambda n: st.tuples(st.just(n), st.lists(
-    st.tuples(st.sampled_from([0, 0, 1, 2, 2]), st.integers(0, n),
-              st.sampled_from([0.0, 1e-300, 1e-9, 0.5, 1.0, 3.0, 1e6])),
-    min_size=1, max_size=200))))
-def test_radix_heap_pops_like_a_sorted_reference(case):
-    n, ops = case
-    arr = np.array(ops, dtype=float)
+def _queue(n, blocks):
+    ctr = np.zeros(L.ctr_size(n, blocks), np.int64)
+    ctr[L.C_HKIND] = blocks
+    return ctr
+
+
+def _check(n, ops, ctr):
+    """Run ``ops`` on a queue over ``ctr`` and compare every pop with a dict."""
     F = np.zeros((L.N_F, n + 1))
     I = np.full((L.N_I, n + 1), -1, np.int32)
-    ctr = np.zeros(L.N_CTR, np.int64)
-    got = _apply(F, I, ctr, n, arr)
+    got = _apply(F, I, ctr, n, np.array(ops, dtype=float))
     pending = {}
     now = 0.0
     for i, (kind, j, dt) in enumerate(ops):
@@ -59,3 +60,32 @@ def test_radix_heap_pops_like_a_sorted_reference(case):
         else:
             assert got[i, 1] == -1
     assert ctr[L.C_HSIZE] == len(pending)
+
+
+OPS = st.tuples(st.sampled_from([0, 0, 1, 2, 2]), st.integers(0, 30),
+                st.sampled_from([0.0, 1e-300, 1e-9, 0.5, 1.0, 3.0, 1e6]))
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(1, 30).flatmap(lambda n: st.tuples(st.just(n), st.lists(
+    OPS.map(lambda op: (op[0], op[1] % (n + 1), op[2])), min_size=1, max_size=200))))
+def test_radix_heap_pops_like_a_sorted_reference(case):
+    n, ops = case
+    for blocks in (False, True):
+        _check(n, ops, _queue(n, blocks))
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_radix_heap_compacts_when_its_blocks_run_out(seed):
+    """Moved and removed entries stay behind until their bucket is emptied; thousands of
+    operations on a few interfaces fill the blocks, and compaction keeps every pop right."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 31))
+    steps = [0.0, 1e-300, 1e-9, 0.5, 1.0, 3.0, 1e6]
+    # moves alone first, more than the blocks hold (about 2100 entries at n <= 30)
+    ops = [(0, int(rng.integers(0, n + 1)), float(rng.choice(steps[3:]))) for _ in range(3000)]
+    ops += [(int(rng.choice([0] * 6 + [1, 2, 2])), int(rng.integers(0, n + 1)),
+             float(rng.choice(steps))) for _ in range(6000)]
+    ctr = _queue(n, True)
+    _check(n, ops, ctr)
+    assert ctr[L.C_COMPACT] > 0

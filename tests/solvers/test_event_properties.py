@@ -157,6 +157,24 @@ def test_split_path_equals_merge_only_path_on_a_large_channel():
     _assert_same_run(full, fast)
 
 
+def test_an_output_after_one_at_a_split_is_recorded_not_copied():
+    """A split at t = 0 leaves two plugs of equal velocity, which then part with no
+    event: the output after one at that instant must be recorded afresh (found by
+    hypothesis; the copy of the previous output's observables had 0 extremal plugs)."""
+    sc = dvf.Scene.from_dict({
+        "layers": 6, "width": 0.03125, "density": 1.0, "pressure": 1.0, "gravity": 0.0,
+        "mu_s": [1.0, 1.0, 1.0, 0.125, 1.0, 0.25, 1.0],
+        "mu_d": [0.0, 0.0, 0.0, 0.0, 0.0, 0.25, 0.0], "onset": "ratio",
+        "profile": {"kind": "values", "values": [-2.0, -2.0, -2.0, -2.0, -2.0, 0.0]},
+        "run": {"t_end": 2.0, "samples": 9}})
+    res = _run(sc)
+    assert list(res.events["time"]) == [0.0, 0.5]  # the split, then a merge at 0.5
+    ref = cluster_stats(res.velocity[0, 1:], sc.plate_a, sc.plate_b)
+    for obs in SCHEMA:
+        np.testing.assert_array_equal(res.observables[obs.name][0, 1:], ref[obs.name],
+                                      err_msg=obs.name)
+
+
 @pytest.mark.parametrize("splits", [False, True])
 def test_kernel_observables_equal_reference_across_bitmap_words(splits):
     """The kernel finds its plugs through a bitmap of 64-layer words: plugs that start
@@ -188,6 +206,52 @@ def test_kernel_observables_equal_reference_across_bitmap_words(splits):
     for obs in SCHEMA:
         np.testing.assert_array_equal(res.observables[obs.name][0, 1:], ref[obs.name],
                                       err_msg=obs.name)
+
+
+@pytest.mark.parametrize("case", ["splits", "white"])
+def test_both_queue_kinds_give_bit_identical_runs(monkeypatch, case):
+    """The event queue keeps its buckets in lists below HEAP_BLOCKS_FROM layers and in
+    blocks from there; both pop the same sequence, so a run is bit-identical either
+    way: velocities, observables, the event log and the diagnostics."""
+    from dvf.solvers.event import _layout
+
+    rng = np.random.default_rng(7)
+    if case == "splits":
+        mu_s = rng.uniform(0.05, 1.5, 301)
+        sc = dvf.Scene.from_dict({
+            "layers": 300, "width": 1e-2, "density": 1.0, "pressure": 1.0,
+            "mu_d": (0.8 * mu_s).tolist(), "mu_s": mu_s.tolist(), "gravity": 9.81,
+            "tilt": 30.0, "profile": {"kind": "white", "mean": 2.0, "amplitude": 1.0},
+            "run": {"t_end": 2.0, "samples": 31, "spacing": "log", "t_first": 1e-6}})
+    else:
+        sc = dvf.Scene.from_dict({
+            "layers": 3000, "width": 1e-3, "density": 1.0, "pressure": 1.0, "mu_d": 0.3,
+            "mu_s": 0.5, "profile": {"kind": "white", "mean": 0.5, "amplitude": 1.0},
+            "run": {"t_end": 5.0, "samples": 21, "spacing": "log"}})
+    v0 = sc.initial_velocities(2)
+    kinds = []
+    work = event._work
+
+    def recorded(n):  # the queue kind each run gets
+        F, I, ctr = work(n)
+        kinds.append(int(ctr[_layout.C_HKIND]))
+        return F, I, ctr
+
+    monkeypatch.setattr(event, "_work", recorded)
+    runs = []
+    for start in (10**9, 0):  # lists, then blocks
+        monkeypatch.setattr(_layout, "HEAP_BLOCKS_FROM", start)
+        runs.append(event.solve(sc, v0, diagnostics=True))
+    assert kinds == [0, 1]
+    lists, blocks = runs
+    assert lists.work_count.sum() > 300
+    np.testing.assert_array_equal(lists.velocity, blocks.velocity)
+    for name in lists.observables:
+        np.testing.assert_array_equal(lists.observables[name], blocks.observables[name])
+    for key in lists.events:
+        np.testing.assert_array_equal(lists.events[key], blocks.events[key])
+    for key in lists.diagnostics:
+        np.testing.assert_array_equal(lists.diagnostics[key], blocks.diagnostics[key])
 
 
 def test_same_seed_bit_identical_and_batching_independent():

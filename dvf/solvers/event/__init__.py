@@ -60,15 +60,16 @@ def can_split(scene):
 
 def _work(n):
     F = np.zeros((L.N_F, n + 1))
-    I = np.full((L.N_I, n + 1), -1, np.int32)
+    I = np.full((L.i_rows(n), n + 1), -1, np.int32)
     ctr = np.zeros(L.ctr_size(n), np.int64)
+    ctr[L.C_HKIND] = L.uses_blocks(n)
     return F, I, ctr
 
 
-def state_bytes_per_layer():
-    """Bytes of solver state per layer (beyond inputs and requested outputs): the
-    state arrays and the plug bitmap (one bit a layer)."""
-    return L.N_F * 8 + L.N_I * 4 + 1 / 8
+def state_bytes_per_layer(n):
+    """Bytes of solver state per layer for ``n`` layers (beyond inputs and requested
+    outputs): the state arrays, the plug bitmap and the event queue's blocks."""
+    return (L.N_F * 8 * (n + 1) + L.i_rows(n) * 4 * (n + 1) + 8 * L.ctr_size(n)) / n
 
 
 def _grow(arr):

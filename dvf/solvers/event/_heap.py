@@ -4,28 +4,58 @@ Event times never precede the current time, which is what a radix heap needs
 (Ahuja, Mehlhorn, Orlin and Tarjan, J. ACM 37 (1990) 213). Keys are
 non-negative doubles, ordered like the unsigned integers of their bits. An
 entry lives in bucket ``b = bit_length(bits(key) XOR bits(last))``, ``last``
-the last minimum taken; bucket 0 holds the keys equal to ``last``. Inserting,
-moving and removing an entry are O(1) (doubly linked lists); taking the
+the last minimum taken; bucket 0 holds the keys equal to ``last``. Taking the
 minimum empties the lowest non-empty bucket into lower ones, and each entry
-falls at most 64 times, so every operation is O(1) amortized.
+falls at most 64 times, so every operation is O(1) amortized. Ties in time go
+to the smaller interface index. ``F[F_HKEY, j]``: the time of interface ``j``;
+``ctr[C_LAST]``: bits of ``last``; ``ctr[C_HSIZE]``: interfaces with a pending
+event; ``ctr[C_MASK]``: bit ``b`` set where bucket ``b`` is not empty (keys
+below 2^63 never reach bucket 64), so the lowest non-empty bucket is one
+trailing-zero count.
 
-Per interface ``j``: ``F[F_HKEY, j]`` its time, ``I[I_HPOS, j]`` its bucket or
--1 if it has no pending event, ``I[I_HID, j]`` / ``I[I_HPREV, j]`` the next and
-previous entry of its bucket. ``ctr[C_BUCKET + b]``: first entry of bucket
-``b`` (-1 if empty); ``ctr[C_MASK]``: bit ``b`` set where bucket ``b`` is not
-empty (keys below 2^63 never reach bucket 64), so the lowest non-empty bucket is
-one trailing-zero count; ``ctr[C_LAST]``: bits of ``last``; ``ctr[C_HSIZE]``:
-entries. Ties in time go to the smaller interface index.
+Two ways to keep the buckets, chosen by ``ctr[C_HKIND]`` (the front end sets it
+from the layer count, :func:`._layout.uses_blocks`); both pop the same
+sequence, so results do not depend on which.
+
+**Lists** (``C_HKIND = 0``, below ``HEAP_BLOCKS_FROM`` layers): doubly linked
+lists through the interfaces, ``I[I_HPOS, j]`` the bucket of ``j`` or -1 if it
+has no pending event, ``I[I_HID, j]`` / ``I[I_HPREV, j]`` the next and previous
+entry, ``ctr[C_BUCKET + b]`` the first entry of bucket ``b`` (-1 if empty).
+Inserting, moving and removing are O(1). Fastest while the state is in cache.
+
+**Blocks** (``C_HKIND = 1``): buckets are chains of blocks of ``B`` entries
+``(key bits, interface)``, so emptying a bucket streams through memory: the
+interfaces' loads are independent and overlap, where a list made each a cache
+miss waiting on the one before (at 10^6 layers most of the run time). Entries
+are never searched for: ``F[F_HKEY, j]`` is ``inf`` when ``j`` has no pending
+event, and an entry counts only while its key is that time. Moving or removing
+an interface leaves its old entry behind, dropped when its bucket is next
+emptied or scanned; if the blocks run low, every bucket is compacted to its
+live entries, one per interface. The blocks live in ``ctr`` from
+``ctr[C_POOL]`` (after the plug bitmap), ``BLK`` words each: next block of the
+chain (-1: last), entries used, ``B`` keys, ``B`` interfaces. Block ``b < 65``
+is bucket ``b``'s own, the last of its chain, never freed (so a bucket of a
+few entries takes no block from the pool); ``ctr[C_BUCKET + b]`` is the first
+block of the chain, where new entries go. ``C_FREE``, ``C_BUMP``, ``C_AVAIL``:
+the free-block list, the first block never used, the blocks available;
+``C_COMPACT``: compactions so far. Indices into the blocks are unsigned
+(``U``): numba then skips its negative-index wraparound, which cost the block
+queue half its speed at 10^6 layers.
 """
 
 import numpy as np
 from numba.core import types
 from numba.cpython.unsafe.numbers import leading_zeros, trailing_zeros, viewer
 
-from ._layout import (C_BUCKET, C_HSIZE, C_LAST, C_MASK, F_HKEY, I_HID, I_HPOS, I_HPREV)
-from .._jit import jit_inline
+from ._layout import (C_AVAIL, C_BUCKET, C_BUMP, C_COMPACT, C_FREE, C_HKIND, C_HSIZE, C_LAST,
+                      C_MASK, C_PLUGMAP, C_POOL, F_HKEY, HEAP_B, HEAP_BLK, I_HID, I_HPOS,
+                      I_HPREV, N_BUCKETS)
+from .._jit import jit, jit_inline
 
-N_BUCKETS = 65
+U = np.uint64  # array index without the negative-index wraparound (all are >= 0)
+B = HEAP_B
+BLK = HEAP_BLK
+NO_KEY = -1  # key of a dropped entry (live keys are >= 0)
 
 
 @jit_inline
@@ -39,6 +69,8 @@ def bit_length(x):
     """Number of significant bits of a non-negative int64 (0 for 0)."""
     return 64 - leading_zeros(x)
 
+
+# ---- lists
 
 @jit_inline
 def _link(I, ctr, j, b):
@@ -69,7 +101,7 @@ def _unlink(I, ctr, j):
 
 
 @jit_inline
-def heap_clear(I, ctr, n):
+def _l_clear(I, ctr, n):
     """Empty queue for interfaces ``0..n``, last minimum 0."""
     for b in range(N_BUCKETS):
         ctr[C_BUCKET + b] = -1
@@ -81,7 +113,7 @@ def heap_clear(I, ctr, n):
 
 
 @jit_inline
-def heap_set(F, I, ctr, j, t):
+def _l_set(F, I, ctr, j, t):
     """Insert interface ``j`` with time ``t`` (not before the last minimum), or move it."""
     if I[I_HPOS, j] >= 0:
         _unlink(I, ctr, j)
@@ -96,7 +128,7 @@ def heap_set(F, I, ctr, j, t):
 
 
 @jit_inline
-def heap_remove(I, ctr, j):
+def _l_remove(I, ctr, j):
     """Remove interface ``j`` if it has a pending event."""
     if I[I_HPOS, j] >= 0:
         _unlink(I, ctr, j)
@@ -104,7 +136,7 @@ def heap_remove(I, ctr, j):
 
 
 @jit_inline
-def heap_min(F, I, ctr):
+def _l_min(F, I, ctr):
     """``(time, interface)`` of the earliest pending event; ``(inf, -1)`` if none."""
     if ctr[C_HSIZE] == 0:
         return np.inf, -1
@@ -129,3 +161,277 @@ def heap_min(F, I, ctr):
         best = min(best, j)
         j = I[I_HID, j]
     return F[F_HKEY, best], best
+
+
+# ---- blocks
+
+@jit_inline
+def _pool(ctr):
+    return ctr[C_POOL]
+
+
+@jit_inline
+def _free(ctr, blk):
+    ctr[U(_pool(ctr) + blk * BLK)] = ctr[C_FREE]
+    ctr[C_FREE] = blk
+    ctr[C_AVAIL] += 1
+
+
+@jit_inline
+def _alloc(ctr):
+    """A block taken from the free list, or one never used (the caller made sure one
+    is available)."""
+    blk = ctr[C_FREE]
+    if blk >= 0:
+        ctr[C_FREE] = ctr[U(_pool(ctr) + blk * BLK)]
+    else:
+        blk = ctr[C_BUMP]
+        ctr[C_BUMP] = blk + 1
+    ctr[C_AVAIL] -= 1
+    return blk
+
+
+@jit_inline
+def _place(ctr, pool, b, key, j):
+    """Append ``(key, j)`` to bucket ``b``'s chain, taking a new block if its first is
+    full (the caller sets the bucket's bit of the mask)."""
+    h = ctr[U(C_BUCKET + b)]
+    c = ctr[U(pool + h * BLK + 1)]
+    if c == B:
+        nb = _alloc(ctr)
+        ctr[U(pool + nb * BLK)] = h
+        ctr[U(C_BUCKET + b)] = nb
+        h = nb
+        c = 0
+    base = pool + h * BLK
+    ctr[U(base + 2 + c)] = key
+    ctr[U(base + 2 + B + c)] = j
+    ctr[U(base + 1)] = c + 1
+
+
+@jit_inline
+def _put(ctr, b, key, j):
+    """Append ``(key, j)`` to bucket ``b``."""
+    _place(ctr, _pool(ctr), b, key, j)
+    ctr[C_MASK] |= np.int64(1) << b
+
+
+@jit_inline
+def _empty(ctr, b):
+    """Bucket ``b`` emptied: its blocks but its own back to the pool."""
+    pool = _pool(ctr)
+    blk = ctr[U(C_BUCKET + b)]
+    while blk != b:
+        nxt = ctr[U(pool + blk * BLK)]
+        _free(ctr, blk)
+        blk = nxt
+    ctr[U(C_BUCKET + b)] = b
+    ctr[U(pool + b * BLK + 1)] = 0
+    ctr[C_MASK] &= ~(np.int64(1) << b)
+
+
+@jit
+def _compact(F, ctr):
+    """Keep only the live entries of every bucket, one per interface (when the blocks
+    run low; the blocks then hold at most N + 1 entries). Each chain is rewritten in
+    place, a write position following the read position."""
+    pool = _pool(ctr)
+    ctr[C_COMPACT] += 1
+    for b in range(N_BUCKETS):
+        wblk = ctr[U(C_BUCKET + b)]
+        wc = 0
+        rblk = wblk
+        while rblk >= 0:
+            rbase = pool + rblk * BLK
+            for i in range(ctr[U(rbase + 1)]):
+                key = ctr[U(rbase + 2 + i)]
+                j = ctr[U(rbase + 2 + B + i)]
+                if key >= 0 and key_bits(F[F_HKEY, j]) == key:
+                    F[F_HKEY, j] = -F[F_HKEY, j]  # kept: a second entry of j fails the test
+                    if wc == B:
+                        ctr[U(pool + wblk * BLK + 1)] = B
+                        wblk = ctr[U(pool + wblk * BLK)]
+                        wc = 0
+                    ctr[U(pool + wblk * BLK + 2 + wc)] = key
+                    ctr[U(pool + wblk * BLK + 2 + B + wc)] = j
+                    wc += 1
+            rblk = ctr[U(rbase)]
+        # the write block ends the live part; the blocks after it go back, but the
+        # bucket's own, which stays last (empty unless it is the write block)
+        ctr[U(pool + wblk * BLK + 1)] = wc
+        blk = ctr[U(pool + wblk * BLK)]
+        while blk >= 0:
+            nxt = ctr[U(pool + blk * BLK)]
+            if blk == b:
+                ctr[U(pool + b * BLK + 1)] = 0
+            else:
+                _free(ctr, blk)
+            blk = nxt
+        if wblk != b:
+            ctr[U(pool + wblk * BLK)] = b
+        if wc == 0:  # nothing kept (the write block is still the first)
+            if wblk != b:
+                _free(ctr, wblk)
+            ctr[U(C_BUCKET + b)] = b
+            ctr[C_MASK] &= ~(np.int64(1) << b)
+    for b in range(N_BUCKETS):  # the kept interfaces' times back
+        blk = ctr[U(C_BUCKET + b)]
+        while blk >= 0:
+            base = pool + blk * BLK
+            for i in range(ctr[U(base + 1)]):
+                j = ctr[U(base + 2 + B + i)]
+                F[F_HKEY, j] = -F[F_HKEY, j]
+            blk = ctr[U(base)]
+
+
+@jit_inline
+def _b_clear(F, ctr, n):
+    """Empty queue for interfaces ``0..n``, last minimum 0."""
+    ctr[C_POOL] = C_PLUGMAP + n // 64 + 1
+    pool = ctr[C_POOL]
+    for b in range(N_BUCKETS):
+        ctr[U(C_BUCKET + b)] = b
+        ctr[U(pool + b * BLK)] = -1
+        ctr[U(pool + b * BLK + 1)] = 0
+    ctr[C_MASK] = 0
+    for j in range(n + 1):
+        F[F_HKEY, j] = np.inf
+    ctr[C_HSIZE] = 0
+    ctr[C_LAST] = 0
+    ctr[C_FREE] = -1
+    ctr[C_BUMP] = N_BUCKETS
+    ctr[C_AVAIL] = (ctr.shape[0] - pool) // BLK - N_BUCKETS
+
+
+@jit_inline
+def _b_set(F, ctr, j, t):
+    """Insert interface ``j`` with time ``t`` (not before the last minimum), or move it."""
+    bits = key_bits(t)
+    if bits < ctr[C_LAST]:  # never by construction (event times are >= now); a guard
+        bits = ctr[C_LAST]
+        t = viewer(bits, types.float64)
+    old = F[F_HKEY, j]
+    if old == t:
+        return
+    if old == np.inf:
+        ctr[C_HSIZE] += 1
+    F[F_HKEY, j] = t
+    if ctr[C_AVAIL] <= 1:  # rare; checked once here, not for every entry moved
+        _compact(F, ctr)
+    _put(ctr, bit_length(bits ^ ctr[C_LAST]), bits, j)
+
+
+@jit_inline
+def _b_remove(F, ctr, j):
+    """Remove interface ``j`` if it has a pending event."""
+    if F[F_HKEY, j] != np.inf:
+        F[F_HKEY, j] = np.inf
+        ctr[C_HSIZE] -= 1
+
+
+@jit_inline
+def _pull_down(F, ctr):
+    """Bucket 0 is empty: take the smallest live key of the lowest non-empty bucket as
+    the new ``last`` and move that bucket's live entries to lower buckets."""
+    if ctr[C_AVAIL] <= N_BUCKETS:  # the moves below take at most 64 blocks more
+        _compact(F, ctr)
+        if ctr[C_MASK] == 0:
+            return
+    pool = _pool(ctr)
+    b = trailing_zeros(ctr[C_MASK])
+    best = np.iinfo(np.int64).max
+    blk = ctr[U(C_BUCKET + b)]
+    while blk >= 0:  # live entries and their minimum; dead ones marked
+        base = pool + blk * BLK
+        for i in range(ctr[U(base + 1)]):
+            key = ctr[U(base + 2 + i)]
+            if key >= 0 and key_bits(F[F_HKEY, U(ctr[U(base + 2 + B + i)])]) == key:
+                best = min(best, key)
+            else:
+                ctr[U(base + 2 + i)] = NO_KEY
+        blk = ctr[U(base)]
+    if best == np.iinfo(np.int64).max:
+        _empty(ctr, b)
+        return
+    ctr[C_LAST] = best
+    mask = ctr[C_MASK] & ~(np.int64(1) << b)
+    blk = ctr[U(C_BUCKET + b)]
+    while blk >= 0:
+        base = pool + blk * BLK
+        nxt = ctr[U(base)]
+        for i in range(ctr[U(base + 1)]):
+            key = ctr[U(base + 2 + i)]
+            if key >= 0:
+                to = bit_length(key ^ best)
+                _place(ctr, pool, to, key, ctr[U(base + 2 + B + i)])
+                mask |= np.int64(1) << to
+        if blk != b:  # read: back to the pool, where the moves can take it
+            _free(ctr, blk)
+        blk = nxt
+    ctr[U(C_BUCKET + b)] = b
+    ctr[U(pool + b * BLK + 1)] = 0
+    ctr[C_MASK] = mask
+
+
+@jit_inline
+def _b_min(F, ctr):
+    """``(time, interface)`` of the earliest pending event; ``(inf, -1)`` if none."""
+    pool = _pool(ctr)
+    while ctr[C_HSIZE] > 0:
+        if ctr[C_MASK] & 1 == 0:
+            _pull_down(F, ctr)
+            continue
+        last = ctr[C_LAST]
+        best = -1
+        blk = ctr[C_BUCKET]
+        while blk >= 0:
+            base = pool + blk * BLK
+            for i in range(ctr[U(base + 1)]):
+                j = ctr[U(base + 2 + B + i)]
+                if (ctr[U(base + 2 + i)] == last and key_bits(F[F_HKEY, U(j)]) == last
+                        and (best < 0 or j < best)):
+                    best = j
+            blk = ctr[U(base)]
+        if best >= 0:
+            return F[F_HKEY, best], best
+        _empty(ctr, 0)
+    return np.inf, -1
+
+
+# ---- the queue
+
+@jit_inline
+def heap_clear(F, I, ctr, n):
+    """Empty queue for interfaces ``0..n``, last minimum 0 (of the kind in ``C_HKIND``)."""
+    if ctr[C_HKIND] == 1:
+        _b_clear(F, ctr, n)
+    else:
+        for j in range(n + 1):
+            F[F_HKEY, j] = np.inf
+        _l_clear(I, ctr, n)
+
+
+@jit_inline
+def heap_set(F, I, ctr, j, t):
+    """Insert interface ``j`` with time ``t`` (not before the last minimum), or move it."""
+    if ctr[C_HKIND] == 1:
+        _b_set(F, ctr, j, t)
+    else:
+        _l_set(F, I, ctr, j, t)
+
+
+@jit_inline
+def heap_remove(F, I, ctr, j):
+    """Remove interface ``j`` if it has a pending event."""
+    if ctr[C_HKIND] == 1:
+        _b_remove(F, ctr, j)
+    else:
+        _l_remove(I, ctr, j)
+
+
+@jit_inline
+def heap_min(F, I, ctr):
+    """``(time, interface)`` of the earliest pending event; ``(inf, -1)`` if none."""
+    if ctr[C_HKIND] == 1:
+        return _b_min(F, ctr)
+    return _l_min(F, I, ctr)

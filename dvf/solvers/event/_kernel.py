@@ -221,7 +221,7 @@ def refresh(a0, b0, t, n, gz, cd, opt, F, I, ctr):
         if te < np.inf:
             heap_set(F, I, ctr, j, te)
         else:
-            heap_remove(I, ctr, j)
+            heap_remove(F, I, ctr, j)
         if j > b0:
             break
         j = I[I_CEND, j] + 1
@@ -242,7 +242,7 @@ def init_state(v0, model, opt, F, I, ctr, log):
     ctr[C_EVENTS] = 0
     ctr[C_STUCK_A] = 0
     ctr[C_STUCK_B] = 0
-    heap_clear(I, ctr, n)
+    heap_clear(F, I, ctr, n)
     for w in range(n // 64 + 1):
         ctr[C_PLUGMAP + w] = 0
     for j in range(n + 1):
@@ -315,8 +315,10 @@ def init_state(v0, model, opt, F, I, ctr, log):
         ctr[C_LAST] = key_bits(t_first)
     j = 0
     while j <= n:
-        if F[F_HKEY, j] < np.inf:
-            heap_set(F, I, ctr, j, F[F_HKEY, j])
+        te = F[F_HKEY, j]
+        if te < np.inf:
+            F[F_HKEY, j] = np.inf  # not queued yet
+            heap_set(F, I, ctr, j, te)
         j = n + 1 if j == n else I[I_CEND, j] + 1
 
 
@@ -333,11 +335,11 @@ def _stick_span(a, b, n, opt, F, I, ctr):
         return -1
     if ctr[C_STUCK_A] == 0 and opt[O_ROUGH_A] == 1:
         ctr[C_STUCK_A] = 1
-        heap_remove(I, ctr, 0)
+        heap_remove(F, I, ctr, 0)
         return 0
     if ctr[C_STUCK_B] == 0 and opt[O_ROUGH_B] == 1:
         ctr[C_STUCK_B] = 1
-        heap_remove(I, ctr, n)
+        heap_remove(F, I, ctr, n)
         return n
     return -1
 
@@ -441,7 +443,7 @@ def process(j, t, model, opt, F, I, ctr, log):
     """
     m, gz, cd, cs = model
     n = m.shape[0]
-    heap_remove(I, ctr, j)
+    heap_remove(F, I, ctr, j)
     a = _join(j, t, n, F, I, ctr)
     I[I_JOINS, 0] = j
     njoin = 1
@@ -456,7 +458,7 @@ def process(j, t, model, opt, F, I, ctr, log):
             k = b + 1
         else:
             break
-        heap_remove(I, ctr, k)
+        heap_remove(F, I, ctr, k)
         a = _join(k, t, n, F, I, ctr)
         I[I_JOINS, njoin] = k
         njoin += 1

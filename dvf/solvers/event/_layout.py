@@ -12,32 +12,64 @@ interface ``j`` (see :mod:`._heap`);
 ``I`` (int32, rows ``I_*``): ``CEND[a]`` / ``CSTART[b]`` (last layer of the
 cluster starting at ``a`` / first layer of the cluster ending at ``b``, -1
 elsewhere), ``S[j]`` sliding direction at interface ``j``, ``STACK`` (work
-stack of the onset rule), ``HID`` / ``HPREV`` / ``HPOS`` (event queue: next
-and previous entry in a bucket, the bucket of an interface or -1), ``JOINS``
-(interfaces joined at the current event time).
+stack of the onset rule), ``JOINS`` (interfaces joined at the current event
+time); below ``HEAP_BLOCKS_FROM`` layers also ``HID`` / ``HPOS`` / ``HPREV``,
+the event queue's lists (:mod:`._heap`).
 
 ``ctr`` (int64, ``C_*``): counters, flags and the resume point of a batch,
 then from ``C_PLUGMAP`` a bitmap of the plugs: bit ``a % 64`` of word
 ``C_PLUGMAP + a // 64`` is set where a cluster of two layers or more starts at
-layer ``a`` (so a record visits the plugs, not every cluster).
-That is 6*8 + 8*4 = 80 bytes per layer, and 1/8 for the bitmap.
+layer ``a`` (so a record visits the plugs, not every cluster); then the event
+queue's blocks (:mod:`._heap`) from ``HEAP_BLOCKS_FROM`` layers,
+``HEAP_BLK`` words each.
+That is 6*8 + 8*4 = 80 bytes per layer and 1/8 for the bitmap below
+``HEAP_BLOCKS_FROM`` layers; from there 6*8 + 5*4 = 68, 1/8 and 24 for the
+queue's blocks (1.5 entries of 16 bytes per interface).
 """
 
 
 F_V, F_A, F_T0, F_M, F_HKEY, F_TSPLIT = 0, 1, 2, 3, 4, 5
 N_F = 6
-I_CEND, I_CSTART, I_S, I_STACK, I_HID, I_HPOS, I_JOINS, I_HPREV = 0, 1, 2, 3, 4, 5, 6, 7
-N_I = 8
+I_CEND, I_CSTART, I_S, I_STACK, I_JOINS, I_HID, I_HPOS, I_HPREV = 0, 1, 2, 3, 4, 5, 6, 7
+N_I = 8  # rows with the list queue; the block queue uses the first 5
 
 (C_CLUSTERS, C_PLUGS, C_AMBIG, C_EVENTS, C_STUCK_A, C_STUCK_B, C_LOGN, C_STATUS, C_KOUT,
  C_DIAGN, C_HSIZE, C_ROW, C_PHASE, C_RESULT, C_BUDGET, C_LAST) = range(16)
 C_BUCKET = 16  # 65 bucket heads of the radix heap follow
 C_MASK = C_BUCKET + 65  # bit b set: bucket b of the radix heap is not empty
 C_REC = C_BUCKET + 66  # events of the member when its last output was recorded
-C_PLUGMAP = C_BUCKET + 67  # the plug bitmap follows, ``N // 64 + 1`` words
+C_POOL, C_FREE, C_BUMP, C_AVAIL, C_COMPACT, C_HKIND = range(C_BUCKET + 67, C_BUCKET + 73)
+C_TEV = C_BUCKET + 73  # bits of the time of the member's last event (0 at its set-up)
+C_PLUGMAP = C_BUCKET + 74  # the plug bitmap follows, ``N // 64 + 1`` words, then the queue
 N_CTR = C_PLUGMAP  # counters before the bitmap
 
+N_BUCKETS = 65  # of the radix heap
+#: layers from which the event queue keeps its buckets in blocks, not lists (side by
+#: side: 2.1x the events per second at 10^6 layers, 1.2x at 10^5, 0.8x at 10^3)
+HEAP_BLOCKS_FROM = 1 << 16
+HEAP_B = 32  # entries per block of the event queue
+HEAP_BLK = 2 + 2 * HEAP_B  # words per block: next block, entries used, keys, interfaces
 
-def ctr_size(n):
-    """Length of ``ctr`` for ``n`` layers (counters and the plug bitmap)."""
-    return N_CTR + n // 64 + 1
+
+def heap_blocks(n):
+    """Blocks of the event queue for ``n`` layers: 1.5 entries per interface, a
+    part-filled block per bucket, and as many again kept free for emptying a bucket
+    into lower ones."""
+    return (3 * (n + 1)) // (2 * HEAP_B) + 2 * N_BUCKETS + 4
+
+
+def uses_blocks(n):
+    """Whether the event queue of ``n`` layers keeps its buckets in blocks."""
+    return n >= HEAP_BLOCKS_FROM
+
+
+def i_rows(n):
+    """Rows of ``I`` for ``n`` layers."""
+    return 5 if uses_blocks(n) else N_I
+
+
+def ctr_size(n, blocks=None):
+    """Length of ``ctr`` for ``n`` layers (counters, the plug bitmap, the queue's blocks;
+    ``blocks``: whether the queue keeps blocks, by default :func:`uses_blocks`)."""
+    blocks = uses_blocks(n) if blocks is None else blocks
+    return N_CTR + n // 64 + 1 + (heap_blocks(n) * HEAP_BLK if blocks else 0)

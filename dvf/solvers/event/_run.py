@@ -16,10 +16,10 @@ from ...observables import AREA_SHARE, EXT_WIDTH, add_cluster, put_counts
 from ._forces import RULE_RATIO, check_cluster, force_line
 from ._kernel import (O_DIAG, O_EVENTS, O_FORCES, O_MAX_EVENTS, O_ROUGH_A, O_ROUGH_B,
                             O_VEL, init_state, process, vel)
-from ._heap import heap_min
+from ._heap import heap_min, key_bits
 from ._layout import (C_AMBIG, C_BUDGET, C_CLUSTERS, C_DIAGN, C_EVENTS, C_KOUT, C_LOGN,
-                      C_PHASE, C_PLUGMAP, C_REC, C_RESULT, C_ROW, C_STATUS, F_A, F_M, F_T0,
-                      F_V, I_CEND, I_CSTART)
+                      C_PHASE, C_PLUGMAP, C_REC, C_RESULT, C_ROW, C_STATUS, C_TEV, F_A, F_M,
+                      F_T0, F_V, I_CEND, I_CSTART)
 from .._jit import jit, unmanaged
 
 DONE, NEED_LOG, NEED_DIAG, PAUSE = 0, 1, 2, 3
@@ -180,10 +180,12 @@ def advance(r, model, run, state, bufs, out):
         tnext, jnext = heap_min(F, I, ctr)
         while ctr[C_KOUT] < nt and t_out[ctr[C_KOUT]] < tnext:
             k = ctr[C_KOUT]
-            if k > 0 and ctr[C_EVENTS] == ctr[C_REC]:
-                # no event since the last output: the clusters, and the order of each
-                # one's velocity against its neighbours' (which changes only where two
-                # meet, an event), are as they were, and so is every observable
+            if (k > 0 and ctr[C_EVENTS] == ctr[C_REC]
+                    and key_bits(t_out[k - 1]) > ctr[C_TEV]):
+                # no event since the last output, which came after the last event: the
+                # clusters, and the order of each one's velocity against its neighbours'
+                # (which changes only where two meet, an event, or where two that were
+                # equal at an event part), are as they were, and so is every observable
                 counts[r, k] = counts[r, k - 1]
                 extw[r, k] = extw[r, k - 1]
                 if opt[O_VEL] == 1:
@@ -210,6 +212,7 @@ def advance(r, model, run, state, bufs, out):
             return False
         ctr[C_BUDGET] -= 1
         process(jnext, tnext, model, opt, F, I, ctr, log)
+        ctr[C_TEV] = key_bits(tnext)
         if ctr[C_CLUSTERS] == 1 and np.isnan(scalars[r, 0]):
             scalars[r, 0] = tnext
         if opt[O_DIAG] == 1 and heap_min(F, I, ctr)[0] > tnext:
@@ -261,6 +264,7 @@ def run_batch(v0, model, run, state, bufs, out):
                 return
             ctr[C_STATUS] = STATUS_OK
             ctr[C_KOUT] = 0
+            ctr[C_TEV] = 0  # the set-up's splits and sticks happen at t = 0
             init_state(v0[r], model, opt, F, I, ctr, (log_t, log_i))
             scalars[r, 0] = 0.0 if ctr[C_CLUSTERS] == 1 else np.nan
             if opt[O_DIAG] == 1:
