@@ -98,6 +98,15 @@ def test_momentum_static_bounds_and_finiteness(sc):
     assert np.all(np.abs(res.interface_force[0]) <= bound * (1 + 1e-9) + 1e-12 * scale)
 
 
+def _assert_observables_from_velocities(res, sc):
+    """Every observable of the schema the kernel recorded equals the one recomputed from
+    the velocities (dvf.observables), after t = 0, for the first member."""
+    ref = cluster_stats(res.velocity[0, 1:], sc.plate_a, sc.plate_b)
+    for obs in SCHEMA:
+        np.testing.assert_array_equal(res.observables[obs.name][0, 1:], ref[obs.name],
+                                      err_msg=obs.name)
+
+
 @SETTINGS
 @given(scenes())
 def test_kernel_observables_equal_reference(sc):
@@ -113,10 +122,7 @@ def test_kernel_observables_equal_reference(sc):
     assume(np.all(sc.mu_s[1:-1] * sc.pressure[1:-1] > 0))
     res = _run(sc)
     assume(res.ambiguous_onsets[0] == 0 or np.all(res.observables["cluster_count"][0] == 1))
-    ref = cluster_stats(res.velocity[0, 1:], sc.plate_a, sc.plate_b)
-    for obs in SCHEMA:  # every observable of the schema, against its reference
-        np.testing.assert_array_equal(res.observables[obs.name][0, 1:], ref[obs.name],
-                                      err_msg=obs.name)
+    _assert_observables_from_velocities(res, sc)
 
 
 @SETTINGS
@@ -169,10 +175,7 @@ def test_an_output_after_one_at_a_split_is_recorded_not_copied():
         "run": {"t_end": 2.0, "samples": 9}})
     res = _run(sc)
     assert list(res.events["time"]) == [0.0, 0.5]  # the split, then a merge at 0.5
-    ref = cluster_stats(res.velocity[0, 1:], sc.plate_a, sc.plate_b)
-    for obs in SCHEMA:
-        np.testing.assert_array_equal(res.observables[obs.name][0, 1:], ref[obs.name],
-                                      err_msg=obs.name)
+    _assert_observables_from_velocities(res, sc)
 
 
 @pytest.mark.parametrize("splits", [False, True])
@@ -202,10 +205,7 @@ def test_kernel_observables_equal_reference_across_bitmap_words(splits):
         assert kinds[names.index("split")] > 10 and plugs.max() > 20
     else:
         assert kinds.sum() == kinds[0] and plugs[0] == 5 and plugs.max() > 20
-    ref = cluster_stats(res.velocity[0, 1:], sc.plate_a, sc.plate_b)
-    for obs in SCHEMA:
-        np.testing.assert_array_equal(res.observables[obs.name][0, 1:], ref[obs.name],
-                                      err_msg=obs.name)
+    _assert_observables_from_velocities(res, sc)
 
 
 @pytest.mark.parametrize("case", ["splits", "white"])
