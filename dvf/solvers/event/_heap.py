@@ -435,3 +435,13 @@ def heap_min(F, I, ctr):
     if ctr[C_HKIND] == 1:
         return _b_min(F, ctr)
     return _l_min(F, I, ctr)
+
+
+
+@jit
+def heap_min_call(F, I, ctr):
+    """:func:`heap_min`, not inlined: for the diagnostics' check after each event, where
+    a second inlined copy of both queue kinds cost 11 s of compilation. (A call on the
+    per-event path, even one never taken, slows the events: the plate paths measured
+    10% slower with calls.)"""
+    return heap_min(F, I, ctr)

@@ -103,7 +103,8 @@ def consolidate(a0, t, njoin, model, opt, F, I, ctr, log):
         sa, sb = stuck(a, b, n, ctr)
         if not (sa or sb or (internal and b > a)):
             continue
-        n_over, k, q, _ = check_cluster(a, b, n, model, F, I, ctr, internal, opt[O_RULE])
+        n_over, k, q, _ = check_cluster(np.int64(a), np.int64(b), n, model, F, I, ctr, internal,
+                                          opt[O_RULE])
         if n_over == 0:
             continue
         if n_over > 1:
@@ -284,8 +285,8 @@ def init_state(v0, model, opt, F, I, ctr, log):
         a = 0
         while a < n:
             b = I[I_CEND, a]
-            consolidate(a, 0.0, 0, model, opt, F, I, ctr, log)
-            njoin = rejoin(a, b, 0.0, 0, model, opt, F, I, ctr, log)
+            consolidate(np.int64(a), 0.0, np.int64(0), model, opt, F, I, ctr, log)
+            njoin = rejoin(np.int64(a), np.int64(b), 0.0, np.int64(0), model, opt, F, I, ctr, log)
             for i in range(njoin):
                 k = I[I_JOINS, i]
                 twice = False
@@ -428,7 +429,7 @@ def rejoin(a0, b0, t, njoin, model, opt, F, I, ctr, log):
         a = _join(found, t, n, F, I, ctr)
         I[I_JOINS, njoin] = found
         njoin += 1
-        consolidate(a, t, njoin, model, opt, F, I, ctr, log)
+        consolidate(np.int64(a), t, np.int64(njoin), model, opt, F, I, ctr, log)
 
 
 @jit_inline
@@ -471,8 +472,8 @@ def process(j, t, model, opt, F, I, ctr, log):
             I[I_JOINS, njoin] = other
             njoin += 1
     if opt[O_SPLITS] == 1 or sa or sb:
-        consolidate(a, t, njoin, model, opt, F, I, ctr, log)
-        njoin = rejoin(a, b, t, njoin, model, opt, F, I, ctr, log)
+        consolidate(np.int64(a), t, np.int64(njoin), model, opt, F, I, ctr, log)
+        njoin = rejoin(np.int64(a), np.int64(b), t, np.int64(njoin), model, opt, F, I, ctr, log)
     for i in range(njoin):
         k = I[I_JOINS, i]
         later = False  # an interface joined twice at this instant is logged once

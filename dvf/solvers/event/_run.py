@@ -16,7 +16,7 @@ from ...observables import AREA_SHARE, EXT_WIDTH, add_cluster, put_counts
 from ._forces import RULE_RATIO, check_cluster, force_line
 from ._kernel import (O_DIAG, O_EVENTS, O_FORCES, O_MAX_EVENTS, O_ROUGH_A, O_ROUGH_B,
                             O_VEL, init_state, process, vel)
-from ._heap import heap_min, key_bits
+from ._heap import heap_min, heap_min_call, key_bits
 from ._layout import (C_AMBIG, C_BUDGET, C_CLUSTERS, C_DIAGN, C_EVENTS, C_KOUT, C_LOGN,
                       C_PHASE, C_PLUGMAP, C_REC, C_RESULT, C_ROW, C_STATUS, C_TEV, F_A, F_M,
                       F_T0, F_V, I_CEND, I_CSTART)
@@ -105,7 +105,7 @@ def record_forces(r, k, model, F, I, ctr, force_out):
     a = 0
     while a < n:
         b = I[I_CEND, a]
-        base, slope = force_line(a, b, n, model, F, I, ctr)
+        base, slope = force_line(np.int64(a), np.int64(b), n, model, F, I, ctr)
         mk = 0.0
         for i in range(a, b + 2):
             if i > a:
@@ -134,12 +134,13 @@ def diagnose(t, model, F, I, ctr, dg, dg_m):
         b = I[I_CEND, a]
         momentum += F[F_M, a] * vel(F, a, t)
         total_mass += F[F_M, a]
-        _, _, _, w = check_cluster(a, b, n, model, F, I, ctr, True, RULE_RATIO)
+        _, _, _, w = check_cluster(np.int64(a), np.int64(b), n, model, F, I, ctr, np.bool_(True),
+                                   np.int64(RULE_RATIO))
         worst = max(worst, w)
         a = b + 1
-    q0, _ = force_line(0, I[I_CEND, 0], n, model, F, I, ctr)
+    q0, _ = force_line(np.int64(0), np.int64(I[I_CEND, 0]), n, model, F, I, ctr)
     L = I[I_CSTART, n - 1]
-    base, slope = force_line(L, n - 1, n, model, F, I, ctr)
+    base, slope = force_line(np.int64(L), np.int64(n - 1), n, model, F, I, ctr)
     qn = base + slope * F[F_M, L]
     dg[i, 0] = t
     dg[i, 1] = momentum
@@ -186,8 +187,10 @@ def advance(r, model, run, state, bufs, out):
                 # clusters, and the order of each one's velocity against its neighbours'
                 # (which changes only where two meet, an event, or where two that were
                 # equal at an event part), are as they were, and so is every observable
-                counts[r, k] = counts[r, k - 1]
-                extw[r, k] = extw[r, k - 1]
+                for c in range(counts.shape[2]):  # loops: a slice copy compiles numba's
+                    counts[r, k, c] = counts[r, k - 1, c]  # shape-error machinery (4 s)
+                for c in range(extw.shape[2]):
+                    extw[r, k, c] = extw[r, k - 1, c]
                 if opt[O_VEL] == 1:
                     record_velocity(r, k, t_out[k], F, I, ctr, vel_out)
             else:
@@ -215,7 +218,7 @@ def advance(r, model, run, state, bufs, out):
         ctr[C_TEV] = key_bits(tnext)
         if ctr[C_CLUSTERS] == 1 and np.isnan(scalars[r, 0]):
             scalars[r, 0] = tnext
-        if opt[O_DIAG] == 1 and heap_min(F, I, ctr)[0] > tnext:
+        if opt[O_DIAG] == 1 and heap_min_call(F, I, ctr)[0] > tnext:
             diagnose(tnext, model, F, I, ctr, dg, dg_m)
 
 
