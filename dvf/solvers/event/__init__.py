@@ -137,6 +137,7 @@ def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=Fa
     m = np.ascontiguousarray(scene.mass, dtype=float)
     cd = scene.dynamic_capacity
     cs = scene.static_capacity
+    cum = scene.section_cumulative  # (each of these makes a temporary: before the state)
     opt = np.zeros(K.N_OPT, np.int64)
     opt[K.O_ROUGH_A] = scene.plate_a == "rough"
     opt[K.O_ROUGH_B] = scene.plate_b == "rough"
@@ -160,7 +161,7 @@ def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=Fa
     dg, dg_m = np.zeros((cap, 4)), np.zeros(cap, np.int32)
 
     model = (m, float(scene.gz), cd, cs)
-    run = (opt, times, float(scene.t_end), scene.section_cumulative)
+    run = (opt, times, float(scene.t_end), cum)
     first_row = 0
     budget = 1 << 12  # events per kernel call; adapted to about base.SLICE_SECONDS
     events_done = 0

@@ -23,8 +23,8 @@ layer ``a`` (so a record visits the plugs, not every cluster); then the event
 queue's blocks (:mod:`._heap`) from ``HEAP_BLOCKS_FROM`` layers,
 ``HEAP_BLK`` words each.
 That is 6*8 + 8*4 = 80 bytes per layer and 1/8 for the bitmap below
-``HEAP_BLOCKS_FROM`` layers; from there 6*8 + 5*4 = 68, 1/8 and 24 for the
-queue's blocks (1.5 entries of 16 bytes per interface).
+``HEAP_BLOCKS_FROM`` layers; from there 6*8 + 5*4 = 68, 1/8 and 20 for the
+queue's blocks (1.25 entries of 16 bytes per interface).
 """
 
 
@@ -52,10 +52,12 @@ HEAP_BLK = 2 + 2 * HEAP_B  # words per block: next block, entries used, keys, in
 
 
 def heap_blocks(n):
-    """Blocks of the event queue for ``n`` layers: 1.5 entries per interface, a
+    """Blocks of the event queue for ``n`` layers: 1.25 entries per interface, a
     part-filled block per bucket, and as many again kept free for emptying a bucket
-    into lower ones."""
-    return (3 * (n + 1)) // (2 * HEAP_B) + 2 * N_BUCKETS + 4
+    into lower ones. A compaction leaves at most one entry per interface, so at least
+    N/4 entries are free after one: it costs at most 5 entries visited per entry
+    placed, amortized (none at 10^6 layers of a white channel)."""
+    return (5 * (n + 1)) // (4 * HEAP_B) + 2 * N_BUCKETS + 4
 
 
 def uses_blocks(n):
