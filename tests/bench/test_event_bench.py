@@ -34,3 +34,28 @@ def test_the_scaling_flag_stops_at_max_layers():
     assert res.exit_code == 0, res.output
     rows = [line for line in res.output.splitlines() if line.strip().startswith("1000 ")]
     assert len(rows) == 1 and "10000 " not in res.output
+
+
+def test_a_large_run_allocates_its_state_and_three_input_arrays_and_no_more():
+    """Peak memory of a block-queue run (2^17 layers): the solver state plus m's companions
+    mu_d P, mu_s P and the cross-section shares (3 arrays of N + 1 floats), within 1 byte
+    a layer for the outputs and small buffers. Before the shares were made ahead of the
+    state, their temporary added 8 bytes a layer to the peak."""
+    import tracemalloc
+
+    from dvf.solvers import event
+
+    n = 1 << 17
+    scene = bench.white_channel(n)
+    v0 = scene.initial_velocities(1)
+    event.solve(scene, v0, velocity=False, events=False)  # compiled outside the trace
+    tracemalloc.start()
+    try:
+        base = tracemalloc.get_traced_memory()[0]
+        event.solve(scene, v0, velocity=False, events=False)
+        peak = (tracemalloc.get_traced_memory()[1] - base) / n
+    finally:
+        tracemalloc.stop()
+    state = event.state_bytes_per_layer(n)
+    assert state < 90  # 68 in F and I, 20 for the queue's blocks, 1/8 for the plug bitmap
+    assert state + 24 <= peak <= state + 24 + 1, (peak, state)
