@@ -369,12 +369,12 @@ def mui_step(y, m, cs, c2, us, h, rough_a, rough_b, q, v, work, segs, spent):
             q[j] = cs[j] if free > 0.0 else -cs[j] if free < 0.0 else 0.0
         lim = c2[j] * (1.0 - 1e-9)  # a start strictly inside the box
         q[j] = min(max(q[j], -lim), lim)
-    _residual(q, y, m, cs, c2, us, h, active, v, sv, f, 0, n)
+    _residual(q, y, m, cs, c2, us, h, active, v, sv, f, np.int64(0), n)  # int64: one copy
     cand = segs[:2]
     blocks = segs[2:]
     cand[0, 0] = -1  # every interface, none at the candidates' end points
     cand[1, 0] = n + 1
-    ncand = 1
+    ncand = np.int64(1)  # not a literal 1, which compiled _blocks a second time
     it = 0
     while True:
         nb = _blocks(q, f, sv, kk, cs, c2, us, active, cand, ncand, blocks)
