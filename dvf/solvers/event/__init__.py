@@ -137,7 +137,7 @@ def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=Fa
     m = np.ascontiguousarray(scene.mass, dtype=float)
     cd = scene.dynamic_capacity
     cs = scene.static_capacity
-    cum = scene.section_cumulative  # (each of these makes a temporary: before the state)
+    cum = scene.section_cumulative  # made before the state, so its temporary is not in the peak
     opt = np.zeros(K.N_OPT, np.int64)
     opt[K.O_ROUGH_A] = scene.plate_a == "rough"
     opt[K.O_ROUGH_B] = scene.plate_b == "rough"

@@ -437,7 +437,6 @@ def heap_min(F, I, ctr):
     return _l_min(F, I, ctr)
 
 
-
 @jit
 def heap_min_call(F, I, ctr):
     """:func:`heap_min`, not inlined: for the diagnostics' check after each event, where
