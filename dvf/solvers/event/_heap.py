@@ -440,7 +440,7 @@ def heap_min(F, I, ctr):
 @jit
 def heap_min_call(F, I, ctr):
     """:func:`heap_min`, not inlined: for the diagnostics' check after each event, where
-    a second inlined copy of both queue kinds cost 11 s of compilation. (A call on the
-    per-event path, even one never taken, slows the events: the plate paths measured
-    10% slower with calls.)"""
+    a second inlined copy of both queue kinds cost 11 s of compilation. Measured, this
+    call changed no event rate; calls inside the inlined processing of an event did
+    (the plate paths' queue removals as calls: 10% slower on a rough channel)."""
     return heap_min(F, I, ctr)
