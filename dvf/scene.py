@@ -111,7 +111,7 @@ MAX_LAYERS = 2**31 - 2
 #: most output times of a run (each observable is kept at each)
 MAX_SAMPLES = 10_000_000
 #: bytes per layer that a scene and a solver's state need at the least (derived arrays
-#: of the scene, the exact solver's 80-92 B of state and its inputs)
+#: of the scene, the exact solver's 80-90 B of state and its inputs)
 BYTES_PER_LAYER = 200
 
 
