@@ -285,8 +285,8 @@ def _compact(F, ctr):
 
 
 @jit_inline
-def _b_clear(F, ctr, n):
-    """Empty queue for interfaces ``0..n``, last minimum 0."""
+def _b_clear(ctr, n):
+    """Empty queue for interfaces ``0..n``, last minimum 0 (the times are the caller's)."""
     ctr[C_POOL] = C_PLUGMAP + n // 64 + 1
     pool = ctr[C_POOL]
     for b in range(N_BUCKETS):
@@ -294,8 +294,6 @@ def _b_clear(F, ctr, n):
         ctr[U(pool + b * BLK)] = -1
         ctr[U(pool + b * BLK + 1)] = 0
     ctr[C_MASK] = 0
-    for j in range(n + 1):
-        F[F_HKEY, j] = np.inf
     ctr[C_HSIZE] = 0
     ctr[C_LAST] = 0
     ctr[C_FREE] = -1
@@ -402,12 +400,13 @@ def _b_min(F, ctr):
 
 @jit_inline
 def heap_clear(F, I, ctr, n):
-    """Empty queue for interfaces ``0..n``, last minimum 0 (of the kind in ``C_HKIND``)."""
+    """Empty queue for interfaces ``0..n``, last minimum 0 (of the kind in ``C_HKIND``);
+    every time ``F[F_HKEY]`` is ``inf`` (the blocks read it as "nothing pending")."""
+    for j in range(n + 1):
+        F[F_HKEY, j] = np.inf
     if ctr[C_HKIND] == 1:
-        _b_clear(F, ctr, n)
+        _b_clear(ctr, n)
     else:
-        for j in range(n + 1):
-            F[F_HKEY, j] = np.inf
         _l_clear(I, ctr, n)
 
 
