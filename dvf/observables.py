@@ -164,9 +164,25 @@ def _stats(v2, rough_a, rough_b, tol, cum, counts, extw):
 
 def section_cumulative(n, geometry="channel"):
     """``cum[i]``, the share of the cross-section of layers ``1..i`` (``i = 0..N``): ``i /
-    N`` in a channel, ``i^2 / N^2`` in a pipe (shell ``i`` covers ``(2i - 1) / N^2``)."""
+    N`` in a channel, ``i^2 / N^2`` in a pipe (shell ``i`` covers ``(2i - 1) / N^2``).
+    :func:`section_share` makes the same float operations for one plug."""
     i = np.arange(n + 1, dtype=float)
-    return i * i / float(n) ** 2 if geometry == "pipe" else i / float(n)
+    fn = float(n)
+    return i * i / (fn * fn) if geometry == "pipe" else i / fn
+
+
+@njit(cache=True, inline="always")
+def section_share(a, b, n, pipe):
+    """``cum[b + 1] - cum[a]`` of :func:`section_cumulative` without the array: the share
+    of the cross-section of layers ``a..b`` (0-based), bit for bit. The exact solver's
+    kernel computes it for plugs only, so it need not keep ``cum`` (8 bytes a layer)."""
+    fn = np.float64(n)
+    hi = np.float64(b + 1)
+    lo = np.float64(a)
+    if pipe:
+        n2 = fn * fn
+        return hi * hi / n2 - lo * lo / n2
+    return hi / fn - lo / fn
 
 
 def cluster_stats(velocity, plate_a="rough", plate_b="rough", tol=0.0, geometry="channel"):

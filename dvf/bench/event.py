@@ -72,8 +72,8 @@ def event_benchmark(members=1000, layers=1000, big=1_000_000, repeat=3, echo=pri
     peak = tracemalloc.get_traced_memory()[1] - base
     tracemalloc.stop()
     echo(f"memory: solver state {event.state_bytes_per_layer(big):.1f} B/layer; peak allocated "
-         f"during the (b) run {peak / big:.1f} B/layer (the state, and mu_d P, mu_s P and the "
-         "cross-section shares made for the run; no velocity or event output)")
+         f"during the (b) run {peak / big:.1f} B/layer (the state, and mu_d P and mu_s P where "
+         "they differ between interfaces, which they do not here; no velocity or event output)")
     return {"ensemble": rate, "ensemble_61": rate61, "ensemble_log": rate_log, "big": rate_b,
             "bytes_per_layer": peak / big}
 

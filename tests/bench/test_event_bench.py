@@ -1,8 +1,10 @@
 """`dvf bench event`: the figures it prints come from real runs (nothing is timed here)."""
 
 import numpy as np
+import pytest
 from click.testing import CliRunner
 
+from dvf import Scene
 from dvf.bench import event as bench
 from dvf.cli import main
 
@@ -36,17 +38,24 @@ def test_the_scaling_flag_stops_at_max_layers():
     assert len(rows) == 1 and "10000 " not in res.output
 
 
-def test_a_large_run_allocates_its_state_and_three_input_arrays_and_no_more():
-    """Peak memory of a block-queue run (2^17 layers): the solver state plus m's companions
-    mu_d P, mu_s P and the cross-section shares (3 arrays of N + 1 floats), within 1 byte
-    a layer for the outputs and small buffers. Before the shares were made ahead of the
-    state, their temporary added 8 bytes a layer to the peak."""
+@pytest.mark.parametrize("layered", [False, True])
+def test_a_large_run_allocates_its_state_and_no_more(layered):
+    """Peak memory of a block-queue run (2^17 layers): the solver state, within 1 byte a
+    layer for the outputs and small buffers, plus mu_d P (N + 1 floats) where mu_d is
+    not the same at every interface. A uniform capacity is passed as one value, and the
+    cross-section shares are computed per plug, not kept (the build before held 24 bytes
+    a layer more: mu_d P, mu_s P and the shares)."""
     import tracemalloc
 
     from dvf.solvers import event
 
     n = 1 << 17
     scene = bench.white_channel(n)
+    if layered:
+        mu_d = np.full(n + 1, 0.3)
+        mu_d[n // 2] = 0.25  # still merge-only: every mu_d P within the weakest mu_s P
+        scene = Scene.from_dict(dict(scene.source, mu_d=mu_d.tolist()))
+        assert not event.can_split(scene)
     v0 = scene.initial_velocities(1)
     event.solve(scene, v0, velocity=False, events=False)  # compiled outside the trace
     tracemalloc.start()
@@ -58,4 +67,5 @@ def test_a_large_run_allocates_its_state_and_three_input_arrays_and_no_more():
         tracemalloc.stop()
     state = event.state_bytes_per_layer(n)
     assert state < 90  # 68 in F and I, 20 for the queue's blocks, 1/8 for the plug bitmap
-    assert state + 24 <= peak <= state + 24 + 1, (peak, state)
+    extra = 8 if layered else 0
+    assert state + extra <= peak <= state + extra + 1, (peak, state)

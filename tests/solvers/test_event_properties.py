@@ -208,6 +208,60 @@ def test_kernel_observables_equal_reference_across_bitmap_words(splits):
     _assert_observables_from_velocities(res, sc)
 
 
+@pytest.mark.parametrize("geometry", ["channel", "pipe"])
+def test_a_plugs_section_share_is_the_cumulative_shares_difference_bit_for_bit(geometry):
+    """The kernel computes a plug's share of the section (it keeps no array of them): the
+    same float as the difference of dvf.observables.section_cumulative, which the
+    reference observables use, for plugs anywhere in stacks of 2 to 2^20 + 1 layers."""
+    from dvf.observables import section_cumulative, section_share
+
+    rng = np.random.default_rng(3)
+    for n in (2, 3, 7, 1000, 2**20 + 1):
+        cum = section_cumulative(n, geometry)
+        a = rng.integers(0, n - 1, 300)
+        b = np.minimum(a + rng.integers(1, n, 300), n - 1)
+        got = np.array([section_share(int(i), int(k), n, geometry == "pipe")
+                        for i, k in zip(a, b)])
+        np.testing.assert_array_equal(got, cum[b + 1] - cum[a], err_msg=str(n))
+
+
+@pytest.mark.parametrize("layered", [False, True])
+def test_a_uniform_capacity_passed_as_one_value_changes_nothing(monkeypatch, layered):
+    """mu_d P and mu_s P reach the kernel as one value where they are the same at every
+    interface (8 bytes a layer less each): a run with the split checks, its forces and its
+    diagnostics are bit-identical to one given the full arrays. Uniform: a vertical
+    channel that sticks to and is released by its plates; layered: an incline (P grows
+    with depth) with mu_s per interface, kept whole."""
+    rng = np.random.default_rng(8)
+    sc = dvf.Scene.from_dict({
+        "layers": 200, "width": 1e-2, "density": 1.0, "pressure": 1.0,
+        "mu_s": rng.uniform(0.3, 0.6, 201).tolist() if layered else 0.3, "mu_d": 0.25,
+        "gravity": 9.81 if layered else 1.0, "tilt": 30.0 if layered else 0.0,
+        "onset": "shallowest",
+        "profile": {"kind": "white", "mean": 1.0 if layered else 0.0,
+                    "amplitude": 1.0 if layered else 0.3, "seed": 4},
+        "run": {"t_end": 1.0, "samples": 21}})
+    assert event.can_split(sc)
+    for c in (sc.dynamic_capacity, sc.static_capacity):
+        assert event.capacity(c).size == (sc.layers + 1 if layered else 1)
+    kw = dict(forces=True, diagnostics=True)
+    compact = event.solve(sc, sc.initial_velocities(2), **kw)
+    monkeypatch.setattr(event, "capacity", lambda c: c)
+    full = event.solve(sc, sc.initial_velocities(2), **kw)
+    assert compact.work_count.sum() > 200
+    kinds = set(compact.events["kind"].tolist())
+    names = compact.event_kind_names
+    assert {names.index("stick"), names.index("release")} <= kinds or layered
+    for name in ("velocity", "interface_force"):
+        np.testing.assert_array_equal(getattr(compact, name), getattr(full, name), err_msg=name)
+    for name, arr in full.observables.items():
+        np.testing.assert_array_equal(compact.observables[name], arr, err_msg=name)
+    for key, arr in full.diagnostics.items():
+        np.testing.assert_array_equal(compact.diagnostics[key], arr, err_msg=key)
+    for key, arr in full.events.items():
+        np.testing.assert_array_equal(compact.events[key], arr, err_msg=key)
+
+
 @pytest.mark.parametrize("case", ["splits", "white"])
 def test_both_queue_kinds_give_bit_identical_runs(monkeypatch, case):
     """The event queue keeps its buckets in lists below HEAP_BLOCKS_FROM layers and in

@@ -58,6 +58,13 @@ def can_split(scene):
     return not strongest_boundary <= weakest * (1.0 + FC.STICK_TOL)
 
 
+def capacity(c):
+    """A capacity per interface (``mu_d P`` or ``mu_s P``) as the kernel takes it: ``c``,
+    or its one value (an array of one) where every interface has the same, which the
+    kernel reads with :func:`._forces.cap` (8 bytes a layer less for each)."""
+    return c[:1].copy() if bool((c == c[0]).all()) else c
+
+
 def _work(n):
     F = np.zeros((L.N_F, n + 1))
     I = np.full((L.i_rows(n), n + 1), -1, np.int32)
@@ -135,9 +142,8 @@ def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=Fa
     times = np.asarray(scene.times, dtype=float)
     nt = times.size
     m = np.ascontiguousarray(scene.mass, dtype=float)
-    cd = scene.dynamic_capacity
-    cs = scene.static_capacity
-    cum = scene.section_cumulative  # made before the state, so its temporary is not in the peak
+    cd = capacity(scene.dynamic_capacity)  # made before the state, so its temporaries
+    cs = capacity(scene.static_capacity)  # are not in the peak
     opt = np.zeros(K.N_OPT, np.int64)
     opt[K.O_ROUGH_A] = scene.plate_a == "rough"
     opt[K.O_ROUGH_B] = scene.plate_b == "rough"
@@ -148,6 +154,7 @@ def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=Fa
     opt[K.O_FORCES] = bool(forces)
     opt[K.O_DIAG] = bool(diagnostics)
     opt[K.O_MAX_EVENTS] = scene.max_events
+    opt[K.O_PIPE] = scene.geometry == "pipe"
 
     out = allocate(members, times, n, velocity, fill_velocity=False)  # run_batch fills all
     force_out = np.full((members, nt, n + 1) if forces else (members, 1, 1), np.nan)
@@ -161,7 +168,7 @@ def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=Fa
     dg, dg_m = np.zeros((cap, 4)), np.zeros(cap, np.int32)
 
     model = (m, float(scene.gz), cd, cs)
-    run = (opt, times, float(scene.t_end), cum)
+    run = (opt, times, float(scene.t_end))
     first_row = 0
     budget = 1 << 12  # events per kernel call; adapted to about base.SLICE_SECONDS
     events_done = 0

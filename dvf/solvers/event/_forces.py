@@ -20,6 +20,14 @@ ROUND_TOL = 1e-13  # absolute slack, relative to the forces acting on a cluster
 
 
 @jit_inline
+def cap(c, k):
+    """``c[k]`` of a capacity per interface (``cd`` or ``cs``), which the front end
+    passes as one value where it is uniform (:func:`dvf.solvers.event.capacity`): 8 bytes
+    a layer less for each."""
+    return c[min(k, c.shape[0] - 1)]
+
+
+@jit_inline
 def stuck(a, b, n, ctr):
     """Whether cluster ``[a..b]`` is held by plate A / plate B."""
     return (a == 0 and ctr[C_STUCK_A] == 1), (b == n - 1 and ctr[C_STUCK_B] == 1)
@@ -44,7 +52,7 @@ def hold_both(m, gz, cs):
             acc += m[k - 1] * gz
         smin = min(smin, acc)
         smax = max(smax, acc)
-        if cs[k] <= 0.0:
+        if cap(cs, k) <= 0.0:
             lo_h = max(lo_h, acc)
             hi_h = min(hi_h, acc)
     if lo_h > -np.inf:
@@ -55,7 +63,7 @@ def hold_both(m, gz, cs):
     for k in range(n + 1):
         if k > 0:
             acc += m[k - 1] * gz
-        r_hi = max(r_hi, abs(qmid - acc) / cs[k])
+        r_hi = max(r_hi, abs(qmid - acc) / cap(cs, k))
     r_lo = 0.0
     for _ in range(80):
         r = 0.5 * (r_lo + r_hi)
@@ -81,8 +89,8 @@ def _holds_within(m, gz, cs, r):
     for k in range(m.shape[0] + 1):
         if k > 0:
             acc += m[k - 1] * gz
-        lo = max(lo, acc - r * cs[k])
-        hi = min(hi, acc + r * cs[k])
+        lo = max(lo, acc - r * cap(cs, k))
+        hi = min(hi, acc + r * cap(cs, k))
     return lo, hi
 
 
@@ -92,8 +100,8 @@ def force_line(a, b, n, model, F, I, ctr):
     ``model = (m, gz, cd, cs)`` (see :func:`dvf.solvers.event._run.run_batch`)."""
     m, gz, cd, cs = model
     sa, sb = stuck(a, b, n, ctr)
-    qL = cd[a] * I[I_S, a]
-    qR = cd[b + 1] * I[I_S, b + 1]
+    qL = cap(cd, a) * I[I_S, a]
+    qR = cap(cd, b + 1) * I[I_S, b + 1]
     if sa and sb:
         return hold_both(m, gz, cs), -gz
     if sa:
@@ -133,7 +141,8 @@ def check_cluster(a, b, n, model, F, I, ctr, internal, rule):
     sa, sb = stuck(a, b, n, ctr)
     base, slope = force_line(a, b, n, model, F, I, ctr)
     # rounding slack: the size of the forces that enter q_k (gravity only when held)
-    tol = ROUND_TOL * (abs(cd[a]) + abs(cd[b + 1]) + abs(base) + abs(slope) * F[F_M, a])
+    tol = ROUND_TOL * (abs(cap(cd, a)) + abs(cap(cd, b + 1)) + abs(base)
+                       + abs(slope) * F[F_M, a])
     n_over = 0
     k_first = -1
     q_first = 0.0
@@ -148,7 +157,7 @@ def check_cluster(a, b, n, model, F, I, ctr, internal, rule):
                 continue
             q = base + slope * mk
             aq = abs(q)
-            bound = cs[k]
+            bound = cap(cs, k)
             if bound > 0.0:
                 r = max(aq - tol, 0.0) / bound
             elif aq > tol:

@@ -23,7 +23,7 @@ exerts on its A side, so layer ``i`` obeys ``m dv/dt = f + q_{i+1} - q_i``.
 
 import numpy as np
 
-from ._forces import check_cluster, stuck
+from ._forces import cap, check_cluster, stuck
 from ._heap import heap_clear, heap_remove, heap_set, key_bits
 from ._layout import (C_AMBIG, C_CLUSTERS, C_EVENTS, C_LAST, C_LOGN, C_PLUGMAP, C_PLUGS, C_ROW,
                       C_STUCK_A, C_STUCK_B, F_A, F_HKEY, F_M, F_T0, F_TSPLIT, F_V, I_CEND,
@@ -35,8 +35,8 @@ EVENT_KINDS = ("merge", "cross", "split", "stick", "release")
 
 # integer options
 O_ROUGH_A, O_ROUGH_B, O_SPLITS, O_RULE, O_VEL, O_EVENTS, O_FORCES = 0, 1, 2, 3, 4, 5, 6
-O_DIAG, O_MAX_EVENTS = 7, 8
-N_OPT = 9
+O_DIAG, O_MAX_EVENTS, O_PIPE = 7, 8, 9
+N_OPT = 10
 
 MEET_TOL = 1e-12  # relative velocity agreement of boundaries joined at one instant
 
@@ -52,7 +52,7 @@ def _accel(a, b, n, gz, cd, F, I, ctr):
     sa, sb = stuck(a, b, n, ctr)
     if sa or sb:
         return 0.0
-    return gz + (cd[b + 1] * I[I_S, b + 1] - cd[a] * I[I_S, a]) / F[F_M, a]
+    return gz + (cap(cd, b + 1) * I[I_S, b + 1] - cap(cd, a) * I[I_S, a]) / F[F_M, a]
 
 
 @jit_inline

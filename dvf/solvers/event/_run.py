@@ -12,10 +12,10 @@ the kernel allocates.
 import numpy as np
 from numba.cpython.unsafe.numbers import trailing_zeros
 
-from ...observables import AREA_SHARE, EXT_WIDTH, add_cluster, put_counts
+from ...observables import AREA_SHARE, EXT_WIDTH, add_cluster, put_counts, section_share
 from ._forces import RULE_RATIO, check_cluster, force_line
-from ._kernel import (O_DIAG, O_EVENTS, O_FORCES, O_MAX_EVENTS, O_ROUGH_A, O_ROUGH_B,
-                            O_VEL, init_state, process, vel)
+from ._kernel import (O_DIAG, O_EVENTS, O_FORCES, O_MAX_EVENTS, O_PIPE, O_ROUGH_A, O_ROUGH_B,
+                      O_VEL, init_state, process, vel)
 from ._heap import heap_min, heap_min_call, key_bits
 from ._layout import (C_AMBIG, C_BUDGET, C_CLUSTERS, C_DIAGN, C_EVENTS, C_KOUT, C_LOGN,
                       C_PHASE, C_PLUGMAP, C_REC, C_RESULT, C_ROW, C_STATUS, C_TEV, F_A, F_M,
@@ -27,17 +27,27 @@ STATUS_OK, STATUS_MAX_EVENTS = 0, 1
 
 
 @jit
-def record(r, k, t, opt, F, I, ctr, vel_out, counts, extw, cum):
+def record(r, k, t, opt, F, I, ctr, vel_out, counts, extw):
     """Observables of row ``r`` at output index ``k`` (time ``t``); forces are
     :func:`record_forces`' (a call to it in here, even one never made, cost 80 ns a
     record: measured, one cluster of 20 layers, 6 ns without).
 
     Every observable but the cluster count is a plug's, so the plugs are visited
     through the bitmap kept at events (``C_PLUGMAP``), left to right, and the
-    clusters are not walked: a record costs N/64 words and a few loads per plug."""
+    clusters are not walked: a record costs N/64 words and a few loads per plug.
+
+    The largest plug share of the section is computed (:func:`dvf.observables.section_share`,
+    two divisions), not read from an array of N + 1, and only for plugs whose area is at
+    least the largest so far: the area in whole units (layers, or in a pipe shells'
+    ``(b + 1)^2 - a^2``) orders the float shares too, as two shares are within 1.6e-15 of
+    theirs and areas differ by 1/N (1/N^2 in a pipe) or more. In pipes of over 2^24 layers
+    that margin is too thin, and every plug's share is computed."""
     n = F.shape[1] - 1
     rough_a = opt[O_ROUGH_A] == 1
     rough_b = opt[O_ROUGH_B] == 1
+    pipe = opt[O_PIPE] == 1
+    every = pipe and n > (1 << 24)
+    best = 0
     n_plugs = 0
     max_w = 0
     n_ext = 0
@@ -61,8 +71,13 @@ def record(r, k, t, opt, F, I, ctr, vel_out, counts, extw, cum):
             else:
                 has_r = rough_b
                 right = 0.0
+            area = (b + 1) * (b + 1) - a * a if pipe else b + 1 - a
+            share = 0.0
+            if area >= best or every:
+                best = area
+                share = section_share(a, b, n, pipe)
             n_plugs, max_w, n_ext, sum_ext, max_share = add_cluster(
-                b - a + 1, cum[b + 1] - cum[a], vel(F, a, t), has_l, left, has_r, right,
+                b - a + 1, share, vel(F, a, t), has_l, left, has_r, right,
                 n_plugs, max_w, n_ext, sum_ext, max_share)
     extw[r, k, EXT_WIDTH] = put_counts(counts[r], k, ctr[C_CLUSTERS], n_plugs, max_w, n_ext,
                                        sum_ext)
@@ -161,8 +176,8 @@ def advance(r, model, run, state, bufs, out):
     # NULL owners and drops the counting from the inlined per-event code
     m, gz, cd, cs = model
     m, cd, cs = unmanaged(m), unmanaged(cd), unmanaged(cs)
-    opt, t_out, t_end, cum = run
-    opt, t_out, cum = unmanaged(opt), unmanaged(t_out), unmanaged(cum)
+    opt, t_out, t_end = run
+    opt, t_out = unmanaged(opt), unmanaged(t_out)
     F, I, ctr = state
     F, I, ctr = unmanaged(F), unmanaged(I), unmanaged(ctr)
     log_t, log_i, dg, dg_m = bufs
@@ -194,7 +209,7 @@ def advance(r, model, run, state, bufs, out):
                 if opt[O_VEL] == 1:
                     record_velocity(r, k, t_out[k], F, I, ctr, vel_out)
             else:
-                record(r, k, t_out[k], opt, F, I, ctr, vel_out, counts, extw, cum)
+                record(r, k, t_out[k], opt, F, I, ctr, vel_out, counts, extw)
             ctr[C_REC] = ctr[C_EVENTS]
             if opt[O_FORCES] == 1:
                 record_forces(r, ctr[C_KOUT], model, F, I, ctr, force_out)
@@ -227,9 +242,9 @@ def run_batch(v0, model, run, state, bufs, out):
     """Rows of ``v0`` (members x N), one after the other; row ``r`` is member ``r``.
 
     ``model = (m, gz, cd, cs)``: layer masses, body force per unit mass, ``mu_d P`` and
-    ``mu_s P`` per interface; ``run = (opt, t_out, t_end, cum)``: the integer options
-    (``O_*``), the output times, the end time and the cross-section share of layers
-    ``1..i`` (:attr:`dvf.Scene.section_cumulative`); ``state = (F, I, ctr)`` (see
+    ``mu_s P`` per interface (each an array of one where uniform, read with
+    :func:`._forces.cap`); ``run = (opt, t_out, t_end)``: the integer options
+    (``O_*``), the output times and the end time; ``state = (F, I, ctr)`` (see
     :mod:`._layout`); ``bufs = (log_t, log_i, dg, dg_m)``: the event log and the
     diagnostics; ``out = (vel_out, force_out, counts, extw, scalars, status)``: the
     outputs, ``scalars[r]`` receiving (convergence_time, event_count,
@@ -251,7 +266,7 @@ def run_batch(v0, model, run, state, bufs, out):
            unmanaged(scalars), unmanaged(status))
     scalars, status = out[4], out[5]
     model = (m, gz, cd, cs)
-    run = (opt, unmanaged(run[1]), run[2], unmanaged(run[3]))
+    run = (opt, unmanaged(run[1]), run[2])
     state = (F, I, ctr)
     bufs = (log_t, log_i, dg, dg_m)
     n = m.shape[0]
