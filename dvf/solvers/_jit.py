@@ -1,5 +1,6 @@
 """Compilation settings shared by every solver's numba kernels."""
 
+from llvmlite import ir
 from numba import njit
 from numba.core import cgutils, types
 from numba.extending import intrinsic
@@ -45,3 +46,29 @@ def unmanaged(typingctx, arr):
         return view._getvalue()
 
     return arr(arr), codegen
+
+
+@intrinsic
+def prefetch(typingctx, arr, row, col):
+    """Ask the caches for the line holding ``arr[row, col]`` (a 2-D array) ahead of its use:
+    LLVM's prefetch hint, which never faults and changes nothing else. The exact solver
+    issues it for the next event's layer as soon as the queue names it (``_run.advance``)."""
+    def codegen(context, builder, signature, args):
+        aryty = signature.args[0]
+        ary = context.make_array(aryty)(context, builder, args[0])
+        idx = [context.cast(builder, v, t, types.intp)
+               for v, t in zip(args[1:], signature.args[1:])]
+        ptr = cgutils.get_item_pointer(context, builder, aryty, ary, idx, wraparound=False)
+        i8p = ir.IntType(8).as_pointer()
+        i32 = ir.IntType(32)
+        fn = cgutils.get_or_insert_function(
+            builder.module, ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32]),
+            "llvm.prefetch.p0")
+        # a read (0), kept in every cache level (3), of data (1)
+        builder.call(fn, [builder.bitcast(ptr, i8p), ir.Constant(i32, 0), ir.Constant(i32, 3),
+                          ir.Constant(i32, 1)])
+        return context.get_dummy_value()
+
+    if not (isinstance(arr, types.Array) and arr.ndim == 2):
+        return None
+    return types.void(arr, row, col), codegen
