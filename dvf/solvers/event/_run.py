@@ -38,10 +38,10 @@ def record(r, k, t, opt, F, I, ctr, vel_out, counts, extw):
 
     The largest plug share of the section is computed (:func:`dvf.observables.section_share`,
     two divisions), not read from an array of N + 1, and only for plugs whose area is at
-    least the largest so far: the area in whole units (layers, or in a pipe shells'
-    ``(b + 1)^2 - a^2``) orders the float shares too, as two shares are within 1.6e-15 of
-    theirs and areas differ by 1/N (1/N^2 in a pipe) or more. In pipes of over 2^24 layers
-    that margin is too thin, and every plug's share is computed."""
+    least the largest so far. The area in whole units (layers; in a pipe ``(b + 1)^2 -
+    a^2``) orders the float shares too: each is within 8e-16 of its exact value, and exact
+    shares of different areas differ by 1/N (1/N^2 in a pipe) or more. In pipes of over
+    2^24 layers that margin is too thin, and every plug's share is computed."""
     n = F.shape[1] - 1
     rough_a = opt[O_ROUGH_A] == 1
     rough_b = opt[O_ROUGH_B] == 1
