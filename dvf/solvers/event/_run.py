@@ -196,7 +196,7 @@ def advance(r, model, run, state, bufs, out):
         tnext, jnext = heap_min(F, I, ctr)
         if jnext > 0:
             # the lines the event reads first, asked for at once (the queue's and the output
-            # checks' work overlaps them): 10% fewer ns an event at 10^6 layers, side by side
+            # checks' work overlaps them): 5-10% fewer ns an event at 10^6 layers, side by side
             prefetch(I, I_CSTART, jnext - 1)
             prefetch(I, I_CEND, jnext)
             prefetch(I, I_S, jnext)
