@@ -25,13 +25,12 @@ import json, sys, time
 from collections import Counter
 from numba.core import event as ev
 from dvf import Scene
+from dvf.bench.event import white_channel
 import dvf.solvers as solvers
 
 solver = sys.argv[1]
-scene = Scene.from_dict({
-    "layers": 100, "width": 1e-3, "density": 1500.0, "pressure": 100.0, "mu_d": 0.3,
-    "mu_s": 0.5, "profile": {"kind": "white", "mean": 5.0, "amplitude": 1.0, "seed": 1},
-    "run": {"solver": solver, "t_end": 1e-3, "samples": 2}})
+scene = Scene.from_dict(dict(white_channel(100).source,
+                             run={"solver": solver, "t_end": 1e-3, "samples": 2}))
 v0 = scene.initial_velocities(2)
 with ev.install_recorder("numba:compile") as rec:
     t0 = time.perf_counter()
