@@ -89,3 +89,28 @@ def test_radix_heap_compacts_when_its_blocks_run_out(seed):
     ctr = _queue(n, True)
     _check(n, ops, ctr)
     assert ctr[L.C_COMPACT] > 0
+
+
+@njit
+def _pops_after_compaction(F, I, ctr, n):
+    """Interface 1 at the last minimum (bucket 0), 2 later; compact; pop both."""
+    H.heap_clear(F, I, ctr, n)
+    H.heap_set(F, I, ctr, 1, 0.0)
+    H.heap_set(F, I, ctr, 2, 1.0)
+    H._compact(F, ctr)
+    out = np.zeros(4)
+    for i in range(2):
+        t, k = H.heap_min(F, I, ctr)
+        H.heap_remove(F, I, ctr, k)
+        out[2 * i], out[2 * i + 1] = t, k
+    return out
+
+
+def test_a_compaction_keeps_the_entries_at_the_last_minimum():
+    """Compacting clears the mask bit of each bucket it leaves empty, bucket 64 too; a
+    shift by 64 is a shift by 0 on x86, so that once cleared bucket 0's bit: the entries
+    at the last minimum were lost, and here the queue, never empty, looped for ever."""
+    n = 8
+    F = np.zeros((L.N_F, n + 1))
+    I = np.full((L.N_I, n + 1), -1, np.int32)
+    assert list(_pops_after_compaction(F, I, _queue(n, True), n)) == [0.0, 1, 1.0, 2]

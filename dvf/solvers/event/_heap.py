@@ -166,6 +166,14 @@ def _l_min(F, I, ctr):
 # ---- blocks
 
 @jit_inline
+def _bit(b):
+    """The mask's bit of bucket ``b``; none for bucket 64, which no key below 2^63 reaches
+    (a shift by 64 gives 1 here, as x86 takes the count mod 64: clearing "bit 64" cleared
+    bucket 0's)."""
+    return np.int64(1) << b if b < 64 else np.int64(0)
+
+
+@jit_inline
 def _pool(ctr):
     return ctr[C_POOL]
 
@@ -227,7 +235,7 @@ def _empty(ctr, b):
         blk = nxt
     ctr[U(C_BUCKET + b)] = b
     ctr[U(pool + b * BLK + 1)] = 0
-    ctr[C_MASK] &= ~(np.int64(1) << b)
+    ctr[C_MASK] &= ~_bit(b)
 
 
 @jit
@@ -273,7 +281,7 @@ def _compact(F, ctr):
             if wblk != b:
                 _free(ctr, wblk)
             ctr[U(C_BUCKET + b)] = b
-            ctr[C_MASK] &= ~(np.int64(1) << b)
+            ctr[C_MASK] &= ~_bit(b)
     for b in range(N_BUCKETS):  # the kept interfaces' times back
         blk = ctr[U(C_BUCKET + b)]
         while blk >= 0:
