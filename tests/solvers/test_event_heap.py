@@ -12,10 +12,14 @@ from dvf.solvers.event import _layout as L
 
 
 @njit
-def _apply(F, I, ctr, n, ops):
+def _apply(F, I, ctr, n, ops, front):
     """ops rows: (kind, j, dt): 0 = set j to last + dt, 1 = remove j, 2 = pop min.
-    Returns the popped (time, interface) pairs."""
+    ``front``: the block queue's front, filled to ``front[0]`` entries and holding up to
+    ``front[1]`` (0: as the solver sets them). Returns the popped (time, interface) pairs."""
     H.heap_clear(F, I, ctr, n)
+    if front[0] > 0:
+        ctr[L.C_FK] = front[0]
+        ctr[L.C_FCAP] = front[1]
     out = np.full((ops.shape[0], 2), -1.0)
     now = 0.0
     for i in range(ops.shape[0]):
@@ -41,11 +45,11 @@ def _queue(n, blocks):
     return ctr
 
 
-def _check(n, ops, ctr):
+def _check(n, ops, ctr, front=(0, 0)):
     """Run ``ops`` on a queue over ``ctr`` and compare every pop with a dict."""
     F = np.zeros((L.N_F, n + 1))
     I = np.full((L.N_I, n + 1), -1, np.int32)
-    got = _apply(F, I, ctr, n, np.array(ops, dtype=float))
+    got = _apply(F, I, ctr, n, np.array(ops, dtype=float), np.array(front, np.int64))
     pending = {}
     now = 0.0
     for i, (kind, j, dt) in enumerate(ops):
@@ -70,9 +74,54 @@ OPS = st.tuples(st.sampled_from([0, 0, 1, 2, 2]), st.integers(0, 30),
 @given(st.integers(1, 30).flatmap(lambda n: st.tuples(st.just(n), st.lists(
     OPS.map(lambda op: (op[0], op[1] % (n + 1), op[2])), min_size=1, max_size=200))))
 def test_radix_heap_pops_like_a_sorted_reference(case):
+    """Both kinds; the block queue also with fronts of one and two entries that may grow
+    to two and three, so entries below ``last`` fill them and ``last`` is lowered."""
     n, ops = case
     for blocks in (False, True):
         _check(n, ops, _queue(n, blocks))
+    for front in ((1, 2), (2, 3)):
+        _check(n, ops, _queue(n, True), front)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_block_queues_front_lowers_last_when_full_and_pops_right(seed):
+    """Keys below ``last`` go to the front; a full front lowers ``last`` (``_relast``)
+    and gives its last entry back to the blocks. Many pops and near-future sets make
+    both happen often; every pop must match the reference."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(4, 31))
+    steps = [0.0, 1e-300, 1e-9, 0.5, 1.0, 3.0, 1e6]
+    ops = [(int(rng.choice([0, 0, 0, 1, 2, 2])), int(rng.integers(0, n + 1)),
+            float(rng.choice(steps))) for _ in range(4000)]
+    F = np.zeros((L.N_F, n + 1))
+    I = np.full((L.N_I, n + 1), -1, np.int32)
+    lowered = _count_relast(F, I, _queue(n, True), n, np.array(ops, dtype=float))
+    assert lowered > 0
+    _check(n, ops, _queue(n, True), (2, 3))
+
+
+@njit
+def _count_relast(F, I, ctr, n, ops):
+    """How often a front of 2 that may hold 3 lowers ``last`` under ``ops``."""
+    H.heap_clear(F, I, ctr, n)
+    ctr[L.C_FK] = 2
+    ctr[L.C_FCAP] = 3
+    count = 0
+    now = 0.0
+    for i in range(ops.shape[0]):
+        j = int(ops[i, 1])
+        if ops[i, 0] == 0:
+            before = ctr[L.C_LAST]
+            H.heap_set(F, I, ctr, j, now + ops[i, 2])
+            count += ctr[L.C_LAST] < before
+        elif ops[i, 0] == 1:
+            H.heap_remove(F, I, ctr, j)
+        else:
+            t, k = H.heap_min(F, I, ctr)
+            if k >= 0:
+                now = t
+                H.heap_remove(F, I, ctr, k)
+    return count
 
 
 @pytest.mark.parametrize("seed", range(12))

@@ -41,21 +41,36 @@ the free-block list, the first block never used, the blocks available;
 ``C_COMPACT``: compactions so far. Indices into the blocks are unsigned
 (``U``): numba then skips its negative-index wraparound, which cost the block
 queue half its speed at 10^6 layers.
+
+**The front** (blocks only): the next ``C_FK`` = 4 pending entries, taken out of
+the blocks and kept sorted by (key, interface) in ``ctr`` (``C_FRONT``: keys, then
+interfaces; ``C_FN`` held). Every entry in the front pops before every entry in the
+blocks, so the pop sequence is the same; ``F[F_HKEY, j]`` is minus the time while
+``j`` is in the front (so its entries in the blocks are dead). It is there so that
+the events after the next are known: the solver asks for their cache lines ahead
+(:func:`._run.prefetch_ahead`). A new time goes to the front when it pops before
+the front's last entry, or when its key is below ``last`` (which the blocks cannot
+take: ``last`` is the key of the last entry moved to the front, which may not have
+popped yet); a front grown past ``C_FK`` gives its last entry back to the blocks
+where its key allows, and one that reaches ``C_FCAP`` entries first lowers
+``last`` (:func:`_relast`).
 """
 
 import numpy as np
 from numba.core import types
 from numba.cpython.unsafe.numbers import leading_zeros, trailing_zeros, viewer
 
-from ._layout import (C_AVAIL, C_BUCKET, C_BUMP, C_COMPACT, C_FREE, C_HKIND, C_HSIZE, C_LAST,
-                      C_MASK, C_PLUGMAP, C_POOL, F_HKEY, HEAP_B, HEAP_BLK, I_HID, I_HPOS,
-                      I_HPREV, N_BUCKETS)
+from ._layout import (C_AVAIL, C_BUCKET, C_BUMP, C_COMPACT, C_FCAP, C_FK, C_FN, C_FREE,
+                      C_FRONT, C_HKIND, C_HSIZE, C_LAST, C_MASK, C_PLUGMAP, C_POOL, F_HKEY,
+                      FRONT_MAX, HEAP_B, HEAP_BLK, I_HID, I_HPOS, I_HPREV, N_BUCKETS)
 from .._jit import jit, jit_inline
 
 U = np.uint64  # array index without the negative-index wraparound (all are >= 0)
 B = HEAP_B
 BLK = HEAP_BLK
 NO_KEY = -1  # key of a dropped entry (live keys are >= 0)
+FRONT_K = 4  # the front is filled to the next event and the three after it
+FRONT_CAP = 24  # entries the front may hold before it lowers the blocks' ``last``
 
 
 @jit_inline
@@ -307,32 +322,18 @@ def _b_clear(ctr, n):
     ctr[C_FREE] = -1
     ctr[C_BUMP] = N_BUCKETS
     ctr[C_AVAIL] = (ctr.shape[0] - pool) // BLK - N_BUCKETS
+    ctr[C_FN] = 0
+    ctr[C_FK] = FRONT_K
+    ctr[C_FCAP] = FRONT_CAP
 
 
 @jit_inline
-def _b_set(F, ctr, j, t):
-    """Insert interface ``j`` with time ``t`` (not before the last minimum), or move it."""
-    bits = key_bits(t)
-    if bits < ctr[C_LAST]:  # never by construction (event times are >= now); a guard
-        bits = ctr[C_LAST]
-        t = viewer(bits, types.float64)
-    old = F[F_HKEY, j]
-    if old == t:
-        return
-    if old == np.inf:
-        ctr[C_HSIZE] += 1
-    F[F_HKEY, j] = t
+def _h_put(F, ctr, bits, j):
+    """Put interface ``j`` in the blocks with key ``bits`` (not below ``last``)."""
+    F[F_HKEY, j] = viewer(bits, types.float64)
     if ctr[C_AVAIL] <= 1:  # rare; checked once here, not for every entry moved
         _compact(F, ctr)
     _put(ctr, bit_length(bits ^ ctr[C_LAST]), bits, j)
-
-
-@jit_inline
-def _b_remove(F, ctr, j):
-    """Remove interface ``j`` if it has a pending event."""
-    if F[F_HKEY, j] != np.inf:
-        F[F_HKEY, j] = np.inf
-        ctr[C_HSIZE] -= 1
 
 
 @jit_inline
@@ -380,10 +381,10 @@ def _pull_down(F, ctr):
 
 
 @jit_inline
-def _b_min(F, ctr):
-    """``(time, interface)`` of the earliest pending event; ``(inf, -1)`` if none."""
+def _h_min(F, ctr):
+    """``(time, interface)`` of the earliest entry in the blocks; ``(inf, -1)`` if none."""
     pool = _pool(ctr)
-    while ctr[C_HSIZE] > 0:
+    while ctr[C_HSIZE] > ctr[C_FN]:
         if ctr[C_MASK] & 1 == 0:
             _pull_down(F, ctr)
             continue
@@ -402,6 +403,151 @@ def _b_min(F, ctr):
             return F[F_HKEY, best], best
         _empty(ctr, 0)
     return np.inf, -1
+
+
+# ---- the block queue's front
+
+@jit
+def _relast(F, ctr, low):
+    """Lower ``last`` to ``low`` (no key in the blocks is below it). Keys of buckets
+    ``0..h-1``, ``h = bit_length(low ^ last)``, agree with ``last`` from bit ``h - 1`` up,
+    so against ``low`` they all fall in bucket ``h`` (empty: its keys would be below
+    ``last``); the buckets above keep theirs. For a front full of keys below ``last``:
+    never seen in a run, but kept exact."""
+    if ctr[C_AVAIL] <= 2 * N_BUCKETS:  # the moves below take at most 64 blocks more
+        _compact(F, ctr)
+    pool = _pool(ctr)
+    h = bit_length(low ^ ctr[C_LAST])
+    mask = ctr[C_MASK]
+    for b in range(h):
+        if (mask & _bit(b)) == 0:
+            continue
+        blk = ctr[U(C_BUCKET + b)]
+        while blk >= 0:
+            base = pool + blk * BLK
+            nxt = ctr[U(base)]
+            for i in range(ctr[U(base + 1)]):
+                key = ctr[U(base + 2 + i)]
+                j = ctr[U(base + 2 + B + i)]
+                if key >= 0 and key_bits(F[F_HKEY, U(j)]) == key:
+                    _place(ctr, pool, h, key, j)
+                    mask |= _bit(h)
+            if blk != b:
+                _free(ctr, blk)
+            blk = nxt
+        ctr[U(C_BUCKET + b)] = b
+        ctr[U(pool + b * BLK + 1)] = 0
+        mask &= ~_bit(b)
+    ctr[C_MASK] = mask
+    ctr[C_LAST] = low
+
+
+@jit_inline
+def _f_before(k1, j1, k2, j2):
+    """Whether entry ``(k1, j1)`` pops before ``(k2, j2)``: by key, ties to the smaller
+    interface."""
+    return k1 < k2 or (k1 == k2 and j1 < j2)
+
+
+@jit_inline
+def _f_insert(F, ctr, key, j):
+    """Put ``(key, j)`` in the front at its place (room is the caller's); ``F[F_HKEY, j]``
+    becomes minus the time, which marks ``j`` as in the front and kills its entries in
+    the blocks."""
+    i = ctr[C_FN]
+    while i > 0 and _f_before(key, j, ctr[U(C_FRONT + i - 1)],
+                              ctr[U(C_FRONT + FRONT_MAX + i - 1)]):
+        ctr[U(C_FRONT + i)] = ctr[U(C_FRONT + i - 1)]
+        ctr[U(C_FRONT + FRONT_MAX + i)] = ctr[U(C_FRONT + FRONT_MAX + i - 1)]
+        i -= 1
+    ctr[U(C_FRONT + i)] = key
+    ctr[U(C_FRONT + FRONT_MAX + i)] = j
+    ctr[C_FN] += 1
+    F[F_HKEY, j] = -viewer(key, types.float64)
+
+
+@jit_inline
+def _f_delete(ctr, j):
+    """Take interface ``j`` out of the front (it is there)."""
+    fn = ctr[C_FN]
+    i = 0
+    while ctr[U(C_FRONT + FRONT_MAX + i)] != j:
+        i += 1
+    for k in range(i, fn - 1):
+        ctr[U(C_FRONT + k)] = ctr[U(C_FRONT + k + 1)]
+        ctr[U(C_FRONT + FRONT_MAX + k)] = ctr[U(C_FRONT + FRONT_MAX + k + 1)]
+    ctr[C_FN] = fn - 1
+
+
+@jit_inline
+def _b_remove(F, ctr, j):
+    """Remove interface ``j`` if it has a pending event."""
+    h = F[F_HKEY, j]
+    if key_bits(h) < 0:  # in the front
+        _f_delete(ctr, j)
+    elif h == np.inf:
+        return
+    F[F_HKEY, j] = np.inf
+    ctr[C_HSIZE] -= 1
+
+
+@jit_inline
+def _b_set(F, ctr, j, t):
+    """Insert interface ``j`` with time ``t`` (not before the last event taken), or move it.
+
+    It goes to the front if it pops before the front's last entry or its key is below
+    ``last`` (the blocks cannot take it), else to the blocks. A front grown past
+    ``C_FK`` entries gives its last back to the blocks, where that key allows; one that
+    has reached ``C_FCAP`` lowers ``last`` so that it does."""
+    bits = key_bits(t)
+    old = F[F_HKEY, j]
+    if old == t:
+        return
+    if key_bits(old) < 0:  # in the front
+        if key_bits(-old) == bits:
+            return
+        _f_delete(ctr, j)
+    elif old == np.inf:
+        ctr[C_HSIZE] += 1
+    fn = ctr[C_FN]
+    last = ctr[C_LAST]
+    if bits < last or (fn > 0 and _f_before(bits, j, ctr[U(C_FRONT + fn - 1)],
+                                            ctr[U(C_FRONT + FRONT_MAX + fn - 1)])):
+        _f_insert(F, ctr, bits, j)
+        fn += 1
+        if fn > ctr[C_FK]:
+            key = ctr[U(C_FRONT + fn - 1)]
+            if key < last and fn >= ctr[C_FCAP]:
+                _relast(F, ctr, key)
+            if key >= ctr[C_LAST]:
+                ctr[C_FN] = fn - 1
+                _h_put(F, ctr, key, ctr[U(C_FRONT + FRONT_MAX + fn - 1)])
+    else:
+        _h_put(F, ctr, bits, j)
+
+
+@jit_inline
+def _b_min(F, ctr):
+    """``(time, interface)`` of the earliest pending event; ``(inf, -1)`` if none. The
+    front is first filled to ``C_FK`` entries from the blocks (each of their minima
+    pops after every entry already in the front)."""
+    while ctr[C_FN] < ctr[C_FK] and ctr[C_HSIZE] > ctr[C_FN]:
+        t, j = _h_min(F, ctr)
+        fn = ctr[C_FN]
+        ctr[U(C_FRONT + fn)] = key_bits(t)
+        ctr[U(C_FRONT + FRONT_MAX + fn)] = j
+        ctr[C_FN] = fn + 1
+        F[F_HKEY, j] = -t
+    if ctr[C_FN] == 0:
+        return np.inf, -1
+    return viewer(ctr[C_FRONT], types.float64), ctr[C_FRONT + FRONT_MAX]
+
+
+@jit_inline
+def front(ctr, i):
+    """Interface of the front's entry ``i`` (block queue), -1 past its end: the events
+    after the next, for prefetching."""
+    return ctr[U(C_FRONT + FRONT_MAX + i)] if i < ctr[C_FN] else -1
 
 
 # ---- the queue

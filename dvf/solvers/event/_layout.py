@@ -21,7 +21,8 @@ then from ``C_PLUGMAP`` a bitmap of the plugs: bit ``a % 64`` of word
 ``C_PLUGMAP + a // 64`` is set where a cluster of two layers or more starts at
 layer ``a`` (so a record visits the plugs, not every cluster); then the event
 queue's blocks (:mod:`._heap`) from ``HEAP_BLOCKS_FROM`` layers,
-``HEAP_BLK`` words each.
+``HEAP_BLK`` words each. The block queue keeps its next few entries apart, sorted, in
+``C_FN`` .. ``C_FRONT + 2 * FRONT_MAX`` (its front).
 That is 6*8 + 8*4 = 80 bytes per layer and 1/8 for the bitmap below
 ``HEAP_BLOCKS_FROM`` layers; from there 6*8 + 5*4 = 68, 1/8 and 20 for the
 queue's blocks (1.25 entries of 16 bytes per interface).
@@ -40,7 +41,12 @@ C_MASK = C_BUCKET + 65  # bit b set: bucket b of the radix heap is not empty
 C_REC = C_BUCKET + 66  # events of the member when its last output was recorded
 C_POOL, C_FREE, C_BUMP, C_AVAIL, C_COMPACT, C_HKIND = range(C_BUCKET + 67, C_BUCKET + 73)
 C_TEV = C_BUCKET + 73  # bits of the time of the member's last event (0 at its set-up)
-C_PLUGMAP = C_BUCKET + 74  # the plug bitmap follows, ``N // 64 + 1`` words, then the queue
+# the block queue's front (:mod:`._heap`): entries held, entries it is filled to, entries
+# it may hold; then FRONT_MAX keys and FRONT_MAX interfaces
+C_FN, C_FK, C_FCAP = C_BUCKET + 74, C_BUCKET + 75, C_BUCKET + 76
+FRONT_MAX = 32
+C_FRONT = C_BUCKET + 77
+C_PLUGMAP = C_FRONT + 2 * FRONT_MAX  # the plug bitmap, ``N // 64 + 1`` words, then the queue
 N_CTR = C_PLUGMAP  # counters before the bitmap
 
 N_BUCKETS = 65  # of the radix heap

@@ -16,11 +16,11 @@ from ...observables import AREA_SHARE, EXT_WIDTH, add_cluster, put_counts, secti
 from ._forces import RULE_RATIO, check_cluster, force_line
 from ._kernel import (O_DIAG, O_EVENTS, O_FORCES, O_MAX_EVENTS, O_PIPE, O_ROUGH_A, O_ROUGH_B,
                       O_VEL, init_state, process, vel)
-from ._heap import heap_min, heap_min_call, key_bits
-from ._layout import (C_AMBIG, C_BUDGET, C_CLUSTERS, C_DIAGN, C_EVENTS, C_KOUT, C_LOGN,
-                      C_PHASE, C_PLUGMAP, C_REC, C_RESULT, C_ROW, C_STATUS, C_TEV, F_A, F_M,
-                      F_T0, F_V, I_CEND, I_CSTART, I_S)
-from .._jit import jit, prefetch, unmanaged
+from ._heap import front, heap_min, heap_min_call, key_bits
+from ._layout import (C_AMBIG, C_BUDGET, C_CLUSTERS, C_DIAGN, C_EVENTS, C_HKIND, C_KOUT,
+                      C_LOGN, C_PHASE, C_PLUGMAP, C_REC, C_RESULT, C_ROW, C_STATUS, C_TEV, F_A,
+                      F_HKEY, F_M, F_T0, F_V, I_CEND, I_CSTART, I_S)
+from .._jit import jit, jit_inline, prefetch, unmanaged
 
 DONE, NEED_LOG, NEED_DIAG, PAUSE = 0, 1, 2, 3
 STATUS_OK, STATUS_MAX_EVENTS = 0, 1
@@ -165,6 +165,68 @@ def diagnose(t, model, F, I, ctr, dg, dg_m):
     ctr[C_DIAGN] = i + 1
 
 
+@jit_inline
+def _prefetch_first(j, F, I):
+    """Ask for the lines an event at interface ``j`` (> 0) reads first: those it finds
+    from ``j`` alone."""
+    prefetch(I, I_CSTART, j - 1)
+    prefetch(I, I_CEND, j)
+    prefetch(F, F_HKEY, j)
+    prefetch(F, F_V, j)
+    prefetch(F, F_A, j)
+    prefetch(F, F_T0, j)
+    prefetch(F, F_M, j)
+
+
+@jit_inline
+def prefetch_ahead(n, F, I, ctr):
+    """Ask for the lines of the events after the next one, from the block queue's front.
+
+    A merge at ``j`` reads three stages of lines, each found from the one before: those
+    at ``j``; then at the two clusters' starts ``L = CSTART[j-1]`` and ends, and at the
+    right neighbour ``CEND[j] + 1``; then the left neighbour's state at
+    ``CSTART[L-1]``. At 10^6 layers each stage is a cache miss. So before each event the
+    first stage of the event three ahead is asked for, the second of the one two ahead
+    (its first stage has arrived by then), and the third of the one after the next:
+    the misses of three events overlap, where one event's waited on each other. Only a
+    hint: stale entries (the events before change the clusters) cost a wasted load."""
+    j = front(ctr, 3)
+    if j > 0:
+        _prefetch_first(j, F, I)
+    j = front(ctr, 2)
+    if j > 0:
+        a = I[I_CSTART, j - 1]
+        if a >= 0:
+            prefetch(F, F_V, a)
+            prefetch(F, F_A, a)
+            prefetch(F, F_T0, a)
+            prefetch(F, F_M, a)
+            prefetch(F, F_HKEY, a)
+            prefetch(I, I_S, a)
+            prefetch(I, I_CEND, a)
+            if a > 0:
+                prefetch(I, I_CSTART, a - 1)
+        if j < n:
+            b = I[I_CEND, j]
+            if b >= 0:
+                prefetch(I, I_CSTART, b)
+                prefetch(I, I_S, b + 1)
+                prefetch(F, F_HKEY, b + 1)
+                if b + 1 < n:
+                    prefetch(F, F_V, b + 1)
+                    prefetch(F, F_A, b + 1)
+                    prefetch(F, F_T0, b + 1)
+    j = front(ctr, 1)
+    if j > 0:
+        a = I[I_CSTART, j - 1]
+        if a > 0:
+            a = I[I_CSTART, a - 1]
+            if a >= 0:
+                prefetch(F, F_V, a)
+                prefetch(F, F_A, a)
+                prefetch(F, F_T0, a)
+
+
 @jit
 def advance(r, model, run, state, bufs, out):
     """Run row ``r``'s events until every output time is recorded or ``t_end`` passes.
@@ -194,16 +256,10 @@ def advance(r, model, run, state, bufs, out):
     log_room = 4 * n + 8
     while True:
         tnext, jnext = heap_min(F, I, ctr)
-        if jnext > 0:
-            # the lines the event reads first, asked for at once (the queue's and the output
-            # checks' work overlaps them): 5-10% fewer ns an event at 10^6 layers, side by side
-            prefetch(I, I_CSTART, jnext - 1)
-            prefetch(I, I_CEND, jnext)
-            prefetch(I, I_S, jnext)
-            prefetch(F, F_V, jnext)
-            prefetch(F, F_A, jnext)
-            prefetch(F, F_T0, jnext)
-            prefetch(F, F_M, jnext)
+        if ctr[C_HKIND] == 1:
+            prefetch_ahead(n, F, I, ctr)
+        elif jnext > 0:
+            _prefetch_first(jnext, F, I)
         while ctr[C_KOUT] < nt and t_out[ctr[C_KOUT]] < tnext:
             k = ctr[C_KOUT]
             if (k > 0 and ctr[C_EVENTS] == ctr[C_REC]
