@@ -262,11 +262,13 @@ def test_a_uniform_capacity_passed_as_one_value_changes_nothing(monkeypatch, lay
         np.testing.assert_array_equal(compact.events[key], arr, err_msg=key)
 
 
-@pytest.mark.parametrize("case", ["splits", "white"])
+@pytest.mark.parametrize("case", ["splits", "white", "ties"])
 def test_both_queue_kinds_give_bit_identical_runs(monkeypatch, case):
     """The event queue keeps its buckets in lists below HEAP_BLOCKS_FROM layers and in
-    blocks from there; both pop the same sequence, so a run is bit-identical either
-    way: velocities, observables, the event log and the diagnostics."""
+    blocks from there, the blocks' next entries in their front; both pop the same
+    sequence, so a run is bit-identical either way: velocities, observables, the event
+    log and the diagnostics. ``ties``: a symmetric parabola, whose two halves meet at
+    the same instants, so the front orders ties by interface."""
     from dvf.solvers.event import _layout
 
     rng = np.random.default_rng(7)
@@ -277,11 +279,17 @@ def test_both_queue_kinds_give_bit_identical_runs(monkeypatch, case):
             "mu_d": (0.8 * mu_s).tolist(), "mu_s": mu_s.tolist(), "gravity": 9.81,
             "tilt": 30.0, "profile": {"kind": "white", "mean": 2.0, "amplitude": 1.0},
             "run": {"t_end": 2.0, "samples": 31, "spacing": "log", "t_first": 1e-6}})
-    else:
+    elif case == "white":
         sc = dvf.Scene.from_dict({
             "layers": 3000, "width": 1e-3, "density": 1.0, "pressure": 1.0, "mu_d": 0.3,
             "mu_s": 0.5, "profile": {"kind": "white", "mean": 0.5, "amplitude": 1.0},
             "run": {"t_end": 5.0, "samples": 21, "spacing": "log"}})
+    else:
+        sc = dvf.Scene.from_dict({
+            "layers": 2000, "width": 1e-3, "density": 1.0, "pressure": 1.0, "mu_d": 0.3,
+            "mu_s": 0.5, "plate_a": "smooth", "plate_b": "smooth",
+            "profile": {"kind": "parabola", "mean": 1.0, "curvature": 1.0},
+            "run": {"t_end": 50.0, "samples": 21, "spacing": "log"}})
     v0 = sc.initial_velocities(2)
     kinds = []
     work = event._work
@@ -299,6 +307,9 @@ def test_both_queue_kinds_give_bit_identical_runs(monkeypatch, case):
     assert kinds == [0, 1]
     lists, blocks = runs
     assert lists.work_count.sum() > 300
+    if case == "ties":  # events at the same instant, many
+        t = lists.events["time"]
+        assert np.sum(t[1:] == t[:-1]) > 100
     np.testing.assert_array_equal(lists.velocity, blocks.velocity)
     for name in lists.observables:
         np.testing.assert_array_equal(lists.observables[name], blocks.observables[name])
