@@ -50,9 +50,10 @@ C_PLUGMAP = C_FRONT + 2 * FRONT_MAX  # the plug bitmap, ``N // 64 + 1`` words, t
 N_CTR = C_PLUGMAP  # counters before the bitmap
 
 N_BUCKETS = 65  # of the radix heap
-#: layers from which the event queue keeps its buckets in blocks, not lists (side by
-#: side: 2.1x the events per second at 10^6 layers, 1.2x at 10^5, 0.8x at 10^3)
-HEAP_BLOCKS_FROM = 1 << 16
+#: layers from which the event queue keeps its buckets in blocks, with the front, not
+#: lists (side by side, ns an event, lists / blocks: 245-250 / 308 at 10^4 layers,
+#: 252-293 / 265-270 at 2x10^4, 274-374 / 271-333 at 4x10^4, 483-487 / 360-377 at 65535)
+HEAP_BLOCKS_FROM = 1 << 15
 HEAP_B = 32  # entries per block of the event queue
 HEAP_BLK = 2 + 2 * HEAP_B  # words per block: next block, entries used, keys, interfaces
 
