@@ -13,22 +13,29 @@ from dvf.solvers.event import _layout as L
 
 @njit
 def _apply(F, I, ctr, n, ops, front):
-    """ops rows: (kind, j, dt): 0 = set j to last + dt, 1 = remove j, 2 = pop min.
+    """ops rows: (kind, j, dt): 0 = set j to last + dt, 1 = remove j, 2 = pop min,
+    3 = compact the blocks (block queue only).
     ``front``: the block queue's front, filled to ``front[0]`` entries and holding up to
-    ``front[1]`` (0: as the solver sets them). Returns the popped (time, interface) pairs."""
+    ``front[1]`` (0: as the solver sets them). Returns the popped (time, interface) pairs
+    and how many sets lowered ``last``."""
     H.heap_clear(F, I, ctr, n)
     if front[0] > 0:
         ctr[L.C_FK] = front[0]
         ctr[L.C_FCAP] = front[1]
     out = np.full((ops.shape[0], 2), -1.0)
     now = 0.0
+    lowered = 0
     for i in range(ops.shape[0]):
         kind = int(ops[i, 0])
         j = int(ops[i, 1])
         if kind == 0:
+            before = ctr[L.C_LAST]
             H.heap_set(F, I, ctr, j, now + ops[i, 2])
+            lowered += ctr[L.C_LAST] < before
         elif kind == 1:
             H.heap_remove(F, I, ctr, j)
+        elif kind == 3:
+            H._compact(F, ctr)
         else:
             t, k = H.heap_min(F, I, ctr)
             if k >= 0:
@@ -36,7 +43,7 @@ def _apply(F, I, ctr, n, ops, front):
                 H.heap_remove(F, I, ctr, k)
                 out[i, 0] = t
                 out[i, 1] = k
-    return out
+    return out, lowered
 
 
 def _queue(n, blocks):
@@ -46,10 +53,11 @@ def _queue(n, blocks):
 
 
 def _check(n, ops, ctr, front=(0, 0)):
-    """Run ``ops`` on a queue over ``ctr`` and compare every pop with a dict."""
+    """Run ``ops`` on a queue over ``ctr`` and compare every pop with a dict; returns how
+    many sets lowered ``last``."""
     F = np.zeros((L.N_F, n + 1))
     I = np.full((L.N_I, n + 1), -1, np.int32)
-    got = _apply(F, I, ctr, n, np.array(ops, dtype=float), np.array(front, np.int64))
+    got, lowered = _apply(F, I, ctr, n, np.array(ops, dtype=float), np.array(front, np.int64))
     pending = {}
     now = 0.0
     for i, (kind, j, dt) in enumerate(ops):
@@ -57,6 +65,8 @@ def _check(n, ops, ctr, front=(0, 0)):
             pending[j] = now + dt
         elif kind == 1:
             pending.pop(j, None)
+        elif kind == 3:
+            pass
         elif pending:
             k = min(pending, key=lambda x: (pending[x], x))  # ties: smaller interface
             now = pending.pop(k)
@@ -64,6 +74,7 @@ def _check(n, ops, ctr, front=(0, 0)):
         else:
             assert got[i, 1] == -1
     assert ctr[L.C_HSIZE] == len(pending)
+    return lowered
 
 
 OPS = st.tuples(st.sampled_from([0, 0, 1, 2, 2]), st.integers(0, 30),
@@ -93,35 +104,7 @@ def test_the_block_queues_front_lowers_last_when_full_and_pops_right(seed):
     steps = [0.0, 1e-300, 1e-9, 0.5, 1.0, 3.0, 1e6]
     ops = [(int(rng.choice([0, 0, 0, 1, 2, 2])), int(rng.integers(0, n + 1)),
             float(rng.choice(steps))) for _ in range(4000)]
-    F = np.zeros((L.N_F, n + 1))
-    I = np.full((L.N_I, n + 1), -1, np.int32)
-    lowered = _count_relast(F, I, _queue(n, True), n, np.array(ops, dtype=float))
-    assert lowered > 0
-    _check(n, ops, _queue(n, True), (2, 3))
-
-
-@njit
-def _count_relast(F, I, ctr, n, ops):
-    """How often a front of 2 that may hold 3 lowers ``last`` under ``ops``."""
-    H.heap_clear(F, I, ctr, n)
-    ctr[L.C_FK] = 2
-    ctr[L.C_FCAP] = 3
-    count = 0
-    now = 0.0
-    for i in range(ops.shape[0]):
-        j = int(ops[i, 1])
-        if ops[i, 0] == 0:
-            before = ctr[L.C_LAST]
-            H.heap_set(F, I, ctr, j, now + ops[i, 2])
-            count += ctr[L.C_LAST] < before
-        elif ops[i, 0] == 1:
-            H.heap_remove(F, I, ctr, j)
-        else:
-            t, k = H.heap_min(F, I, ctr)
-            if k >= 0:
-                now = t
-                H.heap_remove(F, I, ctr, k)
-    return count
+    assert _check(n, ops, _queue(n, True), (2, 3)) > 0
 
 
 @pytest.mark.parametrize("seed", range(12))
@@ -140,26 +123,11 @@ def test_radix_heap_compacts_when_its_blocks_run_out(seed):
     assert ctr[L.C_COMPACT] > 0
 
 
-@njit
-def _pops_after_compaction(F, I, ctr, n):
-    """Interface 1 at the last minimum (bucket 0), 2 later; compact; pop both."""
-    H.heap_clear(F, I, ctr, n)
-    H.heap_set(F, I, ctr, 1, 0.0)
-    H.heap_set(F, I, ctr, 2, 1.0)
-    H._compact(F, ctr)
-    out = np.zeros(4)
-    for i in range(2):
-        t, k = H.heap_min(F, I, ctr)
-        H.heap_remove(F, I, ctr, k)
-        out[2 * i], out[2 * i + 1] = t, k
-    return out
-
-
 def test_a_compaction_keeps_the_entries_at_the_last_minimum():
     """Compacting clears the mask bit of each bucket it leaves empty, bucket 64 too; a
     shift by 64 is a shift by 0 on x86, so that once cleared bucket 0's bit: the entries
     at the last minimum were lost, and here the queue, never empty, looped for ever."""
-    n = 8
-    F = np.zeros((L.N_F, n + 1))
-    I = np.full((L.N_I, n + 1), -1, np.int32)
-    assert list(_pops_after_compaction(F, I, _queue(n, True), n)) == [0.0, 1, 1.0, 2]
+    ops = [(0, 1, 0.0), (0, 2, 1.0), (3, 0, 0.0), (2, 0, 0.0), (2, 0, 0.0), (2, 0, 0.0)]
+    ctr = _queue(8, True)
+    _check(8, ops, ctr)
+    assert ctr[L.C_COMPACT] == 1

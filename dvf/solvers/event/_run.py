@@ -166,15 +166,21 @@ def diagnose(t, model, F, I, ctr, dg, dg_m):
 
 
 @jit_inline
+def _prefetch_motion(F, a):
+    """Ask for the velocity line of the cluster starting at ``a``: ``V``, ``A``, ``T0``."""
+    prefetch(F, F_V, a)
+    prefetch(F, F_A, a)
+    prefetch(F, F_T0, a)
+
+
+@jit_inline
 def _prefetch_first(j, F, I):
     """Ask for the lines an event at interface ``j`` (> 0) reads first: those it finds
     from ``j`` alone."""
     prefetch(I, I_CSTART, j - 1)
     prefetch(I, I_CEND, j)
     prefetch(F, F_HKEY, j)
-    prefetch(F, F_V, j)
-    prefetch(F, F_A, j)
-    prefetch(F, F_T0, j)
+    _prefetch_motion(F, j)
     prefetch(F, F_M, j)
 
 
@@ -197,9 +203,7 @@ def prefetch_ahead(n, F, I, ctr):
     if j > 0:
         a = I[I_CSTART, j - 1]
         if a >= 0:
-            prefetch(F, F_V, a)
-            prefetch(F, F_A, a)
-            prefetch(F, F_T0, a)
+            _prefetch_motion(F, a)
             prefetch(F, F_M, a)
             prefetch(F, F_HKEY, a)
             prefetch(I, I_S, a)
@@ -213,18 +217,14 @@ def prefetch_ahead(n, F, I, ctr):
                 prefetch(I, I_S, b + 1)
                 prefetch(F, F_HKEY, b + 1)
                 if b + 1 < n:
-                    prefetch(F, F_V, b + 1)
-                    prefetch(F, F_A, b + 1)
-                    prefetch(F, F_T0, b + 1)
+                    _prefetch_motion(F, b + 1)
     j = front(ctr, 1)
     if j > 0:
         a = I[I_CSTART, j - 1]
         if a > 0:
             a = I[I_CSTART, a - 1]
             if a >= 0:
-                prefetch(F, F_V, a)
-                prefetch(F, F_A, a)
-                prefetch(F, F_T0, a)
+                _prefetch_motion(F, a)
 
 
 @jit
