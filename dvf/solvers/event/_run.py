@@ -167,7 +167,8 @@ def diagnose(t, model, F, I, ctr, dg, dg_m):
 
 @jit_inline
 def _prefetch_motion(F, a):
-    """Ask for the velocity line of the cluster starting at ``a``: ``V``, ``A``, ``T0``."""
+    """Ask for what gives the velocity of the cluster starting at ``a``: its ``V``, ``A``
+    and ``T0`` (a line of each row)."""
     prefetch(F, F_V, a)
     prefetch(F, F_A, a)
     prefetch(F, F_T0, a)
