@@ -361,7 +361,14 @@ def _pull_down(F, ctr):
         _empty(ctr, b)
         return
     ctr[C_LAST] = best
-    mask = ctr[C_MASK] & ~(np.int64(1) << b)
+    _spill(ctr, pool, b, best)
+
+
+@jit_inline
+def _spill(ctr, pool, b, ref):
+    """Move bucket ``b``'s entries (all but those marked ``NO_KEY``) to the buckets their
+    keys take against ``ref``, and empty it."""
+    mask = ctr[C_MASK] & ~_bit(b)
     blk = ctr[U(C_BUCKET + b)]
     while blk >= 0:
         base = pool + blk * BLK
@@ -369,7 +376,7 @@ def _pull_down(F, ctr):
         for i in range(ctr[U(base + 1)]):
             key = ctr[U(base + 2 + i)]
             if key >= 0:
-                to = bit_length(key ^ best)
+                to = bit_length(key ^ ref)
                 _place(ctr, pool, to, key, ctr[U(base + 2 + B + i)])
                 mask |= np.int64(1) << to
         if blk != b:  # read: back to the pool, where the moves can take it
@@ -412,33 +419,15 @@ def _relast(F, ctr, low):
     """Lower ``last`` to ``low`` (no key in the blocks is below it). Keys of buckets
     ``0..h-1``, ``h = bit_length(low ^ last)``, agree with ``last`` from bit ``h - 1`` up,
     so against ``low`` they all fall in bucket ``h`` (empty: its keys would be below
-    ``last``); the buckets above keep theirs. For a front full of keys below ``last``:
-    never seen in a run, but kept exact."""
+    ``last``), dead ones too; the buckets above keep theirs. For a front full of keys
+    below ``last``: never seen in a run, but kept exact."""
     if ctr[C_AVAIL] <= 2 * N_BUCKETS:  # the moves below take at most 64 blocks more
         _compact(F, ctr)
     pool = _pool(ctr)
     h = bit_length(low ^ ctr[C_LAST])
-    mask = ctr[C_MASK]
     for b in range(h):
-        if (mask & _bit(b)) == 0:
-            continue
-        blk = ctr[U(C_BUCKET + b)]
-        while blk >= 0:
-            base = pool + blk * BLK
-            nxt = ctr[U(base)]
-            for i in range(ctr[U(base + 1)]):
-                key = ctr[U(base + 2 + i)]
-                j = ctr[U(base + 2 + B + i)]
-                if key >= 0 and key_bits(F[F_HKEY, U(j)]) == key:
-                    _place(ctr, pool, h, key, j)
-                    mask |= _bit(h)
-            if blk != b:
-                _free(ctr, blk)
-            blk = nxt
-        ctr[U(C_BUCKET + b)] = b
-        ctr[U(pool + b * BLK + 1)] = 0
-        mask &= ~_bit(b)
-    ctr[C_MASK] = mask
+        if (ctr[C_MASK] & _bit(b)) != 0:
+            _spill(ctr, pool, b, low)
     ctr[C_LAST] = low
 
 
