@@ -238,26 +238,31 @@ def test_progress_bar_appears_after_its_delay_and_completes(capsys):
 _CHANNEL = {"width": 1e-3, "density": 1.0, "pressure": 1.0, "mu_d": 0.3, "mu_s": 0.5}
 
 
-@pytest.mark.parametrize("solver,table,members", [
+# The slice: for the exact solver far shorter than any kernel call, so every call runs
+# its floor of 1024 events and the number of reports does not hang on how fast the
+# solver or the machine is (at 0.002 s a faster queue once left 9 reports of 60000
+# merges); the stepper's floor is one step, so it gets a slice of about 200 reports.
+@pytest.mark.parametrize("solver,table,members,slice_s", [
     # merge-only: N - 1 merges to go; log-spaced output, where simulated time is no
     # measure of work at all (nearly every event happens in the first 1% of it)
     ("event", dict(_CHANNEL, layers=60000, profile={"kind": "white", "mean": 3.0},
-                   run={"t_end": 10.0, "samples": 30, "spacing": "log"}), 1),
+                   run={"t_end": 10.0, "samples": 30, "spacing": "log"}), 1, 1e-7),
     # splits possible (an incline): the mean events of the members already done
     ("event", dict(_CHANNEL, layers=10000, tilt=10.0, profile={
-        "kind": "random_walk", "mean": 0.0, "amplitude": 0.01}, run={"t_end": 1.0}), 4),
+        "kind": "random_walk", "mean": 0.0, "amplitude": 0.01}, run={"t_end": 1.0}), 4,
+     1e-7),
     ("stepping", dict(_CHANNEL, layers=300, profile={"kind": "white", "mean": 3.0},
-                      run={"t_end": 1.0, "solver": "stepping", "dt": 1e-4}), 2),
+                      run={"t_end": 1.0, "solver": "stepping", "dt": 1e-4}), 2, 3e-4),
 ])
 def test_solvers_report_progress_that_rises_with_their_work(monkeypatch, solver, table,
-                                                            members):
+                                                            members, slice_s):
     """The fraction the bar shows is, at every report past 10% of the work, within a
     factor of 2 of the share of work (events or steps) done, and never falls: click's
     ETA, the remaining share at the mean rate so far, then follows the work (how
     close it comes in seconds is measured by scripts/progress_eta.py, not here)."""
     from dvf.solvers import SOLVERS, base
 
-    monkeypatch.setattr(base, "SLICE_SECONDS", 0.002)  # many reports in a short run
+    monkeypatch.setattr(base, "SLICE_SECONDS", slice_s)  # many reports in a short run
     sc = dvf.Scene.from_dict(table)
     from dvf.solvers import event
 
