@@ -131,3 +131,44 @@ def test_a_compaction_keeps_the_entries_at_the_last_minimum():
     ctr = _queue(8, True)
     _check(8, ops, ctr)
     assert ctr[L.C_COMPACT] == 1
+
+
+@njit
+def _fill_both(F1, I1, c1, F2, I2, c2, n, keys, last):
+    """Queue ``keys`` (inf: none) from an empty queue with ``last`` set, once by
+    ``heap_fill`` and once by a ``heap_set`` per interface in order."""
+    H.heap_clear(F1, I1, c1, n)
+    H.heap_clear(F2, I2, c2, n)
+    c1[L.C_LAST] = H.key_bits(last)
+    c2[L.C_LAST] = H.key_bits(last)
+    for j in range(n + 1):
+        F1[L.F_HKEY, j] = keys[j]
+        if keys[j] < np.inf:
+            H.heap_set(F2, I2, c2, j, keys[j])
+    H.heap_fill(F1, I1, c1, n)
+
+
+@pytest.mark.parametrize("blocks", [False, True])
+@pytest.mark.parametrize("seed", range(8))
+def test_filling_the_queue_at_once_is_a_set_per_interface(blocks, seed):
+    """The solver's set-up queues every first meeting time at once (``heap_fill``): the
+    queue it leaves is the one a ``heap_set`` per interface, in order, would leave, word
+    for word (so every pop after it too), and pops by (time, interface)."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 300))
+    keys = rng.choice([1e-3, 0.5, 0.5, 1.0, 2.0, 7.0, 1e6], n + 1) * rng.choice([1.0, 1.5], n + 1)
+    keys[rng.random(n + 1) < 0.4] = np.inf
+    last = float(keys.min()) if np.isfinite(keys).any() else 0.0
+    states = [(np.zeros((L.N_F, n + 1)), np.full((L.N_I, n + 1), -1, np.int32), _queue(n, blocks))
+              for _ in range(2)]
+    _fill_both(*states[0], *states[1], n, keys, last)
+    for a, b in zip(states[0], states[1]):
+        assert np.array_equal(a, b)
+    F, I, ctr = states[0]
+    got = []
+    while ctr[L.C_HSIZE] > 0:
+        t, j = H.heap_min_call(F, I, ctr)
+        got.append((t, j))
+        H.heap_remove(F, I, ctr, j)
+    want = sorted((keys[j], j) for j in range(n + 1) if keys[j] < np.inf)
+    assert got == want

@@ -143,6 +143,31 @@ def _l_set(F, I, ctr, j, t):
 
 
 @jit_inline
+def _l_fill(F, I, ctr, n):
+    """Queue every interface whose ``F[F_HKEY]`` is finite, into an empty queue, in the
+    order and buckets of one :func:`_l_set` each (so the same lists): with the mask and
+    the count kept in registers, not read back from ``ctr`` for every entry."""
+    last = ctr[C_LAST]
+    mask = np.int64(0)
+    count = 0
+    for j in range(n + 1):
+        t = F[F_HKEY, j]
+        if t < np.inf:
+            b = bit_length(key_bits(t) ^ last)
+            head = ctr[C_BUCKET + b]
+            I[I_HID, j] = head
+            I[I_HPREV, j] = -1
+            if head >= 0:
+                I[I_HPREV, head] = j
+            ctr[C_BUCKET + b] = j
+            I[I_HPOS, j] = b
+            mask |= np.int64(1) << b
+            count += 1
+    ctr[C_MASK] |= mask
+    ctr[C_HSIZE] += count
+
+
+@jit_inline
 def _l_remove(I, ctr, j):
     """Remove interface ``j`` if it has a pending event."""
     if I[I_HPOS, j] >= 0:
@@ -551,6 +576,21 @@ def heap_clear(F, I, ctr, n):
         _b_clear(ctr, n)
     else:
         _l_clear(I, ctr, n)
+
+
+@jit_inline
+def heap_fill(F, I, ctr, n):
+    """Queue every interface ``j`` in ``0..n`` whose ``F[F_HKEY, j]`` is finite, that
+    time its key, into the empty queue (``C_LAST`` set to at most the earliest); in
+    the order of ``j``, as one :func:`heap_set` each would."""
+    if ctr[C_HKIND] == 1:
+        for j in range(n + 1):
+            t = F[F_HKEY, j]
+            if t < np.inf:
+                F[F_HKEY, j] = np.inf  # not queued yet
+                _b_set(F, ctr, j, t)
+    else:
+        _l_fill(F, I, ctr, n)
 
 
 @jit_inline

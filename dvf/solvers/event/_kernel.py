@@ -24,7 +24,7 @@ exerts on its A side, so layer ``i`` obeys ``m dv/dt = f + q_{i+1} - q_i``.
 import numpy as np
 
 from ._forces import cap, check_cluster, stuck
-from ._heap import heap_clear, heap_remove, heap_set, key_bits
+from ._heap import heap_clear, heap_fill, heap_remove, heap_set, key_bits
 from ._layout import (C_AMBIG, C_CLUSTERS, C_EVENTS, C_LAST, C_LOGN, C_PLUGMAP, C_PLUGS, C_ROW,
                       C_STUCK_A, C_STUCK_B, F_A, F_HKEY, F_M, F_T0, F_TSPLIT, F_V, I_CEND,
                       I_CSTART, I_JOINS, I_S, I_STACK)
@@ -301,26 +301,26 @@ def init_state(v0, model, opt, F, I, ctr, log):
                 elif I[I_CEND, k] == -1:
                     log_event(log, ctr, opt, 0.0, MERGE, k)
             a = b + 1
-    # accelerations and first meeting times; the queue is then built relative to the
-    # earliest of them (a radix heap filled relative to 0 would redistribute them all
-    # at the first pop)
-    _set_accels(0, n - 1, n, gz, cd, F, I, ctr)
+    # accelerations and first meeting times, in one pass from plate A: the meeting at a
+    # cluster's left boundary needs its own acceleration and its left neighbour's, set
+    # just before; the queue is then built relative to the earliest of them (a radix
+    # heap filled relative to 0 would redistribute them all at the first pop). Every
+    # other F[F_HKEY] is still inf from heap_clear.
     t_first = np.inf
-    j = 0
-    while j <= n:
-        te = _event_time(j, 0.0, n, F, I) if _plate_active(j, n, opt, ctr) else np.inf
-        F[F_HKEY, j] = te
+    a = 0
+    while a < n:
+        b = I[I_CEND, a]
+        F[F_A, a] = _accel(a, b, n, gz, cd, F, I, ctr)
+        te = _event_time(a, 0.0, n, F, I) if _plate_active(a, n, opt, ctr) else np.inf
+        F[F_HKEY, a] = te
         t_first = min(t_first, te)
-        j = n + 1 if j == n else I[I_CEND, j] + 1
+        a = b + 1
+    te = _event_time(n, 0.0, n, F, I) if _plate_active(n, n, opt, ctr) else np.inf
+    F[F_HKEY, n] = te
+    t_first = min(t_first, te)
     if t_first < np.inf:
         ctr[C_LAST] = key_bits(t_first)
-    j = 0
-    while j <= n:
-        te = F[F_HKEY, j]
-        if te < np.inf:
-            F[F_HKEY, j] = np.inf  # not queued yet
-            heap_set(F, I, ctr, j, te)
-        j = n + 1 if j == n else I[I_CEND, j] + 1
+    heap_fill(F, I, ctr, n)
 
 
 @jit_inline
