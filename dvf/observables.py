@@ -94,12 +94,15 @@ def add_cluster(width, share, v, has_l, left, has_r, right, n_plugs, max_w, n_ex
         n_plugs += 1
         max_w = max(max_w, width)
         max_share = max(max_share, share)
-        if has_l or has_r:
-            is_max = (not has_l or v > left) and (not has_r or v > right)
-            is_min = (not has_l or v < left) and (not has_r or v < right)
-            if is_max or is_min:
-                n_ext += 1
-                sum_ext += width
+        # bitwise, not short-circuit: whether a plug is an extremum is as good as random,
+        # and a branch on it was mispredicted about every other plug
+        no_l = not has_l
+        no_r = not has_r
+        is_max = (no_l | (v > left)) & (no_r | (v > right))
+        is_min = (no_l | (v < left)) & (no_r | (v < right))
+        ext = np.int64((is_max | is_min) & (has_l | has_r))
+        n_ext += ext
+        sum_ext += ext * width
     return n_plugs, max_w, n_ext, sum_ext, max_share
 
 
