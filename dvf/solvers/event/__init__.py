@@ -86,8 +86,12 @@ def _grow(arr):
 
 
 #: the cost of a member's set-up (clusters, forces and the queue of N layers) in events
-#: per layer: measured 0.44 s for 10^6 white-noise layers, whose 10^6 events then took
-#: 2.3 s (``scripts/progress_eta.py``)
+#: per layer. On white-noise channels (``dvf.bench.event.white_channel``) a run that ends
+#: before the first event takes 0.15 (10^3 layers) and 0.10 (10^6) of a full run's time
+#: per event and layer; 0.2 also counts the front end's work before the first report,
+#: and its ETA is the better one in ``scripts/progress_eta.py`` (at 10, 25 and 50% of the
+#: bar of the 10^6-layer white run: 2.6, 1.5, 1.5 times the time left, against 5.3, 1.8,
+#: 1.8 with 0.12)
 SETUP_EVENTS_PER_LAYER = 0.2
 
 
