@@ -36,18 +36,14 @@ def record(r, k, t, opt, F, I, ctr, vel_out, counts, extw):
     through the bitmap kept at events (``C_PLUGMAP``), left to right, and the
     clusters are not walked: a record costs N/64 words and a few loads per plug.
 
-    The largest plug share of the section is computed (:func:`dvf.observables.section_share`,
-    two divisions), not read from an array of N + 1, and only for plugs whose area is at
-    least the largest so far. The area in whole units (layers; in a pipe ``(b + 1)^2 -
-    a^2``) orders the float shares too: each is within 8e-16 of its exact value, and exact
-    shares of different areas differ by 1/N (1/N^2 in a pipe) or more. In pipes of over
-    2^24 layers that margin is too thin, and every plug's share is computed."""
+    Each plug's share of the section is computed (:func:`dvf.observables.section_share`,
+    two divisions), not read from an array of N + 1. (Computing it only for plugs at
+    least as wide as the widest so far saved nothing once the extremal test lost its
+    branches: the branch on the width cost what the divisions did.)"""
     n = F.shape[1] - 1
     rough_a = opt[O_ROUGH_A] == 1
     rough_b = opt[O_ROUGH_B] == 1
     pipe = opt[O_PIPE] == 1
-    every = pipe and n > (1 << 24)
-    best = 0
     n_plugs = 0
     max_w = 0
     n_ext = 0
@@ -71,11 +67,7 @@ def record(r, k, t, opt, F, I, ctr, vel_out, counts, extw):
             else:
                 has_r = rough_b
                 right = 0.0
-            area = (b + 1) * (b + 1) - a * a if pipe else b + 1 - a
-            share = 0.0
-            if area >= best or every:
-                best = area
-                share = section_share(a, b, n, pipe)
+            share = section_share(a, b, n, pipe)
             n_plugs, max_w, n_ext, sum_ext, max_share = add_cluster(
                 b - a + 1, share, vel(F, a, t), has_l, left, has_r, right,
                 n_plugs, max_w, n_ext, sum_ext, max_share)
