@@ -88,15 +88,22 @@ def bit_length(x):
 # ---- lists
 
 @jit_inline
-def _link(I, ctr, j, b):
+def _push(I, ctr, j, b):
+    """Put ``j`` first in bucket ``b``'s list; the bucket's bit in the mask is the
+    caller's to set."""
     head = ctr[C_BUCKET + b]
     I[I_HID, j] = head
     I[I_HPREV, j] = -1
     if head >= 0:
         I[I_HPREV, head] = j
     ctr[C_BUCKET + b] = j
-    ctr[C_MASK] |= np.int64(1) << b
     I[I_HPOS, j] = b
+
+
+@jit_inline
+def _link(I, ctr, j, b):
+    _push(I, ctr, j, b)
+    ctr[C_MASK] |= np.int64(1) << b
 
 
 @jit_inline
@@ -154,13 +161,7 @@ def _l_fill(F, I, ctr, n):
         t = F[F_HKEY, j]
         if t < np.inf:
             b = bit_length(key_bits(t) ^ last)
-            head = ctr[C_BUCKET + b]
-            I[I_HID, j] = head
-            I[I_HPREV, j] = -1
-            if head >= 0:
-                I[I_HPREV, head] = j
-            ctr[C_BUCKET + b] = j
-            I[I_HPOS, j] = b
+            _push(I, ctr, j, b)
             mask |= np.int64(1) << b
             count += 1
     ctr[C_MASK] |= mask
