@@ -38,8 +38,8 @@ def record(r, k, t, opt, F, I, ctr, vel_out, counts, extw):
 
     Each plug's share of the section is computed (:func:`dvf.observables.section_share`,
     two divisions), not read from an array of N + 1. (Computing it only for plugs at
-    least as wide as the widest so far saved nothing once the extremal test lost its
-    branches: the branch on the width cost what the divisions did.)"""
+    least as large in area as the largest so far saved nothing once the extremal test
+    lost its branches: the branch on the area cost what the divisions did.)"""
     n = F.shape[1] - 1
     rough_a = opt[O_ROUGH_A] == 1
     rough_b = opt[O_ROUGH_B] == 1
