@@ -545,14 +545,10 @@ def _b_set(F, ctr, j, t):
 def _b_min(F, ctr):
     """``(time, interface)`` of the earliest pending event; ``(inf, -1)`` if none. The
     front is first filled to ``C_FK`` entries from the blocks (each of their minima
-    pops after every entry already in the front)."""
+    pops after every entry already in the front, so it goes last)."""
     while ctr[C_FN] < ctr[C_FK] and ctr[C_HSIZE] > ctr[C_FN]:
         t, j = _h_min(F, ctr)
-        fn = ctr[C_FN]
-        ctr[U(C_FRONT + fn)] = key_bits(t)
-        ctr[U(C_FRONT + FRONT_MAX + fn)] = j
-        ctr[C_FN] = fn + 1
-        F[F_HKEY, j] = -t
+        _f_insert(F, ctr, key_bits(t), j)
     if ctr[C_FN] == 0:
         return np.inf, -1
     return viewer(ctr[C_FRONT], types.float64), ctr[C_FRONT + FRONT_MAX]
