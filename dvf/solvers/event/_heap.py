@@ -2,16 +2,26 @@
 
 Event times never precede the current time, which is what a radix heap needs
 (Ahuja, Mehlhorn, Orlin and Tarjan, J. ACM 37 (1990) 213). Keys are
-non-negative doubles, ordered like the unsigned integers of their bits. An
-entry lives in bucket ``b = bit_length(bits(key) XOR bits(last))``, ``last``
-the last minimum taken; bucket 0 holds the keys equal to ``last``. Taking the
-minimum empties the lowest non-empty bucket into lower ones, and each entry
-falls at most 64 times, so every operation is O(1) amortized. Ties in time go
-to the smaller interface index. ``F[F_HKEY, j]``: the time of interface ``j``;
-``ctr[C_LAST]``: bits of ``last``; ``ctr[C_HSIZE]``: interfaces with a pending
-event; ``ctr[C_MASK]``: bit ``b`` set where bucket ``b`` is not empty (keys
-below 2^63 never reach bucket 64), so the lowest non-empty bucket is one
-trailing-zero count.
+non-negative doubles, ordered like the unsigned integers of their bits, ``last``
+is the last minimum taken, and bucket 0 holds the keys equal to ``last``. Taking
+the minimum empties the lowest non-empty bucket into lower ones, so every
+operation is O(1) amortized. Ties in time go to the smaller interface index.
+``F[F_HKEY, j]``: the time of interface ``j``; ``ctr[C_LAST]``: bits of
+``last``; ``ctr[C_HSIZE]``: interfaces with a pending event; from
+``ctr[C_MASK]``: bit ``b`` set where bucket ``b`` is not empty, so the lowest
+non-empty bucket is a trailing-zero count.
+
+The lists have a bucket per bit: ``b = bit_length(bits(key) XOR bits(last))``
+(keys below 2^63 never reach bucket 64), and an entry falls at most 64 times.
+The blocks have a bucket per value of a digit of ``HEAP_DIGIT`` = 6 bits
+(:func:`_bucket`): a key whose highest digit that differs from ``last``'s is
+digit ``d``, with value ``v`` there, is in bucket ``1 + 64 d + v``. A bucket's
+keys agree with ``last`` above digit ``d`` and have ``v`` at ``d``, so the
+buckets are in the order of their keys, and an entry falls at least a digit
+each time it moves, 11 times at most. Replayed on the queue operations of a
+white channel of 10^6 layers, a radix heap of such buckets moves 4.6 entries an
+event, one of a bucket per bit 11.6; each move reads the entry's ``F[F_HKEY]``,
+a cache miss at that size.
 
 Two ways to keep the buckets, chosen by ``ctr[C_HKIND]`` (the front end sets it
 from the layer count, :func:`._layout.uses_blocks`); both pop the same
@@ -33,8 +43,8 @@ an interface leaves its old entry behind, dropped when its bucket is next
 emptied or scanned; if the blocks run low, every bucket is compacted to its
 live entries, one per interface. The blocks live in ``ctr`` from
 ``ctr[C_POOL]`` (after the plug bitmap), ``BLK`` words each: next block of the
-chain (-1: last), entries used, ``B`` keys, ``B`` interfaces. Block ``b < 65``
-is bucket ``b``'s own, the last of its chain, never freed (so a bucket of a
+chain (-1: last), entries used, ``B`` keys, ``B`` interfaces. Block ``b`` below
+``N_BLOCK_BUCKETS`` is bucket ``b``'s own, the last of its chain, never freed (so a bucket of a
 few entries takes no block from the pool); ``ctr[C_BUCKET + b]`` is the first
 block of the chain, where new entries go. ``C_FREE``, ``C_BUMP``, ``C_AVAIL``:
 the free-block list, the first block never used, the blocks available;
@@ -62,7 +72,8 @@ from numba.cpython.unsafe.numbers import leading_zeros, trailing_zeros, viewer
 
 from ._layout import (C_AVAIL, C_BUCKET, C_BUMP, C_COMPACT, C_FCAP, C_FK, C_FN, C_FREE,
                       C_FRONT, C_HKIND, C_HSIZE, C_LAST, C_MASK, C_PLUGMAP, C_POOL, F_HKEY,
-                      FRONT_MAX, HEAP_B, HEAP_BLK, I_HID, I_HPOS, I_HPREV, N_BUCKETS)
+                      FRONT_MAX, HEAP_B, HEAP_BLK, HEAP_DIGIT, I_HID, I_HPOS, I_HPREV,
+                      N_BLOCK_BUCKETS, N_BUCKETS, N_MASK_WORDS)
 from .._jit import jit, jit_inline
 
 U = np.uint64  # array index without the negative-index wraparound (all are >= 0)
@@ -207,11 +218,42 @@ def _l_min(F, I, ctr):
 # ---- blocks
 
 @jit_inline
-def _bit(b):
-    """The mask's bit of bucket ``b``; none for bucket 64, which no key below 2^63 reaches
-    (a shift by 64 gives 1 here, as x86 takes the count mod 64: clearing "bit 64" cleared
-    bucket 0's)."""
-    return np.int64(1) << b if b < 64 else np.int64(0)
+def _bucket(key, ref):
+    """The block queue's bucket of ``key`` against ``ref`` (``last``, not above ``key``):
+    0 if they are equal, else ``1 + 64 d + v``, ``d`` the highest digit where they
+    differ and ``v`` the key's value there."""
+    x = key ^ ref
+    if x == 0:
+        return np.int64(0)
+    d = (bit_length(x) - 1) // HEAP_DIGIT
+    return 1 + (d << HEAP_DIGIT) + ((key >> (d * HEAP_DIGIT)) & ((1 << HEAP_DIGIT) - 1))
+
+
+@jit_inline
+def _mark(ctr, b):
+    """Bucket ``b`` of the blocks is not empty."""
+    ctr[U(C_MASK + (b >> 6))] |= np.int64(1) << (b & 63)
+
+
+@jit_inline
+def _unmark(ctr, b):
+    """Bucket ``b`` of the blocks is empty."""
+    ctr[U(C_MASK + (b >> 6))] &= ~(np.int64(1) << (b & 63))
+
+
+@jit_inline
+def _marked(ctr, b):
+    return (ctr[U(C_MASK + (b >> 6))] >> (b & 63)) & 1 != 0
+
+
+@jit_inline
+def _lowest(ctr):
+    """The lowest non-empty bucket of the blocks, -1 if all are empty."""
+    for w in range(N_MASK_WORDS):
+        x = ctr[C_MASK + w]
+        if x != 0:
+            return (w << 6) + trailing_zeros(x)
+    return -1
 
 
 @jit_inline
@@ -262,7 +304,7 @@ def _place(ctr, pool, b, key, j):
 def _put(ctr, b, key, j):
     """Append ``(key, j)`` to bucket ``b``."""
     _place(ctr, _pool(ctr), b, key, j)
-    ctr[C_MASK] |= np.int64(1) << b
+    _mark(ctr, b)
 
 
 @jit_inline
@@ -276,7 +318,7 @@ def _empty(ctr, b):
         blk = nxt
     ctr[U(C_BUCKET + b)] = b
     ctr[U(pool + b * BLK + 1)] = 0
-    ctr[C_MASK] &= ~_bit(b)
+    _unmark(ctr, b)
 
 
 @jit
@@ -286,7 +328,7 @@ def _compact(F, ctr):
     place, a write position following the read position."""
     pool = _pool(ctr)
     ctr[C_COMPACT] += 1
-    for b in range(N_BUCKETS):
+    for b in range(N_BLOCK_BUCKETS):
         wblk = ctr[U(C_BUCKET + b)]
         wc = 0
         rblk = wblk
@@ -322,8 +364,8 @@ def _compact(F, ctr):
             if wblk != b:
                 _free(ctr, wblk)
             ctr[U(C_BUCKET + b)] = b
-            ctr[C_MASK] &= ~_bit(b)
-    for b in range(N_BUCKETS):  # the kept interfaces' times back
+            _unmark(ctr, b)
+    for b in range(N_BLOCK_BUCKETS):  # the kept interfaces' times back
         blk = ctr[U(C_BUCKET + b)]
         while blk >= 0:
             base = pool + blk * BLK
@@ -338,16 +380,17 @@ def _b_clear(ctr, n):
     """Empty queue for interfaces ``0..n``, last minimum 0 (the times are the caller's)."""
     ctr[C_POOL] = C_PLUGMAP + n // 64 + 1
     pool = ctr[C_POOL]
-    for b in range(N_BUCKETS):
+    for b in range(N_BLOCK_BUCKETS):
         ctr[U(C_BUCKET + b)] = b
         ctr[U(pool + b * BLK)] = -1
         ctr[U(pool + b * BLK + 1)] = 0
-    ctr[C_MASK] = 0
+    for w in range(N_MASK_WORDS):
+        ctr[C_MASK + w] = 0
     ctr[C_HSIZE] = 0
     ctr[C_LAST] = 0
     ctr[C_FREE] = -1
-    ctr[C_BUMP] = N_BUCKETS
-    ctr[C_AVAIL] = (ctr.shape[0] - pool) // BLK - N_BUCKETS
+    ctr[C_BUMP] = N_BLOCK_BUCKETS
+    ctr[C_AVAIL] = (ctr.shape[0] - pool) // BLK - N_BLOCK_BUCKETS
     ctr[C_FN] = 0
     ctr[C_FK] = FRONT_K
     ctr[C_FCAP] = FRONT_CAP
@@ -359,19 +402,19 @@ def _h_put(F, ctr, bits, j):
     F[F_HKEY, j] = viewer(bits, types.float64)
     if ctr[C_AVAIL] <= 1:  # rare; checked once here, not for every entry moved
         _compact(F, ctr)
-    _put(ctr, bit_length(bits ^ ctr[C_LAST]), bits, j)
+    _put(ctr, _bucket(bits, ctr[C_LAST]), bits, j)
 
 
 @jit_inline
 def _pull_down(F, ctr):
     """Bucket 0 is empty: take the smallest live key of the lowest non-empty bucket as
     the new ``last`` and move that bucket's live entries to lower buckets."""
-    if ctr[C_AVAIL] <= N_BUCKETS:  # the moves below take at most 64 blocks more
+    if ctr[C_AVAIL] <= N_BLOCK_BUCKETS:  # the moves take a block at most per bucket
         _compact(F, ctr)
-        if ctr[C_MASK] == 0:
-            return
+    b = _lowest(ctr)
+    if b < 0:
+        return
     pool = _pool(ctr)
-    b = trailing_zeros(ctr[C_MASK])
     best = np.iinfo(np.int64).max
     blk = ctr[U(C_BUCKET + b)]
     while blk >= 0:  # live entries and their minimum; dead ones marked
@@ -394,7 +437,7 @@ def _pull_down(F, ctr):
 def _spill(ctr, pool, b, ref):
     """Move bucket ``b``'s entries (all but those marked ``NO_KEY``) to the buckets their
     keys take against ``ref``, and empty it."""
-    mask = ctr[C_MASK] & ~_bit(b)
+    _unmark(ctr, b)  # before the moves: none comes back to ``b``
     blk = ctr[U(C_BUCKET + b)]
     while blk >= 0:
         base = pool + blk * BLK
@@ -402,15 +445,14 @@ def _spill(ctr, pool, b, ref):
         for i in range(ctr[U(base + 1)]):
             key = ctr[U(base + 2 + i)]
             if key >= 0:
-                to = bit_length(key ^ ref)
+                to = _bucket(key, ref)
                 _place(ctr, pool, to, key, ctr[U(base + 2 + B + i)])
-                mask |= np.int64(1) << to
+                _mark(ctr, to)
         if blk != b:  # read: back to the pool, where the moves can take it
             _free(ctr, blk)
         blk = nxt
     ctr[U(C_BUCKET + b)] = b
     ctr[U(pool + b * BLK + 1)] = 0
-    ctr[C_MASK] = mask
 
 
 @jit_inline
@@ -442,17 +484,20 @@ def _h_min(F, ctr):
 
 @jit
 def _relast(F, ctr, low):
-    """Lower ``last`` to ``low`` (no key in the blocks is below it). Keys of buckets
-    ``0..h-1``, ``h = bit_length(low ^ last)``, agree with ``last`` from bit ``h - 1`` up,
-    so against ``low`` they all fall in bucket ``h`` (empty: its keys would be below
-    ``last``), dead ones too; the buckets above keep theirs. For a front full of keys
-    below ``last``: never seen in a run, but kept exact."""
-    if ctr[C_AVAIL] <= 2 * N_BUCKETS:  # the moves below take at most 64 blocks more
+    """Lower ``last`` to ``low`` (no key in the blocks is below it). Let ``D`` be the
+    highest digit where ``low`` and ``last`` differ, and ``u`` the digit ``D`` of
+    ``last``. Keys of the buckets below digit ``D`` (0 to ``64 D``) agree with ``last``
+    from digit ``D`` up, so against ``low`` they all fall in bucket ``1 + 64 D + u``
+    (empty: its keys would differ from ``last`` at ``D`` with ``last``'s value there),
+    dead ones too; the buckets from digit ``D`` up keep theirs (their keys differ from
+    ``low`` where they differ from ``last``, at the same value). For a front full of
+    keys below ``last``: never seen in a run, but kept exact."""
+    if ctr[C_AVAIL] <= 2 * N_BLOCK_BUCKETS:  # the moves take a block at most per bucket
         _compact(F, ctr)
     pool = _pool(ctr)
-    h = bit_length(low ^ ctr[C_LAST])
-    for b in range(h):
-        if (ctr[C_MASK] & _bit(b)) != 0:
+    top = ((bit_length(low ^ ctr[C_LAST]) - 1) // HEAP_DIGIT) << HEAP_DIGIT
+    for b in range(top + 1):
+        if _marked(ctr, b):
             _spill(ctr, pool, b, low)
     ctr[C_LAST] = low
 

@@ -36,20 +36,29 @@ N_I = 8  # rows with the list queue; the block queue uses the first 5
 
 (C_CLUSTERS, C_PLUGS, C_AMBIG, C_EVENTS, C_STUCK_A, C_STUCK_B, C_LOGN, C_STATUS, C_KOUT,
  C_DIAGN, C_HSIZE, C_ROW, C_PHASE, C_RESULT, C_BUDGET, C_LAST) = range(16)
-C_BUCKET = 16  # 65 bucket heads of the radix heap follow
-C_MASK = C_BUCKET + 65  # bit b set: bucket b of the radix heap is not empty
-C_REC = C_BUCKET + 66  # events of the member when its last output was recorded
-C_POOL, C_FREE, C_BUMP, C_AVAIL, C_COMPACT, C_HKIND = range(C_BUCKET + 67, C_BUCKET + 73)
-C_TEV = C_BUCKET + 73  # bits of the time of the member's last event (0 at its set-up)
+C_BUCKET = 16  # bucket heads of the radix heap follow: 65 (lists) or 705 (blocks)
+#: bits of a key's digit in the block queue's buckets (:mod:`._heap`), and its buckets:
+#: bucket 0, then 64 values for each of the 11 digits of a 64-bit key. Side by side, ns an
+#: event on one white channel, 3 rounds, a bucket per bit / digits of 4 / 6 / 8 bits:
+#: 600-665 / 522-677 / 522-556 / 505-540 at 10^7 layers, 461-499 / 399-455 / 384-471 /
+#: 390-410 at 3x10^6; at 4x10^4, 275-284 / 281-285 / 277-282 / 297-311 (8 bits' 2049
+#: buckets crowd the caches there)
+HEAP_DIGIT = 6
+N_BLOCK_BUCKETS = 1 + -(-64 // HEAP_DIGIT) * (1 << HEAP_DIGIT)
+N_MASK_WORDS = -(-N_BLOCK_BUCKETS // 64)
+C_MASK = C_BUCKET + N_BLOCK_BUCKETS  # bit b % 64 of word C_MASK + b // 64: bucket b not empty
+C_REC = C_MASK + N_MASK_WORDS  # events of the member when its last output was recorded
+C_POOL, C_FREE, C_BUMP, C_AVAIL, C_COMPACT, C_HKIND = range(C_REC + 1, C_REC + 7)
+C_TEV = C_REC + 7  # bits of the time of the member's last event (0 at its set-up)
 # the block queue's front (:mod:`._heap`): entries held, entries it is filled to, entries
 # it may hold; then FRONT_MAX keys and FRONT_MAX interfaces
-C_FN, C_FK, C_FCAP = C_BUCKET + 74, C_BUCKET + 75, C_BUCKET + 76
+C_FN, C_FK, C_FCAP = C_REC + 8, C_REC + 9, C_REC + 10
 FRONT_MAX = 32
-C_FRONT = C_BUCKET + 77
+C_FRONT = C_REC + 11
 C_PLUGMAP = C_FRONT + 2 * FRONT_MAX  # the plug bitmap, ``N // 64 + 1`` words, then the queue
 N_CTR = C_PLUGMAP  # counters before the bitmap
 
-N_BUCKETS = 65  # of the radix heap
+N_BUCKETS = 65  # of the list queue's radix heap (one per bit)
 #: layers from which the event queue keeps its buckets in blocks, with the front, not
 #: lists (side by side, ns an event, lists / blocks: 245-250 / 308 at 10^4 layers,
 #: 252-293 / 265-270 at 2x10^4, 274-374 / 271-333 at 4x10^4, 483-487 / 360-377 at 65535)
@@ -64,7 +73,7 @@ def heap_blocks(n):
     into lower ones. A compaction leaves at most one entry per interface, so at least
     N/4 entries are free after one: it costs at most 5 entries visited per entry
     placed, amortized (none at 10^6 layers of a white channel)."""
-    return (5 * (n + 1)) // (4 * HEAP_B) + 2 * N_BUCKETS + 4
+    return (5 * (n + 1)) // (4 * HEAP_B) + 2 * N_BLOCK_BUCKETS + 4
 
 
 def uses_blocks(n):
