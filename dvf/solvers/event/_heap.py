@@ -7,12 +7,13 @@ is the last minimum taken, and bucket 0 holds the keys equal to ``last``. Taking
 the minimum empties the lowest non-empty bucket into lower ones, so every
 operation is O(1) amortized. Ties in time go to the smaller interface index.
 ``F[F_HKEY, j]``: the time of interface ``j``; ``ctr[C_LAST]``: bits of
-``last``; ``ctr[C_HSIZE]``: interfaces with a pending event; from
-``ctr[C_MASK]``: bit ``b`` set where bucket ``b`` is not empty, so the lowest
-non-empty bucket is a trailing-zero count.
+``last``; ``ctr[C_HSIZE]``: interfaces with a pending event; a mask with bit
+``b`` set where bucket ``b`` is not empty, so the lowest non-empty bucket is a
+trailing-zero count.
 
 The lists have a bucket per bit: ``b = bit_length(bits(key) XOR bits(last))``
-(keys below 2^63 never reach bucket 64), and an entry falls at most 64 times.
+(keys below 2^63 never reach bucket 64), and an entry falls at most 64 times;
+their mask is ``ctr[C_MASK]``.
 The blocks have a bucket per value of a digit of ``HEAP_DIGIT`` = 6 bits
 (:func:`_bucket`): a key whose highest digit that differs from ``last``'s is
 digit ``d``, with value ``v`` there, is in bucket ``1 + 64 d + v``. A bucket's
@@ -44,9 +45,10 @@ emptied or scanned; if the blocks run low, every bucket is compacted to its
 live entries, one per interface. The blocks live in ``ctr`` from
 ``ctr[C_POOL]`` (after the plug bitmap), ``BLK`` words each: next block of the
 chain (-1: last), entries used, ``B`` keys, ``B`` interfaces. Block ``b`` below
-``N_BLOCK_BUCKETS`` is bucket ``b``'s own, the last of its chain, never freed (so a bucket of a
-few entries takes no block from the pool); ``ctr[C_BUCKET + b]`` is the first
-block of the chain, where new entries go. ``C_FREE``, ``C_BUMP``, ``C_AVAIL``:
+``N_BLOCK_BUCKETS`` is bucket ``b``'s own, the last of its chain, never freed (so
+a bucket of a few entries takes no block from the pool); ``ctr[C_BHEAD + b]`` is
+the first block of the chain, where new entries go; the mask is the
+``N_MASK_WORDS`` words from ``ctr[C_BMASK]``. ``C_FREE``, ``C_BUMP``, ``C_AVAIL``:
 the free-block list, the first block never used, the blocks available;
 ``C_COMPACT``: compactions so far. Indices into the blocks are unsigned
 (``U``): numba then skips its negative-index wraparound, which cost the block
@@ -70,10 +72,10 @@ import numpy as np
 from numba.core import types
 from numba.cpython.unsafe.numbers import leading_zeros, trailing_zeros, viewer
 
-from ._layout import (C_AVAIL, C_BUCKET, C_BUMP, C_COMPACT, C_FCAP, C_FK, C_FN, C_FREE,
-                      C_FRONT, C_HKIND, C_HSIZE, C_LAST, C_MASK, C_PLUGMAP, C_POOL, F_HKEY,
-                      FRONT_MAX, HEAP_B, HEAP_BLK, HEAP_DIGIT, I_HID, I_HPOS, I_HPREV,
-                      N_BLOCK_BUCKETS, N_BUCKETS, N_MASK_WORDS)
+from ._layout import (C_AVAIL, C_BHEAD, C_BMASK, C_BUCKET, C_BUMP, C_COMPACT, C_FCAP, C_FK,
+                      C_FN, C_FREE, C_FRONT, C_HKIND, C_HSIZE, C_LAST, C_MASK, C_PLUGMAP,
+                      C_POOL, F_HKEY, FRONT_MAX, HEAP_B, HEAP_BLK, HEAP_DIGIT, I_HID, I_HPOS,
+                      I_HPREV, N_BLOCK_BUCKETS, N_BUCKETS, N_MASK_WORDS)
 from .._jit import jit, jit_inline
 
 U = np.uint64  # array index without the negative-index wraparound (all are >= 0)
@@ -232,25 +234,25 @@ def _bucket(key, ref):
 @jit_inline
 def _mark(ctr, b):
     """Bucket ``b`` of the blocks is not empty."""
-    ctr[U(C_MASK + (b >> 6))] |= np.int64(1) << (b & 63)
+    ctr[U(C_BMASK + (b >> 6))] |= np.int64(1) << (b & 63)
 
 
 @jit_inline
 def _unmark(ctr, b):
     """Bucket ``b`` of the blocks is empty."""
-    ctr[U(C_MASK + (b >> 6))] &= ~(np.int64(1) << (b & 63))
+    ctr[U(C_BMASK + (b >> 6))] &= ~(np.int64(1) << (b & 63))
 
 
 @jit_inline
 def _marked(ctr, b):
-    return (ctr[U(C_MASK + (b >> 6))] >> (b & 63)) & 1 != 0
+    return (ctr[U(C_BMASK + (b >> 6))] >> (b & 63)) & 1 != 0
 
 
 @jit_inline
 def _lowest(ctr):
     """The lowest non-empty bucket of the blocks, -1 if all are empty."""
     for w in range(N_MASK_WORDS):
-        x = ctr[C_MASK + w]
+        x = ctr[C_BMASK + w]
         if x != 0:
             return (w << 6) + trailing_zeros(x)
     return -1
@@ -286,12 +288,12 @@ def _alloc(ctr):
 def _place(ctr, pool, b, key, j):
     """Append ``(key, j)`` to bucket ``b``'s chain, taking a new block if its first is
     full (the caller sets the bucket's bit of the mask)."""
-    h = ctr[U(C_BUCKET + b)]
+    h = ctr[U(C_BHEAD + b)]
     c = ctr[U(pool + h * BLK + 1)]
     if c == B:
         nb = _alloc(ctr)
         ctr[U(pool + nb * BLK)] = h
-        ctr[U(C_BUCKET + b)] = nb
+        ctr[U(C_BHEAD + b)] = nb
         h = nb
         c = 0
     base = pool + h * BLK
@@ -311,12 +313,12 @@ def _put(ctr, b, key, j):
 def _empty(ctr, b):
     """Bucket ``b`` emptied: its blocks but its own back to the pool."""
     pool = _pool(ctr)
-    blk = ctr[U(C_BUCKET + b)]
+    blk = ctr[U(C_BHEAD + b)]
     while blk != b:
         nxt = ctr[U(pool + blk * BLK)]
         _free(ctr, blk)
         blk = nxt
-    ctr[U(C_BUCKET + b)] = b
+    ctr[U(C_BHEAD + b)] = b
     ctr[U(pool + b * BLK + 1)] = 0
     _unmark(ctr, b)
 
@@ -329,7 +331,7 @@ def _compact(F, ctr):
     pool = _pool(ctr)
     ctr[C_COMPACT] += 1
     for b in range(N_BLOCK_BUCKETS):
-        wblk = ctr[U(C_BUCKET + b)]
+        wblk = ctr[U(C_BHEAD + b)]
         wc = 0
         rblk = wblk
         while rblk >= 0:
@@ -363,10 +365,10 @@ def _compact(F, ctr):
         if wc == 0:  # nothing kept (the write block is still the first)
             if wblk != b:
                 _free(ctr, wblk)
-            ctr[U(C_BUCKET + b)] = b
+            ctr[U(C_BHEAD + b)] = b
             _unmark(ctr, b)
     for b in range(N_BLOCK_BUCKETS):  # the kept interfaces' times back
-        blk = ctr[U(C_BUCKET + b)]
+        blk = ctr[U(C_BHEAD + b)]
         while blk >= 0:
             base = pool + blk * BLK
             for i in range(ctr[U(base + 1)]):
@@ -381,11 +383,11 @@ def _b_clear(ctr, n):
     ctr[C_POOL] = C_PLUGMAP + n // 64 + 1
     pool = ctr[C_POOL]
     for b in range(N_BLOCK_BUCKETS):
-        ctr[U(C_BUCKET + b)] = b
+        ctr[U(C_BHEAD + b)] = b
         ctr[U(pool + b * BLK)] = -1
         ctr[U(pool + b * BLK + 1)] = 0
     for w in range(N_MASK_WORDS):
-        ctr[C_MASK + w] = 0
+        ctr[C_BMASK + w] = 0
     ctr[C_HSIZE] = 0
     ctr[C_LAST] = 0
     ctr[C_FREE] = -1
@@ -405,10 +407,15 @@ def _h_put(F, ctr, bits, j):
     _put(ctr, _bucket(bits, ctr[C_LAST]), bits, j)
 
 
-@jit_inline
+@jit
 def _pull_down(F, ctr):
     """Bucket 0 is empty: take the smallest live key of the lowest non-empty bucket as
-    the new ``last`` and move that bucket's live entries to lower buckets."""
+    the new ``last`` and move that bucket's live entries to lower buckets.
+
+    Called, not inlined: inlined at each of the solver's queue calls, its code (the
+    multi-word mask, the digit buckets) made the list queue's events, which never
+    run it, 8% slower at 1000 layers (side by side, best of 4 rounds of the
+    benchmark's (a): 150.3 against 132.3 ms called, 133.9 before the digits)."""
     if ctr[C_AVAIL] <= N_BLOCK_BUCKETS:  # the moves take a block at most per bucket
         _compact(F, ctr)
     b = _lowest(ctr)
@@ -416,7 +423,7 @@ def _pull_down(F, ctr):
         return
     pool = _pool(ctr)
     best = np.iinfo(np.int64).max
-    blk = ctr[U(C_BUCKET + b)]
+    blk = ctr[U(C_BHEAD + b)]
     while blk >= 0:  # live entries and their minimum; dead ones marked
         base = pool + blk * BLK
         for i in range(ctr[U(base + 1)]):
@@ -438,7 +445,7 @@ def _spill(ctr, pool, b, ref):
     """Move bucket ``b``'s entries (all but those marked ``NO_KEY``) to the buckets their
     keys take against ``ref``, and empty it."""
     _unmark(ctr, b)  # before the moves: none comes back to ``b``
-    blk = ctr[U(C_BUCKET + b)]
+    blk = ctr[U(C_BHEAD + b)]
     while blk >= 0:
         base = pool + blk * BLK
         nxt = ctr[U(base)]
@@ -451,7 +458,7 @@ def _spill(ctr, pool, b, ref):
         if blk != b:  # read: back to the pool, where the moves can take it
             _free(ctr, blk)
         blk = nxt
-    ctr[U(C_BUCKET + b)] = b
+    ctr[U(C_BHEAD + b)] = b
     ctr[U(pool + b * BLK + 1)] = 0
 
 
@@ -460,12 +467,12 @@ def _h_min(F, ctr):
     """``(time, interface)`` of the earliest entry in the blocks; ``(inf, -1)`` if none."""
     pool = _pool(ctr)
     while ctr[C_HSIZE] > ctr[C_FN]:
-        if ctr[C_MASK] & 1 == 0:
+        if ctr[C_BMASK] & 1 == 0:
             _pull_down(F, ctr)
             continue
         last = ctr[C_LAST]
         best = -1
-        blk = ctr[C_BUCKET]
+        blk = ctr[C_BHEAD]
         while blk >= 0:
             base = pool + blk * BLK
             for i in range(ctr[U(base + 1)]):

@@ -22,7 +22,8 @@ then from ``C_PLUGMAP`` a bitmap of the plugs: bit ``a % 64`` of word
 layer ``a`` (so a record visits the plugs, not every cluster); then the event
 queue's blocks (:mod:`._heap`) from ``HEAP_BLOCKS_FROM`` layers,
 ``HEAP_BLK`` words each. The block queue keeps its next few entries apart, sorted, in
-``C_FN`` .. ``C_FRONT + 2 * FRONT_MAX`` (its front).
+``C_FN`` .. ``C_FRONT + 2 * FRONT_MAX`` (its front), and its bucket heads and mask in
+``C_BHEAD`` .. ``C_PLUGMAP``.
 That is 6*8 + 8*4 = 80 bytes per layer and 1/8 for the bitmap below
 ``HEAP_BLOCKS_FROM`` layers; from there 6*8 + 5*4 = 68, 1/8 and 20 for the
 queue's blocks (1.25 entries of 16 bytes per interface).
@@ -36,7 +37,16 @@ N_I = 8  # rows with the list queue; the block queue uses the first 5
 
 (C_CLUSTERS, C_PLUGS, C_AMBIG, C_EVENTS, C_STUCK_A, C_STUCK_B, C_LOGN, C_STATUS, C_KOUT,
  C_DIAGN, C_HSIZE, C_ROW, C_PHASE, C_RESULT, C_BUDGET, C_LAST) = range(16)
-C_BUCKET = 16  # bucket heads of the radix heap follow: 65 (lists) or 705 (blocks)
+C_BUCKET = 16  # 65 bucket heads of the list queue's radix heap follow
+C_MASK = C_BUCKET + 65  # bit b set: bucket b of the list queue is not empty
+C_REC = C_BUCKET + 66  # events of the member when its last output was recorded
+C_POOL, C_FREE, C_BUMP, C_AVAIL, C_COMPACT, C_HKIND = range(C_BUCKET + 67, C_BUCKET + 73)
+C_TEV = C_BUCKET + 73  # bits of the time of the member's last event (0 at its set-up)
+# the block queue's front (:mod:`._heap`): entries held, entries it is filled to, entries
+# it may hold; then FRONT_MAX keys and FRONT_MAX interfaces
+C_FN, C_FK, C_FCAP = C_BUCKET + 74, C_BUCKET + 75, C_BUCKET + 76
+FRONT_MAX = 32
+C_FRONT = C_BUCKET + 77
 #: bits of a key's digit in the block queue's buckets (:mod:`._heap`), and its buckets:
 #: bucket 0, then 64 values for each of the 11 digits of a 64-bit key. Side by side, ns an
 #: event on one white channel, 3 rounds, a bucket per bit / digits of 4 / 6 / 8 bits:
@@ -46,16 +56,12 @@ C_BUCKET = 16  # bucket heads of the radix heap follow: 65 (lists) or 705 (block
 HEAP_DIGIT = 6
 N_BLOCK_BUCKETS = 1 + -(-64 // HEAP_DIGIT) * (1 << HEAP_DIGIT)
 N_MASK_WORDS = -(-N_BLOCK_BUCKETS // 64)
-C_MASK = C_BUCKET + N_BLOCK_BUCKETS  # bit b % 64 of word C_MASK + b // 64: bucket b not empty
-C_REC = C_MASK + N_MASK_WORDS  # events of the member when its last output was recorded
-C_POOL, C_FREE, C_BUMP, C_AVAIL, C_COMPACT, C_HKIND = range(C_REC + 1, C_REC + 7)
-C_TEV = C_REC + 7  # bits of the time of the member's last event (0 at its set-up)
-# the block queue's front (:mod:`._heap`): entries held, entries it is filled to, entries
-# it may hold; then FRONT_MAX keys and FRONT_MAX interfaces
-C_FN, C_FK, C_FCAP = C_REC + 8, C_REC + 9, C_REC + 10
-FRONT_MAX = 32
-C_FRONT = C_REC + 11
-C_PLUGMAP = C_FRONT + 2 * FRONT_MAX  # the plug bitmap, ``N // 64 + 1`` words, then the queue
+# the block queue's bucket heads and mask (bit b % 64 of word C_BMASK + b // 64: bucket b
+# not empty), after the counters an event of the list queue reads, which stay in a few
+# cache lines
+C_BHEAD = C_FRONT + 2 * FRONT_MAX
+C_BMASK = C_BHEAD + N_BLOCK_BUCKETS
+C_PLUGMAP = C_BMASK + N_MASK_WORDS  # the plug bitmap, ``N // 64 + 1`` words, then the queue
 N_CTR = C_PLUGMAP  # counters before the bitmap
 
 N_BUCKETS = 65  # of the list queue's radix heap (one per bit)
