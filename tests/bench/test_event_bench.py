@@ -66,6 +66,8 @@ def test_a_large_run_allocates_its_state_and_no_more(layered):
     finally:
         tracemalloc.stop()
     state = event.state_bytes_per_layer(n)
-    assert state < 90  # 68 in F and I, 20 for the queue's blocks, 1/8 for the plug bitmap
+    # 68 in F and I, 20 for the queue's blocks, 1/8 for the plug bitmap, 5.7 for the
+    # 1414 blocks the queue keeps whatever N (its 705 buckets' own and as many spare)
+    assert state < 95
     extra = 8 if layered else 0
     assert state + extra <= peak <= state + extra + 1, (peak, state)

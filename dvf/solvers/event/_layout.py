@@ -26,7 +26,8 @@ queue's blocks (:mod:`._heap`) from ``HEAP_BLOCKS_FROM`` layers,
 ``C_BHEAD`` .. ``C_PLUGMAP``.
 That is 6*8 + 8*4 = 80 bytes per layer and 1/8 for the bitmap below
 ``HEAP_BLOCKS_FROM`` layers; from there 6*8 + 5*4 = 68, 1/8 and 20 for the
-queue's blocks (1.25 entries of 16 bytes per interface).
+queue's blocks (1.25 entries of 16 bytes per interface), plus 0.75 MB whatever the
+layer count (every bucket's own block and as many spare, :func:`heap_blocks`).
 """
 
 
