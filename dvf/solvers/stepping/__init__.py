@@ -8,7 +8,9 @@ are exactly equal velocities and the count observables of the exact solver
 apply unchanged. First order in ``dt``; exact in one step when both plates are
 smooth and ``mu_s = mu_d`` (E6). Static friction enters through the weights:
 ``mu_s P`` at interfaces that were stuck at the end of the last step, ``mu_d
-P`` at sliding ones. Its work counter is ``n_steps``.
+P`` at sliding ones, and ``mu_s P`` again where a sliding interface meets its
+neighbour during the step, so that a meeting that needs a force between ``mu_d P``
+and ``mu_s P`` sticks. Its work counter is ``n_steps``.
 """
 
 import time

@@ -3,7 +3,8 @@
 One implicit Euler step in velocities of size ``h`` is the weighted TV proximal
 problem of :mod:`._tv` with ``y_i = v_i + h g cos(tilt)`` and edge weights
 ``h mu_s P`` at interfaces stuck at the last step (equal velocities; a rough
-plate with the layer at rest) and ``h mu_d P`` at sliding ones. Steps are
+plate with the layer at rest) and ``h mu_d P`` at sliding ones, raised to ``h mu_s P``
+where a sliding interface's slip reverses in the step (:func:`coulomb_step`). Steps are
 at most ``dt`` long: each interval between output times is cut into equal
 steps, so the last one lands exactly on the output time.
 """
@@ -11,7 +12,7 @@ steps, so the last one lands exactly on the output time.
 import numpy as np
 
 from ...observables import row_stats
-from .._jit import jit
+from .._jit import jit, jit_inline
 from ._mui import N_WORK, mui_advance
 from ._tv import tv_prox
 
@@ -31,6 +32,102 @@ def _one_cluster(v):
         if v[i] != v[0]:
             return False
     return True
+
+
+@jit_inline
+def _slip(v, j):
+    """The slip across interface ``j`` (0..N): the velocity on its B side minus the
+    velocity on its A side, a plate counting as at rest."""
+    n = v.shape[0]
+    right = v[j] if j < n else 0.0
+    left = v[j - 1] if j > 0 else 0.0
+    return right - left
+
+
+@jit_inline
+def _reversed(before, after):
+    """Whether a slip changed sign (bitwise, without branches: the signs of slips are as good
+    as random, and a branch on them is mispredicted about every other interface)."""
+    return ((before > 0.0) & (after < 0.0)) | ((before < 0.0) & (after > 0.0))
+
+
+@jit
+def _any_reversal(old, v, cs, cd, rough_a, rough_b):
+    """Whether the slip of some interface with ``mu_s P > mu_d P`` changed sign from
+    ``old`` to ``v`` (rough plates included)."""
+    n = v.shape[0]
+    found = False
+    for j in range(1, n):
+        found |= _reversed(old[j] - old[j - 1], v[j] - v[j - 1]) & (cs[j] > cd[j])
+    found |= rough_a & (cs[0] > cd[0]) & _reversed(old[0], v[0])
+    return found | (rough_b & (cs[n] > cd[n]) & _reversed(-old[n - 1], -v[n - 1]))
+
+
+#: ``flag`` of :func:`coulomb_step`: an interface's weight as the last step set it, raised
+#: to the static bound because its slip reversed, or lowered again because it reversed
+#: even so (a crossing)
+AS_SET, RAISED, CROSSED = 0, 1, 2
+
+
+@jit
+def coulomb_step(v, model, h, plates, work, tv):
+    """One implicit Euler step of constant (Coulomb) friction, ``v`` updated in place.
+
+    The step is the weighted TV prox of :mod:`._tv` with ``y_i = v_i + h g cos(tilt)`` and
+    edge weights ``h mu_s P`` where the interface stuck at the last step, ``h mu_d P`` where
+    it slid. A sliding interface whose slip changes sign in that solution met its
+    neighbour during the step, and the meeting may need a force between ``mu_d P`` and
+    ``mu_s P`` to stick, which the dynamic weight cannot give: its weight is raised to the
+    static bound and the step solved again. Where the slip reverses even then, the two
+    sides cross (more than ``mu_s P`` is needed) and the dynamic weight is restored. Each
+    interface is raised at most once and restored at most once, so the rounds end; a
+    step in which no slip reverses is solved once. ``model`` is :func:`run_member`'s;
+    ``plates = (rough_a, rough_b, gap)``, ``gap`` whether any interface has ``mu_s P >
+    mu_d P`` (where none has, no slip is checked); ``work = (y, old, lam, flag)``, arrays
+    of N, N, N + 1 and N + 1; ``tv`` the prox's ``(x, a, b, tm, tp)``.
+    """
+    m, gz, cd, cs = model[0], model[1], model[2], model[3]
+    rough_a, rough_b, gap = plates
+    y, old, lam, flag = work
+    x, a, b, tm, tp = tv
+    n = v.shape[0]
+    for i in range(n):
+        old[i] = v[i]
+        y[i] = v[i] + h * gz
+    # weights: static where stuck at the last step, dynamic where sliding
+    lam[0] = h * (cs[0] if (rough_a and v[0] == 0.0) else cd[0])
+    lam[n] = h * (cs[n] if (rough_b and v[n - 1] == 0.0) else cd[n])
+    for j in range(1, n):
+        lam[j] = h * (cs[j] if v[j] == v[j - 1] else cd[j])
+    if not rough_a:
+        lam[0] = 0.0
+    if not rough_b:
+        lam[n] = 0.0
+    tv_prox(y, m, lam, v, x, a, b, tm, tp)
+    if not gap or not _any_reversal(old, v, cs, cd, rough_a, rough_b):
+        return
+    for j in range(n + 1):
+        flag[j] = AS_SET
+    while True:
+        changed = False
+        for j in range(n + 1):
+            if not cs[j] > cd[j] or (j == 0 and not rough_a) or (j == n and not rough_b):
+                continue  # no gap between the bounds, or a smooth plate
+            before = _slip(old, j)
+            if before == 0.0:
+                continue  # stuck at the last step: already at its static bound
+            if flag[j] == CROSSED or not _reversed(before, _slip(v, j)):
+                continue
+            if flag[j] == AS_SET:
+                lam[j] = h * cs[j]
+                flag[j] = RAISED
+            else:
+                lam[j] = h * cd[j]
+                flag[j] = CROSSED
+            changed = True
+        if not changed:
+            return
+        tv_prox(y, m, lam, v, x, a, b, tm, tp)
 
 
 #: per-member state between kernel calls: integers ``si`` and floats ``sf``
@@ -85,6 +182,9 @@ def run_member(v0, model, run, out, state, budget):
     b = np.empty(2 * n + 4)
     tm = np.empty(n)
     tp = np.empty(n)
+    plates = (rough_a, rough_b, bool(np.any(cs > cd)))
+    old = np.empty(0 if rate else n)
+    flag = np.empty(0 if rate else n + 1, np.int8)
     keep_v = np.empty(n if rate else 0)
     keep_q = np.empty(n + 1 if rate else 0)
     spent = np.zeros(3, np.int64)
@@ -137,18 +237,7 @@ def run_member(v0, model, run, out, state, budget):
                     si[S_STATUS] = NOT_SOLVED
                     break
             else:
-                for i in range(n):
-                    y[i] = v[i] + h * gz
-                # weights: static where stuck at the last step, dynamic where sliding
-                lam[0] = h * (cs[0] if (rough_a and v[0] == 0.0) else cd[0])
-                lam[n] = h * (cs[n] if (rough_b and v[n - 1] == 0.0) else cd[n])
-                for j in range(1, n):
-                    lam[j] = h * (cs[j] if v[j] == v[j - 1] else cd[j])
-                if not rough_a:
-                    lam[0] = 0.0
-                if not rough_b:
-                    lam[n] = 0.0
-                tv_prox(y, m, lam, v, x, a, b, tm, tp)
+                coulomb_step(v, model, h, plates, (y, old, lam, flag), (x, a, b, tm, tp))
             sf[F_NOW] = t_new
             si[S_STEPS] += 1
             si[S_STEP] = s + 1
