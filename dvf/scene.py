@@ -38,7 +38,8 @@ GEOMETRIES = ("channel", "pipe")
 #: friction laws (``[friction] law``): constant coefficients mu_d and mu_s, or the
 #: rate-dependent mu(I) = mu_s + (mu_2 - mu_s) / (1 + i_0 / I) of the inertial number
 LAWS = ("constant", "mu_of_i")
-FRICTION_KEYS = {"constant": ("law",), "mu_of_i": ("law", "mu_2", "i_0")}
+FRICTION_KEYS = {"constant": ("law",),
+                 "mu_of_i": ("law", "mu_2", "i_0", "grain_size", "solid_fraction")}
 #: the largest i_0 of mu(I) (measured: steps solve to 1e7, not at 1e8)
 MAX_I0 = 1e7
 PLATES = ("rough", "smooth")
@@ -161,6 +162,10 @@ def _law(d):
     table = d.get("friction", {"law": "constant"})
     validators.table(table, "friction")
     law = validators.choice(table.get("law", "constant"), "friction.law", LAWS)
+    for key in ("grain_size", "solid_fraction"):
+        if law == "constant" and key in table:
+            raise InputError(f"friction.{key}", 'only used with law = "mu_of_i" (it sets the '
+                             "inertial number I); constant friction has no I")
     validators.no_unknown(table, FRICTION_KEYS[law], "friction", f' for law "{law}"')
     return law
 
@@ -197,6 +202,23 @@ def _rate_law(table, n, plates, mu_s):
                          "law is then too steep for a float64 step (mu(I) is mu_s to within "
                          "1/i_0 anyway: use law = \"constant\" with mu_d = mu_s)")
     return mu_2, i_0
+
+
+def _grain_scale(table, width, n):
+    """``grain_size`` (m, default the layer width) and ``solid_fraction`` (default 1) of a
+    mu(I) scene's ``[friction]`` table, validated."""
+    grain = width
+    if "grain_size" in table:
+        grain = validators.real(table["grain_size"], "friction.grain_size", positive=True)
+        if grain > width * n:
+            raise InputError("friction.grain_size", f"{grain:g} m is larger than the whole "
+                             f"stack ({n} layers of {width:g} m): a layer is many grains, "
+                             "and the stack at least one")
+    phi = 1.0
+    if "solid_fraction" in table:
+        phi = validators.real(table["solid_fraction"], "friction.solid_fraction",
+                              positive=True, maximum=1.0)
+    return grain, phi
 
 
 def _run_table(run, n, law="constant"):
@@ -250,6 +272,8 @@ class Scene:
     mu_2: np.ndarray = None  # mu(I): the coefficient as I -> inf, per interface (N+1)
     i_0: np.ndarray = None  # mu(I): the inertial number of the midpoint, per interface
     interface_density: np.ndarray = None  # rho at each interface (mean of its two layers)
+    grain_size: float = None  # mu(I): the grain diameter d_g (m) in I; default the width
+    solid_fraction: float = 1.0  # mu(I): phi, so that the grains' density is rho / phi
     geometry: str = "channel"  # one of GEOMETRIES
     area: np.ndarray = None  # area of each interface (N+1) per unit area or pipe length
 
@@ -278,10 +302,20 @@ class Scene:
         return self.mu_2 * self.pressure * self.area
 
     @property
+    def inertial_scale(self):
+        """mu(I) scenes: the slip across each interface (m/s) at which ``I = 1``. The shear
+        rate across interface ``j`` is ``|dv_j| / d``, and ``I_j = (|dv_j| / d) d_g /
+        sqrt(P_j / rho_g)`` with the grain size ``d_g`` and the grains' density ``rho_g =
+        rho_j / phi`` (``docs/model.md``), so the scale is ``(d / d_g) sqrt(P_j / rho_g)``:
+        ``sqrt(P_j / rho_j)`` with the defaults ``d_g = d``, ``phi = 1``."""
+        rho_grain = self.interface_density / self.solid_fraction
+        return np.sqrt(self.pressure / rho_grain) * (self.width / self.grain_size)
+
+    @property
     def slip_scale(self):
-        """mu(I) scenes: ``i_0 sqrt(P_j / rho_j)`` per interface (m/s), the slip velocity at
-        which mu is half-way from mu_s to mu_2."""
-        return self.i_0 * np.sqrt(self.pressure / self.interface_density)
+        """mu(I) scenes: ``i_0`` times :attr:`inertial_scale` per interface (m/s), the slip
+        at which mu is half-way from mu_s to mu_2."""
+        return self.i_0 * self.inertial_scale
 
     @classmethod
     def from_dict(cls, d):
@@ -325,6 +359,7 @@ class Scene:
         onset = validators.choice(d.get("onset", "ratio"), "onset", ONSETS)
         mu_s = _friction(d["mu_s"], "mu_s", n, plates)
         mu_2 = i_0 = None
+        grain, phi = width, 1.0
         if law == "constant":
             mu_d = _friction(d["mu_d"], "mu_d", n, plates)
             bad = np.nonzero(mu_d > mu_s)[0]
@@ -336,6 +371,7 @@ class Scene:
         else:
             mu_d = mu_s.copy()  # mu(I) at I = 0: what the constant-law code paths read
             mu_2, i_0 = _rate_law(d["friction"], n, plates, mu_s)
+            grain, phi = _grain_scale(d["friction"], width, n)
         profile = profiles.validate(d["profile"], n)
         run = _run_table(d["run"], n, law)
         rad = math.radians(tilt)
@@ -365,7 +401,7 @@ class Scene:
                    max_events=run["max_events"], mass=mass, pressure=p_int, mu_s=mu_s,
                    mu_d=mu_d, gz=gravity * cos_t, solver_options=run["options"],
                    friction=law, mu_2=mu_2, i_0=i_0, interface_density=rho,
-                   geometry=geometry, area=area)
+                   grain_size=grain, solid_fraction=phi, geometry=geometry, area=area)
 
     @property
     def body_force(self):

@@ -50,6 +50,10 @@ SCALAR_ATTRS = {
 }
 
 
+#: the inertial numbers the mu(I) law was fitted on reach about this (Jop, Forterre and
+#: Pouliquen 2006): a run beyond it says so beside its results
+MUI_RANGE = 0.5
+
 #: per-run counts of the mu(I) step's Newton iterations (results that have them)
 SOLVE_ATTRS = {
     "solve_iterations": ("Newton iterations of the run", "1", "mu(I) friction: Newton "
@@ -61,7 +65,21 @@ SOLVE_ATTRS = {
     "solve_retries": ("steps solved on a retry", "1", "mu(I) friction: implicit steps whose "
                       "first solve failed, solved from the constant-friction step's forces "
                       "or in substeps"),
+    "max_inertial_number": ("largest inertial number reached", "1", "mu(I) friction: the "
+                            "largest I of any interface at any step end of the member; "
+                            "mu(I) was fitted to flows with I up to about "
+                            f"{MUI_RANGE:g} (Jop, Forterre and Pouliquen 2006)"),
 }
+
+
+def inertial_number_warning(largest):
+    """The note a mu(I) result carries where its largest inertial number ``largest`` is
+    beyond :data:`MUI_RANGE` ('' where it is within)."""
+    if not largest > MUI_RANGE:
+        return ""
+    return (f"the inertial number reached {largest:.3g}, beyond the I <= {MUI_RANGE:g} that "
+            "mu(I) was fitted on (Jop, Forterre and Pouliquen 2006): the friction law is "
+            "extrapolated there")
 
 
 def attrs(long_name, units=None, comment=None, **extra):
@@ -147,7 +165,23 @@ def friction_variables(scene):
                          "mu(I) = mu_s + (mu_2 - mu_s) / (1 + i_0 / I), the limit at large "
                          "inertial number I"),
             "i_0": _var("interface", scene.i_0, "inertial number of the midpoint", "1",
-                        "i_0 of mu(I): where mu is half-way from mu_s to mu_2")}
+                        "i_0 of mu(I): where mu is half-way from mu_s to mu_2"),
+            "grain_size": _var((), scene.grain_size, "grain size", "m", "the grain diameter "
+                               "d_g of the inertial number I = (|dv| / d) d_g / sqrt(P / "
+                               "rho_g)"),
+            "solid_fraction": _var((), scene.solid_fraction, "solid fraction", "1",
+                                   "phi: the grains' density is the layer density over phi")}
+
+
+def _solve_attrs(result, row):
+    """The mu(I) step's per-run results of row ``row`` as global attributes of a run
+    dataset, with :func:`inertial_number_warning` where it applies."""
+    out = {name: int(getattr(result, name)[row]) for name in SOLVE_ATTRS
+           if name != "max_inertial_number"}
+    largest = float(result.max_inertial_number[row])
+    out["max_inertial_number"] = largest
+    warning = inertial_number_warning(largest)
+    return {**out, "inertial_number_warning": warning} if warning else out
 
 
 def _scalar(result, name):
@@ -261,8 +295,7 @@ def run_dataset(scene, result, row=0, member=0, seed=None, history=""):
         "onset": scene.onset,
         "friction_law": scene.friction,
         "geometry": scene.geometry,
-        **({} if result.solve_iterations is None else {
-            name: int(getattr(result, name)[row]) for name in SOLVE_ATTRS}),
+        **({} if result.solve_iterations is None else _solve_attrs(result, row)),
         "member": int(member),
         "seed": -1 if seed is None else int(seed),
         "scene": scene.to_json(),

@@ -112,6 +112,10 @@ def test_console_script_runs(tmp_path):
     assert out.exists()
 
 
+#: GOOD's top-level friction lines, and the same scene under mu(I) (mu_d removed)
+MU_D = "mu_d = 0.3\nmu_s = 0.5\ntilt = 5.0\n"
+MU_OF_I = 'mu_s = 0.5\ntilt = 5.0\n[friction]\nlaw = "mu_of_i"\nmu_2 = 0.64\ni_0 = 0.279\n'
+
 BAD = [
     ("layers = 40", "layers = 0", "layers"),
     ("layers = 40", "layers = 4.5", "layers"),
@@ -134,10 +138,20 @@ BAD = [
     ('spacing = "log"', 'spacing = "log"\ndt = 0.1', "run.dt"),
     ("samples = 21", "samples = 0", "run.samples"),
     ("t_end = 5.0", 't_end = 5.0\nsolver = "magic"', "run.solver"),
+    ("tilt = 5.0\n", "tilt = 5.0\n[friction]\ngrain_size = 0.001\n", "friction.grain_size"),
+    ("tilt = 5.0\n", "tilt = 5.0\n[friction]\nsolid_fraction = 0.6\n", "friction.solid_fraction"),
+    (MU_D, MU_OF_I + "grain_size = 0.0\n", "friction.grain_size"),
+    (MU_D, MU_OF_I + "grain_size = -1e-3\n", "friction.grain_size"),
+    (MU_D, MU_OF_I + "grain_size = 0.41\n", "friction.grain_size"),
+    (MU_D, MU_OF_I + 'grain_size = "fine"\n', "friction.grain_size"),
+    (MU_D, MU_OF_I + "solid_fraction = 0.0\n", "friction.solid_fraction"),
+    (MU_D, MU_OF_I + "solid_fraction = 1.01\n", "friction.solid_fraction"),
+    (MU_D, MU_OF_I + "solid_fraction = nan\n", "friction.solid_fraction"),
 ]
 
 
-@pytest.mark.parametrize("old,new,key", BAD, ids=[b[2] + ":" + b[1][:14] for b in BAD])
+@pytest.mark.parametrize("old,new,key", BAD,
+                         ids=[b[2] + ":" + b[1].strip().splitlines()[-1][:20] for b in BAD])
 def test_bad_scene_exits_2_naming_the_key_and_writes_nothing(tmp_path, old, new, key):
     assert old in GOOD
     scene = _write(tmp_path, GOOD.replace(old, new, 1))
@@ -149,6 +163,13 @@ def test_bad_scene_exits_2_naming_the_key_and_writes_nothing(tmp_path, old, new,
     assert key in lines[0], lines[0]
     assert not out.exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["scene.toml"]
+
+
+def test_the_mu_of_i_variant_of_the_good_scene_is_good(tmp_path):
+    """The BAD cases built on MU_OF_I are refused for their one key, not for the rest."""
+    scene = dvf.load_scene(_write(tmp_path, GOOD.replace(MU_D, MU_OF_I + "grain_size = 4e-4\n"
+                                                         "solid_fraction = 0.6\n")))
+    assert scene.friction == "mu_of_i" and scene.grain_size == 4e-4 and scene.solid_fraction == 0.6
 
 
 def test_mu_d_above_mu_s_at_one_interface_is_named(tmp_path):

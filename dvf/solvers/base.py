@@ -214,6 +214,9 @@ class BatchResult:
     solve_iterations: np.ndarray = None
     solve_iterations_max: np.ndarray = None
     solve_retries: np.ndarray = None
+    #: rate-dependent friction: the largest inertial number of any interface at any step
+    #: end, per member (None for other scenes)
+    max_inertial_number: np.ndarray = None
 
     def __post_init__(self):
         members = self.initial_velocity.shape[0]

@@ -581,6 +581,10 @@ def write_output(sweep, asm, book, output, history, scenes=None):
              "source": store.SOURCE, "history": history, "dvf_version": __version__,
              "dvf_code_sha256": store.code_digest(), "sweep": sweep.text,
              "sweep_sha256": sweep.digest, "seed": sweep.seed, "members": sweep.members}
+    if "max_inertial_number" in data:
+        warning = store.inertial_number_warning(float(np.max(data["max_inertial_number"])))
+        if warning:
+            attrs["inertial_number_warning"] = warning
     return store.write_netcdf(xr.Dataset(data, coords=coords, attrs=attrs), output)
 
 

@@ -70,13 +70,15 @@ def solve(scene, v0, *, velocity=True, forces=False, events=False, diagnostics=F
     cd = scene.dynamic_capacity
     cs = scene.static_capacity
     wall = np.zeros(members)
-    c2, us = np.zeros(0), np.zeros(0)
+    c2, us, isc = np.zeros(0), np.zeros(0), np.zeros(0)
     if rate_dependent(scene):
         c2, us = scene.rate_capacity, np.asarray(scene.slip_scale, dtype=float)
-    model = (m, float(scene.gz), cd, cs, c2, us)
+        isc = np.asarray(scene.inertial_scale, dtype=float)
+    model = (m, float(scene.gz), cd, cs, c2, us, isc)
     iterations = np.zeros(members, np.int64)
     iterations_max = np.zeros(members, np.int64)
     retries = np.zeros(members, np.int64)
+    largest_i = np.zeros(members)
     run = (times, dt, max_steps, scene.plate_a == "rough", scene.plate_b == "rough",
            bool(velocity), scene.section_cumulative)
     state = (np.empty(n), np.zeros(S.N_SF), np.zeros(S.N_SI, np.int64), np.zeros(n + 1))
@@ -110,13 +112,15 @@ def solve(scene, v0, *, velocity=True, forces=False, events=False, diagnostics=F
         iterations[r] = state[2][S.S_ITER]
         iterations_max[r] = state[2][S.S_ITER_MAX]
         retries[r] = state[2][S.S_RETRY]
+        largest_i[r] = state[1][S.F_IMAX]
         if progress is not None:
             progress(r + 1, members, 0.0, int(steps[: r + 1].sum()))
     rate = rate_dependent(scene)
     return base.result(NAME, times, v0, out, conv, {WORK: steps}, wall,
                        solve_iterations=iterations if rate else None,
                        solve_iterations_max=iterations_max if rate else None,
-                       solve_retries=retries if rate else None)
+                       solve_retries=retries if rate else None,
+                       max_inertial_number=largest_i if rate else None)
 
 
 def rate_dependent(scene):

@@ -63,6 +63,17 @@ def _any_reversal(old, v, cs, cd, rough_a, rough_b):
     return found | (rough_b & (cs[n] > cd[n]) & _reversed(-old[n - 1], -v[n - 1]))
 
 
+@jit
+def _largest_inertial_number(v, c2, isc):
+    """The largest ``I_j = |slip_j| / isc_j`` over the interfaces with friction (``c2 > 0``;
+    ``isc``: the slip at ``I = 1``)."""
+    top = 0.0
+    for j in range(c2.shape[0]):
+        if c2[j] > 0.0:
+            top = max(top, abs(_slip(v, j)) / isc[j])
+    return top
+
+
 #: ``flag`` of :func:`coulomb_step`: an interface's weight as the last step set it, raised
 #: to the static bound because its slip reversed, or lowered again because it reversed
 #: even so (a crossing)
@@ -135,8 +146,8 @@ S_OUT, S_STEP, S_COUNT, S_STEPS, S_PHASE, S_STATUS, S_ITER, S_ITER_MAX, S_RETRY 
 N_SI = 9
 #: ``si[S_STATUS]``: the member finished, ran out of steps, or a mu(I) step did not solve
 OK, OUT_OF_STEPS, NOT_SOLVED = 0, 1, 2
-F_NOW, F_START, F_SPAN, F_CONV = 0, 1, 2, 3
-N_SF = 4
+F_NOW, F_START, F_SPAN, F_CONV, F_IMAX = 0, 1, 2, 3, 4
+N_SF = 5
 NEW_MEMBER, NEW_INTERVAL, STEPPING = 0, 1, 2
 
 
@@ -150,9 +161,11 @@ def n_work(n, rate):
 def run_member(v0, model, run, out, state, budget):
     """Step one member from ``v0`` through the output times, at most ``budget`` steps a call.
 
-    ``model = (m, gz, cd, cs, c2, us)``: layer masses, body force per unit mass,
-    ``mu_d P`` and ``mu_s P`` per interface, and for rate-dependent friction ``mu_2 P``
-    and ``i_0 sqrt(P / rho)`` per interface (empty arrays for constant friction);
+    ``model = (m, gz, cd, cs, c2, us, isc)``: layer masses, body force per unit mass,
+    ``mu_d P`` and ``mu_s P`` per interface, and for rate-dependent friction ``mu_2 P``,
+    the slip at ``I = i_0`` and the slip at ``I = 1`` per interface
+    (:attr:`dvf.Scene.slip_scale`, :attr:`dvf.Scene.inertial_scale`; empty arrays for
+    constant friction);
     ``run = (times, dt, max_steps, rough_a, rough_b, keep_vel, cum)`` (``cum``: the
     cross-section share of layers ``1..i``, :attr:`dvf.Scene.section_cumulative`);
     ``out = (vel_out, counts, extw)``: this member's outputs, each with a leading axis of length 1;
@@ -160,13 +173,14 @@ def run_member(v0, model, run, out, state, budget):
     forces of the last mu(I) step, ``si[S_PHASE] = NEW_MEMBER`` to start. Resumable:
     returns False when the budget is spent, True once every output time is recorded;
     then ``sf[F_CONV]`` is the convergence time (first step end with one cluster; NaN
-    if none), ``si[S_STEPS]`` the steps taken, ``si[S_ITER]`` and ``si[S_ITER_MAX]``
+    if none), ``sf[F_IMAX]`` the largest inertial number at a step end (mu(I); 0
+    otherwise), ``si[S_STEPS]`` the steps taken, ``si[S_ITER]`` and ``si[S_ITER_MAX]``
     the Newton iterations of the mu(I) steps in all and at most in one step (failed
     attempts included), ``si[S_RETRY]`` the mu(I) steps that needed a second start or
     substeps, and
     ``si[S_STATUS]`` :data:`OK`, :data:`OUT_OF_STEPS` or :data:`NOT_SOLVED`.
     """
-    m, gz, cd, cs, c2, us = model
+    m, gz, cd, cs, c2, us, isc = model
     times, dt, max_steps, rough_a, rough_b, keep_vel, cum = run
     vel_out, counts, extw = out
     v, sf, si, q = state
@@ -193,6 +207,7 @@ def run_member(v0, model, run, out, state, budget):
             v[i] = v0[i]
         sf[F_NOW] = 0.0
         sf[F_CONV] = 0.0 if _one_cluster(v) else np.nan
+        sf[F_IMAX] = _largest_inertial_number(v, c2, isc) if rate else 0.0
         si[S_STEPS] = 0
         si[S_STATUS] = OK
         si[S_ITER] = 0
@@ -236,6 +251,7 @@ def run_member(v0, model, run, out, state, budget):
                 if not solved:
                     si[S_STATUS] = NOT_SOLVED
                     break
+                sf[F_IMAX] = max(sf[F_IMAX], _largest_inertial_number(v, c2, isc))
             else:
                 coulomb_step(v, model, h, plates, (y, old, lam, flag), (x, a, b, tm, tp))
             sf[F_NOW] = t_new
