@@ -38,7 +38,7 @@ def scene(theta, layers, dt):
 def measure(theta, layers, dt):
     sc, rate = scene(theta, layers, dt)
     res = stepping.solve(sc, sc.initial_velocities(1))
-    expect = theory.bagnold(sc)[1]
+    expect = theory.steady_incline(sc)
     tau = fit.relaxation_times(np.asarray(sc.times), res.velocity, expect)[0]
     return tau, 1.0 / rate, theory.relaxation_time_implicit(rate, dt), \
         theory.relaxation_continuum(sc)

@@ -229,7 +229,7 @@ def _mui_arrests(scene, res):
 def _mui_steady(scene, res):
     from ..study import theory
 
-    expect = theory.bagnold(scene)[1]
+    expect = theory.steady_incline(scene)
     err = float(np.abs(res.velocity[0, -1] - expect).max() / expect[0])
     return _ok(err < 1e-6, f"E10 profile at t_end to {err:.1e} of its surface velocity")
 
@@ -237,7 +237,7 @@ def _mui_steady(scene, res):
 def _mui_below_steady(scene, res):
     from ..study import theory
 
-    expect = theory.bagnold(scene)[1]
+    expect = theory.steady_incline(scene)
     v = res.velocity[0]
     gain = np.diff(v.mean(axis=1))
     return _ok(bool((v <= expect * (1 + 1e-12)).all() and (gain[1:] > 0).all()),

@@ -202,7 +202,7 @@ def _mui_rows(repeat, quick, echo):
 
     scene = Scene.from_dict(MUI_SCENE)
     v0 = scene.initial_velocities(1)
-    expect = theory.bagnold(scene)[1]
+    expect = theory.steady_incline(scene)
     tau = 1.0 / theory.relaxation_rate(scene)
     rows = []
     for dt in [scene.t_end / 30 * 10.0 ** -k for k in range(4 if not quick else 3)]:

@@ -123,9 +123,14 @@ FIT_VARS = {
     "surface_velocity": ("surface velocity at t_end", "m s-1", "mu(I) incline: the "
                          "velocity of layer 1 (the free surface) at t_end, member mean"),
     "surface_velocity_predicted": ("steady surface velocity, E10", "m s-1",
-                                   "the discrete Bagnold profile's layer 1 (steady regime)"),
+                                   "layer 1 of the steady profile (E10, with its stuck cap "
+                                   "under a lid; steady regime)"),
     "profile_error": ("steady profile error", "1", "largest |v - v_E10| at t_end over "
                       "layers and members, over the predicted surface velocity"),
+    "arrest_time": ("arrest time", "s", "median over members of the first output time "
+                    "from which every layer stays at rest (to the output times); NaN "
+                    "unless every member stops. Not the convergence time: under a lid the "
+                    "stack can become one plug sliding on plate B first"),
     "profile_exponent": ("profile exponent against depth", "1", "log-log slope of "
                          "v_1 - v_i against the depth i - 1 at t_end (Bagnold: 3/2)"),
     "profile_exponent_predicted": ("profile exponent of E10", "1", "the same fit on the "
@@ -162,8 +167,10 @@ REGIME_VARS = {
                     "rest), steady (mean velocity changing by less than 1e-6 of itself over "
                     "the last output interval), accelerating (gaining speed, and faster than "
                     "any steady state), or transient (not yet settled); '' elsewhere"),
-    "flow_regime_predicted": ("predicted flow regime", None, "arrest (tan theta < mu_s), "
-                              "steady (mu_s < tan theta < mu_2) or accelerating"),
+    "flow_regime_predicted": ("predicted flow regime", None, "from the stress ratios r_j "
+                              "= q_j / P_j of a steady state (with a lid, r_j < tan theta): "
+                              "arrest (r_j <= mu_s everywhere), steady (r_j < mu_2 "
+                              "everywhere) or accelerating (r_j >= mu_2 somewhere)"),
 }
 
 SCALING_VARS = {
@@ -701,34 +708,49 @@ def relaxation_times(t, v, expect):
 
 
 def steady_flow(t, v, scene):
-    """mu(I) on an incline (E10): the regime reached, and in the steady regime the
-    profile against the discrete Bagnold profile. ``v``: velocities (members, time,
-    layer)."""
-    predicted = theory.incline_regime(scene)
+    """mu(I) on an incline (E10 and its generalisation to a lid, :func:`theory.incline_flow`):
+    the regime reached beside the predicted one, the arrest time where the flow stops,
+    and in the steady regime the profile against the steady profile. ``v``: velocities
+    (members, time, layer)."""
+    flow = theory.incline_flow(scene)
     mean = v.mean(axis=(0, 2))
-    out = {"flow_regime_predicted": predicted,
-           "surface_velocity": float(v[:, -1, 0].mean())}
+    out = {"flow_regime_predicted": flow.regime,
+           "surface_velocity": float(v[:, -1, 0].mean()),
+           "arrest_time": arrest_time(t, v)}
     if np.all(v[:, -1] == 0.0):
         regime = "arrest"
     elif t.size >= 2 and abs(mean[-1] - mean[-2]) <= 1e-6 * abs(mean[-1]):
         regime = "steady"
     else:
         regime = "transient"
-    bag = theory.bagnold(scene)
+    expect = flow.velocity if flow.regime == "steady" else None
     # still gaining speed: accelerating only once past the steady state theory allows (a
-    # flow near tan(theta) = mu_2 approaches its steady state slowly, from below)
+    # flow near the boundary of acceleration approaches its steady state slowly, from below)
     rising = t.size >= 3 and mean[-1] - mean[-2] > 0 and mean[-2] - mean[-3] > 0
-    if regime == "transient" and rising and (bag is None or out["surface_velocity"] > bag[1][0]):
+    if regime == "transient" and rising and (expect is None
+                                             or out["surface_velocity"] > expect[0]):
         regime = "accelerating"
     out["flow_regime"] = regime
-    if bag is not None:
-        expect = bag[1]
+    if expect is not None:
         out["surface_velocity_predicted"] = float(expect[0])
         out["profile_error"] = float(np.abs(v[:, -1] - expect).max() / expect[0])
         out["profile_exponent"] = _depth_exponent(v[:, -1].mean(axis=0))
         out["profile_exponent_predicted"] = _depth_exponent(expect)
-        out.update(_relaxation(t, v, expect, scene))
+        if theory.relaxation_rate(scene) is not None:
+            out.update(_relaxation(t, v, expect, scene))
     return out
+
+
+def arrest_time(t, v):
+    """The median over members of the first output time from which every layer stays at
+    rest (``v``: members, time, layer); NaN unless every member comes to rest. With a
+    lid a stack can become one plug sliding on plate B before it stops, so this is not
+    the convergence time (docs/model.md, E10); it is known to the output times only."""
+    still = np.all(v == 0.0, axis=2)  # (members, time)
+    stays = np.flip(np.logical_and.accumulate(np.flip(still, axis=1), axis=1), axis=1)
+    if not stays[:, -1].all():
+        return np.nan
+    return float(np.median(t[np.argmax(stays, axis=1)]))
 
 
 def _relaxation(t, v, expect, scene):
@@ -739,7 +761,7 @@ def _relaxation(t, v, expect, scene):
     dt = float(stepping.OPTIONS.merge(scene, {})["dt"])
     expected = float(theory.relaxation_time_implicit(rate, dt))
     out = {"relaxation_time_predicted": 1.0 / rate, "relaxation_time_predicted_dt": expected,
-           "relaxation_time_continuum": theory.relaxation_continuum(scene)}
+           "relaxation_time_continuum": theory.relaxation_continuum(scene) or np.nan}
     tau = relaxation_times(t, v, expect)
     if np.isfinite(tau).any():
         out.update(relaxation_time=float(np.nanmedian(tau)),
@@ -1128,7 +1150,7 @@ def _columns(head, lines):
 def format_flow_table(fits):
     """mu(I) inclines: per grid point the regime beside its prediction, the surface
     velocity beside E10, the profile error, the relaxation time beside E11 at the run's
-    dt, and below mu_s the arrest time (the median convergence time)."""
+    dt, and where the flow stops its arrest time (:func:`arrest_time`)."""
     fits = with_omitted(fits)
     keys = list(fits["flow_regime"].dims)
     slope = ["theta (deg)"] if "tilt" in keys else []  # the slope from horizontal
@@ -1138,7 +1160,7 @@ def format_flow_table(fits):
     for point in itertools.product(*[fits[k].values.tolist() for k in keys]):
         r = fits.sel(dict(zip(keys, point))) if keys else fits
         regime = str(r["flow_regime"].item())
-        arrest = r["convergence_time_median"].item() if regime == "arrest" else np.nan
+        arrest = r["arrest_time"].item()
         theta = [fmt(90.0 - point[keys.index("tilt")])] if slope else []
         lines.append([str(v) for v in point] + theta + [
             regime or "-", str(r["flow_regime_predicted"].item()) or "-",

@@ -226,16 +226,17 @@ def _figures(ds, fits, sw, folder, echo):
 
 def _steady_profiles(ds, sw, keys, plt, path):
     """mu(I) inclines in their steady regime: the velocity profile at t_end (member mean)
-    against depth, beside the discrete Bagnold profile of E10; False if there is none."""
+    against depth, beside the steady profile of E10 (with its stuck cap under a lid);
+    False if there is none."""
     from . import theory
 
     if "velocity" not in ds:
         return False
     shown = []
     for p, point in enumerate(sw.points()):
-        bag = theory.bagnold(sw.scene(p))
-        if bag is not None:
-            shown.append((p, point, bag[1]))
+        expect = theory.steady_incline(sw.scene(p))
+        if expect is not None:
+            shown.append((p, point, expect))
     if not shown:
         return False
     fig, ax = plt.subplots(figsize=(8.5, 4.5))
@@ -250,13 +251,23 @@ def _steady_profiles(ds, sw, keys, plt, path):
     ax.set_xlabel("depth below the free surface (layers)")
     ax.set_ylabel("velocity at t_end (m/s)")
     ax.set_yscale("log")
-    ax.set_title("steady mu(I) flow: lines E10 (discrete Bagnold), circles measured at t_end",
-                 fontsize=10)
+    ax.set_title("steady mu(I) flow: lines E10 (discrete Bagnold; a stuck cap under a lid), "
+                 "circles measured at t_end", fontsize=10)
     ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return True
+
+
+def _same_but_tilt(a, b):
+    """Whether scenes ``a`` and ``b`` have the same layers, coefficients, lid and grain
+    scale (they may differ in tilt)."""
+    return (a.layers == b.layers and a.width == b.width and a.gravity == b.gravity
+            and a.grain_size == b.grain_size and a.solid_fraction == b.solid_fraction
+            and a.pressure[0] == b.pressure[0]
+            and all(np.array_equal(getattr(a, k), getattr(b, k))
+                    for k in ("mass", "mu_s", "mu_2", "i_0")))
 
 
 #: colours of the three regimes of a mu(I) incline (and of a flow not yet settled)
@@ -309,34 +320,47 @@ def _regimes(ds, fits, sw, keys, plt, path):
     left.set_ylabel("surface velocity (m/s), member mean")
     left.set_title("each slope theta (deg, at the curve's end) against time", fontsize=9)
     base = shown[0][1]
-    mu_s, mu_2 = float(base.mu_s[-1]), float(base.mu_2[-1])
-    lo_s, lo_2 = np.degrees(np.arctan(mu_s)), np.degrees(np.arctan(mu_2))
+    # the E10 curve and the regime bands hold for the layers, coefficients and lid of the
+    # first point: drawn only where the points differ in slope alone
+    alike = all(_same_but_tilt(base, scene) for _, scene in shown)
+    lo_s, lo_2 = theory.incline_boundaries(base)
+    lo_2 = 90.0 if np.isnan(lo_2) else lo_2
     thetas = np.array([e[0] for e in ends])
-    x = np.linspace(lo_s, lo_2, 400)[1:-1]
-    right.plot(x, theory.bagnold_surface(base, x), color="k", lw=1, label="E10 (steady)")
+    if alike:
+        x = np.linspace(lo_s, lo_2, 400)[1:-1]
+        right.plot(x, theory.incline_surface(base, x), color="k", lw=1, label="E10 (steady)")
     floor = floor if np.isfinite(floor) else 1e-3
     for theta, v_end, regime in ends:
         right.plot(theta, v_end if v_end > 0 else floor, "v" if v_end <= 0 else "o",
                    color=REGIME_COLORS.get(regime, "k"), ms=6)
     for name, color in REGIME_COLORS.items():
         if any(e[2] == name for e in ends):
-            right.plot([], [], "o", color=color, label=name + (" (drawn at the floor: at rest)"
-                                                               if name == "arrest" else ""))
-    span = (min(thetas.min(), lo_s) - 1, max(thetas.max(), lo_2) + 1)
-    right.axvspan(span[0], lo_s, color=REGIME_COLORS["arrest"], alpha=0.08, lw=0)
-    right.axvspan(lo_s, lo_2, color=REGIME_COLORS["steady"], alpha=0.08, lw=0)
-    right.axvspan(lo_2, span[1], color=REGIME_COLORS["accelerating"], alpha=0.08, lw=0)
-    for at, name in ((lo_s, "atan mu_s"), (lo_2, "atan mu_2")):
-        right.axvline(at, color="k", ls=":", lw=1)
-        right.text(at, 1.01, f"{name} = {at:.2f}", transform=right.get_xaxis_transform(),
-                   fontsize=7, ha="center", va="bottom")
-    right.set_xlim(*span)
+            right.plot([], [], "v" if name == "arrest" else "o", color=color,
+                       label=name + (" (drawn at the floor: at rest)" if name == "arrest"
+                                     else ""))
+    lid = float(base.pressure[0]) > 0.0
+    if alike:
+        span = (min(thetas.min(), lo_s) - 1, max(thetas.max(), lo_2) + 1)
+        right.axvspan(span[0], lo_s, color=REGIME_COLORS["arrest"], alpha=0.08, lw=0)
+        right.axvspan(lo_s, lo_2, color=REGIME_COLORS["steady"], alpha=0.08, lw=0)
+        right.axvspan(lo_2, span[1], color=REGIME_COLORS["accelerating"], alpha=0.08, lw=0)
+        for at, name in ((lo_s, "arrest | steady" if lid else "atan mu_s"),
+                         (lo_2, "steady | accel." if lid else "atan mu_2")):
+            right.axvline(at, color="k", ls=":", lw=1)
+            right.text(at, 1.01, f"{name} = {at:.2f}", transform=right.get_xaxis_transform(),
+                       fontsize=7, ha="center", va="bottom")
+        right.set_xlim(*span)
+    else:
+        right.set_title("the points differ in more than the slope: no E10 curve or bands",
+                        fontsize=8)
     right.set_yscale("log")
     right.set_xlabel("slope theta from horizontal (deg)")
     right.set_ylabel("surface velocity at t_end (m/s)")
     right.legend(fontsize=7, loc="upper left")
-    fig.suptitle("mu(I) incline: arrest below atan mu_s, steady flow (E10) between, "
-                 "acceleration above atan mu_2 (colour: the regime measured)", fontsize=10)
+    lid_text = (f"; lid P = {float(base.pressure[0]):g} Pa: the boundaries are where the "
+                "bottom's stress ratio reaches mu_s and mu_2" if lid and alike else "")
+    fig.suptitle("mu(I) incline: arrest, steady flow (E10), acceleration (colour: the regime "
+                 f"measured){lid_text}", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

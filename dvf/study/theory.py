@@ -1,6 +1,6 @@
 """What theory predicts for a grid point, set beside the measurements by :mod:`.fit`.
 
-The exact results (E1-E11) are stated in ``docs/model.md``; here each is a
+The exact results (E1-E12) are stated in ``docs/model.md``; here each is a
 function of a scene:
 
 * :func:`predictions`: growth exponents of extremal plugs, E4 on parabola
@@ -9,9 +9,12 @@ function of a scene:
   self-affine profiles (``1/(1+H)``);
 * :func:`e2_times`: E2, the time a graded channel takes to become one plug;
 * :func:`incline_onset`: E8, the layers that go first on an incline from rest;
-* :func:`bagnold` and :func:`incline_regime`: E10, mu(I) friction on an incline;
-* :func:`relaxation_rate`: E11, how fast a flow near E10 relaxes to it.
+* :func:`incline_flow` (with :func:`incline_regime`, :func:`incline_boundaries`) and
+  :func:`bagnold`: E10, mu(I) friction on an incline, with a free surface or a lid;
+* :func:`relaxation_rate`: E11, how fast a flow near its steady state relaxes to it.
 """
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -148,15 +151,102 @@ def _mui_incline(scene):
             and scene.plate_b == "rough" and scene.tilt > 0.0)
 
 
+def _incline_loads(scene, theta=None):
+    """An incline's steady shear ``q_j`` and normal pressure ``P_j`` at interfaces
+    ``0..N`` (``theta``: another slope from horizontal, degrees, for the scene's layers;
+    default the scene's own). Plate A is smooth, so in a steady state each interface
+    carries the weight component along the slope of the layers above it."""
+    if theta is None:
+        return (np.concatenate([[0.0], np.cumsum(scene.body_force)]),
+                np.asarray(scene.pressure, dtype=float))
+    th = np.radians(theta)
+    weight = np.concatenate([[0.0], np.cumsum(scene.mass * scene.gravity)])
+    return weight * np.sin(th), scene.pressure[0] + weight * np.cos(th)
+
+
+def stress_ratio(scene, theta=None):
+    """``r_j = q_j / P_j`` at interfaces ``0..N`` of an incline in a steady state: the
+    friction coefficient interface ``j`` must supply (``W_j sin(theta) / (P + W_j
+    cos(theta))`` for uniform layers, ``W_j`` the weight above ``j``; 0 at the free
+    surface). With a lid (``P > 0``) it rises with depth towards ``tan(theta)``."""
+    q, p = _incline_loads(scene, theta)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(p > 0.0, q / p, 0.0)
+
+
+@dataclass(frozen=True)
+class InclineFlow:
+    """What a mu(I) incline tends to (docs/model.md, E10 and its generalisation to a lid).
+
+    ``regime``: ``"arrest"`` (``r_j <= mu_s`` at every interface: the steady state is
+    rest), ``"steady"`` (``r_j < mu_2`` everywhere and ``r_j > mu_s`` somewhere) or
+    ``"accelerating"`` (``r_j >= mu_2`` somewhere: no steady state); ``ratio`` the
+    stress ratios :func:`stress_ratio`, ``inertial`` the steady inertial number of
+    each interface (0 where it sticks: the stuck cap of a lid, or everywhere at
+    arrest), ``velocity`` the steady profile (None when accelerating) and
+    ``marginal`` whether some interface sits exactly at ``mu_s`` or ``mu_2`` (a
+    boundary of the regimes)."""
+
+    regime: str
+    ratio: np.ndarray
+    inertial: np.ndarray
+    velocity: object
+    marginal: bool
+
+
+def incline_flow(scene, theta=None):
+    """The steady state of a mu(I) incline for any plate-A pressure ``P >= 0``, or None
+    where the scene is not such an incline (mu(I), plate A smooth, plate B rough,
+    tilt > 0). ``theta``: another slope (degrees from horizontal) for the same layers.
+
+    In a steady state every layer's forces balance, so interface ``j`` carries
+    ``q_j = r_j P_j``. Where ``r_j < mu_s`` sliding would need ``mu(I) < mu_s``: it
+    sticks. Where ``mu_s < r_j < mu_2`` it slides at the ``I_j`` with ``mu(I_j) = r_j``,
+    ``I_j = i_0 (r_j - mu_s) / (mu_2 - r_j)``, so its slip is ``I_j`` times the slip at
+    ``I = 1`` (:attr:`dvf.Scene.inertial_scale`), and layer ``i`` moves at the sum of
+    the slips from plate B up to it. Where ``r_j >= mu_2`` no slip is enough: the flow
+    accelerates without bound (at ``r_j = mu_2`` exactly, as ``sqrt(t)``)."""
+    if not _mui_incline(scene):
+        return None
+    ratio = stress_ratio(scene, theta)
+    mu_s, mu_2 = scene.mu_s, scene.mu_2
+    inner = np.arange(ratio.size) > 0  # interface 0 is the free surface
+    marginal = bool(np.any(inner & ((ratio == mu_s) | (ratio == mu_2))))
+    if np.any(inner & (ratio >= mu_2)):
+        return InclineFlow("accelerating", ratio, np.full(ratio.size, np.nan), None, marginal)
+    sliding = inner & (ratio > mu_s)
+    inertial = np.zeros(ratio.size)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inertial[sliding] = (scene.i_0 * (ratio - mu_s) / (mu_2 - ratio))[sliding]
+    if theta is None:
+        scale = np.asarray(scene.inertial_scale, dtype=float)
+    else:
+        pressure = _incline_loads(scene, theta)[1]
+        rho_grain = scene.interface_density / scene.solid_fraction
+        scale = np.sqrt(pressure / rho_grain) * (scene.width / scene.grain_size)
+    slip = inertial * scale  # slip across interface j: layer j over layer j + 1
+    velocity = np.cumsum(slip[1:][::-1])[::-1]
+    return InclineFlow("steady" if sliding.any() else "arrest", ratio, inertial, velocity,
+                       marginal)
+
+
+def steady_incline(scene):
+    """The steady profile of a mu(I) incline in its steady regime (:func:`incline_flow`),
+    velocities of layers ``1..N``; None in the other regimes and elsewhere."""
+    flow = incline_flow(scene)
+    return flow.velocity if flow is not None and flow.regime == "steady" else None
+
+
 def bagnold(scene):
-    """E10, the steady flow of mu(I) friction down an incline: ``(I_theta, velocities)``,
-    or None unless the scene is an incline with a free surface (plate A smooth, ``P = 0``),
-    a rough plate B, uniform layers and coefficients, and ``mu_s < tan(theta) < mu_2``
-    (``theta = 90 - tilt``, the slope from horizontal). Steady sliding needs
-    ``mu(I_j) = tan(theta)`` at every interface, so ``I_theta = i_0 (tan(theta) - mu_s)
-    / (mu_2 - tan(theta))``; the slip across interface ``j`` is
-    ``I_theta sqrt(j d g cos(theta))``, and layer ``i`` moves at
-    ``I_theta sqrt(d g cos(theta)) sum_(k=i..N) sqrt(k)``."""
+    """E10, the steady flow of mu(I) friction down an incline with a free surface:
+    ``(I_theta, velocities)``, or None unless the scene is an incline with plate A
+    smooth and ``P = 0``, a rough plate B, uniform layers and coefficients, and
+    ``mu_s < tan(theta) < mu_2`` (``theta = 90 - tilt``, the slope from horizontal).
+    Steady sliding needs ``mu(I_j) = tan(theta)`` at every interface, so ``I_theta = i_0
+    (tan(theta) - mu_s) / (mu_2 - tan(theta))``, and layer ``i`` moves at ``I_theta
+    sqrt(d g cos(theta)) sum_(k=i..N) sqrt(k)`` (with the grain scale of
+    :attr:`dvf.Scene.inertial_scale`, times ``(d / d_g) sqrt(phi)``). It is
+    :func:`incline_flow` where no interface sticks."""
     if (not _mui_incline(scene) or scene.pressure[0] != 0.0 or np.ptp(scene.mass) > 0
             or np.ptp(scene.mu_s[1:]) > 0 or np.ptp(scene.mu_2[1:]) > 0
             or np.ptp(scene.i_0[1:]) > 0):
@@ -169,56 +259,95 @@ def bagnold(scene):
 
 def _bagnold_at(scene, theta):
     """E10 with the scene's coefficients, layers and width at a slope of ``theta``
-    degrees (``mu_s < tan(theta) < mu_2``): ``(I_theta, velocities)``."""
+    degrees (``mu_s < tan(theta) < mu_2``, ``P = 0``): ``(I_theta, velocities)``."""
     slope = np.tan(np.radians(theta))
     mu_s, mu_2, i_0 = float(scene.mu_s[-1]), float(scene.mu_2[-1]), float(scene.i_0[-1])
     i_theta = i_0 * (slope - mu_s) / (mu_2 - slope)
     k = np.sqrt(np.arange(1, scene.layers + 1, dtype=float))
-    return i_theta, i_theta * np.sqrt(scene.width * scene.gravity * np.cos(np.radians(theta))) \
-        * np.cumsum(k[::-1])[::-1]
+    grain = (scene.width / scene.grain_size) * np.sqrt(scene.solid_fraction)
+    return i_theta, i_theta * grain * np.sqrt(
+        scene.width * scene.gravity * np.cos(np.radians(theta))) * np.cumsum(k[::-1])[::-1]
 
 
-def bagnold_surface(scene, thetas):
-    """E10's surface velocity (m/s) at each slope of ``thetas`` (degrees) with the
-    coefficients, layers and width of ``scene`` (an incline :func:`bagnold` applies to
-    at some slope); NaN where there is no steady state."""
+def incline_surface(scene, thetas):
+    """The steady surface velocity (m/s) of :func:`incline_flow` at each slope of
+    ``thetas`` (degrees) with the layers, coefficients and lid of ``scene``: 0 where the
+    flow arrests, NaN where it accelerates."""
     out = np.full(len(thetas), np.nan)
     for k, theta in enumerate(thetas):
-        if scene.mu_s[-1] < np.tan(np.radians(theta)) < scene.mu_2[-1]:
-            out[k] = _bagnold_at(scene, theta)[1][0]
+        flow = incline_flow(scene, theta)
+        if flow.regime != "accelerating":
+            out[k] = flow.velocity[0]
     return out
 
 
+def incline_boundaries(scene):
+    """The slopes (degrees from horizontal) where a mu(I) incline of ``scene``'s layers,
+    coefficients and lid passes from arrest to steady flow and from steady flow to
+    acceleration: where the largest ``r_j - mu_s`` and ``r_j - mu_2`` cross 0 (each
+    ``r_j`` rises with the slope). ``atan(mu_s)`` and ``atan(mu_2)`` for ``P = 0`` and
+    uniform coefficients; a lid moves both up. NaN where a boundary is not below 90."""
+    from scipy.optimize import brentq
+
+    inner = slice(1, None)
+
+    def excess(theta, mu):
+        return float(np.max(stress_ratio(scene, theta)[inner] - mu[inner]))
+
+    out = []
+    for mu in (scene.mu_s, scene.mu_2):
+        top = 90.0 - 1e-9
+        if excess(top, mu) <= 0.0:
+            out.append(np.nan)
+        elif excess(0.0, mu) > 0.0:
+            out.append(0.0)
+        else:
+            out.append(brentq(excess, 0.0, top, args=(mu,), xtol=1e-12))
+    return tuple(out)
+
+
 def incline_regime(scene):
-    """mu(I) on an incline: ``"arrest"`` (tan(theta) < mu_s: any flow stops in finite
-    time), ``"steady"`` (mu_s < tan(theta) < mu_2: it tends to :func:`bagnold`) or
-    ``"accelerating"`` (tan(theta) >= mu_2); None where the scene is not such an incline."""
-    if not _mui_incline(scene):
-        return None
-    slope = np.tan(np.radians(90.0 - scene.tilt))
-    mu_s, mu_2 = float(scene.mu_s[-1]), float(scene.mu_2[-1])
-    return "arrest" if slope < mu_s else "steady" if slope < mu_2 else "accelerating"
+    """mu(I) on an incline: ``"arrest"``, ``"steady"`` or ``"accelerating"`` (the regime
+    of :func:`incline_flow`, for any plate-A pressure); None where the scene is not such
+    an incline."""
+    flow = incline_flow(scene)
+    return None if flow is None else flow.regime
 
 
 def relaxation_rate(scene):
-    """E11: the rate (1/s) at which a flow near the steady state of :func:`bagnold`
-    relaxes to it, or None where E10 does not apply. Near E10 every interface slides
-    at ``I_theta``, so a small change of the slips changes the forces by ``w_j =
-    sqrt(rho P_j) mu'(I_theta)`` times the change of slip (``mu'(I) = (mu_2 - mu_s) i_0 /
-    (I + i_0)^2``): the deviation obeys ``M dv/dt = -K v`` with ``K = D^T diag(w) D``
-    tridiagonal, and decays at last at the smallest eigenvalue of ``M^-1 K``."""
+    """E11: the rate (1/s) at which a flow near the steady state of :func:`incline_flow`
+    relaxes to it, or None where there is no steady flow or an interface sits exactly at
+    ``mu_s`` (where it may stick or slip, and the flow is not linear). Near the steady
+    state a small change of the slip at a sliding interface changes its force by ``w_j =
+    P_j mu'(I_j) / s_j`` times that change (``s_j`` the slip at ``I = 1``, ``mu'(I) =
+    (mu_2 - mu_s) i_0 / (I + i_0)^2``; ``sqrt(rho P_j) mu'(I_theta)`` for E10), and stuck
+    interfaces stay stuck, so the layers they join move as one. The deviation obeys ``M
+    dv/dt = -K v`` over those blocks, ``K = D^T diag(w) D`` tridiagonal, and decays at
+    last at the smallest eigenvalue of ``M^-1 K``."""
     from scipy.linalg import eigh_tridiagonal
 
-    bag = bagnold(scene)
-    if bag is None:
+    flow = incline_flow(scene)
+    if flow is None or flow.regime != "steady" or flow.marginal:
         return None
-    i_theta = bag[0]
-    mu_s, mu_2, i_0 = float(scene.mu_s[-1]), float(scene.mu_2[-1]), float(scene.i_0[-1])
-    w = np.sqrt(scene.interface_density * scene.pressure) * (mu_2 - mu_s) * i_0 / \
-        (i_theta + i_0) ** 2  # w[0] = 0: the free surface
-    m = np.asarray(scene.mass, dtype=float)
-    diag = (w[:-1] + w[1:]) / m
-    off = -w[1:-1] / np.sqrt(m[:-1] * m[1:])
+    sliding = flow.inertial > 0.0
+    sliding[0] = False
+    mu_s, mu_2, i_0 = scene.mu_s, scene.mu_2, scene.i_0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        w = scene.pressure * (mu_2 - mu_s) * i_0 / (flow.inertial + i_0) ** 2 / \
+            scene.inertial_scale
+    # blocks of layers joined by stuck interfaces: a sliding interface j (1..N-1) ends a
+    # block after layer j; the bottom block slides on plate B, or is held by it
+    cuts = np.nonzero(sliding[1:-1])[0] + 1
+    mass = np.add.reduceat(np.asarray(scene.mass, dtype=float), np.r_[0, cuts])
+    links = w[cuts]  # between consecutive blocks
+    if sliding[-1]:
+        below, between = np.r_[links, w[-1]], links
+    else:
+        mass, below, between = mass[:-1], links, links[:-1]
+    if mass.size == 0:
+        return None
+    diag = (np.r_[0.0, between] + below) / mass
+    off = -between / np.sqrt(mass[:-1] * mass[1:])
     return float(eigh_tridiagonal(diag, off, eigvals_only=True, select="i",
                                   select_range=(0, 0))[0])
 
@@ -239,7 +368,8 @@ def relaxation_continuum(scene):
     mu_s, mu_2, i_0 = float(scene.mu_s[-1]), float(scene.mu_2[-1]), float(scene.i_0[-1])
     slope = (mu_2 - mu_s) * i_0 / (bag[0] + i_0) ** 2
     theta = np.radians(90.0 - scene.tilt)
-    rate = slope * np.sqrt(scene.gravity * np.cos(theta) / scene.width) * \
+    grain = (scene.grain_size / scene.width) / np.sqrt(scene.solid_fraction)
+    rate = slope * grain * np.sqrt(scene.gravity * np.cos(theta) / scene.width) * \
         (0.75 * J_MINUS_THIRD) ** 2 * scene.layers ** -1.5
     return float(1.0 / rate)
 
