@@ -415,11 +415,12 @@ def status_cmd(output):
                    "recomputed on the next run", err=True)
 
 
-def _fit_options(observable, window, confidence, resamples):
+def _fit_options(observable, window, confidence, resamples, saturation):
     from .study import fit as fit_mod
 
     opts = fit_mod.FitOptions(observable=observable, window=tuple(window) if window else None,
-                              confidence=confidence, resamples=resamples)
+                              confidence=confidence, resamples=resamples,
+                              saturation=saturation)
     try:
         opts.check()
     except InputError as err:  # name the option as the user typed it
@@ -448,6 +449,10 @@ def _open_sweep_dataset(path):
 def _fit_click_options(fn):
     from .study.fit import LENGTHS
 
+    fn = click.option("--saturation", default=0.25, show_default=True,
+                      type=click.FloatRange(0, 1, min_open=True),
+                      help="Windows end where the mean length passes this fraction of "
+                      "the layer count.")(fn)
     fn = click.option("--resamples", default=2000, show_default=True,
                       type=click.IntRange(min=100), help="Bootstrap resamples.")(fn)
     fn = click.option("--confidence", default=0.95, show_default=True,
@@ -466,14 +471,14 @@ def _fit_click_options(fn):
               help="Fits dataset to write [default: DATASET with .fits.nc].")
 @_fit_click_options
 @_quiet
-def fit_cmd(dataset, output, observable, window, confidence, resamples, quiet):
+def fit_cmd(dataset, output, observable, window, confidence, resamples, saturation, quiet):
     """Growth exponents and convergence times of a sweep DATASET, with intervals."""
     from .study import fit as fit_mod
     from . import store
 
     out = output or str(Path(dataset).with_suffix("")) + ".fits.nc"
     try:
-        opts = _fit_options(observable, window, confidence, resamples)
+        opts = _fit_options(observable, window, confidence, resamples, saturation)
         path = check_output(out, inputs=[dataset])
         ds = _open_sweep_dataset(dataset)
     except InputError as err:
@@ -496,7 +501,8 @@ def fit_cmd(dataset, output, observable, window, confidence, resamples, quiet):
               help="Fits from `dvf fit` [default: fit now with the options below].")
 @_fit_click_options
 @_quiet
-def report_cmd(dataset, output, fits_path, observable, window, confidence, resamples, quiet):
+def report_cmd(dataset, output, fits_path, observable, window, confidence, resamples,
+               saturation, quiet):
     """A Markdown report with PNG figures of a sweep DATASET and its fits."""
     import xarray as xr
 
@@ -504,7 +510,7 @@ def report_cmd(dataset, output, fits_path, observable, window, confidence, resam
     from .study import report as report_mod
 
     try:
-        opts = _fit_options(observable, window, confidence, resamples)
+        opts = _fit_options(observable, window, confidence, resamples, saturation)
         ds = _open_sweep_dataset(dataset)
         if Path(output).exists() and not Path(output).is_dir():
             raise InputError("-o", f"{output} exists and is not a folder")

@@ -72,14 +72,19 @@ SOLVE_ATTRS = {
 }
 
 
-def inertial_number_warning(largest):
+#: what a result beyond MUI_RANGE means
+MUI_BEYOND = (f"beyond the I <= {MUI_RANGE:g} that mu(I) was fitted on (Jop, Forterre and "
+              "Pouliquen 2006): the friction law is extrapolated there")
+
+
+def inertial_number_warning(largest, number=True):
     """The note a mu(I) result carries where its largest inertial number ``largest`` is
-    beyond :data:`MUI_RANGE` ('' where it is within)."""
+    beyond :data:`MUI_RANGE` ('' where it is within); without ``number`` the note leaves
+    the figure out (it stands beside it)."""
     if not largest > MUI_RANGE:
         return ""
-    return (f"the inertial number reached {largest:.3g}, beyond the I <= {MUI_RANGE:g} that "
-            "mu(I) was fitted on (Jop, Forterre and Pouliquen 2006): the friction law is "
-            "extrapolated there")
+    return (f"the inertial number reached {largest:.3g}, " if number else
+            "the largest inertial number is ") + MUI_BEYOND
 
 
 def attrs(long_name, units=None, comment=None, **extra):

@@ -74,8 +74,15 @@ FIT_VARS = {
     "members_used": ("members in the fit", "1", "members with the fitted length in the window"),
     "window_end_fraction": ("length over N at window end", "1",
                             "the fitted length at the window's end, over the layer count"),
+    "slope_at_window_start": ("local slope at window start", "1",
+                              "log-log slope of the mean length over the first half of "
+                              "the window (at least 3 output times, all inside it)"),
     "slope_at_window_end": ("local slope at window end", "1",
-                            "local log-log slope of the fitted length at the window's end"),
+                            "log-log slope of the mean length over the last half of the "
+                            "window (at least 3 output times, all inside it)"),
+    "slope_near_cap": ("local slope near the saturation cap", "1",
+                       "log-log slope of the mean length over the last 3 admissible output "
+                       "times (length <= saturation N) from the window's end on"),
     "beta_consistent": ("beta consistent with prediction", None,
                         "whether the interval of beta contains beta_predicted"),
     "beta_distance": ("beta distance from prediction", "1",
@@ -155,11 +162,21 @@ FIT_VARS = {
     "relaxation_time_consistent": ("relaxation time matches E11", None, "whether every "
                                    "member's relaxation time is within RELAX_TOL of "
                                    "relaxation_time_predicted_dt"),
+    "max_inertial_number": ("largest inertial number reached", "1", "mu(I): the largest I "
+                            "of any interface at any step, over the members; beyond "
+                            "store.MUI_RANGE the law is extrapolated (see "
+                            "inertial_number_note)"),
 }
 
-#: reasons given beside a measurement that disagrees with its prediction
+#: reasons given beside a measurement that disagrees with its prediction or is NaN
 VERDICT_VARS = {"beta_verdict": ("why beta differs from prediction", None,
-                                 "'' where beta and beta_predicted agree")}
+                                 "'' where beta and beta_predicted agree"),
+                "beta_reason": ("why beta is NaN", None, "'' where beta was fitted"),
+                "convergence_time_reason": ("why the median convergence time is NaN", None,
+                                            "'' where it is known"),
+                "inertial_number_note": ("where mu(I) is extrapolated", None,
+                                         "'' where max_inertial_number is within the "
+                                         "range mu(I) was fitted on")}
 
 #: mu(I) on an incline: the regime, measured and predicted
 REGIME_VARS = {
@@ -188,7 +205,7 @@ SCALING_VARS = {
 #: finite-size extrapolation of beta over the swept layer counts
 FINITE_SIZE_VARS = {
     "beta_inf": ("beta extrapolated to infinite N", "1", "fit of beta(N) = beta_inf + "
-                 "a N^-omega; NaN unless 3 or more N have a beta with an interval"),
+                 "a N^-omega; NaN unless 4 or more N have a beta with an interval"),
     "beta_inf_ci_low": ("beta_inf interval, lower end", "1",
                         "lower end of the interval of beta_inf"),
     "beta_inf_ci_high": ("beta_inf interval, upper end", "1",
@@ -243,6 +260,8 @@ OMITTED_BECAUSE = {
                                   "measure its relaxation (see RELAX_CAP)",
     "window": "no grid point has a fit window (see window_points)",
     "slope_at_window_end": "no grid point has a fit window (see window_points)",
+    "slope_at_window_start": "no grid point has a fit window (see window_points)",
+    "slope_near_cap": "no grid point has a fit window (see window_points)",
 }
 
 
@@ -284,6 +303,8 @@ class FitOptions:
                 raise InputError("window", f"must be 0 < start < end, got {lo}, {hi}")
         if self.resamples < 100:
             raise InputError("resamples", f"must be >= 100, got {self.resamples}")
+        if not 0.0 < self.saturation <= 1.0:
+            raise InputError("saturation", f"must be in (0, 1], got {self.saturation}")
         if self.min_points < 3:
             raise InputError("min_points", f"must be >= 3, got {self.min_points}")
 
@@ -526,6 +547,16 @@ def _bootstrap(statistic, n, opts, allow_inf=False):
     return _interval(lambda i: statistic(i.astype(int)), (np.arange(n),), opts, allow_inf)
 
 
+def no_growth():
+    """The growth fit of a grid point without one (:func:`fit_growth`)."""
+    return {"beta": np.nan, "beta_ci_low": np.nan, "beta_ci_high": np.nan,
+            "beta_residual_std": np.nan, "window_start": np.nan, "window_end": np.nan,
+            "window_points": 0, "window_flat": 0, "members_used": 0, "ci_method": "none",
+            "slope_at_window_start": np.nan, "slope_at_window_end": np.nan,
+            "slope_near_cap": np.nan,
+            "window_end_fraction": np.nan}
+
+
 def fit_growth(t, y, layers, opts):
     """Exponent fit of one grid point; ``y`` is (members, time) in layers.
 
@@ -537,10 +568,7 @@ def fit_growth(t, y, layers, opts):
     slopes over the window (``ci_method = "slope_range"``), a measure of how far
     the lattice makes the slope wander, not a confidence interval.
     """
-    out = {"beta": np.nan, "beta_ci_low": np.nan, "beta_ci_high": np.nan,
-           "beta_residual_std": np.nan, "window_start": np.nan, "window_end": np.nan,
-           "window_points": 0, "window_flat": 0, "members_used": 0, "ci_method": "none",
-           "slope_at_window_end": np.nan, "window_end_fraction": np.nan}
+    out = no_growth()
     ybar = ensemble_mean(y)
     has = np.any(np.isfinite(y), axis=1)
     varied = has.sum() >= 2 and np.ptp(y[has][np.isfinite(y[has])]) > 0
@@ -581,9 +609,30 @@ def fit_growth(t, y, layers, opts):
                beta_residual_std=float(np.std(resid, ddof=min(2, resid.size - 1))),
                window_start=t[i], window_end=t[j], window_points=j - i + 1,
                window_flat=int(flat), members_used=int(used.sum()), ci_method=method,
-               slope_at_window_end=float(slopes[j]),
-               window_end_fraction=float(ybar[j] / layers))
+               window_end_fraction=float(ybar[j] / layers),
+               **end_slopes(t, ybar, (i, j), admissible(t, ybar, layers, opts)))
     return out, (i, j)
+
+
+def end_slopes(t, ybar, window, ok):
+    """How the mean ``ybar`` bends over its window ``(i, j)``: the log-log slopes over
+    the window's first and last halves (each at least 3 output times, all inside it),
+    and over the last 3 admissible times (``ok``) from ``j`` on: near the saturation
+    cap, where saturation makes the slopes turn down."""
+    i, j = window
+    lt = np.log(t)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ly = np.log(ybar)
+    mid = i + (j - i) // 2
+    head = slice(i, max(i + 2, mid) + 1)
+    tail = slice(min(j - 2, mid), j + 1)
+    last = j
+    while last + 1 < t.size and ok[last + 1]:
+        last += 1
+    cap = slice(max(i, last - 2), last + 1)
+    return {"slope_at_window_start": float(_slope(lt[head], ly[head])),
+            "slope_at_window_end": float(_slope(lt[tail], ly[tail])),
+            "slope_near_cap": float(_slope(lt[cap], ly[cap]))}
 
 
 def fit_prefactor(t, y, width, window, opts):
@@ -643,7 +692,13 @@ def convergence_stats(T, opts):
 
 def beta_verdict(row, members_needed=10):
     """``(consistent, distance, reason)`` of a fitted beta against its prediction: the
-    reason says why they differ, '' where they agree (NaN, NaN, '' without one)."""
+    reason says why they differ, '' where they agree (NaN, NaN, '' without one).
+
+    The diagnosis reads how the mean length bends at the window's end
+    (:func:`end_slopes`): slopes there still moving toward the prediction are a
+    finite-size crossover (larger N, or ``beta_inf``); slopes that fall away from it
+    at the window's end and on to the saturation cap are saturation pulling beta down
+    (a lower ``saturation`` cap); otherwise beta just differs."""
     pred, beta = row["beta_predicted"], row["beta"]
     lo, hi = row["beta_ci_low"], row["beta_ci_high"]
     if not (np.isfinite(pred) and np.isfinite(beta) and np.isfinite(lo) and np.isfinite(hi)):
@@ -652,23 +707,41 @@ def beta_verdict(row, members_needed=10):
     distance = (beta - pred) / half
     if lo <= pred <= hi:
         return 1.0, distance, ""
-    end = row["slope_at_window_end"]
-    toward = np.isfinite(end) and np.sign(end - beta) == np.sign(pred - beta) \
-        and abs(end - beta) > half
+    start, end = row.get("slope_at_window_start", np.nan), row["slope_at_window_end"]
+    cap = row.get("slope_near_cap", np.nan)
+    way = np.sign(pred - beta)  # +1: the prediction is above beta
+    bend = end - start  # how the local slopes move over the window
+    toward = np.isfinite(bend) and np.sign(bend) == way and abs(bend) > half
+    falls = (way > 0 and np.isfinite(bend) and np.isfinite(cap)
+             and bend < -half and cap < start - half)
     if row["ci_method"] != "slope_range" and row["members_used"] < members_needed:
         reason = f"too few members ({int(row['members_used'])})"
     elif not row["window_flat"]:
         reason = ("no flat window (the local slopes still change everywhere: a finite-size "
                   "crossover): an effective slope, not a scaling exponent")
-    elif row["window_end_fraction"] > 0.1:
-        reason = (f"window reaches saturation (the length is "
-                  f"{row['window_end_fraction']:.2g} N at its end)")
     elif toward:
-        reason = (f"local slopes still {'rising' if pred > beta else 'falling'} toward the "
-                  f"prediction at the window's end ({end:.3g}): finite-size crossover")
+        reason = (f"local slopes still {'rising' if way > 0 else 'falling'} toward the "
+                  f"prediction over the window ({start:.3g} over its first half, {end:.3g} "
+                  "over its last): a finite-size crossover (larger N, or beta_inf over N)")
+    elif falls:
+        reason = (f"window reaches saturation: the local slopes fall over it ({start:.3g} "
+                  f"over its first half, {end:.3g} over its last) and near the cap "
+                  f"({cap:.3g}; the length is {row['window_end_fraction']:.2g} N at the "
+                  "window's end); a lower --saturation leaves that out")
     else:
         reason = f"differs by {abs(distance):.2g} half-widths of the interval"
     return 0.0, distance, reason
+
+
+def _no_window_reason(row, opts):
+    """Why a grid point with plug growth has no beta ('' where it has one)."""
+    if np.isfinite(row["beta"]):
+        return ""
+    if opts.window is not None:
+        return "the given window holds fewer than 3 output times with a usable length"
+    return (f"no fit window: the mean length is between {opts.lattice:g} layers and "
+            f"{opts.saturation:g} N at too few consecutive output times (min_points "
+            f"{opts.min_points}); longer runs or more output times may give one")
 
 
 def _depth_exponent(v):
@@ -788,7 +861,7 @@ def fit_dataset(ds, opts=None, progress=None, history=None):
     shape = sw.shape
     cols = {name: np.full(shape, np.nan) for name in FIT_VARS}
     method = np.full(shape, "none", dtype=object)
-    verdicts = np.full(shape, "", dtype=object)
+    texts = {name: np.full(shape, "", dtype=object) for name in VERDICT_VARS}
     regimes = {name: np.full(shape, "", dtype=object) for name in REGIME_VARS}
     points = sw.points()
     for p, point in enumerate(points):
@@ -796,14 +869,18 @@ def fit_dataset(ds, opts=None, progress=None, history=None):
         sel = dict(zip(sw.dims, point))
         sub = ds.sel(sel) if sel else ds
         scene = sw.scene(p)
-        y = lengths(sub, opts.observable, scene.layers)
-        growth, window = fit_growth(t, y, scene.layers, opts)
+        skip = theory.growth_reason(scene)
+        y = None if skip else lengths(sub, opts.observable, scene.layers)
+        growth, window = (no_growth(), (-1, -1)) if skip else fit_growth(
+            t, y, scene.layers, opts)
         row = dict(growth)
         method[at] = row.pop("ci_method")
         row.update(theory.predictions(scene, opts.observable))
         row["ci_method"] = method[at]
-        row["beta_consistent"], row["beta_distance"], verdicts[at] = beta_verdict(row)
+        row["beta_consistent"], row["beta_distance"], texts["beta_verdict"][at] = \
+            beta_verdict(row)
         del row["ci_method"]
+        texts["beta_reason"][at] = skip or _no_window_reason(row, opts)
         if np.isfinite(row["prefactor_predicted"]) and window[0] >= 0:
             k, lo, hi = fit_prefactor(t, y, scene.width, window, opts)
             row.update(prefactor=k, prefactor_ci_low=lo, prefactor_ci_high=hi)
@@ -831,6 +908,12 @@ def fit_dataset(ds, opts=None, progress=None, history=None):
             regimes["flow_regime"][at] = flow.pop("flow_regime")
             regimes["flow_regime_predicted"][at] = flow.pop("flow_regime_predicted")
             row.update(flow)
+        texts["convergence_time_reason"][at] = theory.convergence_reason(
+            scene, T, theory.incline_regime(scene))
+        if "max_inertial_number" in sub:
+            row["max_inertial_number"] = float(np.nanmax(sub["max_inertial_number"].values))
+            texts["inertial_number_note"][at] = store.inertial_number_warning(
+                row["max_inertial_number"], number=False)
         for name, value in row.items():
             cols[name][at] = value
         if progress is not None:
@@ -843,7 +926,9 @@ def fit_dataset(ds, opts=None, progress=None, history=None):
         "members, the window chosen anew in each resample; slope_range (one member): the "
         "range of the local slopes over the window, not a confidence interval; 'given "
         "window': the bootstrap with the window held; none: no window"))
-    data["beta_verdict"] = (dims, verdicts.astype(str), store.attrs(*VERDICT_VARS["beta_verdict"]))
+    for name, col in texts.items():
+        if name in ("beta_verdict", "beta_reason") or col.any():
+            data[name] = (dims, col.astype(str), store.attrs(*VERDICT_VARS[name]))
     if any(col.any() for col in regimes.values()):
         for name, col in regimes.items():
             data[name] = (dims, col.astype(str), store.attrs(*REGIME_VARS[name]))
@@ -989,6 +1074,10 @@ def convergence_scaling(ds, sw, opts, fits):
         SCALING_VARS)
 
 
+#: layer counts beta_inf needs: one more than its parameters
+FINITE_SIZE_MIN = 4
+
+
 def _finite_size_fit(ns, beta, sigma):
     """``(beta_inf, omega)`` of ``beta(N) = beta_inf + a N^-omega`` for every row of
     ``beta`` (rows, N): least squares weighted by ``1/sigma^2``, omega profiled over
@@ -1016,8 +1105,8 @@ def finite_size(fits, sw, opts, draws=2000):
     with an interval (least squares weighted by the intervals' half-widths, omega
     profiled over [0.1, 2]). Its interval is a parametric bootstrap: each beta drawn
     from a normal of its interval's half-width / z, the fit (omega included) redone,
-    ``draws`` times, and the percentiles taken. It needs at least three N; otherwise
-    NaN, and ``beta_inf_reason`` says why.
+    ``draws`` times, and the percentiles taken. It needs at least
+    :data:`FINITE_SIZE_MIN` N; otherwise NaN, and ``beta_inf_reason`` says why.
     """
     from scipy import stats  # here: scipy.stats costs 0.7 s to import
 
@@ -1035,8 +1124,11 @@ def finite_size(fits, sw, opts, draws=2000):
         sigma = 0.5 * (sub["beta_ci_high"].values - sub["beta_ci_low"].values) / z
         pred = sub["beta_predicted"].values
         ok = np.isfinite(beta) & np.isfinite(sigma) & (sigma > 0)
-        if ok.sum() < 3:
-            reason[at] = f"{int(ok.sum())} layer counts have a beta with an interval: 3 are needed"
+        if ok.sum() < FINITE_SIZE_MIN:
+            reason[at] = (f"{int(ok.sum())} layer count(s) have a beta with an interval: "
+                          f"{FINITE_SIZE_MIN} are needed (beta_inf, a and omega are three "
+                          "parameters: through three points the fit is exact and its "
+                          "interval says nothing)")
             continue
         ns, beta, sigma = ns[ok], beta[ok], sigma[ok]
         b_inf, omega = (x[0] for x in _finite_size_fit(ns, beta, sigma))
@@ -1147,7 +1239,7 @@ def _columns(head, lines):
     return out + ["  ".join(c.ljust(w) for c, w in zip(line, widths)) for line in lines]
 
 
-def format_flow_table(fits):
+def format_flow_table(fits, notes=True):
     """mu(I) inclines: per grid point the regime beside its prediction, the surface
     velocity beside E10, the profile error, the relaxation time beside E11 at the run's
     dt, and where the flow stops its arrest time (:func:`arrest_time`)."""
@@ -1155,19 +1247,47 @@ def format_flow_table(fits):
     keys = list(fits["flow_regime"].dims)
     slope = ["theta (deg)"] if "tilt" in keys else []  # the slope from horizontal
     head = keys + slope + ["regime", "predicted", "v_surface (m/s)", "E10", "profile error",
-                           "tau (s)", "E11 at dt", "arrest (s)"]
+                           "tau (s)", "E11 at dt", "arrest (s)", "T median (s)", "max I"]
     lines = []
-    for point in itertools.product(*[fits[k].values.tolist() for k in keys]):
-        r = fits.sel(dict(zip(keys, point))) if keys else fits
-        regime = str(r["flow_regime"].item())
-        arrest = r["arrest_time"].item()
+    for r, point in flow_points(fits, keys):
         theta = [fmt(90.0 - point[keys.index("tilt")])] if slope else []
-        lines.append([str(v) for v in point] + theta + [
-            regime or "-", str(r["flow_regime_predicted"].item()) or "-",
-            fmt(r["surface_velocity"].item()), fmt(r["surface_velocity_predicted"].item()),
-            fmt(r["profile_error"].item(), 2), fmt(r["relaxation_time"].item()),
-            fmt(r["relaxation_time_predicted_dt"].item()), fmt(arrest)])
-    return "\n".join(_columns(head, lines))
+        lines.append([str(v) for v in point] + theta + flow_cells(r))
+    return "\n".join(_columns(head, lines) + (reason_lines(fits) if notes else []))
+
+
+def flow_points(fits, keys):
+    for point in itertools.product(*[fits[k].values.tolist() for k in keys]):
+        yield (fits.sel(dict(zip(keys, point))) if keys else fits), point
+
+
+def flow_cells(r, g=fmt):
+    """The flow table's cells of one grid point ``r`` of (complete) fits, after its keys."""
+    big = _text(r, "inertial_number_note")
+    return [str(r["flow_regime"].item()) or "-", str(r["flow_regime_predicted"].item()) or "-",
+            g(r["surface_velocity"].item()), g(r["surface_velocity_predicted"].item()),
+            g(r["profile_error"].item(), 2), g(r["relaxation_time"].item()),
+            g(r["relaxation_time_predicted_dt"].item()), g(r["arrest_time"].item()),
+            g(r["convergence_time_median"].item()),
+            g(r["max_inertial_number"].item(), 3) + (" (!)" if big else "")]
+
+
+def _text(r, name):
+    return str(r[name].item()) if name in r else ""
+
+
+def reason_lines(fits):
+    """Lines under a table: why growth fits and median convergence times are missing, and
+    where mu(I) was extrapolated (each reason once, with its count of grid points)."""
+    out = []
+    for name, lead in (("beta_reason", "no growth fit"),
+                       ("convergence_time_reason", "no median T"),
+                       ("inertial_number_note", "(!)")):
+        if name not in fits:
+            continue
+        values = np.asarray(fits[name].values).ravel().tolist()
+        for why in dict.fromkeys(v for v in values if v):
+            out.append(f"{lead} at {values.count(why)} of {len(values)} point(s): {why}")
+    return out
 
 
 def format_table(fits):
@@ -1190,7 +1310,7 @@ def format_table(fits):
             str(int(r["members_used"])), fmt(r["convergence_time_median"]),
             f"[{fmt(r['convergence_time_ci_low'])}, {fmt(r['convergence_time_ci_high'])}]",
             fmt(r["nonconverged_fraction"], 3)])
-    out = _columns(head, lines) + scaling_lines(fits)
+    out = _columns(head, lines) + scaling_lines(fits) + reason_lines(fits)
     if flow:
-        out += ["", format_flow_table(fits)]
+        out += ["", format_flow_table(fits, notes=False)]
     return "\n".join(out)

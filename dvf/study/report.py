@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from . import fit as fit_mod
+from . import fit as fit_mod, theory
 from .sweep import grid_of
 
 MAX_CURVES = 48  # grid points drawn per figure (the table always has them all)
@@ -81,6 +81,9 @@ def _figures(ds, fits, sw, folder, echo):
     points = sw.points()[:MAX_CURVES]
     keys = sw.dims
     files = {}
+    if _growth_left_out(sw):
+        _convergence_figure(ds, sw, keys, points, plt, folder, files)
+        return _later_figures(ds, fits, sw, keys, plt, folder, files, echo)
 
     panels = _panels(keys, points)
     ncol = min(len(panels), 3)
@@ -149,10 +152,21 @@ def _figures(ds, fits, sw, folder, echo):
     files["growth"] = "growth.png"
     fig.savefig(folder / files["growth"], dpi=110)
     plt.close(fig)
+    _convergence_figure(ds, sw, keys, points, plt, folder, files)
+    return _later_figures(ds, fits, sw, keys, plt, folder, files, echo)
 
+
+def _growth_left_out(sw):
+    """Why the report leaves plug growth out ('' where some grid point has it)."""
+    reasons = {theory.growth_reason(sw.scene(p)) for p in range(len(sw.points()))}
+    return "" if "" in reasons else "; ".join(sorted(reasons))
+
+
+def _convergence_figure(ds, sw, keys, points, plt, folder, files):
+    """Survival curves of the members' convergence times (Kaplan-Meier)."""
     fig, ax = plt.subplots(figsize=(8, 4.5))
     drawn = 0
-    t_end = float(t[-1])
+    t_end = float(ds["t"].values[-1])
     firsts = ds["convergence_time"].values
     firsts = firsts[np.isfinite(firsts) & (firsts > 0)]
     left = firsts.min() / 1.5 if firsts.size else t_end / 100  # where every curve starts
@@ -189,6 +203,10 @@ def _figures(ds, fits, sw, folder, echo):
     fig.savefig(folder / files["convergence"], dpi=110)
     plt.close(fig)
 
+
+def _later_figures(ds, fits, sw, keys, plt, folder, files, echo):
+    """The scaling of T with N, and the mu(I) profiles and regimes, where they apply."""
+    conf = float(fits.attrs["confidence"])
     if "convergence_exponent" in fits:
         others = [k for k in keys if k != "layers"]
         ns = np.asarray(sw.values[keys.index("layers")], float)
@@ -228,8 +246,6 @@ def _steady_profiles(ds, sw, keys, plt, path):
     """mu(I) inclines in their steady regime: the velocity profile at t_end (member mean)
     against depth, beside the steady profile of E10 (with its stuck cap under a lid);
     False if there is none."""
-    from . import theory
-
     if "velocity" not in ds:
         return False
     shown = []
@@ -280,8 +296,6 @@ def _regimes(ds, fits, sw, keys, plt, path):
     velocity against time at each slope (left) and at t_end against the slope beside
     E10 and the regime boundaries (right); False unless 3 or more points are such
     inclines with velocities kept."""
-    from . import theory
-
     if "velocity" not in ds or "flow_regime" not in fits:
         return False
     shown = []
@@ -311,10 +325,11 @@ def _regimes(ds, fits, sw, keys, plt, path):
             still.append(theta)
         ends.append((theta, v[-1], regime))
     if still:
-        left.text(0.98, 0.03, "at rest by the first output time: theta = "
+        # under the axis label, where no curve runs through it
+        left.text(0.5, -0.2, "at rest by the first output time: theta = "
                   + ", ".join(f"{x:g}" for x in sorted(still)) + " deg (arrest times: fits)",
                   transform=left.transAxes, fontsize=7, color=REGIME_COLORS["arrest"],
-                  ha="right")
+                  ha="center", va="top")
     left.set_yscale("log")
     left.set_xlabel("time (s)")
     left.set_ylabel("surface velocity (m/s), member mean")
@@ -359,8 +374,10 @@ def _regimes(ds, fits, sw, keys, plt, path):
     right.legend(fontsize=7, loc="upper left")
     lid_text = (f"; lid P = {float(base.pressure[0]):g} Pa: the boundaries are where the "
                 "bottom's stress ratio reaches mu_s and mu_2" if lid and alike else "")
-    fig.suptitle("mu(I) incline: arrest, steady flow (E10), acceleration (colour: the regime "
-                 f"measured){lid_text}", fontsize=10)
+    # wrapped to the figure's width (about 12 characters an inch at this size)
+    fig.suptitle(textwrap.fill("mu(I) incline: arrest, steady flow (E10), acceleration "
+                               f"(colour: the regime measured){lid_text}",
+                               int(12 * fig.get_figwidth())), fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -409,11 +426,17 @@ def write_report(ds, fits, folder, title=None, echo=print, intro=""):
         "Grid: " + ("; ".join(f"`{k}` = {v}" for k, v in zip(sw.keys, sw.values)) or "none")
         + ".", "",
         "Sweep file (its SHA-256 is `" + sw.digest + "`):", "", "```toml",
-        sw.text.rstrip(), "```", "",
-        "## Plug growth", "",
-        f"Fitted length: `{obs}` ({fit_mod.LENGTHS[obs]}), ensemble mean over members, "
-        "fitted in log-log over the window shown. " + _window_text(fits, conf), "",
-        f"![growth curves and local slopes]({files['growth']})", "",
+        sw.text.rstrip(), "```", ""]
+    left_out = _growth_left_out(sw)
+    if left_out:
+        lines += [f"Plug growth is left out: {left_out}.", ""]
+    else:
+        lines += [
+            "## Plug growth", "",
+            f"Fitted length: `{obs}` ({fit_mod.LENGTHS[obs]}), ensemble mean over members, "
+            "fitted in log-log over the window shown. " + _window_text(fits, conf), "",
+            f"![growth curves and local slopes]({files['growth']})", ""]
+    lines += [
         "## Convergence time", "",
         "Time until the stack is a single cluster. Members not converged by `t_end` are "
         "censored there: the survival curves below (Kaplan-Meier) keep them, and the "
@@ -422,15 +445,19 @@ def write_report(ds, fits, folder, title=None, echo=print, intro=""):
         "members only. The exponent of median T against N needs at least three N with "
         "less than half censored.", "",
         f"![survival curves of the convergence time]({files['convergence']})", ""]
+    lines += [f"- {line}" for line in fit_mod.reason_lines(fits)
+              if line.startswith("no median T")] + [""]
     if "scaling" in files:
         lines += [f"![median T against N]({files['scaling']})", ""]
     if "profile" in files:
         lines += ["## Steady mu(I) flow", "",
-                  "Where theory predicts a steady flow (mu_s < tan(theta) < mu_2, a free "
-                  "surface and a rough plate B), the velocity profile at `t_end` beside the "
-                  "discrete Bagnold profile E10, `v_i = I_theta sqrt(d g cos theta) "
-                  "sum_(k=i..N) sqrt(k)`; `flow_regime`, `profile_error` and "
-                  "`profile_exponent` in the fits say how close it came.", "",
+                  "Where theory predicts a steady flow (a rough plate B, and at some "
+                  "interface a stress ratio r_j between mu_s and mu_2), the velocity "
+                  "profile at `t_end` beside the steady profile of E10: with a free "
+                  "surface the discrete Bagnold profile, under a lid each interface at the "
+                  "I its own r_j gives, and a stuck cap where r_j < mu_s (docs/model.md); "
+                  "`flow_regime`, `profile_error` and `profile_exponent` in the fits say "
+                  "how close it came.", "",
                   f"![steady profiles beside E10]({files['profile']})", ""]
     if "regimes" in files:
         lines += ["## The three regimes of a mu(I) incline", "",
@@ -440,9 +467,12 @@ def write_report(ds, fits, folder, title=None, echo=print, intro=""):
                   "state the flow relaxes to it in `relaxation_time`, beside E11.", "",
                   f"![the three regimes]({files['regimes']})", ""]
     pipe = _has_pipe(sw)
-    lines += ["## Every fitted number", "",
-              _markdown_table(fits, conf, pipe), ""]
-    notes = _notes(fits, pipe)
+    lines += ["## Every fitted number", ""]
+    if not left_out:
+        lines += [_markdown_table(fits, conf, pipe), ""]
+    if "flow_regime" in fits and bool((fits["flow_regime"] != "").any()):
+        lines += [_flow_markdown(fits), ""]
+    notes = _notes(fits, pipe, left_out)
     if notes:
         lines += ["## Notes", ""] + notes + [""]
     path = folder / "report.md"
@@ -467,7 +497,10 @@ def _window_text(fits, conf):
         parts.append(f"{conf}% intervals are bootstraps over members ({fits.attrs['resamples']} "
                      f"resamples, {label}) in which the window is chosen anew on every "
                      "resample; on synthetic ensembles with a crossover they contained the "
-                     "true exponent in 94-95% of 300 trials")
+                     "true exponent in 94-95% of 300 trials, and on real ones (40 "
+                     "ensembles of 50 members per N, white noise, random walk and fBm) "
+                     "the mean fit of the other ensembles in 91-97% "
+                     "(scripts/interval_coverage.py)")
     if "slope_range" in methods:
         parts.append("with one member (a deterministic profile) the interval is the range "
                      "of the local slopes over the window: how far the lattice makes the "
@@ -518,13 +551,32 @@ def _markdown_table(fits, conf, pipe=False):
     return "\n".join(out)
 
 
-def _notes(fits, pipe=False):
-    notes = []
+def _flow_markdown(fits):
+    """The flow table of ``dvf fit`` (mu(I) inclines) as Markdown."""
+    keys = list(fits["flow_regime"].dims)
+    slope = ["theta (deg)"] if "tilt" in keys else []
+    head = keys + slope + ["regime", "predicted", "v_surface (m/s)", "E10 (m/s)",
+                           "profile error", "tau (s)", "E11 at dt (s)", "arrest (s)",
+                           "T median (s)", "max I"]
+    out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r, point in fit_mod.flow_points(fits, keys):
+        theta = [_g(90.0 - point[keys.index("tilt")])] if slope else []
+        out.append("| " + " | ".join([str(v) for v in point] + theta
+                                     + fit_mod.flow_cells(r, _g)) + " |")
+    return "\n".join(out)
+
+
+def _notes(fits, pipe=False, left_out=""):
+    """The notes under the table; ``left_out``: the growth left out (said above)."""
+    notes = [f"- {line}" for line in fit_mod.reason_lines(fits)
+             if not line.startswith("no median T")
+             and not (left_out and line.startswith("no growth fit"))]
     if "prefactor_paper" in fits and np.isfinite(fits["prefactor_paper"].values).any():
         notes.append("- The paper's eq. (15) prefactor `2 lambda/(3C)` is 18 times smaller "
                      "than `12 lambda/C` in `w^3/t` (18^(1/3) = 2.62 in `w`): docs/model.md E4 "
                      "corrects a dropped factor 2 and a wrong integration of `w^2 dw = K dt`.")
-    if (fits["window_flat"].values == 0).any() and not fits.attrs.get(
+    if ((fits["window_flat"].values == 0) & (fits["window_points"].values > 0)).any() \
+            and not fits.attrs.get(
             "window_rule", "").startswith("given"):
         notes.append("- Rows marked (not flat) had no window longer than the shortest that "
                      "the rule accepts: their beta is an effective slope, not a scaling "

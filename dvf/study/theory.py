@@ -11,7 +11,11 @@ function of a scene:
 * :func:`incline_onset`: E8, the layers that go first on an incline from rest;
 * :func:`incline_flow` (with :func:`incline_regime`, :func:`incline_boundaries`) and
   :func:`bagnold`: E10, mu(I) friction on an incline, with a free surface or a lid;
-* :func:`relaxation_rate`: E11, how fast a flow near its steady state relaxes to it.
+* :func:`relaxation_rate`: E11, how fast a flow near its steady state relaxes to it;
+* :func:`pipe_graded` (with :func:`pipe_wall_slides`): E12(c), the time a graded pipe
+  flow takes to become one plug;
+* :func:`growth_reason` and :func:`convergence_reason`: why a grid point has no growth
+  fit or no median convergence time (docs/model.md, "Plugs under mu(I)").
 """
 
 from dataclasses import dataclass
@@ -304,6 +308,35 @@ def incline_boundaries(scene):
         else:
             out.append(brentq(excess, 0.0, top, args=(mu,), xtol=1e-12))
     return tuple(out)
+
+
+def growth_reason(scene):
+    """Why plug growth is not fitted at a grid point ('' where it is): on a mu(I) incline
+    the flow arrests, shears steadily or accelerates (:func:`incline_flow`); plugs do not
+    grow there by catch-up, and E4 and E9 are results of constant friction."""
+    if _mui_incline(scene):
+        return ("a mu(I) incline: the flow arrests, shears steadily or accelerates, and "
+                "plugs do not grow by catch-up (E4, E9 are results of constant friction)")
+    return ""
+
+
+def convergence_reason(scene, T, regime=None):
+    """Why the median convergence time of a grid point is NaN ('' where it is not):
+    ``T`` the members' convergence times (NaN where not one cluster by ``t_end``),
+    ``regime`` the predicted mu(I) incline regime, if any (docs/model.md, "Plugs under
+    mu(I)" and the three regimes)."""
+    T = np.asarray(T, dtype=float)
+    late = int(np.sum(~np.isfinite(T)))
+    if T.size == 0 or 2 * late < T.size:
+        return ""
+    if regime in ("steady", "accelerating"):
+        return (f"the flow is predicted {regime}: some interface slides for ever, so the "
+                "stack never becomes one cluster")
+    why = f"{late} of {T.size} members are not one cluster by t_end"
+    if scene.friction == "mu_of_i":
+        why += (" (under mu(I) a stack sliding on a rough plate is one plug only at small "
+                "slips, near rest: docs/model.md, \"Plugs under mu(I)\")")
+    return why + "; a longer run.t_end may give the median"
 
 
 def incline_regime(scene):

@@ -378,6 +378,25 @@ seed = 1""", layers=20, profile='kind = "white"\nmean = 0.1\namplitude = 0.02',
     table = fit.format_table(f)
     assert table.splitlines()[0].split()[:3] == ["tilt", "theta", "(deg)"]
     assert "steady        steady" in table and "E11 at dt" in table
+    # no bare NaN: beta and the median T say why they are missing, in the fits and the table
+    growth = theory.growth_reason(sw.scene(0))
+    assert growth.startswith("a mu(I) incline") and (f.beta_reason == growth).all()
+    reasons = f.convergence_time_reason.values.tolist()
+    assert reasons[0] == "" and np.isfinite(float(f.convergence_time_median[0]))
+    assert reasons[1] == reasons[2] and "predicted steady" in reasons[1]
+    assert "predicted accelerating" in reasons[3]
+    assert f"no growth fit at 4 of 4 point(s): {growth}" in table
+    assert "no median T at 2 of 4 point(s): the flow is predicted steady" in table
+    # the largest inertial number of each point is its members' largest
+    np.testing.assert_array_equal(f.max_inertial_number, ds.max_inertial_number.max("member"))
+    flagged = f.max_inertial_number.values > 0.5
+    assert flagged[-1] and ((f.inertial_number_note != "").values == flagged).all()
+    # the report leaves plug growth out with one line saying why, and tabulates the flow
+    text = path.read_text()
+    assert "## Plug growth" not in text and not (path.parent / "growth.png").exists()
+    assert text.count(f"Plug growth is left out: {growth}.") == 1
+    assert "| tilt | theta (deg) | regime | predicted |" in text and "| beta |" not in text
+    assert "the flow is predicted accelerating" in text
 
 
 def test_friction_keys_sweep_like_any_scene_key(tmp_path):

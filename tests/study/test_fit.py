@@ -113,10 +113,11 @@ def _fits_over_n(ns, beta, half):
 
 
 def test_beta_inf_extrapolates_a_finite_size_correction():
-    """beta(N) = 2 - 3 N^-0.3 measured at four N with 95% intervals of known width and
-    normal errors: beta_inf's interval contains 2 in 88%-99% of 200 trials (measured
-    95.5%), while the largest N's own interval nearly never does; with two N it is NaN
-    and says why."""
+    """beta(N) = 2 - 3 N^-0.3 measured at four N (10^3 to 10^6) with 95% intervals of
+    known width (half-widths 0.03-0.04, those of ensembles of 50) and normal errors:
+    beta_inf's interval contains 2 in 88%-99% of 200 trials, while the largest N's own
+    interval nearly never does, and it is informative: median width below 0.3
+    (measured 0.19). With three N or fewer it is NaN and says why."""
     from scipy import stats
 
     ns = np.array([1e3, 1e4, 1e5, 1e6])
@@ -125,35 +126,69 @@ def test_beta_inf_extrapolates_a_finite_size_correction():
     rng = np.random.default_rng(3)
     opts = fit.FitOptions()
     hit = last = 0
+    widths = []
     for _ in range(200):
         beta = 2.0 - 3.0 * ns ** -0.3 + sd * rng.standard_normal(ns.size)
         out = fit.finite_size(_fits_over_n(ns, beta, half), _LayersGrid(ns), opts)
         lo, hi = out["beta_inf_ci_low"].item(), out["beta_inf_ci_high"].item()
         hit += lo <= 2.0 <= hi
+        widths.append(hi - lo)
         assert out["beta_inf_consistent"].item() == float(lo <= 2.0 <= hi)
         last += abs(beta[-1] - 2.0) <= half[-1]
     assert 0.88 <= hit / 200 <= 0.99, hit
     assert last / 200 < 0.2, last
-    two = fit.finite_size(_fits_over_n(ns[:2], np.array([1.8, 1.9]), half[:2]),
-                          _LayersGrid(ns[:2]), opts, draws=100)
-    assert np.isnan(two["beta_inf"].item()) and "3 are needed" in two["beta_inf_reason"].item()
+    assert np.median(widths) < 0.3, np.median(widths)
+    for k in (2, 3):
+        few = fit.finite_size(_fits_over_n(ns[:k], 2.0 - 3.0 * ns[:k] ** -0.3, half[:k]),
+                              _LayersGrid(ns[:k]), opts, draws=100)
+        assert np.isnan(few["beta_inf"].item())
+        assert f"{k} layer count(s)" in few["beta_inf_reason"].item()
+        assert "4 are needed" in few["beta_inf_reason"].item()
 
 
 def test_verdicts_give_the_reason_of_a_disagreement():
+    """The verdict reads how the local slopes bend over the window (half-width 0.02):
+    toward the prediction is a crossover, falling over the window and on to the cap is
+    saturation, and a window ending near the cap is not saturation by itself."""
     base = dict(beta=1.9, beta_ci_low=1.88, beta_ci_high=1.92, beta_predicted=2.0,
-                slope_at_window_end=1.91, window_end_fraction=0.01, window_flat=1,
-                members_used=100, ci_method="bca")
+                slope_at_window_start=1.9, slope_at_window_end=1.91, slope_near_cap=1.91,
+                window_end_fraction=0.01, window_flat=1, members_used=100, ci_method="bca")
     assert fit.beta_verdict(dict(base, beta_predicted=1.91))[:2] == (1.0, -0.5)
     ok, dist, why = fit.beta_verdict(base)
     assert ok == 0.0 and dist == pytest.approx(-5.0) and "differs by 5" in why
-    assert "rising toward the prediction" in fit.beta_verdict(
-        dict(base, slope_at_window_end=1.97))[2]
-    assert "saturation" in fit.beta_verdict(dict(base, window_end_fraction=0.2))[2]
-    assert "no flat window" in fit.beta_verdict(dict(base, window_end_fraction=0.2,
-                                                     window_flat=0))[2]
+    rising = dict(base, slope_at_window_start=1.85, slope_at_window_end=1.97)
+    assert "rising toward the prediction" in fit.beta_verdict(rising)[2]
+    # near the cap, still rising (white noise): a crossover, not saturation
+    assert "rising toward" in fit.beta_verdict(dict(rising, window_end_fraction=0.22))[2]
+    assert "differs by" in fit.beta_verdict(dict(base, window_end_fraction=0.22))[2]
+    falling = dict(base, slope_at_window_start=1.95, slope_at_window_end=1.85,
+                   slope_near_cap=1.8, window_end_fraction=0.2)
+    assert fit.beta_verdict(falling)[2].startswith("window reaches saturation: the local "
+                                                    "slopes fall over it (1.95")
+    # falling inside the window but not near the cap: not saturation
+    assert "differs by" in fit.beta_verdict(dict(falling, slope_near_cap=1.96))[2]
+    # a prediction below beta: slopes falling toward it are a crossover, never saturation
+    above = dict(falling, beta_predicted=1.8)
+    assert "falling toward the prediction" in fit.beta_verdict(above)[2]
+    assert "differs by" in fit.beta_verdict(dict(rising, beta_predicted=1.8))[2]
+    assert "no flat window" in fit.beta_verdict(dict(falling, window_flat=0))[2]
     assert "too few members (4)" in fit.beta_verdict(dict(base, members_used=4))[2]
     assert "no flat window" in fit.beta_verdict(dict(base, window_flat=0))[2]
     assert np.isnan(fit.beta_verdict(dict(base, beta_predicted=np.nan))[0])
+
+
+def test_end_slopes_are_read_inside_the_window_and_up_to_the_cap():
+    """A mean length t^1.5 up to t = 1, t^0.5 beyond: over a window [0.01, 1] both halves
+    have slope 1.5 (nothing beyond the window enters), and near the cap 0.5."""
+    t = np.logspace(-2, 2, 17)
+    ybar = np.where(t <= 1.0, t ** 1.5, t ** 0.5)
+    i, j = 0, int(np.nonzero(t == 1.0)[0][0])
+    out = fit.end_slopes(t, ybar, (i, j), np.ones(t.size, bool))
+    assert out["slope_at_window_start"] == pytest.approx(1.5, abs=1e-12)
+    assert out["slope_at_window_end"] == pytest.approx(1.5, abs=1e-12)
+    assert out["slope_near_cap"] == pytest.approx(0.5, abs=1e-12)
+    ok = t <= 1.0  # the cap at the window's end: the last 3 points of the window
+    assert fit.end_slopes(t, ybar, (i, j), ok)["slope_near_cap"] == pytest.approx(1.5)
 
 
 def test_report_panels_by_kind_past_eight_curves_coloured_by_layers():
@@ -301,6 +336,8 @@ def test_cli_fit_writes_the_named_variables_and_report_uses_them(tmp_path, clien
     (["--window", "2", "1"], "--window"),
     (["--observable", "speed"], "--observable"),
     (["--confidence", "1.5"], "--confidence"),
+    (["--saturation", "0"], "--saturation"),
+    (["--saturation", "1.5"], "--saturation"),
 ])
 def test_cli_fit_refuses_bad_options(tmp_path, args, key):
     path = tmp_path / "x.nc"
