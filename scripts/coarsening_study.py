@@ -5,9 +5,8 @@
 
 ``--layers``, ``--members`` and ``--hurst`` make the run smaller or larger than the
 sweep files (which they override: the sweeps as run are written beside the
-results). The repository's files take about 10 minutes on 2 cores; ``--layers
-1000 10000 100000 1000000`` about an hour; ``--layers 300 1000 3000 --members 20``
-a minute.
+results). ``--layers 1000 10000 100000 1000000 --members 50`` took 2 min 20 s on
+2 cores (2026-12-24); the repository's files, which stop at 10^5, take less.
 
 docs/model.md E9 predicts that extremal plugs (plugs at local velocity extrema)
 grow as ``t^(1/(1+H))`` for a self-affine initial profile of roughness ``H``

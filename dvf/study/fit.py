@@ -729,7 +729,8 @@ def beta_verdict(row, members_needed=10):
                   f"({cap:.3g}; the length is {row['window_end_fraction']:.2g} N at the "
                   "window's end); a lower --saturation leaves that out")
     else:
-        reason = f"differs by {abs(distance):.2g} half-widths of the interval"
+        reason = (f"outside the interval, {abs(distance):.2g} half-widths of it from beta "
+                  "(no bend of the slopes explains it)")
     return 0.0, distance, reason
 
 

@@ -9,9 +9,13 @@ import dvf
 from dvf.solvers import event, stepping
 
 #: first order: at every dt, the error is at most this times dt times the scene's
-#: acceleration scale (|g| + 2 max(mu_s P area) / min mass). The largest ratio measured on
-#: 268 random scenes of the kind drawn below was 0.58.
-ORDER_CONSTANT = 2.0
+#: acceleration scale (|g| + 2 max(mu_s P area) / min mass). On three batches of 400
+#: scenes of the kind drawn below (scripts/stepping_order.py, seeds 1, 2 and 30; 381
+#: neither exact to rounding nor ambiguous) the ratio had median 0.05 and maximum 1.9
+#: (at dt = 1e-3, where that scene's A dt is 9% of its speed and a stick comes a step
+#: late); twice that leaves room for the scenes hypothesis draws. An error that does
+#: not shrink with dt (a meeting that fails to stick) is far beyond it at 1e-4.
+ORDER_CONSTANT = 4.0
 
 
 def laboratory_scene(rng):
@@ -76,8 +80,9 @@ def test_stepping_is_first_order_on_random_laboratory_scenes(seed):
 def test_stepping_error_falls_tenfold_with_dt_on_a_batch_of_random_scenes():
     """120 seeded random scenes: among those not solved to rounding at both dt (pure merges
     are exact at any dt) and without ambiguous onsets, the median of E(1e-3) / E(1e-4) is
-    at least 5 (measured: 10.2-10.3 on two batches of 400), and none has E(1e-4) above
-    1e-2 of its largest speed."""
+    at least 5 (measured: 9.9, 10.0 and 10.8 on three batches of 400,
+    scripts/stepping_order.py), and none has E(1e-4) above 1e-2 of its largest speed
+    (measured: at most 3.7e-3)."""
     ratios = []
     rng = np.random.default_rng(30)
     for _ in range(120):

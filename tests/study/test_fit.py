@@ -155,22 +155,22 @@ def test_verdicts_give_the_reason_of_a_disagreement():
                 window_end_fraction=0.01, window_flat=1, members_used=100, ci_method="bca")
     assert fit.beta_verdict(dict(base, beta_predicted=1.91))[:2] == (1.0, -0.5)
     ok, dist, why = fit.beta_verdict(base)
-    assert ok == 0.0 and dist == pytest.approx(-5.0) and "differs by 5" in why
+    assert ok == 0.0 and dist == pytest.approx(-5.0) and "outside the interval, 5 half-widths" in why
     rising = dict(base, slope_at_window_start=1.85, slope_at_window_end=1.97)
     assert "rising toward the prediction" in fit.beta_verdict(rising)[2]
     # near the cap, still rising (white noise): a crossover, not saturation
     assert "rising toward" in fit.beta_verdict(dict(rising, window_end_fraction=0.22))[2]
-    assert "differs by" in fit.beta_verdict(dict(base, window_end_fraction=0.22))[2]
+    assert "outside the interval" in fit.beta_verdict(dict(base, window_end_fraction=0.22))[2]
     falling = dict(base, slope_at_window_start=1.95, slope_at_window_end=1.85,
                    slope_near_cap=1.8, window_end_fraction=0.2)
     assert fit.beta_verdict(falling)[2].startswith("window reaches saturation: the local "
                                                     "slopes fall over it (1.95")
     # falling inside the window but not near the cap: not saturation
-    assert "differs by" in fit.beta_verdict(dict(falling, slope_near_cap=1.96))[2]
+    assert "outside the interval" in fit.beta_verdict(dict(falling, slope_near_cap=1.96))[2]
     # a prediction below beta: slopes falling toward it are a crossover, never saturation
     above = dict(falling, beta_predicted=1.8)
     assert "falling toward the prediction" in fit.beta_verdict(above)[2]
-    assert "differs by" in fit.beta_verdict(dict(rising, beta_predicted=1.8))[2]
+    assert "outside the interval" in fit.beta_verdict(dict(rising, beta_predicted=1.8))[2]
     assert "no flat window" in fit.beta_verdict(dict(falling, window_flat=0))[2]
     assert "too few members (4)" in fit.beta_verdict(dict(base, members_used=4))[2]
     assert "no flat window" in fit.beta_verdict(dict(base, window_flat=0))[2]
