@@ -15,7 +15,6 @@ import os
 import socket
 import tempfile
 import threading
-import time
 from pathlib import Path
 
 import numpy as np
@@ -402,15 +401,20 @@ def _alive(pid):
 
 
 class OutputLock:
-    """One writer per output: the lock file ``OUT.lock``, created atomically.
+    """One writer per output: the lock file ``OUT.lock``, held with ``flock``.
 
-    The file is made with ``O_CREAT | O_EXCL`` (atomic on local file systems and
-    on NFS v3 and later) and records the host, process id and start time of its
-    holder. A second writer is refused (:class:`~dvf.errors.InputError` naming
-    the holder). A lock left by a process that is gone (same host, no such
-    process) is taken over, and ``echo`` says so; a lock from another host is
-    never taken over, since its holder cannot be checked from here: remove it
-    by hand once that run is known to be gone. Use as a context manager.
+    A writer opens (or creates) the lock file and takes an exclusive ``flock`` on it,
+    which the kernel holds for exactly as long as the process lives (a kill -9
+    included): only one process can hold it, so no check-then-act race can give two
+    holders. Holding it, the writer checks that the path still names the file it
+    locked (a releasing holder unlinks it), and records its host, process id and
+    start time there. A second writer is refused (:class:`~dvf.errors.InputError`
+    naming the holder). A lock file whose ``flock`` is free is taken over (``echo``
+    says so) only when what it records shows its holder gone: empty (a writer killed
+    before it wrote), or a process of this host that no longer exists. It is refused
+    when unreadable (not a lock dvf wrote), when it names a live process (a writer
+    that does not ``flock``), or another host (which cannot be checked from here):
+    remove it by hand once that run is known to be gone. Use as a context manager.
     """
 
     def __init__(self, output, echo=None):
@@ -418,6 +422,7 @@ class OutputLock:
         self.path = Path(str(output) + ".lock")
         self.echo = echo
         self.held = False
+        self._fd = None
 
     def _holder(self):
         try:
@@ -426,50 +431,96 @@ class OutputLock:
             return None
         return holder if isinstance(holder, dict) else None
 
-    def _stale(self, holder):
-        if holder is None:  # unreadable: being written this instant, or left half-made
-            try:
-                return time.time() - self.path.stat().st_mtime > 10.0
-            except OSError:
-                return True
-        pid = holder.get("pid")
+    def _refuse(self, problem):
+        raise InputError(str(self.output), problem)
+
+    def _busy(self):
+        holder = self._holder()
+        who = (f"pid {holder.get('pid')} on host {holder.get('host')} since "
+               f"{holder.get('started')}" if holder else "another process")
+        self._refuse(f"is being written by {who} (lock file {self.path}); one output has "
+                     "one writer at a time")
+
+    def _recorded(self, fd):
+        """Why the lock file ``fd`` (its ``flock`` held) may not be taken over, or None;
+        and the holder it records, for the message."""
+        os.lseek(fd, 0, os.SEEK_SET)
+        raw = b""
+        while len(raw) < 65536:
+            chunk = os.read(fd, 65536)
+            if not chunk:
+                break
+            raw += chunk
+        if not raw.strip():
+            return None, None
+        try:
+            holder = json.loads(raw)
+        except ValueError:
+            holder = None
+        pid = holder.get("pid") if isinstance(holder, dict) else None
         if not isinstance(pid, int) or isinstance(pid, bool) or pid <= 0:
-            return True  # not a lock any dvf wrote
-        return holder.get("host") == socket.gethostname() and not _alive(pid)
+            return (f"has a lock file {self.path} that dvf cannot read: if no dvf writes "
+                    f"{self.output}, remove it"), None
+        if holder.get("host") != socket.gethostname():
+            return (f"is locked by pid {pid} on host {holder.get('host')} (lock file "
+                    f"{self.path}), which cannot be checked from here: once that run is "
+                    "known to be gone, remove the lock file"), holder
+        if _alive(pid) and pid != os.getpid():
+            return (f"is being written by pid {pid} on host {holder.get('host')} since "
+                    f"{holder.get('started')} (lock file {self.path}); one output has one "
+                    "writer at a time"), holder
+        return None, holder
 
     def acquire(self):
+        import fcntl
+
         me = {"host": socket.gethostname(), "pid": os.getpid(),
               "started": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
-        for _ in range(3):
+        if self.path.is_symlink() or (self.path.exists() and not self.path.is_file()):
+            self._refuse(f"has a lock path {self.path} that is not a regular file: move it "
+                         "away")
+        for _ in range(20):
             try:
-                fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-            except FileExistsError:
-                holder = self._holder()
-                if self._stale(holder):
-                    if self.echo is not None:
-                        who = ("an unreadable lock" if holder is None else
-                               f"pid {holder.get('pid')} on {holder.get('host')}, gone")
-                        self.echo(f"dvf: taking over the stale lock {self.path} ({who})")
-                    try:
-                        self.path.unlink()
-                    except FileNotFoundError:
-                        pass
-                    continue
-                who = (f"pid {holder.get('pid')} on host {holder.get('host')} since "
-                       f"{holder.get('started')}" if holder else "another process")
-                raise InputError(str(self.output), f"is being written by {who} (lock file "
-                                 f"{self.path}); one output has one writer at a time") from None
-            with os.fdopen(fd, "w") as fh:
-                json.dump(me, fh)
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+            except OSError as err:
+                self._refuse(f"cannot open its lock file {self.path} ({err.strerror})")
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                os.close(fd)
+                self._busy()
+            try:
+                same = os.fstat(fd).st_ino == os.stat(self.path).st_ino
+            except FileNotFoundError:
+                same = False
+            if not same:  # released and unlinked between our open and our flock
+                os.close(fd)
+                continue
+            problem, holder = self._recorded(fd)
+            if problem:
+                os.close(fd)
+                self._refuse(problem)
+            if holder is not None and self.echo is not None:
+                self.echo(f"dvf: taking over the stale lock {self.path} (pid "
+                          f"{holder.get('pid')} on {holder.get('host')}, gone)")
+            os.ftruncate(fd, 0)
+            os.lseek(fd, 0, os.SEEK_SET)
+            os.write(fd, json.dumps(me).encode())
+            os.fsync(fd)
+            self._fd = fd
             self.held = True
             return self
-        raise InputError(str(self.output), f"could not take the lock {self.path}")
+        self._refuse(f"could not take the lock {self.path}")
 
     def release(self):
         if self.held:
-            holder = self._holder()
-            if holder and holder.get("pid") == os.getpid():
-                self.path.unlink(missing_ok=True)
+            try:  # unlinked while the flock is held: a waiting opener then retries
+                if os.fstat(self._fd).st_ino == os.stat(self.path).st_ino:
+                    self.path.unlink()
+            except FileNotFoundError:
+                pass
+            os.close(self._fd)
+            self._fd = None
             self.held = False
 
     def __enter__(self):

@@ -134,6 +134,65 @@ def test_a_stale_lock_is_taken_over(tmp_path, client):
     assert "stale lock" in messages[0] and not lock.exists()
 
 
+def _race(lock_out, barrier, holding, most, won):
+    """One of the racing processes: take the lock, count the holders while holding it."""
+    barrier.wait()
+    try:
+        lock = store.OutputLock(lock_out).acquire()
+    except store.InputError:
+        return
+    with holding.get_lock():
+        holding.value += 1
+        most.value = max(most.value, holding.value)
+    won.value += 1
+    time.sleep(0.02)
+    with holding.get_lock():
+        holding.value -= 1
+    lock.release()
+
+
+def test_eight_processes_racing_for_a_stale_lock_never_both_hold_it(tmp_path):
+    """100 rounds of 8 processes started together on one stale lock (a dead pid's): at
+    every moment at most one holds it, and some process gets it."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("fork")
+    gone = subprocess.Popen([sys.executable, "-c", "pass"])
+    gone.wait()
+    out = tmp_path / "out.nc"
+    for _ in range(100):
+        _lock_of(out, gone.pid)
+        barrier = ctx.Barrier(8)
+        holding, most, won = ctx.Value("i", 0), ctx.Value("i", 0), ctx.Value("i", 0, lock=True)
+        procs = [ctx.Process(target=_race, args=(out, barrier, holding, most, won))
+                 for _ in range(8)]
+        for proc in procs:
+            proc.start()
+        for proc in procs:
+            proc.join(30)
+            assert proc.exitcode == 0
+        assert most.value == 1 and won.value >= 1, (most.value, won.value)
+        assert not Path(str(out) + ".lock").exists()  # the last holder removed it
+
+
+@pytest.mark.parametrize("content", [b"{not json", b"\x00\x01garbage", b'{"pid": "x"}',
+                                     b"[1, 2]"])
+def test_an_unreadable_lock_is_never_taken_over(tmp_path, content):
+    out = tmp_path / "out.nc"
+    lock = Path(str(out) + ".lock")
+    lock.write_bytes(content)
+    with pytest.raises(store.InputError, match="cannot read"):
+        store.OutputLock(out).acquire()
+    assert lock.read_bytes() == content
+
+
+def test_a_lock_path_that_is_a_folder_is_refused(tmp_path):
+    out = tmp_path / "out.nc"
+    Path(str(out) + ".lock").mkdir()
+    with pytest.raises(store.InputError, match="not a regular file"):
+        store.OutputLock(out).acquire()
+
+
 def test_a_lock_from_another_host_is_never_taken_over(tmp_path):
     out = tmp_path / "out.nc"
     _lock_of(out, 1, host="elsewhere.example")
