@@ -4,7 +4,6 @@ Exit codes (``docs/formats.md``): 0 success; 2 bad input, reported as one line
 naming the key or file, with nothing written; 1 a failure of the run itself.
 """
 
-import os
 import shlex
 import sys
 import time
@@ -65,35 +64,14 @@ def _history(stamped=True):
 
 
 def check_output(path, option="-o", inputs=()):
-    """Refuse an output path that cannot be written, or must not be, before any work starts.
+    """:func:`dvf.outputs.check_path`: refuse an output path before any work starts."""
+    from .outputs import check_path
 
-    Refused: a name ending in a path separator, anything at ``path`` that is not a
-    regular file (a folder, FIFO, device or symbolic link: writing would replace it),
-    a missing or read-only folder, and the same file as any of ``inputs``.
-    """
-    text = str(path)
-    if text.endswith(("/", os.sep)):
-        raise InputError(option, f"{text} ends in a path separator; give a file name")
-    path = Path(path)
-    if path.is_symlink():
-        raise InputError(option, f"{path} is a symbolic link; give the file it points to, "
-                         "or another name")
-    if path.is_dir():
-        raise InputError(option, f"{path} is a directory; give a file name")
-    if path.exists() and not path.is_file():
-        raise InputError(option, f"{path} exists and is not a regular file (a FIFO or a "
-                         "device): dvf writes a new file and renames it into place")
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise InputError(option, f"folder {folder} does not exist")
-    if not os.access(folder, os.W_OK):
-        raise InputError(option, f"folder {folder} is not writable")
-    if path.exists():
-        for given in inputs:
-            if Path(given).exists() and os.path.samefile(path, given):
-                raise InputError(option, f"{path} is the input {given}: an output never "
-                                 "overwrites an input")
-    return path
+    return check_path(path, option, inputs)
+
+
+_OVERWRITE = click.option("--overwrite", is_flag=True,
+                          help="Replace an existing output that is not this job's own.")
 
 
 class Progress:
@@ -150,14 +128,24 @@ def main():
               help="Keep the event log.")
 @click.option("--forces/--no-forces", default=False, show_default=True,
               help="Keep interface_force(t, interface).")
+@_OVERWRITE
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar or summary.")
-def run(scene_file, output, member, seed, velocity, events, forces, quiet):
+def run(scene_file, output, member, seed, velocity, events, forces, overwrite, quiet):
     """Run SCENE_FILE (TOML) and write the dataset to OUTPUT."""
-    from . import api, store
+    from . import api, outputs, store
 
     try:
         scene = api.as_scene(scene_file)
-        path = check_output(output, inputs=[scene_file])
+        used_seed = scene.profile.get("seed", 0) if seed is None else seed
+
+        def same_run(attrs, names):  # this scene, member, seed, kept variables and code
+            return (attrs.get("scene_sha256") == scene.digest()
+                    and attrs.get("member") == member and attrs.get("seed") == used_seed
+                    and attrs.get("dvf_code_sha256") == store.code_digest()
+                    and ("velocity" in names) == velocity
+                    and ("interface_force" in names) == forces)
+
+        path = outputs.claim(output, same_run, inputs=[scene_file], overwrite=overwrite)
     except InputError as err:
         _fail_input(err)
     progress = None if quiet else Progress(1)
@@ -194,13 +182,14 @@ def run(scene_file, output, member, seed, velocity, events, forces, quiet):
               help="Largest layer count (the grid has N/10, N/3 and N).")
 @click.option("--workers", default=2, show_default=True, type=click.IntRange(min=1),
               help="Worker processes of the local dask cluster.")
+@_OVERWRITE
 @_quiet
-def demo(output, members, layers, workers, quiet):
+def demo(output, members, layers, workers, overwrite, quiet):
     """The default job: a small built-in sweep, its fit and its Markdown report."""
     from .study import demo as demo_mod
 
     try:
-        folder = demo_mod.prepare(output)
+        folder = demo_mod.prepare(output, overwrite)
     except InputError as err:
         _fail_input(err)
     with _RunBar("demo sweep", quiet=quiet) as progress:
@@ -284,6 +273,7 @@ def sweep(sweep_file, output, workers, threads_per_worker, scheduler, restart, d
         with _RunBar("validating the grid", unit="points", quiet=quiet) as bar:
             sw = sweep_mod.load_sweep(sweep_file, progress=bar)
         sweep_mod.check_parts_dir(path)
+        sweep_mod.check_output_is_ours(sw, path, restart)
         if not restart and not dry_run and sweep_mod.finished(sw, path):
             _info(quiet)(f"dvf: {path} is already this sweep's finished dataset: nothing to run")
             click.echo(str(path))
@@ -317,7 +307,8 @@ def sweep(sweep_file, output, workers, threads_per_worker, scheduler, restart, d
         try:
             with _RunBar(f"sweep {sw.name}", quiet=quiet) as progress:
                 out, failures = sweep_mod.run(sw, path, client=client, history=_history(),
-                                              progress=progress, keep_parts=keep_parts)
+                                              progress=progress, keep_parts=keep_parts,
+                                              restart=restart)
         except KeyboardInterrupt:
             _quiet_shutdown(client, cluster)
             client = cluster = None
@@ -428,6 +419,14 @@ def _fit_options(observable, window, confidence, resamples, saturation):
     return opts
 
 
+def fits_name(dataset):
+    """The default fits file of a sweep dataset: ``X.nc`` -> ``X.fits.nc``; any other
+    name gains ``.fits.nc`` whole (``run.v1`` -> ``run.v1.fits.nc``)."""
+    path = Path(dataset)
+    stem = path.name[:-3] if path.name.endswith(".nc") else path.name
+    return str(path.with_name(stem + ".fits.nc"))
+
+
 def _open_sweep_dataset(path):
     import xarray as xr
 
@@ -470,17 +469,26 @@ def _fit_click_options(fn):
 @click.option("-o", "--output", default=None, type=click.Path(),
               help="Fits dataset to write [default: DATASET with .fits.nc].")
 @_fit_click_options
+@_OVERWRITE
 @_quiet
-def fit_cmd(dataset, output, observable, window, confidence, resamples, saturation, quiet):
+def fit_cmd(dataset, output, observable, window, confidence, resamples, saturation,
+            overwrite, quiet):
     """Growth exponents and convergence times of a sweep DATASET, with intervals."""
     from .study import fit as fit_mod
-    from . import store
+    from . import outputs, store
 
-    out = output or str(Path(dataset).with_suffix("")) + ".fits.nc"
+    out = output or fits_name(dataset)
     try:
         opts = _fit_options(observable, window, confidence, resamples, saturation)
-        path = check_output(out, inputs=[dataset])
+        outputs.check_path(out, "-o", inputs=[dataset])
         ds = _open_sweep_dataset(dataset)
+
+        def same_fit(attrs, names):  # fits of this sweep with these options
+            return (attrs.get("sweep_sha256") == ds.attrs.get("sweep_sha256")
+                    and attrs.get("options") == fit_mod.options_text(opts)
+                    and attrs.get("dvf_version") == __version__)
+
+        path = outputs.claim(out, same_fit, inputs=[dataset], overwrite=overwrite)
     except InputError as err:
         _fail_input(err)
     try:
@@ -500,26 +508,22 @@ def fit_cmd(dataset, output, observable, window, confidence, resamples, saturati
 @click.option("--fits", "fits_path", default=None, type=click.Path(dir_okay=False),
               help="Fits from `dvf fit` [default: fit now with the options below].")
 @_fit_click_options
+@_OVERWRITE
 @_quiet
 def report_cmd(dataset, output, fits_path, observable, window, confidence, resamples,
-               saturation, quiet):
+               saturation, overwrite, quiet):
     """A Markdown report with PNG figures of a sweep DATASET and its fits."""
-    import xarray as xr
-
     from .study import fit as fit_mod
     from .study import report as report_mod
 
     try:
         opts = _fit_options(observable, window, confidence, resamples, saturation)
         ds = _open_sweep_dataset(dataset)
-        if Path(output).exists() and not Path(output).is_dir():
-            raise InputError("-o", f"{output} exists and is not a folder")
-        if fits_path is not None and not Path(fits_path).is_file():
-            raise InputError("--fits", f"{fits_path}: no such file")
-        if fits_path is not None:
-            with xr.open_dataset(fits_path) as f:
-                fits = f.load()
-        else:
+        fits = None if fits_path is None else report_mod.open_fits(fits_path, ds)
+        report_mod.claim_folder(output, ds, inputs=[dataset] + ([fits_path] if fits_path
+                                                                 else []),
+                                overwrite=overwrite)
+        if fits is None:
             fits = fit_mod.fit_dataset(ds, opts)
     except InputError as err:
         _fail_input(err)

@@ -21,7 +21,6 @@ from pathlib import Path
 import numpy as np
 
 from .. import store
-from ..errors import InputError
 from ..scene import Scene
 from ..solvers import event
 from . import fit, report
@@ -64,15 +63,27 @@ GRADED = {
 }
 
 
-def prepare(output):
-    """Check the output folder can be made, before any work."""
+#: what the demo writes into its folder (with the report's files)
+DEMO_FILES = ("demo_sweep.toml", "sweep.nc", "sweep.fits.nc", "sweep.nc.parts",
+              "sweep.nc.lock") + report.REPORT_FILES
+
+
+def prepare(output, overwrite=False):
+    """Check the output folder before any work: the demo replaces only what an earlier
+    demo wrote there (its ``demo_sweep.toml`` says so), unless ``overwrite``."""
+    from ..outputs import claim_folder
+
     folder = Path(output)
-    if folder.exists() and not folder.is_dir():
-        raise InputError("-o", f"{folder} exists and is not a folder")
-    parent = folder.parent if str(folder.parent) else Path(".")
-    if not parent.is_dir():
-        raise InputError("-o", f"folder {parent} does not exist")
-    return folder
+    first_line = SWEEP.splitlines()[0]
+
+    def ours(path):
+        try:
+            with open(folder / "demo_sweep.toml", encoding="utf-8", errors="replace") as fh:
+                return fh.readline().rstrip("\n") == first_line
+        except OSError:
+            return False
+
+    return claim_folder(folder, DEMO_FILES, ours, overwrite=overwrite)
 
 
 def _graded_check(echo):

@@ -620,9 +620,8 @@ def end_slopes(t, ybar, window, ok):
     and over the last 3 admissible times (``ok``) from ``j`` on: near the saturation
     cap, where saturation makes the slopes turn down."""
     i, j = window
-    lt = np.log(t)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ly = np.log(ybar)
+    with np.errstate(divide="ignore", invalid="ignore"):  # t = 0, ybar = 0: -inf, unused
+        lt, ly = np.log(t), np.log(ybar)
     mid = i + (j - i) // 2
     head = slice(i, max(i + 2, mid) + 1)
     tail = slice(min(j - 2, mid), j + 1)
@@ -942,7 +941,7 @@ def fit_dataset(ds, opts=None, progress=None, history=None):
         "source": store.SOURCE, "dvf_version": __version__,
         "observable": opts.observable, "observable_long_name": LENGTHS[opts.observable],
         "confidence": opts.confidence, "resamples": opts.resamples,
-        "options": json.dumps({k: v for k, v in vars(opts).items()}),
+        "options": options_text(opts),
         "window_rule": WINDOW_RULE if opts.window is None else "given (--window)",
         "sweep": sw.text, "sweep_sha256": sw.digest,
         "history": store.append_history(ds.attrs.get("history", ""), store.history_line(
@@ -950,6 +949,11 @@ def fit_dataset(ds, opts=None, progress=None, history=None):
         "omitted_variables": fits.attrs["omitted_variables"],  # set by _omit_empty
     }
     return fits
+
+
+def options_text(opts):
+    """The fit options as recorded in a fits file (``options``, JSON)."""
+    return json.dumps({k: v for k, v in vars(opts).items()})
 
 
 def _omit_empty(fits):

@@ -11,6 +11,8 @@ fitted number with its interval, window, member count and prediction.
 """
 
 import itertools
+import os
+import tempfile
 import textwrap
 import warnings
 from pathlib import Path
@@ -18,6 +20,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
+from ..errors import InputError
 from . import fit as fit_mod, theory
 from .sweep import grid_of
 
@@ -207,7 +210,9 @@ def _convergence_figure(ds, sw, keys, points, plt, folder, files):
 def _later_figures(ds, fits, sw, keys, plt, folder, files, echo):
     """The scaling of T with N, and the mu(I) profiles and regimes, where they apply."""
     conf = float(fits.attrs["confidence"])
-    if "convergence_exponent" in fits:
+    # T against N where some N has a median T (with none, the axes have nothing to show)
+    if "convergence_exponent" in fits and np.isfinite(
+            fits["convergence_time_median"].values).any():
         others = [k for k in keys if k != "layers"]
         ns = np.asarray(sw.values[keys.index("layers")], float)
         fig, ax = plt.subplots(figsize=(8.5, 4.5))
@@ -405,17 +410,82 @@ def _g(x, digits=4):
     return fit_mod.fmt(x, digits)
 
 
-def write_report(ds, fits, folder, title=None, echo=print, intro=""):
-    """Write ``report.md`` and its PNG figures into ``folder``; returns the report's path."""
+#: the files a report writes into its folder
+REPORT_FILES = ("report.md", "growth.png", "convergence.png", "scaling.png", "profile.png",
+                "regimes.png")
+
+
+def _marker(ds):
+    """The first line of a report: which sweep it is of (a comment in Markdown)."""
+    return f"<!-- dvf report of sweep_sha256 {ds.attrs.get('sweep_sha256')} -->"
+
+
+def claim_folder(folder, ds, inputs=(), overwrite=False, option="-o"):
+    """Refuse a report folder where a report of ``ds`` would replace anything but a
+    report of the same sweep (:func:`dvf.outputs.claim_folder`)."""
+    from ..outputs import claim_folder as claim
+
     folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
+    marker = _marker(ds)
+
+    def ours(path):
+        try:
+            with open(folder / "report.md", encoding="utf-8", errors="replace") as fh:
+                return fh.readline().rstrip("\n") == marker
+        except OSError:
+            return False
+
+    return claim(folder, REPORT_FILES, ours, option, inputs, overwrite)
+
+
+def open_fits(path, ds, option="--fits"):
+    """The fits file at ``path``, refused unless it is a fits file of ``ds``'s sweep."""
+    import xarray as xr
+
+    from ..outputs import read_dataset_facts
+
+    if not Path(path).is_file():
+        raise InputError(option, f"{path}: no such file")
+    facts = read_dataset_facts(path)
+    if facts is None:
+        raise InputError(option, f"{path} cannot be read as netCDF (not a fits file, or "
+                         "truncated)")
+    attrs, names = facts
+    if "ci_method" not in names or "observable" not in attrs:
+        raise InputError(option, f"{path} is not a fits file of `dvf fit`")
+    if attrs.get("sweep_sha256") != ds.attrs.get("sweep_sha256"):
+        raise InputError(option, f"{path} holds fits of another sweep (SHA-256 "
+                         f"{str(attrs.get('sweep_sha256'))[:12]}..., the dataset's is "
+                         f"{str(ds.attrs.get('sweep_sha256'))[:12]}...)")
+    with xr.open_dataset(path) as f:
+        return f.load()
+
+
+def write_report(ds, fits, folder, title=None, echo=print, intro=""):
+    """Write ``report.md`` and its PNG figures into ``folder``; returns the report's path.
+
+    Everything is made in a temporary folder beside it and moved in at the end, so an
+    error or an interrupt leaves the folder as it was."""
+    folder = Path(folder)
+    parent = folder.parent if str(folder.parent) else Path(".")
+    with tempfile.TemporaryDirectory(prefix=f".{folder.name}.", suffix=".part",
+                                     dir=parent) as tmp:
+        made = _write_report(ds, fits, Path(tmp), title, echo, intro)
+        folder.mkdir(exist_ok=True)
+        for name in made:
+            os.replace(Path(tmp) / name, folder / name)
+    return folder / "report.md"
+
+
+def _write_report(ds, fits, folder, title, echo, intro):
+    """Write the report into ``folder``; returns the names of the files it made."""
     sw = grid_of(ds)
     fits = fit_mod.with_omitted(fits)
     files = _figures(ds, fits, sw, folder, echo)
     conf = int(round(100 * float(fits.attrs["confidence"])))
     obs = fits.attrs["observable"]
     runs = len(sw.points()) * sw.members
-    lines = [f"# {title or 'dvf report: sweep ' + sw.name}", ""]
+    lines = [_marker(ds), f"# {title or 'dvf report: sweep ' + sw.name}", ""]
     if intro:
         lines += [intro, ""]
     lines += [
@@ -475,9 +545,8 @@ def write_report(ds, fits, folder, title=None, echo=print, intro=""):
     notes = _notes(fits, pipe, left_out)
     if notes:
         lines += ["## Notes", ""] + notes + [""]
-    path = folder / "report.md"
-    path.write_text("\n".join(lines))
-    return path
+    (folder / "report.md").write_text("\n".join(lines))
+    return list(files.values()) + ["report.md"]
 
 
 def _window_text(fits, conf):

@@ -397,12 +397,26 @@ def check_parts_dir(output):
     return folder
 
 
+def check_output_is_ours(sweep, output, restart=False):
+    """Refuse an ``output`` that exists and is not this sweep's dataset made by this code
+    (another sweep's, a ``dvf run`` dataset, a fits file, any file), unless ``restart``."""
+    from ..outputs import describe, read_dataset_facts
+
+    if restart or not Path(output).is_file() or complete(sweep, output):
+        return
+    raise InputError(str(output), f"exists and holds "
+                     f"{describe(read_dataset_facts(output))}, not this sweep's output "
+                     "(its sweep file or dvf's code differ): give another name, or "
+                     "--restart to replace it")
+
+
 def prepare(sweep, output, restart=False):
     """Make the parts folder; refuse a changed sweep for an existing output unless ``restart``.
 
     The caller holds the output's lock (:class:`dvf.store.OutputLock`). Temporary
     files of killed writes are removed here.
     """
+    check_output_is_ours(sweep, output, restart)
     folder = check_parts_dir(output)
     manifest = folder / "sweep.json"
     if folder.exists():
