@@ -96,7 +96,10 @@ def _times(run, prefix="run"):
     if spacing == "linear":
         if "t_first" in run:
             raise InputError(f"{prefix}.t_first", "only used with spacing = \"log\"")
-        return np.linspace(0.0, t_end, samples), t_end
+        return _distinct(np.linspace(0.0, t_end, samples), prefix), t_end
+    if "t_first" not in run and not t_end * 1e-3 > 0:
+        raise InputError(f"{prefix}.t_end", f"t_end = {t_end:g} s is too small for log "
+                         "spacing (its default t_first, t_end / 1000, is 0)")
     t_first = validators.real(run.get("t_first", t_end * 1e-3), f"{prefix}.t_first", positive=True)
     if t_first > t_end:
         raise InputError(f"{prefix}.t_first", f"must be <= t_end ({t_end}), got {t_first}")
@@ -104,7 +107,16 @@ def _times(run, prefix="run"):
         return np.array([t_end]), t_end
     times = np.geomspace(t_first, t_end, samples)
     times[-1] = t_end
-    return times, t_end
+    return _distinct(times, prefix), t_end
+
+
+def _distinct(times, prefix):
+    """``times``, refused where rounding makes two of them one (a ``t_end`` or
+    ``t_first`` near the smallest float)."""
+    if np.any(np.diff(times) <= 0):
+        raise InputError(f"{prefix}.t_end", f"t_end = {times[-1]:g} s is too small for "
+                         f"{times.size} distinct output times")
+    return times
 
 
 #: most layers: the kernels index interfaces 0..N with 32-bit integers
@@ -139,18 +151,24 @@ def require_memory(need, key, what, hint=""):
 MAX_SPEED = 1e150
 
 
-def _check_magnitudes(mass, gravity, pressure, mu_s, t_end):
+def _check_magnitudes(mass, gravity, pressure, mu_s, t_end, mu_key="mu_s"):
     """Refuse scenes whose derived quantities overflow float64, or whose accelerations
     over ``t_end`` could carry velocities beyond :data:`MAX_SPEED` (``mu_s``: the largest
-    coefficient per interface, times the interface's area)."""
-    with np.errstate(over="ignore", invalid="ignore"):
+    coefficient per interface, times the interface's area; ``mu_key`` its key)."""
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         if not np.all(np.isfinite(mass)):
             raise InputError("width", "density x width overflows float64")
+        if not mass.min() > 0:
+            raise InputError("density", f"density x width underflows to {mass.min():g} "
+                             "kg/m2: a layer must have a mass")
         if not np.all(np.isfinite(pressure)):
             raise InputError("pressure", "the pressure (with the tilt's load) overflows float64")
         force = mu_s * pressure
         if not np.all(np.isfinite(force)):
-            raise InputError("mu_s", "mu_s x pressure overflows float64")
+            raise InputError(mu_key, f"{mu_key} x pressure overflows float64")
+        if not np.isfinite(2.0 * force.max() / mass.min()):
+            raise InputError("density", f"density x width = {mass.min():.3g} kg/m2 is too "
+                             "small: the friction's accelerations overflow float64")
         acc = abs(gravity) + 2.0 * force.max() / mass.min()
         if not np.isfinite(acc) or acc * t_end > MAX_SPEED:
             raise InputError("run.t_end", f"accelerations up to {acc:.3g} m/s2 over t_end = "
@@ -393,7 +411,7 @@ class Scene:
             raise InputError("gravity", f"with this tilt the pressure at interface {j} "
                              f"would be negative ({p_int[j]:.3g})")
         _check_magnitudes(mass, gravity, p_int, (mu_s if mu_2 is None else mu_2) * area,
-                          run["t_end"])
+                          run["t_end"], "mu_s" if mu_2 is None else "friction.mu_2")
         rho = np.concatenate([[density[0]], 0.5 * (density[:-1] + density[1:]), [density[-1]]])
         return cls(source=_plain(d), layers=n, width=width, gravity=gravity, tilt=tilt,
                    plate_a=plates[0], plate_b=plates[1], onset=onset, profile=profile,

@@ -28,13 +28,20 @@ def real(value, key, *, minimum=None, maximum=None, positive=False, strict_min=F
     return value
 
 
-def integer(value, key, *, minimum=None):
-    """An integer (not bool, not float), optionally bounded below."""
+#: the largest integer any count takes: what int64 arrays and kernels hold
+MAX_COUNT = 2**62
+
+
+def integer(value, key, *, minimum=None, maximum=MAX_COUNT):
+    """An integer (not bool, not float), bounded below by ``minimum`` (if given) and above
+    by ``maximum`` (default :data:`MAX_COUNT`)."""
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         raise InputError(key, f"must be an integer, got {type(value).__name__} {value!r}")
     value = int(value)
     if minimum is not None and value < minimum:
         raise InputError(key, f"must be >= {minimum}, got {value!r}")
+    if maximum is not None and value > maximum:
+        raise InputError(key, f"must be <= {maximum:.3g}, got {value:.3g}")
     return value
 
 
@@ -73,7 +80,7 @@ MAX_SEED = 2**63 - 1
 
 def seed(value, key):
     """A master seed: an integer in 0 .. 2^63 - 1."""
-    value = integer(value, key, minimum=0)
+    value = integer(value, key, minimum=0, maximum=None)
     if value > MAX_SEED:
         raise InputError(key, f"must be < 2^63 (it is stored as a 64-bit integer), got {value}")
     return value

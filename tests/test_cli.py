@@ -147,6 +147,13 @@ BAD = [
     (MU_D, MU_OF_I + "solid_fraction = 0.0\n", "friction.solid_fraction"),
     (MU_D, MU_OF_I + "solid_fraction = 1.01\n", "friction.solid_fraction"),
     (MU_D, MU_OF_I + "solid_fraction = nan\n", "friction.solid_fraction"),
+    ("t_end = 5.0", 't_end = 10.0\nsolver = "stepping"\ndt = 1e-19', "run.dt"),
+    ("t_end = 5.0", 't_end = 10.0\nsolver = "stepping"\ndt = 1e-17', "run.dt"),
+    ("t_end = 5.0", "t_end = 5.0\nmax_events = 1000000000000000000000000000000",
+     "run.max_events"),
+    ("t_end = 5.0", "t_end = 5e-324", "run.t_end"),
+    ("density = 1500.0", "density = 5e-324", "density"),
+    (MU_D, MU_OF_I.replace("mu_2 = 0.64", "mu_2 = 1e308"), "friction.mu_2"),
 ]
 
 
@@ -163,6 +170,7 @@ def test_bad_scene_exits_2_naming_the_key_and_writes_nothing(tmp_path, old, new,
     assert key in lines[0], lines[0]
     assert not out.exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["scene.toml"]
+    assert "Warning" not in res.stderr
 
 
 def test_the_mu_of_i_variant_of_the_good_scene_is_good(tmp_path):

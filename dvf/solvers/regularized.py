@@ -20,7 +20,8 @@ What it cannot do, by construction:
   ``plug_tol`` are one cluster (default ``10 eps``: inside a plug carrying a
   force ``q`` the velocity steps are ``eps atanh(q / mu_d P)``, a few ``eps``
   near the plates), and
-  ``convergence_time`` is the first time every neighbouring pair is within it.
+  ``convergence_time`` is the first time every neighbouring pair is within it (0
+  only if the stack starts so and still is at the first output time after 0).
 
 Its work counter is ``n_rhs`` (right-hand-side evaluations). An ``eps``
 above a tenth of the run's largest speed (``max |v0|`` or ``g t_end``) is
@@ -184,7 +185,11 @@ def solve(scene, v0, *, velocity=True, forces=False, events=False, diagnostics=F
         if sol.status < 0:
             raise RunError(f"member {r}: regularized {method} failed: {sol.message}")
         vel[r] = sol.y.T
-        if merged(0.0, v0[r]) <= 0:
+        # one cluster at t = 0 counts as converged then only if it still is at the first
+        # output time after 0 (docs/model.md, convergence time; a stack at rest on an
+        # incline breaks at once)
+        k = 1 if times[0] == 0.0 and times.size > 1 else 0
+        if merged(0.0, v0[r]) <= 0 and merged(times[k], sol.y[:, k]) <= 0:
             conv[r] = 0.0
         elif sol.t_events[0].size:
             conv[r] = sol.t_events[0][0]

@@ -47,7 +47,8 @@ from . import journal
 from ..api import check_output_memory, run_members
 from ..errors import InputError, RunError
 from ..observables import SCHEMA
-from ..scene import BYTES_PER_LAYER, Scene, available_memory, parse_toml, read_toml
+from ..scene import (BYTES_PER_LAYER, Scene, available_memory, parse_toml, read_toml,
+                     require_memory)
 
 SWEEP_KEYS = ("sweep", "base", "grid", "output")
 SWEEP_TABLE_KEYS = ("name", "members", "seed", "members_per_task")
@@ -89,8 +90,10 @@ class Sweep:
         for key in sw:
             if key not in SWEEP_TABLE_KEYS:
                 raise InputError(f"sweep.{key}", "unknown key")
-        self.name = str(sw.get("name", "sweep"))
-        self.members = _int(sw, "members", 1)
+        self.name = sw.get("name", "sweep")
+        if not isinstance(self.name, str):
+            raise InputError("sweep.name", f"must be a string, got {type(self.name).__name__}")
+        self.members = _int(sw, "members", 1, maximum=MAX_MEMBERS)
         self.seed = validators.seed(sw.get("seed", 0), "sweep.seed")
         self.members_per_task = _int(sw, "members_per_task", 1, default=None)
         grid = spec.get("grid", {})
@@ -138,7 +141,10 @@ class Sweep:
             raise InputError("output.velocity", f"must be true or false, got {self.velocity!r}")
         self.base = spec["base"]
         self.dims = [store.dim_name(key) for key in self.keys]
-        self.n_points = len(self.points())
+        self.n_points = int(np.prod([len(v) for v in self.values], dtype=object))
+        if self.n_points > MAX_POINTS:
+            raise InputError("grid", f"{self.n_points:.3g} grid points (the product of the "
+                             f"lists' lengths); at most {MAX_POINTS:.0e} in one sweep")
         self._cache = {}
         # every point is validated up front, keeping only what the plan needs (not the
         # scenes' arrays: 200 points of 10^6 layers would hold gigabytes); a worker
@@ -153,6 +159,13 @@ class Sweep:
                 if show and (k % 500 == 499 or k == self.n_points - 1):
                     progress(k + 1, self.n_points)
         self.times = self.scene(0).times
+        # the sweep process holds every member's observables and counts (_Assembly)
+        per_member = 8 * (len(self.observables) * len(self.times) + 8)
+        require_memory(self.n_points * self.members * per_member, "sweep.members",
+                       f"{self.n_points} point(s) x {self.members} member(s) x "
+                       f"{len(self.times)} output times of {len(self.observables)} "
+                       "observable(s) in the sweep process", ": fewer members, output "
+                       "times or observables")
 
     def scene(self, p):
         """The scene of grid point ``p`` (flat index), built anew (the last few are kept)."""
@@ -245,17 +258,17 @@ def groups(sweep, tasks, workers):
     return out + ([group] if group else [])
 
 
-def _int(table, key, minimum, default=...):
+#: the most members per point and grid points a sweep may have (every run is a task's
+#: share of the journal and of the output's arrays)
+MAX_MEMBERS, MAX_POINTS = 10**9, 10**6
+
+
+def _int(table, key, minimum, default=..., maximum=MAX_MEMBERS):
     if key not in table:
         if default is ...:
             raise InputError(f"sweep.{key}", "required")
         return default
-    value = table[key]
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise InputError(f"sweep.{key}", f"must be an integer, got {value!r}")
-    if value < minimum:
-        raise InputError(f"sweep.{key}", f"must be >= {minimum}, got {value}")
-    return value
+    return validators.integer(table[key], f"sweep.{key}", minimum=minimum, maximum=maximum)
 
 
 def load_sweep(path, progress=None):

@@ -65,6 +65,26 @@ def test_e1_rigid_plug(solver):
     assert np.all(res.observables["cluster_count"][0] == 1)
 
 
+def test_convergence_time_of_a_stack_that_starts_as_one_cluster(solver):
+    """docs/model.md, convergence time: 0 for a plug that stays one (E1), and not 0 for
+    one that breaks at once: six layers sliding on a rough plate B (mu_d 0.5) with weak
+    interfaces inside (mu_s 0.1 < the 0.42 P the plate's drag needs at the fifth), plate
+    A smooth, g = 0; they are not one cluster again by t_end."""
+    assert _run(_scene(solver, values([2.0] * N))).convergence_time[0] == 0.0
+    n = 6
+    weak = solver != "regularized"  # regularized runs mu_s = mu_d (no static bound)
+    scene = dvf.Scene.from_dict({
+        "layers": n, "width": D, "density": RHO, "pressure": P, "gravity": 0.0,
+        "plate_a": "smooth", "plate_b": "rough",
+        "mu_d": [0.0] + [0.05] * (n - 1) + [0.5],
+        "mu_s": [0.0] + [0.1 if weak else 0.05] * (n - 1) + [0.6 if weak else 0.5],
+        "profile": {"kind": "values", "values": [1.0] * n},
+        "run": {"solver": solver, "t_end": 0.02, "samples": 5}})
+    res = _run(scene)
+    assert np.isnan(res.convergence_time[0])
+    assert np.all(res.observables["cluster_count"][0, 1:] > 1)
+
+
 def test_e2_graded_profile_time_to_one_plug(solver):
     """E2, eq. (8): T = rho d / (2 mu_d P) sum_m (v0_m - v0_1)."""
     v0 = 5.0 + np.linspace(0.0, 1.0, N) ** 1.5

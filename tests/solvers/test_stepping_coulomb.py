@@ -2,7 +2,7 @@
 numerical methods), checked against the exact event solver on random scenes."""
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import dvf
@@ -57,23 +57,47 @@ def stepping_errors(scene, dts):
     return exact, speed, accel, errors
 
 
+def event_gap(exact):
+    """The shortest time between two of the exact run's events (events within 1e-12 s of
+    each other count as one instant: a step resolves those together); inf if fewer."""
+    t = np.unique(np.round(np.asarray(exact.events["time"]), 12))
+    return float(np.diff(t).min()) if t.size > 1 else np.inf
+
+
+def resolving_dt(gap):
+    """The step dt = 1e-4 s, or where two events are closer, the power of ten below their
+    gap (at least 1e-6 s)."""
+    return min(1e-4, max(1e-6, 10.0 ** np.floor(np.log10(gap)))) if gap > 0 else 1e-6
+
+
 @settings(max_examples=150, deadline=None)
 @given(st.integers(0, 2**63))
+@example(734168806)  # a cross 17 us before a merge (found by hypothesis)
 def test_stepping_is_first_order_on_random_laboratory_scenes(seed):
-    """At dt = 1e-3 and 1e-4 s the error is at most ORDER_CONSTANT * dt * (acceleration scale),
-    and at 1e-4 s below 1e-2 of the largest speed. (The error at fixed output times is
-    first order but not smooth in dt: an event just after a step boundary, or a merge a
-    step early that leaves the same plug velocity, makes it change little between two
-    dt; so the bound is checked at each dt and the tenfold fall on the batch below.)
+    """At a step dt that resolves the exact run's events (:func:`resolving_dt`: 1e-4 s, or
+    below the gap between two closer events) the error is below 1e-2 of the largest speed
+    and at most ORDER_CONSTANT * dt * (acceleration scale), and so it is at 10 dt where
+    that still resolves them. (Two events closer than a step, a cross 17 us before a
+    merge, can leave a lasting error of 3% of the speed at 1e-4 s that falls to 2e-5 at
+    1e-5 s: first order sets in once dt resolves the scene. The error at fixed output
+    times is first order but not smooth in dt: an event just after a step boundary, or a
+    merge a step early that leaves the same plug velocity, makes it change little between
+    two dt; so the bound is checked at each dt and the tenfold fall on the batch below.)
 
     Scenes with ambiguous onsets are left out: where two continuations are consistent
     (docs/model.md, onset rule) the stepping solver may follow the other."""
     scene = laboratory_scene(np.random.default_rng(seed))
-    exact, speed, accel, (coarse, fine) = stepping_errors(scene, (1e-3, 1e-4))
+    sc = dvf.Scene.from_dict(scene)
+    v0 = sc.initial_velocities(1)
+    exact = event.solve(sc, v0, events=True)
     if exact.ambiguous_onsets.sum():
         return
-    assert fine <= 1e-2 * speed, (fine / speed, scene)
-    for dt, err in ((1e-3, coarse), (1e-4, fine)):
+    gap = event_gap(exact)
+    fine_dt = resolving_dt(gap)
+    dts = (10 * fine_dt, fine_dt) if 10 * fine_dt <= gap else (fine_dt,)
+    _, speed, accel, errors = stepping_errors(scene, dts)
+    assert errors[-1] <= 1e-2 * speed, (errors[-1] / speed, fine_dt, scene)
+    for dt, err in zip(dts, errors):
         assert err <= ORDER_CONSTANT * dt * accel, (dt, err / (dt * accel), scene)
 
 

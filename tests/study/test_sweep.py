@@ -276,10 +276,19 @@ BAD = [
     ('"profile.kind" = ["white", "fbm"]', '"profile.kind" = ["white"]', "base.profile.hurst"),
     ("[grid]", "[output]\nobservables = [\"speed\"]\n[grid]", "output.observables"),
     ("[grid]", "[output]\nvelocity = 1\n[grid]", "output.velocity"),
+    ('name = "tiny"', "name = { a = 1 }", "sweep.name"),
+    ('name = "tiny"', "name = [1, 2]", "sweep.name"),
+    ("members = 6", "members = 1000000000000000000000000000000", "sweep.members"),
+    ("members = 6", "members = 1000000000000", "sweep.members"),
+    ("members = 6", "members = 300000000", "sweep.members"),  # the counts: 50 GiB
+    ("members_per_task = 4", "members_per_task = 100000000000000000000", "sweep.members_per_task"),
+    ('"profile.kind" = ["white", "fbm"]', '"profile.kind" = ["white", "fbm"]\n'
+     + "\n".join(f"{k} = {list(range(1, 101))}" for k in ("width", "density", "pressure")),
+     "grid"),
 ]
 
 
-@pytest.mark.parametrize("old,new,key", BAD, ids=[b[2] for b in BAD])
+@pytest.mark.parametrize("old,new,key", BAD, ids=[b[2] + ":" + b[1][:12] for b in BAD])
 def test_bad_sweep_exits_2_and_writes_nothing(tmp_path, old, new, key):
     assert old in SWEEP
     path = tmp_path / "s.toml"

@@ -33,11 +33,19 @@ LAWS = ("constant", "mu_of_i")
 TOLERANCE = 2e-2  # first order: relative velocity error at the default dt on the contract scenes
 
 
+#: the most steps a run may plan: far beyond a day of stepping on one layer (30 ns a
+#: step), and within the step counter and the time's resolution (t_end 2^-52 a step)
+MAX_STEPS = 10**12
+
+
 def _dt_within_run(options, t_end):
     dt = options["dt"]
     if t_end > 0 and dt > t_end:
         raise InputError("run.dt", f"dt = {dt:g} s exceeds t_end = {t_end:g} s: one step "
                          "would be the whole run (the limit is dt <= t_end)")
+    if t_end > 0 and t_end / dt > MAX_STEPS:
+        raise InputError("run.dt", f"dt = {dt:g} s makes {t_end / dt:.3g} steps to t_end = "
+                         f"{t_end:g} s, beyond the {MAX_STEPS:.0e} a run may take")
 
 
 OPTIONS = OptionSpec(

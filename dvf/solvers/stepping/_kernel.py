@@ -172,8 +172,8 @@ def run_member(v0, model, run, out, state, budget):
     ``state = (v, sf, si, q)``: its velocities, the counters above and the interface
     forces of the last mu(I) step, ``si[S_PHASE] = NEW_MEMBER`` to start. Resumable:
     returns False when the budget is spent, True once every output time is recorded;
-    then ``sf[F_CONV]`` is the convergence time (first step end with one cluster; NaN
-    if none), ``sf[F_IMAX]`` the largest inertial number at a step end (mu(I); 0
+    then ``sf[F_CONV]`` is the convergence time (first step end with one cluster, 0 if
+    the stack starts as one and the first step keeps it so; NaN if none), ``sf[F_IMAX]`` the largest inertial number at a step end (mu(I); 0
     otherwise), ``si[S_STEPS]`` the steps taken, ``si[S_ITER]`` and ``si[S_ITER_MAX]``
     the Newton iterations of the mu(I) steps in all and at most in one step (failed
     attempts included), ``si[S_RETRY]`` the mu(I) steps that needed a second start or
@@ -206,7 +206,10 @@ def run_member(v0, model, run, out, state, budget):
         for i in range(n):
             v[i] = v0[i]
         sf[F_NOW] = 0.0
-        sf[F_CONV] = 0.0 if _one_cluster(v) else np.nan
+        # one cluster at t = 0 counts as converged then only if the first step keeps it
+        # one (a stack at rest on an incline breaks at once), as in the exact solver,
+        # whose onset at t = 0 comes before its first check: -1 marks it pending
+        sf[F_CONV] = -1.0 if _one_cluster(v) else np.nan
         sf[F_IMAX] = _largest_inertial_number(v, c2, isc) if rate else 0.0
         si[S_STEPS] = 0
         si[S_STATUS] = OK
@@ -257,11 +260,15 @@ def run_member(v0, model, run, out, state, budget):
             sf[F_NOW] = t_new
             si[S_STEPS] += 1
             si[S_STEP] = s + 1
-            if np.isnan(sf[F_CONV]) and _one_cluster(v):
+            if sf[F_CONV] < 0.0:
+                sf[F_CONV] = 0.0 if _one_cluster(v) else np.nan
+            elif np.isnan(sf[F_CONV]) and _one_cluster(v):
                 sf[F_CONV] = t_new
         if si[S_STATUS] != OK:
             return True
         _record(v, rough_a, rough_b, cum, 0, k, vel_out, keep_vel, counts, extw)
         si[S_OUT] = k + 1
         si[S_PHASE] = NEW_INTERVAL
+    if sf[F_CONV] < 0.0:  # no step taken (every output at t = 0)
+        sf[F_CONV] = 0.0
     return True
