@@ -401,7 +401,11 @@ def status_cmd(output):
                f"bad {st['bad']} (of {st['tasks']}); members done {st['members_done']} "
                f"of {st['members']}" + ("; combined into the output" if st.get("combined")
                                         else ""))
-    if st["bad"]:
+    if st.get("combined") and st["done"] < st["tasks"]:
+        click.echo(f"the output holds every task; the journal lacks {st['tasks'] - st['done']}"
+                   " (a rerun without --keep-parts only removes the parts; with it, it "
+                   "recomputes them into the journal)")
+    elif st["bad"]:
         click.echo(f"dvf: {st['bad']} journal record(s) did not verify; their tasks are "
                    "recomputed on the next run", err=True)
 

@@ -436,9 +436,19 @@ def prepare(sweep, output, restart=False):
         try:
             old = json.loads(manifest.read_text())
         except (OSError, ValueError):
-            old = {}
-        if not isinstance(old, dict):
-            old = {}
+            old = None
+        if not isinstance(old, dict) or not isinstance(old.get("digest"), str):
+            # no manifest, or one dvf cannot read (a kill between the folder and the
+            # manifest, or a damaged file): the journal says whose parts these are; its
+            # records of this sweep by this code are kept, and the manifest written anew
+            done, failed, _ = scan(sweep, folder)
+            empty = not journal_of(folder).path.exists() or not (done or failed) and \
+                journal_of(folder).path.stat().st_size == 0
+            if done or failed or empty:
+                manifest.unlink(missing_ok=True)
+                old = {"digest": sweep.digest, "code": store.code_digest()}
+            else:
+                old = {}
         problem = None
         if old.get("digest") != sweep.digest:
             problem = "exists for a different sweep file"
@@ -465,23 +475,35 @@ def status(output):
     """Task counts of a sweep from its journal: ``{"done", "pending", "failed", "bad",
     "tasks", "members_done", "members"}``; ``done``, ``pending`` and ``failed`` add up to
     the tasks, and ``bad`` counts the journal's records that did not verify (their tasks
-    are pending, and recomputed on the next run). Reads the whole journal."""
+    are pending, and recomputed on the next run); ``combined`` says the output is the
+    sweep's finished dataset, which then holds every task whatever the journal lacks (a
+    kill during the clean-up of the parts: a rerun without kept parts recomputes
+    nothing). Reads the whole journal; without a manifest, a finished output's counts
+    are all done."""
     folder = check_parts_dir(output)
     manifest = folder / "sweep.json"
-    if not manifest.is_file():
-        finished = _finished_sweep(output)
-        if finished is None:
-            raise InputError(str(output), "no sweep parts here (nothing started)")
-        tasks = finished.tasks()
+    finished = _finished_sweep(output)
+
+    def all_done(sw, bad=0):
+        tasks = sw.tasks()
         members = sum(t[2] for t in tasks)
-        return {"done": len(tasks), "pending": 0, "failed": 0, "bad": 0, "tasks": len(tasks),
+        return {"done": len(tasks), "pending": 0, "failed": 0, "bad": bad, "tasks": len(tasks),
                 "members_done": members, "members": members, "combined": True}
+
     try:
         text = json.loads(manifest.read_text())["text"]
         sw = Sweep(read_toml_text(text), text)
     except (OSError, ValueError, KeyError, TypeError, InputError) as err:
+        if finished is not None:
+            return all_done(finished)
+        if not folder.exists():
+            raise InputError(str(output), "no sweep parts here (nothing started)") from None
+        if not manifest.exists():
+            raise InputError(str(manifest), "is missing; rerun the sweep: it resumes from "
+                             "the journal's records of its sweep file") from None
         raise InputError(str(manifest), f"is not a manifest dvf can read "
-                         f"({type(err).__name__}); rerun the sweep with --restart") from None
+                         f"({type(err).__name__}); rerun the sweep: it resumes from the "
+                         "journal's records of its sweep file") from None
     done, failed, bad = scan(sw, folder)
     tasks = sw.tasks()
     return {"done": len(done), "pending": len(tasks) - len(done) - len(failed),
@@ -660,6 +682,15 @@ def run(sweep, output, *, client, history, progress=None, restart=False, keep_pa
     book = journal_of(folder)
     tasks = sweep.tasks()
     done, _, _ = scan(sweep, folder, repair=True)
+    if not restart and not keep_parts and complete(sweep, output) and len(done) < len(tasks):
+        # the output holds every task and the journal no longer does (a kill during the
+        # clean-up of the parts): nothing to recompute, only the clean-up to finish (with
+        # the parts kept, the missing records are recomputed: the journal is repaired)
+        _clear(folder)
+        if progress is not None:
+            total = sweep.members * sweep.n_points
+            progress(total, total, 1.0)
+        return Path(output), []
     asm = _Assembly(sweep)
     for (task, rec), arrays in zip(done.items(),
                                    book.read_all(list(done.values()), exclude=("velocity",))):

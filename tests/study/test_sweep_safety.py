@@ -578,3 +578,73 @@ def test_ctrl_c_stops_a_stepping_run_within_a_second(tmp_path):
     assert time.time() - sent < 1.5, err
     assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err, err
     assert not out.exists()
+
+
+# -- a lost manifest, a kill during the clean-up ------------------------------------------
+
+def _rerun(sw, out, client, **kw):
+    sweep_mod.run(sw, out, client=client, history="t", **kw)
+    with xr.open_dataset(out) as ds:
+        return ds.load()
+
+
+@pytest.mark.parametrize("manifest", ["missing", "garbage", "not a dict"])
+@pytest.mark.parametrize("restart", [False, True])
+def test_a_lost_manifest_resumes_from_the_journal(tmp_path, client, manifest, restart):
+    """The journal's records name the sweep: the rerun (with --restart too) takes every
+    task from them (wall times unchanged: nothing recomputed) and writes the manifest
+    again."""
+    sw, out, first = _done_sweep(tmp_path, client)
+    out.unlink()
+    path = sweep_mod.parts_dir(out) / "sweep.json"
+    if manifest == "missing":
+        path.unlink()
+    else:
+        path.write_text("{broken" if manifest == "garbage" else "[1, 2]")
+    res = _cli("status", out)
+    assert res.exit_code == 2 and "rerun the sweep" in res.stderr
+    again = _rerun(sw, out, client, restart=restart)
+    np.testing.assert_array_equal(again.wall_time.values, first.wall_time.values)
+    assert json.loads(path.read_text())["digest"] == sw.digest
+
+
+def test_an_empty_parts_folder_is_no_obstacle(tmp_path, client):
+    """A kill between making the parts folder and writing its manifest."""
+    path = tmp_path / "s.toml"
+    path.write_text(SWEEP)
+    sw = sweep_mod.load_sweep(path)
+    out = tmp_path / "out.nc"
+    sweep_mod.parts_dir(out).mkdir()
+    assert _rerun(sw, out, client).sizes["member"] == sw.members
+
+
+def test_another_sweeps_journal_without_a_manifest_is_still_refused(tmp_path, client):
+    sw, out, first = _done_sweep(tmp_path, client)
+    out.unlink()
+    (sweep_mod.parts_dir(out) / "sweep.json").unlink()
+    other = tmp_path / "b.toml"
+    other.write_text(SWEEP.replace("seed = 3", "seed = 4"))
+    with pytest.raises(store.InputError, match="different sweep"):
+        sweep_mod.run(sweep_mod.load_sweep(other), out, client=client, history="t")
+
+
+@pytest.mark.parametrize("left", ["manifest", "journal", "both"])
+def test_a_kill_during_the_clean_up_recomputes_nothing(tmp_path, client, left):
+    """The output is written and the parts' removal was cut short: status says every task
+    is done, and the rerun computes nothing and finishes the clean-up."""
+    sw, out, first = _done_sweep(tmp_path, client)
+    folder = sweep_mod.parts_dir(out)
+    if left == "manifest":
+        (folder / "journal.dvfj").unlink()
+    elif left == "journal":
+        (folder / "sweep.json").unlink()
+    before = out.read_bytes()
+    res = _cli("status", out)
+    assert res.exit_code == 0, res.output
+    assert "combined" in res.output
+    if left == "manifest":  # the journal is gone: the output still holds every task
+        assert "the output holds every task; the journal lacks" in res.output
+    sweep_mod.run(sw, out, client=client, history="t", keep_parts=False)
+    if left != "both":
+        assert out.read_bytes() == before
+    assert not folder.exists()
