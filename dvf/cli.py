@@ -118,7 +118,8 @@ def main():
 @main.command()
 @click.argument("scene_file", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", required=True, type=click.Path(), help="netCDF file to write.")
-@click.option("--member", default=0, show_default=True, type=click.IntRange(min=0),
+@click.option("--member", default=0, show_default=True,
+              type=click.IntRange(min=0, max=2**62),
               help="Member of the profile's random stream to run.")
 @click.option("--seed", default=None, type=click.IntRange(min=0, max=2**63 - 1),
               help="Master seed (default: the profile's seed key).")

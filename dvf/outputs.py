@@ -56,6 +56,24 @@ def describe(facts):
         "" if "dvf_version" in attrs else ", not made by dvf")
 
 
+#: the longest file name dvf writes (a write's temporary name adds about 15 bytes)
+NAME_MAX = 240
+
+
+def _probe(folder, option):
+    """Refuse a folder that does not take new files (``/proc``, ``/sys``, a full or
+    read-only file system), by making and removing one there."""
+    import tempfile
+
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".dvf-probe.", dir=folder)
+    except OSError as err:
+        raise InputError(option, f"folder {folder} does not take new files "
+                         f"({err.strerror})") from None
+    os.close(fd)
+    os.unlink(probe)
+
+
 def check_path(path, option="-o", inputs=()):
     """Refuse an output path that cannot be written, or must not be.
 
@@ -68,6 +86,9 @@ def check_path(path, option="-o", inputs=()):
     if text.endswith(("/", os.sep)):
         raise InputError(option, f"{text} ends in a path separator; give a file name")
     path = Path(path)
+    if len(os.fsencode(path.name)) > NAME_MAX:
+        raise InputError(option, f"the name {path.name[:40]}... is longer than {NAME_MAX} "
+                         "bytes")
     why = bookkeeping(path)
     if why:
         raise InputError(option, f"{path} {why}; give another name")
@@ -84,6 +105,7 @@ def check_path(path, option="-o", inputs=()):
         raise InputError(option, f"folder {folder} does not exist")
     if not os.access(folder, os.W_OK):
         raise InputError(option, f"folder {folder} is not writable")
+    _probe(folder, option)
     for given in inputs:
         same = (path.exists() and Path(given).exists() and os.path.samefile(path, given)) \
             or os.path.abspath(path) == os.path.abspath(given)

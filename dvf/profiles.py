@@ -159,11 +159,17 @@ KINDS = {
     "values": (_values, (("values", None, REQUIRED),)),
 }
 
-def validate(table, layers, prefix="profile"):
+#: the longest correlation of a smooth profile, in layers: its noise is made over the
+#: stack and 5 correlation lengths either side (8 bytes each, per member)
+MAX_CORRELATION_LAYERS = 10**7
+
+
+def validate(table, layers, prefix="profile", width=None):
     """Check a ``[profile]`` table; return it complete with defaults.
 
     Raises :class:`InputError` naming the key for unknown kinds, unknown or
-    unused keys, missing required keys and bad values.
+    unused keys, missing required keys and bad values (with ``width``, the layer
+    width, also a smooth profile's correlation beyond what can be made).
     """
     validators.table(table, prefix)
     if "kind" not in table:
@@ -190,6 +196,13 @@ def validate(table, layers, prefix="profile"):
             raise InputError(f"{prefix}.seed", "not used unless random = true")
     if kind == "fbm" and out["hurst"] >= 1.0:
         raise InputError(f"{prefix}.hurst", f"must be < 1, got {out['hurst']!r}")
+    if kind == "smooth" and width is not None:
+        ell = out["correlation"] / float(np.min(width))
+        if not ell <= MAX_CORRELATION_LAYERS:
+            raise InputError(f"{prefix}.correlation", f"{out['correlation']:g} m is "
+                             f"{ell:.3g} layers; at most {MAX_CORRELATION_LAYERS:.0e} (the "
+                             "field's noise spans 10 correlation lengths; a longer one is "
+                             "a uniform profile over the stack)")
     return out
 
 

@@ -390,7 +390,7 @@ class Scene:
             mu_d = mu_s.copy()  # mu(I) at I = 0: what the constant-law code paths read
             mu_2, i_0 = _rate_law(d["friction"], n, plates, mu_s)
             grain, phi = _grain_scale(d["friction"], width, n)
-        profile = profiles.validate(d["profile"], n)
+        profile = profiles.validate(d["profile"], n, width=width)
         run = _run_table(d["run"], n, law)
         rad = math.radians(tilt)
         cos_t = 0.0 if tilt == 90.0 else math.cos(rad)
@@ -469,8 +469,32 @@ def parse_toml(text, where):
         raise InputError(where, f"not valid TOML: {err}") from None
     except RecursionError:
         raise InputError(where, "not valid TOML for dvf: nested too deeply") from None
+    if _depth(table) > MAX_DEPTH:
+        raise InputError(where, f"not valid TOML for dvf: tables or lists nested more than "
+                         f"{MAX_DEPTH} deep (deep dotted keys or headers)")
     validators.no_dates(table)
     return table
+
+
+#: how deep tables and lists may nest in a scene or sweep file (dvf's own go 3 deep)
+MAX_DEPTH = 16
+
+
+def _depth(value):
+    """How deep tables and lists nest in ``value`` (0 for a scalar), without recursion."""
+    deepest, stack = 0, [(value, 0)]
+    while stack:
+        item, depth = stack.pop()
+        children = item.values() if isinstance(item, dict) else item \
+            if isinstance(item, list) else None
+        if children is None:
+            deepest = max(deepest, depth)
+            continue
+        deepest = max(deepest, depth + 1)
+        if depth + 1 > MAX_DEPTH:
+            return depth + 1
+        stack.extend((child, depth + 1) for child in children)
+    return deepest
 
 
 def read_toml(path):

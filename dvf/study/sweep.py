@@ -289,8 +289,14 @@ def parts_dir(output):
 
 
 def journal_of(folder):
-    """The journal of the parts folder ``folder`` (:mod:`dvf.study.journal`)."""
-    return journal.Journal(Path(folder) / journal.NAME)
+    """The journal of the parts folder ``folder`` (:mod:`dvf.study.journal`); refused
+    where its name, or that of its rewrite, holds something other than a file."""
+    path = Path(folder) / journal.NAME
+    for name in (path, path.with_name(journal.NAME + ".tmp")):
+        if name.is_symlink() or (name.exists() and not name.is_file()):
+            raise InputError(str(name), "is not a regular file (dvf keeps a sweep's "
+                             "journal there): move it away")
+    return journal.Journal(path)
 
 
 def _acceptor(sweep):
@@ -398,7 +404,8 @@ def _remove_temporaries(output):
     out = Path(output)
     (parts_dir(output) / (journal.NAME + ".tmp")).unlink(missing_ok=True)
     for path in (out.parent if str(out.parent) else Path(".")).glob(f".{out.name}.*.part"):
-        path.unlink(missing_ok=True)
+        if path.is_file() and not path.is_symlink():  # what dvf's writes leave, nothing else
+            path.unlink(missing_ok=True)
 
 
 def check_parts_dir(output):
@@ -435,7 +442,7 @@ def prepare(sweep, output, restart=False):
     if folder.exists():
         try:
             old = json.loads(manifest.read_text())
-        except (OSError, ValueError):
+        except (OSError, ValueError, RecursionError):
             old = None
         if not isinstance(old, dict) or not isinstance(old.get("digest"), str):
             # no manifest, or one dvf cannot read (a kill between the folder and the
@@ -493,7 +500,7 @@ def status(output):
     try:
         text = json.loads(manifest.read_text())["text"]
         sw = Sweep(read_toml_text(text), text)
-    except (OSError, ValueError, KeyError, TypeError, InputError) as err:
+    except (OSError, ValueError, KeyError, TypeError, RecursionError, InputError) as err:
         if finished is not None:
             return all_done(finished)
         if not folder.exists():

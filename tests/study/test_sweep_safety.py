@@ -648,3 +648,58 @@ def test_a_kill_during_the_clean_up_recomputes_nothing(tmp_path, client, left):
     if left != "both":
         assert out.read_bytes() == before
     assert not folder.exists()
+
+
+# -- more refusals that used to be tracebacks ---------------------------------------------
+
+@pytest.mark.parametrize("text", [
+    "a" + ".a" * 3000 + " = 1",                      # deep dotted key
+    "[" + ".".join(["a"] * 3000) + "]",              # deep header
+    "x = " + "[" * 3000 + "]" * 3000,                # deep array
+])
+def test_deeply_nested_files_exit_2(tmp_path, text):
+    path = tmp_path / "s.toml"
+    path.write_text(text)
+    for command in ("run", "sweep"):
+        res = _cli(command, path, "-o", tmp_path / "out.nc")
+        assert res.exit_code == 2 and "nested" in res.stderr, res.output
+        assert len(res.stderr.strip().splitlines()) == 1
+    assert _files(tmp_path) == ["s.toml"]
+
+
+@pytest.mark.parametrize("args,key", [
+    (["-o", "x" * 300 + ".nc"], "-o"),
+    (["-o", "/proc/x.nc"], "-o"),
+    (["--member", str(2**70)], "--member"),
+])
+def test_outputs_and_members_beyond_what_can_be_written_exit_2(tmp_path, args, key):
+    scene = tmp_path / "s.toml"
+    scene.write_text(SCENE)
+    res = _cli("run", scene, *[a if not a.startswith("x") else tmp_path / a for a in args])
+    assert res.exit_code == 2 and key in res.stderr, res.output
+    assert "Traceback" not in res.output and _files(tmp_path) == ["s.toml"]
+
+
+def test_a_smooth_profile_longer_than_can_be_made_exits_2(tmp_path):
+    scene = tmp_path / "s.toml"
+    scene.write_text(SCENE.replace('kind = "white"', 'kind = "smooth"\ncorrelation = 1e6'))
+    res = _cli("run", scene, "-o", tmp_path / "o.nc")
+    assert res.exit_code == 2 and "profile.correlation" in res.stderr, res.output
+
+
+@pytest.mark.parametrize("name", ["journal.dvfj", "journal.dvfj.tmp"])
+def test_bookkeeping_names_that_are_folders_exit_2(tmp_path, name):
+    path = tmp_path / "s.toml"
+    path.write_text(SWEEP)
+    (sweep_mod.parts_dir(tmp_path / "out.nc") / name).mkdir(parents=True)
+    res = _cli("sweep", path, "-o", tmp_path / "out.nc", "--workers", 1)
+    assert res.exit_code == 2 and name in res.stderr, res.output
+    assert not (tmp_path / "out.nc").exists()
+
+
+def test_a_deeply_nested_manifest_is_a_line_not_a_traceback(tmp_path):
+    folder = sweep_mod.parts_dir(tmp_path / "out.nc")
+    folder.mkdir()
+    (folder / "sweep.json").write_text("[" * 5000 + "]" * 5000)
+    res = _cli("status", tmp_path / "out.nc")
+    assert res.exit_code == 2 and len(res.stderr.strip().splitlines()) == 1, res.output
