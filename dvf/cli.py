@@ -4,6 +4,7 @@ Exit codes (``docs/formats.md``): 0 success; 2 bad input, reported as one line
 naming the key or file, with nothing written; 1 a failure of the run itself.
 """
 
+import os
 import shlex
 import sys
 import time
@@ -103,10 +104,55 @@ class Progress:
             self.bar.update(target - self.shown)
             self.shown = target
 
-    def close(self):
+    def close(self, finished=True):
+        """End the bar: at 100% when the run ``finished``, where it stood otherwise."""
         if self.bar is not None:
-            self.bar.update(1000 - self.shown)
+            if finished:
+                self.bar.update(1000 - self.shown)
             self.bar.__exit__(None, None, None)
+            self.bar = None
+
+
+#: what Ctrl-C outside a sweep's tasks says: every output is written whole or not at all
+INTERRUPTED = "dvf: interrupted; nothing half-written (rerun the same command)"
+
+
+def exit_now(code, line=None):
+    """End this process at once (Ctrl-C): ``line`` on stderr, this process's children (a
+    local cluster's workers) killed, no teardown (dask's would print and take seconds);
+    what is on disk is whole (atomic writes, a journal whose torn end is cut off)."""
+    import logging
+
+    logging.disable(logging.CRITICAL)
+    if line:
+        click.echo(line, err=True)
+    try:
+        import psutil
+
+        for child in psutil.Process().children(recursive=True):
+            try:
+                child.kill()
+            except psutil.Error:
+                pass
+    finally:
+        sys.stderr.flush()
+        sys.stdout.flush()
+        os._exit(code)
+
+
+def entry():
+    """The console script (``dvf``): :func:`main`, with Ctrl-C at any phase one line and
+    exit 130 (click would print ``Aborted!`` and exit 1)."""
+    try:
+        code = main.main(standalone_mode=False)
+    except click.exceptions.Abort:  # click's form of a KeyboardInterrupt
+        exit_now(130, "\n" + INTERRUPTED)
+    except KeyboardInterrupt:
+        exit_now(130, "\n" + INTERRUPTED)
+    except click.exceptions.ClickException as err:
+        err.show()
+        sys.exit(err.exit_code)
+    sys.exit(code if isinstance(code, int) else 0)
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -158,11 +204,11 @@ def run(scene_file, output, member, seed, velocity, events, forces, overwrite, q
     except InputError as err:  # found once the profile exists: overflowing initial
         _fail_input(err)       # velocities, or a solver limit (regularized eps)
     except KeyboardInterrupt:
-        click.echo("\ndvf: interrupted; nothing written", err=True)
-        sys.exit(130)
-    finally:
         if progress is not None:
-            progress.close()
+            progress.close(finished=False)
+        exit_now(130, "\ndvf: interrupted; nothing written")
+    if progress is not None:
+        progress.close()
     store.write_netcdf(ds, path)
     if not quiet:
         ct = ds.attrs["convergence_time"]
@@ -251,6 +297,13 @@ class _RunBar:
 @click.option("--scheduler", default=None, help="Address of an existing dask scheduler "
               "(tcp://HOST:PORT, or tls://HOST:PORT with dask's TLS settings) instead of a "
               "local cluster.")
+@click.option("--connect-timeout", default=30.0, show_default=True,
+              type=click.FloatRange(min=0, min_open=True),
+              help="Seconds to wait for --scheduler to answer.")
+@click.option("--worker-timeout", default=60.0, show_default=True,
+              type=click.FloatRange(min=0, min_open=True),
+              help="Seconds to wait for a worker of --scheduler (at the start, and when "
+              "the workers leave mid-sweep) before giving up; the finished tasks are kept.")
 @click.option("--restart", is_flag=True, help="Discard the parts of a different sweep.")
 @click.option("--dry-run", is_flag=True, help="Print the plan (tasks, memory, output size, "
               "run time from a short calibration) and stop; nothing is written.")
@@ -260,8 +313,8 @@ class _RunBar:
 @click.option("--force", is_flag=True, help="Run even where a task's memory or the output's "
               "size exceeds what the plan finds available.")
 @_quiet
-def sweep(sweep_file, output, workers, threads_per_worker, scheduler, restart, dry_run,
-          keep_parts, force, quiet):
+def sweep(sweep_file, output, workers, threads_per_worker, scheduler, connect_timeout,
+          worker_timeout, restart, dry_run, keep_parts, force, quiet):
     """Run the ensemble sweep SWEEP_FILE (TOML) and write OUTPUT; a rerun resumes."""
     from dask.distributed import Client
 
@@ -284,7 +337,7 @@ def sweep(sweep_file, output, workers, threads_per_worker, scheduler, restart, d
             click.echo(sweep_mod.format_plan(plan))
             sweep_mod.check_plan(plan, path.parent, force)
             return
-        client = _connect(scheduler) if scheduler else None
+        client = _connect(scheduler, connect_timeout, worker_timeout) if scheduler else None
         plan = sweep_mod.plan(sw, workers=_worker_count(client, workers),
                               worker_memory=_worker_memory(client))
         sweep_mod.check_plan(plan, path.parent, force)
@@ -307,17 +360,19 @@ def sweep(sweep_file, output, workers, threads_per_worker, scheduler, restart, d
                          f"{cluster.dashboard_link}")
         try:
             with _RunBar(f"sweep {sw.name}", quiet=quiet) as progress:
-                out, failures = sweep_mod.run(sw, path, client=client, history=_history(),
-                                              progress=progress, keep_parts=keep_parts,
-                                              restart=restart)
+                out, failures = sweep_mod.run(
+                    sw, path, client=client, history=_history(), progress=progress,
+                    keep_parts=keep_parts, restart=restart,
+                    worker_timeout=worker_timeout if scheduler else None,
+                    echo=lambda line: click.echo(line, err=True))
+        except InputError as err:  # the scheduler's workers left and none came back:
+            lock.release()         # no teardown (the client would wait on the scheduler)
+            exit_now(2, f"dvf: error: {err.key}: {err.problem}")
         except KeyboardInterrupt:
-            _quiet_shutdown(client, cluster)
-            client = cluster = None
-            lock.release()
             kept = sweep_mod.kept(sw, path)
-            click.echo(f"\ndvf: interrupted; {kept} of {len(sw.tasks())} tasks kept; resume "
-                       f"with: {shlex.join(['dvf'] + sys.argv[1:])}", err=True)
-            sys.exit(130)
+            lock.release()
+            exit_now(130, f"\ndvf: interrupted; {kept} of {len(sw.tasks())} tasks kept; "
+                     f"resume with: {shlex.join(['dvf'] + sys.argv[1:])}")
         finally:
             if client is not None:
                 client.close()
@@ -349,20 +404,7 @@ def _worker_memory(client):
     return min(limits) if limits else None
 
 
-def _quiet_shutdown(client, cluster):
-    """Close the client and cluster after Ctrl-C without dask's logging of the teardown."""
-    import logging
-
-    logging.disable(logging.CRITICAL)  # the process ends here: dask's teardown messages go
-    try:
-        if cluster is not None:  # the scheduler first, so that it sends the client nothing
-            cluster.close(timeout=5)
-        client.close(timeout=5)
-    except Exception:  # a worker already gone: nothing left to save
-        pass
-
-
-def _connect(address):
+def _connect(address, connect_timeout=30.0, worker_timeout=60.0):
     """A client of the dask scheduler at ``address``, or an InputError naming --scheduler."""
     from dask.distributed import Client
 
@@ -381,11 +423,34 @@ def _connect(address):
         if not (sec.tls_ca_file and sec.tls_client_cert):
             raise InputError("--scheduler", f"{address} needs dask's TLS settings "
                              "(distributed.comm.tls.ca-file, .client.cert, .client.key)")
+    import threading
+
+    made = {}
+
+    def connect():  # in a thread: a server that accepts and never answers must not hang us
+        try:
+            made["client"] = Client(address, timeout=connect_timeout)
+        except BaseException as err:  # noqa: BLE001 (any failure is the address's)
+            made["error"] = err
+
+    thread = threading.Thread(target=connect, daemon=True)
+    thread.start()
+    thread.join(connect_timeout + 5.0)
+    if thread.is_alive():
+        exit_now(2, f"dvf: error: --scheduler: {address} did not answer as a dask scheduler "
+                 f"within {connect_timeout:g} s (--connect-timeout)")
+    if "error" in made:
+        err = made["error"]
+        raise InputError("--scheduler", f"cannot reach {address} as a dask scheduler "
+                         f"({type(err).__name__}: {err})".splitlines()[0][:300])
+    client = made["client"]
     try:
-        return Client(address, timeout=10)
-    except (OSError, TimeoutError, ValueError, TypeError) as err:
-        raise InputError("--scheduler", f"cannot reach {address} ({type(err).__name__}: "
-                         f"{err})".splitlines()[0]) from None
+        client.wait_for_workers(1, timeout=worker_timeout)
+    except Exception:  # dask's TimeoutError, or the scheduler gone meanwhile
+        client.close()
+        raise InputError("--scheduler", f"no worker joined the scheduler at {address} within "
+                         f"{worker_timeout:g} s (--worker-timeout)") from None
+    return client
 
 
 @main.command("status")
@@ -619,4 +684,4 @@ def bench_work_precision(output, limit, repeat, quick):
 
 
 if __name__ == "__main__":
-    main()
+    entry()

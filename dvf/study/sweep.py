@@ -35,6 +35,7 @@ import functools
 import hashlib
 import itertools
 import json
+import os
 import re
 import tempfile
 from pathlib import Path
@@ -663,7 +664,58 @@ def finished(sweep, output):
     return complete(sweep, output) and not parts_dir(output).exists()
 
 
-def run(sweep, output, *, client, history, progress=None, restart=False, keep_parts=True):
+def _gather(client, futures, timeout=None):
+    """The results of finished ``futures``; with ``timeout``, each waited for at most that
+    long (a worker that left with a result makes the scheduler recompute it, which with
+    no workers would never end), else TimeoutError."""
+    if timeout is None:
+        return client.gather(futures)
+    return [fut.result(timeout=timeout) for fut in futures]
+
+
+class _WorkerWatch:
+    """While a sweep waits on a scheduler's workers: if none is left, say so (``echo``)
+    and wait ``timeout`` s for one; then give up on the tasks (``running`` cleared, so the
+    loop over them ends) and mark the watch ``lost``."""
+
+    def __init__(self, client, running, timeout, echo):
+        import threading
+
+        self.client, self.running, self.timeout, self.echo = client, running, timeout, echo
+        self.lost, self.stop = False, threading.Event()
+        self.thread = threading.Thread(target=self._watch, daemon=True)
+        self.thread.start()
+
+    def _workers(self):
+        try:
+            return len(self.client.scheduler_info().get("workers", {}))
+        except Exception:  # the scheduler itself gone: no workers either
+            return 0
+
+    def _watch(self):
+        import time
+
+        since = None
+        while not self.stop.wait(1.0):
+            if self._workers():
+                since = None
+                continue
+            if since is None:
+                since = time.monotonic()
+                if self.echo is not None:
+                    self.echo(f"dvf: the scheduler has no workers; waiting up to "
+                              f"{self.timeout:g} s for one to join")
+            elif time.monotonic() - since > self.timeout:
+                self.lost = True
+                self.running.clear()
+                return
+
+    def close(self):
+        self.stop.set()
+
+
+def run(sweep, output, *, client, history, progress=None, restart=False, keep_parts=True,
+        worker_timeout=None, echo=None):
     """Run the pending tasks on a dask ``client`` and write the output; returns
     ``(path, failures)``.
 
@@ -676,7 +728,9 @@ def run(sweep, output, *, client, history, progress=None, restart=False, keep_pa
     very different size. Without ``keep_parts`` the parts folder is removed once the
     output is written (only what dvf made in it). An output that is already this
     sweep's finished dataset, its parts removed (:func:`finished`), is left as it is,
-    unless ``restart``.
+    unless ``restart``. With ``worker_timeout``, a scheduler left without workers is
+    waited for that long (``echo`` says so), then an InputError naming ``--scheduler``
+    ends the run with the finished tasks kept.
     """
     from dask.distributed import as_completed
 
@@ -723,9 +777,16 @@ def run(sweep, output, *, client, history, progress=None, restart=False, keep_pa
             scenes = _scene_texts(sweep)
             running = as_completed(futures)
             del futures  # each future is let go once its results are in the journal
+            watch = None if worker_timeout is None else _WorkerWatch(
+                client, running, worker_timeout, echo)
             for arrived in running.batches():
                 good = [fut for fut in arrived if fut.status == "finished"]
-                results = dict(zip((fut.key for fut in good), client.gather(good)))
+                try:
+                    results = dict(zip((fut.key for fut in good),
+                                       _gather(client, good, worker_timeout)))
+                except TimeoutError:  # their worker left with the results: none to wait on
+                    watch.lost = True
+                    break
                 for fut in arrived:
                     batch = tasks_of.pop(fut.key)
                     code, outcomes = results.pop(fut.key, (None, None))
@@ -749,6 +810,14 @@ def run(sweep, output, *, client, history, progress=None, restart=False, keep_pa
                         if progress is not None:
                             progress(finished_runs, total, work / work_total)
                 del arrived, good, results
+            if watch is not None:
+                watch.close()
+                if watch.lost:
+                    kept_now = len(scan(sweep, folder)[0])
+                    raise InputError("--scheduler", f"the scheduler's workers left and none "
+                                     f"joined within {worker_timeout:g} s "
+                                     f"(--worker-timeout); {kept_now} of {len(tasks)} "
+                                     "tasks kept: rerun to resume")
     if failures:
         return None, failures
     out = write_output(sweep, asm, book, output, history, scenes)
@@ -766,21 +835,64 @@ def local_cluster(workers, threads_per_worker=1):
     """A local dask cluster of worker processes whose scheduler, workers and dashboard
     listen on 127.0.0.1 only (nothing on this machine's other interfaces), and which
     leave Ctrl-C to this process."""
-    import signal
     import threading
 
     from dask.distributed import LocalCluster
 
-    # the worker processes start with Ctrl-C ignored (a disposition they inherit), so
-    # that Ctrl-C reaches this process alone, which then closes them quietly
-    main = threading.current_thread() is threading.main_thread()
-    old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
-    try:
+    def start():
         return LocalCluster(n_workers=workers, threads_per_worker=threads_per_worker,
                             processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0")
-    finally:
-        if main:
-            signal.signal(signal.SIGINT, old)
+
+    if threading.current_thread() is not threading.main_thread():
+        return start()
+    with _ctrl_c_deferred():
+        cluster = start()
+    return cluster
+
+
+class _ctrl_c_deferred:
+    """Ctrl-C ignored here while the cluster starts, so that the worker processes inherit
+    the disposition (Ctrl-C then reaches this process alone, which ends them), yet not
+    lost: a watcher process in the same process group catches the terminal's SIGINT and
+    tells this one (SIGUSR1), which raises KeyboardInterrupt as the block ends."""
+
+    def __enter__(self):
+        import signal
+
+        self.seen = False
+        self.old_usr1 = signal.signal(signal.SIGUSR1, self._seen)
+        parent = os.getpid()
+        pid = os.fork()
+        if pid == 0:  # the watcher: wait for SIGINT, or for the parent to go
+            try:
+                signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+                while os.getppid() == parent:
+                    got = signal.sigtimedwait({signal.SIGINT, signal.SIGTERM}, 0.2)
+                    if got is not None:
+                        if got.si_signo == signal.SIGINT:
+                            os.kill(parent, signal.SIGUSR1)
+                        break
+            finally:
+                os._exit(0)
+        self.watcher = pid
+        self.old_int = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        return self
+
+    def _seen(self, *args):
+        self.seen = True
+
+    def __exit__(self, *exc):
+        import signal
+
+        signal.signal(signal.SIGINT, self.old_int)
+        try:
+            os.kill(self.watcher, signal.SIGTERM)
+            os.waitpid(self.watcher, 0)
+        except (ProcessLookupError, ChildProcessError):
+            pass
+        signal.signal(signal.SIGUSR1, self.old_usr1)
+        if self.seen and exc[0] is None:
+            raise KeyboardInterrupt
 
 
 def run_file(path, output, *, client=None, workers=2, restart=False, history=None,

@@ -81,7 +81,9 @@ NASTY = [None, True, -1, 0, 1, 2.5, -0.0, 1e308, -1e308, 1e-308, math.nan, math.
          -math.inf, "", "x", "rough", [], [1.0], [math.nan], {}, {"kind": "white"},
          # found by the hostile pass of issue 12: huge integers, dates, nested lists
          10**12, 2**63, 2**64, 99999999999999999999, datetime.date(1979, 5, 27),
-         datetime.datetime(1979, 5, 27, 7, 32, tzinfo=datetime.timezone.utc), [[0.3, 0.3]]]
+         datetime.datetime(1979, 5, 27, 7, 32, tzinfo=datetime.timezone.utc), [[0.3, 0.3]],
+         # issue 31: integers far beyond int64 in every numeric key, tiny floats
+         10**30, -(2**70), 5e-324]
 
 
 def _toml_value(v):
@@ -126,7 +128,9 @@ edits = st.lists(st.tuples(
     st.sampled_from(["layers", "width", "density", "pressure", "mu_d", "mu_s", "tilt",
                      "plate_a", "onset", "gravity", "extra", "profile.kind",
                      "profile.values", "profile.seed", "run.t_end", "run.samples",
-                     "run.solver", "run.dt", "run.times", "run.spacing"]),
+                     "run.solver", "run.dt", "run.times", "run.spacing", "run.max_events",
+                     "run.t_first", "profile.mean", "profile.amplitude",
+                     "profile.correlation"]),
     st.sampled_from(NASTY)), min_size=1, max_size=3)
 
 

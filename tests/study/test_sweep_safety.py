@@ -703,3 +703,177 @@ def test_a_deeply_nested_manifest_is_a_line_not_a_traceback(tmp_path):
     (folder / "sweep.json").write_text("[" * 5000 + "]" * 5000)
     res = _cli("status", tmp_path / "out.nc")
     assert res.exit_code == 2 and len(res.stderr.strip().splitlines()) == 1, res.output
+
+
+# -- Ctrl-C at every phase ------------------------------------------------------------------
+
+def _interrupt(args, cwd, after=None, delay=0.0):
+    """Start ``dvf ARGS`` (the console script) in its own process group, wait until its
+    stderr shows ``after`` (if given) and ``delay`` more seconds, send SIGINT to the group
+    as a terminal's Ctrl-C does: ``(exit code, seconds to exit, stderr)``."""
+    import shutil
+    import signal
+    import threading
+
+    proc = subprocess.Popen([shutil.which("dvf") or "dvf"] + [str(a) for a in args],
+                            cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    chunks = []
+    reader = threading.Thread(target=lambda: chunks.extend(iter(
+        lambda: proc.stderr.read(1), "")), daemon=True)
+    reader.start()
+    start = time.time()
+    while after is not None and after not in "".join(chunks) and time.time() - start < 120:
+        assert proc.poll() is None, "".join(chunks)
+        time.sleep(0.01)
+    time.sleep(delay)
+    sent = time.time()
+    os.killpg(proc.pid, signal.SIGINT)
+    proc.wait(timeout=60)
+    took = time.time() - sent
+    reader.join(timeout=10)
+    return proc.returncode, took, "".join(chunks)
+
+
+@pytest.mark.parametrize("phase,after,delay", [
+    ("imports", None, 0.3),
+    ("cluster start-up", "plan:", 0.05),
+    ("tasks", "dashboard", 2.0),
+])
+def test_ctrl_c_at_every_phase_of_a_sweep_is_one_line_and_130(tmp_path, phase, after, delay):
+    path = tmp_path / "s.toml"
+    path.write_text(SWEEP.replace("members = 6", "members = 2000").replace(
+        "members_per_task = 4", "members_per_task = 10").replace(
+        "layers = [40, 80]", "layers = [2000, 4000]"))
+    code, took, err = _interrupt(["sweep", path, "-o", tmp_path / "out.nc"], tmp_path,
+                                 after, delay)
+    assert code == 130, err
+    assert took < 1.5, (took, err)  # measured 0.03-0.4 s
+    said = [line for line in err.splitlines() if line.strip()]
+    assert said[-1].startswith("dvf: interrupted"), err
+    for noise in ("Traceback", "Warning", "CancelledError", "Aborted"):
+        assert noise not in err, err
+    assert not (tmp_path / "out.nc").exists() and not (tmp_path / "out.nc.lock").exists()
+    if phase == "tasks":
+        assert "tasks kept; resume with: dvf sweep" in said[-1]
+        res = _cli("sweep", path, "-o", tmp_path / "out.nc", "--workers", 2, "-q")
+        assert res.exit_code == 0, res.output  # and it resumes
+
+
+def test_ctrl_c_in_a_fit_writes_nothing(tmp_path, client):
+    sw, out, first = _done_sweep(tmp_path, client)
+    code, took, err = _interrupt(["fit", out, "--resamples", 100000], tmp_path, delay=3.0)
+    assert code == 130 and took < 1.5, (took, err)
+    assert err.strip().splitlines()[-1].startswith("dvf: interrupted"), err
+    assert "Traceback" not in err and not (tmp_path / "out.fits.nc").exists()
+    assert not list(tmp_path.glob(".out.fits.nc.*"))
+
+
+# -- schedulers that never answer, have no workers, or lose them ----------------------------
+
+def _server(mode):
+    """A local TCP server on a free port that accepts and then says nothing, sends bytes
+    first, or answers HTTP: ``(address, stop)``."""
+    import socket
+    import threading
+
+    sock = socket.socket()
+    sock.bind(("127.0.0.1", 0))
+    sock.listen(8)
+    held = []
+
+    def serve():
+        while True:
+            try:
+                conn, _ = sock.accept()
+            except OSError:
+                return
+            held.append(conn)
+            if mode == "bytes":
+                conn.sendall(b"\xff" * 64)
+            elif mode == "http":
+                conn.sendall(b"HTTP/1.0 200 OK\r\nContent-Length: 2\r\n\r\nok")
+
+    threading.Thread(target=serve, daemon=True).start()
+    return f"tcp://127.0.0.1:{sock.getsockname()[1]}", sock.close
+
+
+@pytest.mark.parametrize("mode", ["silent", "bytes", "http"])
+def test_a_scheduler_address_that_is_not_one_exits_2_in_time(tmp_path, mode):
+    path = tmp_path / "s.toml"
+    path.write_text(SWEEP)
+    address, stop = _server(mode)
+    try:
+        proc = subprocess.run([sys.executable, "-m", "dvf.cli", "sweep", str(path), "-o",
+                               str(tmp_path / "out.nc"), "--scheduler", address,
+                               "--connect-timeout", "2"], capture_output=True, text=True,
+                              timeout=60)
+    finally:
+        stop()
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "--scheduler" in lines[0], proc.stderr
+    assert _files(tmp_path) == ["s.toml"]
+
+
+def _dask(*args):
+    import shutil
+
+    return subprocess.Popen([shutil.which("dask") or "dask", *args], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+
+
+def _free_port():
+    import socket
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def test_a_scheduler_without_workers_and_one_that_loses_them_exit_2(tmp_path):
+    import signal
+
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    scheduler = _dask("scheduler", "--host", "127.0.0.1", "--port", str(port),
+                      "--no-dashboard")
+    worker = None
+    try:
+        path = tmp_path / "s.toml"
+        path.write_text(SWEEP)
+        time.sleep(3)
+        cmd = [sys.executable, "-m", "dvf.cli", "sweep", str(path), "-o",
+               str(tmp_path / "out.nc"), "--scheduler", address, "--worker-timeout", "3"]
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+        assert proc.returncode == 2 and "no worker joined" in proc.stderr, proc.stderr
+        assert _files(tmp_path) == ["s.toml"]
+        # a worker, then a sweep long enough to lose it in the middle
+        worker = _dask("worker", address, "--nworkers", "1", "--nthreads", "1",
+                       "--no-dashboard")
+        time.sleep(4)
+        path.write_text(SWEEP.replace("members = 6", "members = 20000").replace(
+            "members_per_task = 4", "members_per_task = 10").replace(
+            "layers = [40, 80]", "layers = [2000, 4000]"))
+        run = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
+        out = tmp_path / "out.nc"
+        deadline = time.time() + 60
+        while time.time() < deadline and not (sweep_mod.parts_dir(out).exists()
+                                              and _book(out).scan()[0]):
+            time.sleep(0.2)
+        os.killpg(worker.pid, signal.SIGKILL)
+        err = run.communicate(timeout=120)[1]
+        assert run.returncode == 2, err
+        assert "the scheduler has no workers; waiting up to 3 s" in err
+        assert err.strip().splitlines()[-1].startswith("dvf: error: --scheduler: the "
+                                                       "scheduler's workers left"), err
+        assert "Traceback" not in err and not Path(str(out) + ".lock").exists()
+        assert 0 < sweep_mod.status(out)["done"] < sweep_mod.status(out)["tasks"]
+    finally:
+        for proc in (worker, scheduler):
+            if proc is not None:
+                try:
+                    os.killpg(proc.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+                proc.wait()
