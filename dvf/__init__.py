@@ -16,13 +16,12 @@ The sweep, fit and report functions are imported on first use, so that
 ``import dvf`` does not load dask.
 """
 
-__version__ = "0.1.0"
-
-from .api import as_scene, simulate  # noqa: E402
-from .errors import InputError, RunError  # noqa: E402
-from .observables import cluster_stats  # noqa: E402
-from .scene import Scene, load_scene  # noqa: E402
-from .store import write_netcdf  # noqa: E402
+from ._version import __version__
+from .api import as_scene, simulate
+from .errors import InputError, RunError
+from .observables import cluster_stats
+from .scene import Scene, load_scene
+from .store import write_netcdf
 
 #: the names of the study API, by the module that defines them (imported lazily)
 _LAZY = {

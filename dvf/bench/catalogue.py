@@ -27,7 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
-from .. import __version__, store
+from .. import store
+from .._version import __version__
 from ..scene import Scene
 from ..solvers import SOLVERS, event
 

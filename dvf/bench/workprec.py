@@ -42,7 +42,8 @@ import time
 import numpy as np
 import xarray as xr
 
-from .. import __version__, store
+from .. import store
+from .._version import __version__
 from ..errors import RunError
 from ..scene import Scene
 from ..solvers import event, regularized, stepping

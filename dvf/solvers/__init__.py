@@ -10,27 +10,37 @@ import hashlib
 from pathlib import Path
 
 
-def _drop_stale_kernel_cache():
-    """Delete numba's cached kernels when any kernel source changed.
+def _kernel_sources(folder):
+    """The kernel modules of ``folder`` (``_name.py``; never ``__init__.py``)."""
+    return sorted(p for p in Path(folder).glob("_*.py") if not p.name.startswith("__"))
 
-    Numba keys a cached function on its own file only; a kernel inlines
-    functions from other kernel files (and from :mod:`dvf.observables`), so
-    editing one of those would otherwise leave a stale compiled kernel in a
-    ``__pycache__``.
+
+def _drop_stale_kernel_cache(here=None):
+    """Delete a solver folder's cached numba kernels when a source they inline changed.
+
+    Numba keys a cached function on its own file only; a kernel inlines functions from
+    the other kernel files of its folder, from ``_jit.py`` and from
+    :mod:`dvf.observables`, so editing one of those would otherwise leave a stale
+    compiled kernel in that folder's ``__pycache__``. Each folder keeps the digest of
+    those sources (``dvf-kernels.sha256``) and loses its cache only when its own digest
+    changes: adding or editing another solver's folder leaves it alone.
     """
-    here = Path(__file__).parent
+    here = Path(here or Path(__file__).parent)
     try:
-        sources = sorted(here.rglob("_*.py")) + [here.parent / "observables.py"]  # inlined too
-        digest = hashlib.sha256(b"".join(p.read_bytes() for p in sources))
-        cache = here / "__pycache__"
-        stamp = cache / "dvf-kernels.sha256"
-        if stamp.is_file() and stamp.read_text() == digest.hexdigest():
-            return
-        for folder in {p.parent for p in sources}:
-            for stale in (folder / "__pycache__").glob("*.nb[ic]"):
+        shared = _kernel_sources(here) + [here.parent / "observables.py"]  # inlined too
+        folders = sorted({p.parent for p in here.rglob("_*.py")
+                          if not p.name.startswith("__") and p.parent != here})
+        for folder in folders:
+            sources = _kernel_sources(folder) + shared
+            digest = hashlib.sha256(b"".join(p.read_bytes() for p in sources)).hexdigest()
+            cache = folder / "__pycache__"
+            stamp = cache / "dvf-kernels.sha256"
+            if stamp.is_file() and stamp.read_text() == digest:
+                continue
+            for stale in cache.glob("*.nb[ic]"):
                 stale.unlink(missing_ok=True)
-        cache.mkdir(exist_ok=True)
-        stamp.write_text(digest.hexdigest())
+            cache.mkdir(exist_ok=True)
+            stamp.write_text(digest)
     except OSError:  # a read-only install: numba then caches elsewhere or not at all
         pass
 

@@ -43,7 +43,8 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
-from .. import __version__, profiles, store
+from .. import profiles, store
+from .._version import __version__
 from ..errors import InputError
 from ..solvers._jit import jit
 from . import theory

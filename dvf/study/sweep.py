@@ -43,7 +43,8 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from .. import __version__, profiles, store, validators
+from .. import profiles, store, validators
+from .._version import __version__
 from . import journal
 from ..api import check_output_memory, run_members
 from ..errors import InputError, RunError

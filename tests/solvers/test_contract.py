@@ -113,3 +113,36 @@ def test_progress_is_reported_for_every_member(solver):
     done = [c[0] for c in calls]
     assert done == sorted(done) and done[-1] == 3 and all(c[1] == 3 for c in calls)
     assert {1, 2} <= set(done) or solver == "event"  # the event solver reports per kernel call
+
+
+def test_adding_a_solver_folder_keeps_the_other_kernels_cache(tmp_path):
+    """The cache of a folder's kernels is dropped only when a source they inline changes
+    (its own kernel files, _jit.py, observables.py): a new solver folder, with its
+    __init__.py and kernels, leaves the event kernel's cache alone."""
+    from dvf.solvers import _drop_stale_kernel_cache
+
+    root = tmp_path / "solvers"
+    (root / "event" / "__pycache__").mkdir(parents=True)
+    (root / "_jit.py").write_text("# jit settings\n")
+    (tmp_path / "observables.py").write_text("# observables\n")
+    (root / "__init__.py").write_text("")
+    (root / "event" / "__init__.py").write_text("")
+    (root / "event" / "_kernel.py").write_text("# kernel\n")
+    cached = root / "event" / "__pycache__" / "_kernel.run-1.py311.nbi"
+    _drop_stale_kernel_cache(root)  # first sight: stamped
+    cached.write_bytes(b"compiled")
+    _drop_stale_kernel_cache(root)
+    assert cached.exists()
+    (root / "new").mkdir()
+    (root / "new" / "__init__.py").write_text("NAME = 'new'\n")
+    (root / "new" / "_kernel.py").write_text("# another kernel\n")
+    _drop_stale_kernel_cache(root)
+    assert cached.exists()  # the new folder changed nothing the event kernel inlines
+    (root / "event" / "_kernel.py").write_text("# kernel, edited\n")
+    _drop_stale_kernel_cache(root)
+    assert not cached.exists()
+    cached.write_bytes(b"compiled")
+    _drop_stale_kernel_cache(root)
+    (tmp_path / "observables.py").write_text("# observables, edited\n")
+    _drop_stale_kernel_cache(root)
+    assert not cached.exists()
