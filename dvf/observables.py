@@ -145,9 +145,8 @@ def row_stats(v, rough_a, rough_b, tol, cum, out, k, floats):
             vn = 0.0
             has_r = rough_b
         n_clusters += 1
-        # a plug's share of the section, read only for plugs (most clusters early in a
-        # run are single layers): read for every cluster, it brought the rate of white
-        # channels recorded at 61 times to about 0.8 of the build before it (side by side)
+        # a plug's share of the section, read only for plugs: most clusters early in a
+        # run are single layers, and the read is the costly part of a cluster
         share = cum[b + 1] - cum[a] if b > a else 0.0
         n_plugs, max_w, n_ext, sum_ext, max_share = add_cluster(
             b - a + 1, share, vc, has_l, left, has_r, vn, n_plugs, max_w,

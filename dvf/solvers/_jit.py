@@ -12,10 +12,8 @@ JIT = dict(cache=True, error_model="numpy", nogil=True)
 def jit(fn):
     """A kernel function called, not inlined. It is compiled once per distinct argument
     types: a literal ``0`` or an int32 index where another call passes an int64 makes a
-    second copy, so calls between kernel functions pass ``np.int64`` indices. (That, a
-    loop for a slice copy and one call in place of a third inlined event queue took the
-    exact solver's first compilation from 108 s to 73 s; ``scripts/bench_compile.py``
-    lists what compiles more than once.)"""
+    second copy, so calls between kernel functions pass ``np.int64`` indices
+    (``scripts/bench_compile.py`` lists what compiles more than once)."""
     return njit(**JIT)(fn)
 
 

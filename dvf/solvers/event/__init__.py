@@ -86,12 +86,9 @@ def _grow(arr):
 
 
 #: the cost of a member's set-up (clusters, forces and the queue of N layers) in events
-#: per layer. On white-noise channels (``dvf.bench.event.white_channel``) a run that ends
-#: before the first event takes 0.15 (10^3 layers) and 0.10 (10^6) of a full run's time
-#: per event and layer; 0.2 also counts the front end's work before the first report,
-#: and its ETA is the better one in ``scripts/progress_eta.py`` (at 10, 25 and 50% of the
-#: bar of the 10^6-layer white run: 2.6, 1.5, 1.5 times the time left, against 5.3, 1.8,
-#: 1.8 with 0.12)
+#: per layer, the front end's work before the first report included: the progress bar
+#: counts it as work, so that its ETA holds from the start (``scripts/progress_eta.py``
+#: measures the ETA)
 SETUP_EVENTS_PER_LAYER = 0.2
 
 

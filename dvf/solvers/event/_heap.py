@@ -412,10 +412,9 @@ def _pull_down(F, ctr):
     """Bucket 0 is empty: take the smallest live key of the lowest non-empty bucket as
     the new ``last`` and move that bucket's live entries to lower buckets.
 
-    Called, not inlined: inlined at each of the solver's queue calls, its code (the
-    multi-word mask, the digit buckets) made the list queue's events, which never
-    run it, 8% slower at 1000 layers (side by side, best of 4 rounds of the
-    benchmark's (a): 150.3 against 132.3 ms called, 133.9 before the digits)."""
+    Called, not inlined: its code (the multi-word mask, the digit buckets) would
+    otherwise be copied into each of the solver's queue calls, and slow the list
+    queue's events, which never run it."""
     if ctr[C_AVAIL] <= N_BLOCK_BUCKETS:  # the moves take a block at most per bucket
         _compact(F, ctr)
     b = _lowest(ctr)

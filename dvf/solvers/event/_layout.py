@@ -67,8 +67,8 @@ N_CTR = C_PLUGMAP  # counters before the bitmap
 
 N_BUCKETS = 65  # of the list queue's radix heap (one per bit)
 #: layers from which the event queue keeps its buckets in blocks, with the front, not
-#: lists (side by side, ns an event, lists / blocks: 245-250 / 308 at 10^4 layers,
-#: 252-293 / 265-270 at 2x10^4, 274-374 / 271-333 at 4x10^4, 483-487 / 360-377 at 65535)
+#: lists: below it the lists are as fast or faster, above it the blocks, which stream
+#: through memory where a list costs a cache miss per entry (README, "The exact solver")
 HEAP_BLOCKS_FROM = 1 << 15
 HEAP_B = 32  # entries per block of the event queue
 HEAP_BLK = 2 + 2 * HEAP_B  # words per block: next block, entries used, keys, interfaces

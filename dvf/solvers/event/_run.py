@@ -29,17 +29,15 @@ STATUS_OK, STATUS_MAX_EVENTS = 0, 1
 @jit
 def record(r, k, t, opt, F, I, ctr, vel_out, counts, extw):
     """Observables of row ``r`` at output index ``k`` (time ``t``); forces are
-    :func:`record_forces`' (a call to it in here, even one never made, cost 80 ns a
-    record: measured, one cluster of 20 layers, 6 ns without).
+    :func:`record_forces`' (called apart: a call to it in here, even one never made,
+    makes every record slower).
 
     Every observable but the cluster count is a plug's, so the plugs are visited
     through the bitmap kept at events (``C_PLUGMAP``), left to right, and the
     clusters are not walked: a record costs N/64 words and a few loads per plug.
 
     Each plug's share of the section is computed (:func:`dvf.observables.section_share`,
-    two divisions), not read from an array of N + 1. (Computing it only for plugs at
-    least as large in area as the largest so far saved nothing once the extremal test
-    lost its branches: the branch on the area cost what the divisions did.)"""
+    two divisions), not read from an array of N + 1."""
     n = F.shape[1] - 1
     rough_a = opt[O_ROUGH_A] == 1
     rough_b = opt[O_ROUGH_B] == 1
