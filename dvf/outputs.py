@@ -128,6 +128,16 @@ def claim(path, same_job, option="-o", inputs=(), overwrite=False, flag="--overw
     return path
 
 
+def first_line_is(path, line):
+    """Whether the text file at ``path`` begins with the line ``line`` (how a folder's
+    own report or demo is recognised: by the marker it wrote first)."""
+    try:
+        with open(path, encoding="utf-8", errors="replace") as fh:
+            return fh.readline().rstrip("\n") == line
+    except OSError:
+        return False
+
+
 def claim_folder(folder, names, owned, option="-o", inputs=(), overwrite=False,
                  flag="--overwrite"):
     """A folder a command writes the files ``names`` into: refuse a path that is not a

@@ -71,19 +71,13 @@ DEMO_FILES = ("demo_sweep.toml", "sweep.nc", "sweep.fits.nc", "sweep.nc.parts",
 def prepare(output, overwrite=False):
     """Check the output folder before any work: the demo replaces only what an earlier
     demo wrote there (its ``demo_sweep.toml`` says so), unless ``overwrite``."""
-    from ..outputs import claim_folder
+    from ..outputs import claim_folder, first_line_is
 
     folder = Path(output)
     first_line = SWEEP.splitlines()[0]
-
-    def ours(path):
-        try:
-            with open(folder / "demo_sweep.toml", encoding="utf-8", errors="replace") as fh:
-                return fh.readline().rstrip("\n") == first_line
-        except OSError:
-            return False
-
-    return claim_folder(folder, DEMO_FILES, ours, overwrite=overwrite)
+    return claim_folder(folder, DEMO_FILES,
+                        lambda path: first_line_is(folder / "demo_sweep.toml", first_line),
+                        overwrite=overwrite)
 
 
 def _graded_check(echo):

@@ -423,19 +423,12 @@ def _marker(ds):
 def claim_folder(folder, ds, inputs=(), overwrite=False, option="-o"):
     """Refuse a report folder where a report of ``ds`` would replace anything but a
     report of the same sweep (:func:`dvf.outputs.claim_folder`)."""
-    from ..outputs import claim_folder as claim
+    from ..outputs import claim_folder as claim, first_line_is
 
     folder = Path(folder)
     marker = _marker(ds)
-
-    def ours(path):
-        try:
-            with open(folder / "report.md", encoding="utf-8", errors="replace") as fh:
-                return fh.readline().rstrip("\n") == marker
-        except OSError:
-            return False
-
-    return claim(folder, REPORT_FILES, ours, option, inputs, overwrite)
+    return claim(folder, REPORT_FILES, lambda path: first_line_is(folder / "report.md", marker),
+                 option, inputs, overwrite)
 
 
 def open_fits(path, ds, option="--fits"):
