@@ -99,9 +99,19 @@ def no_dates(value, key=""):
             no_dates(v, f"{key}[{i}]")
 
 
+def suggestion(name, allowed):
+    """`` (did you mean X?)`` for the allowed name closest to a mistyped ``name``, or ''."""
+    import difflib
+
+    close = difflib.get_close_matches(str(name), [str(a) for a in allowed], n=1, cutoff=0.7)
+    return f" (did you mean {close[0]}?)" if close else ""
+
+
 def no_unknown(mapping, allowed, prefix, why=""):
-    """Refuse keys of ``mapping`` not in ``allowed`` (first one, sorted)."""
+    """Refuse keys of ``mapping`` not in ``allowed`` (first one, sorted), suggesting the
+    closest allowed key."""
     extra = sorted(set(mapping) - set(allowed))
     if extra:
         key = f"{prefix}.{extra[0]}" if prefix else extra[0]
-        raise InputError(key, f"unknown or unused key{why}; allowed here: {', '.join(sorted(allowed))}")
+        raise InputError(key, f"unknown or unused key{why}{suggestion(extra[0], allowed)}; "
+                         f"allowed here: {', '.join(sorted(allowed))}")

@@ -180,6 +180,15 @@ def test_the_mu_of_i_variant_of_the_good_scene_is_good(tmp_path):
     assert scene.friction == "mu_of_i" and scene.grain_size == 4e-4 and scene.solid_fraction == 0.6
 
 
+@pytest.mark.parametrize("typo,meant", [("mu_dd = 0.3", "mu_d"), ("presure = 1.0", "pressure"),
+                                        ("[profile]\nkind = \"white\"\nsed = 3", "seed")])
+def test_a_mistyped_key_gets_a_suggestion(tmp_path, typo, meant):
+    text = GOOD.replace("[profile]", typo.split("\n")[0] + "\n[profile]") if "\n" not in typo \
+        else GOOD.replace("seed = 42", typo.rsplit("\n", 1)[1])
+    res = _invoke(["run", _write(tmp_path, text), "-o", tmp_path / "o.nc"])
+    assert res.exit_code == 2 and f"(did you mean {meant}?)" in res.stderr, res.stderr
+
+
 def test_mu_d_above_mu_s_at_one_interface_is_named(tmp_path):
     mu_d = [0.3] * 41
     mu_d[17] = 0.7

@@ -57,6 +57,11 @@ LENGTHS = {
     "extremal_plug_spacing": "mean spacing of extremal plugs, N / extremal_plug_count",
 }
 
+#: the relaxation to E10 is measured where the deviation is small enough to be linear
+#: (below RELAX_CAP of the surface velocity) and well above the solve tolerance (above
+#: RELAX_FLOOR), on at least RELAX_POINTS output times; it matches E11 within RELAX_TOL
+RELAX_CAP, RELAX_FLOOR, RELAX_POINTS, RELAX_TOL = 1e-2, 1e-7, 4, 0.01
+
 #: variables of the fits dataset: name -> (long_name, units, comment); E-numbers are
 #: the exact results of docs/model.md
 FIT_VARS = {
@@ -145,8 +150,9 @@ FIT_VARS = {
                                    "exact discrete profile (3/2 in the continuum limit)"),
     "relaxation_time": ("relaxation time to E10", "s", "median over members of the "
                         "e-folding time of the largest deviation from E10, fitted on the "
-                        "output times where it is between RELAX_FLOOR and RELAX_CAP of the "
-                        "predicted surface velocity (NaN with fewer than RELAX_POINTS)"),
+                        f"output times where it is between {RELAX_FLOOR:g} and {RELAX_CAP:g} "
+                        "of the predicted surface velocity (NaN with fewer than "
+                        f"{RELAX_POINTS} of them)"),
     "relaxation_time_min": ("shortest member relaxation time", "s", "the members' range, "
                             "not a confidence interval: the time is a property of the "
                             "scene, and the members differ only by what is left of their "
@@ -161,8 +167,8 @@ FIT_VARS = {
                                   "sqrt(g cos theta / d) (3 j / 4)^2), j the first zero of "
                                   "J_(-1/3): the limit of many layers"),
     "relaxation_time_consistent": ("relaxation time matches E11", None, "whether every "
-                                   "member's relaxation time is within RELAX_TOL of "
-                                   "relaxation_time_predicted_dt"),
+                                   "member's relaxation time is within a relative "
+                                   f"{RELAX_TOL:g} of relaxation_time_predicted_dt"),
     "max_inertial_number": ("largest inertial number reached", "1", "mu(I): the largest I "
                             "of any interface at any step, over the members; beyond "
                             "store.MUI_RANGE the law is extrapolated (see "
@@ -254,11 +260,11 @@ OMITTED_BECAUSE = {
     "relaxation_time": "no grid point is a mu(I) incline in its steady regime with "
                        "velocities kept (E11)",
     "relaxation_time_min": "no grid point came close enough to E10 by t_end to measure "
-                           "its relaxation (see RELAX_CAP)",
+                           f"its relaxation (within {RELAX_CAP:g} of E10)",
     "relaxation_time_max": "no grid point came close enough to E10 by t_end to measure "
-                           "its relaxation (see RELAX_CAP)",
+                           f"its relaxation (within {RELAX_CAP:g} of E10)",
     "relaxation_time_consistent": "no grid point came close enough to E10 by t_end to "
-                                  "measure its relaxation (see RELAX_CAP)",
+                                  f"measure its relaxation (within {RELAX_CAP:g} of E10)",
     "window": "no grid point has a fit window (see window_points)",
     "slope_at_window_end": "no grid point has a fit window (see window_points)",
     "slope_at_window_start": "no grid point has a fit window (see window_points)",
@@ -755,10 +761,6 @@ def _depth_exponent(v):
     return float(np.polyfit(np.log(depth[ok]), np.log(drop[ok]), 1)[0])
 
 
-#: the relaxation to E10 is measured where the deviation is small enough to be linear
-#: (below RELAX_CAP of the surface velocity) and well above the solve tolerance (above
-#: RELAX_FLOOR), on at least RELAX_POINTS output times; it matches E11 within RELAX_TOL
-RELAX_CAP, RELAX_FLOOR, RELAX_POINTS, RELAX_TOL = 1e-2, 1e-7, 4, 0.01
 
 
 def relaxation_times(t, v, expect):

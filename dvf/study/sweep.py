@@ -84,14 +84,16 @@ class Sweep:
         self.digest = hashlib.sha256(text.encode()).hexdigest()
         for key in spec:
             if key not in SWEEP_KEYS:
-                raise InputError(key, f"unknown table; expected one of {', '.join(SWEEP_KEYS)}")
+                raise InputError(key, f"unknown table{validators.suggestion(key, SWEEP_KEYS)}; "
+                                 f"expected one of {', '.join(SWEEP_KEYS)}")
         for key in ("sweep", "base"):
             if not isinstance(spec.get(key), dict):
                 raise InputError(key, "required table")
         sw = spec["sweep"]
         for key in sw:
             if key not in SWEEP_TABLE_KEYS:
-                raise InputError(f"sweep.{key}", "unknown key")
+                raise InputError(f"sweep.{key}", "unknown key"
+                                 + validators.suggestion(key, SWEEP_TABLE_KEYS))
         self.name = sw.get("name", "sweep")
         if not isinstance(self.name, str):
             raise InputError("sweep.name", f"must be a string, got {type(self.name).__name__}")
@@ -128,7 +130,8 @@ class Sweep:
         out = spec.get("output", {})
         for key in out:
             if key not in OUTPUT_KEYS:
-                raise InputError(f"output.{key}", "unknown key")
+                raise InputError(f"output.{key}", "unknown key"
+                                 + validators.suggestion(key, OUTPUT_KEYS))
         observables = out.get("observables", list(OBSERVABLES))
         if not isinstance(observables, list) or not observables:
             raise InputError("output.observables", "must be a non-empty list of names, one of "
@@ -202,8 +205,12 @@ class Sweep:
             return Scene.from_dict(table)
         except InputError as err:
             where = ", ".join(f"{k} = {v!r}" for k, v in zip(self.keys, point))
-            raise InputError(f"base.{err.key}" if err.key else "base",
-                             f"{err.problem}" + (f" (at grid point {where})" if where else ""))
+            # a key the grid sets is the grid's (its value, or its name, is the problem)
+            swept = [k for k in self.keys if err.key == k or str(err.key).startswith(k + ".")
+                     or str(err.key).startswith(k + "[")]
+            key = (f"grid.{swept[0]}" if swept else f"base.{err.key}") if err.key else "base"
+            raise InputError(key, f"{err.problem}" + (f" (at grid point {where})" if where
+                                                      else ""))
 
     def _base_profile(self):
         prof = self.base.get("profile", {})
@@ -646,10 +653,30 @@ def write_output(sweep, asm, book, output, history, scenes=None):
     return store.write_netcdf(xr.Dataset(data, coords=coords, attrs=attrs), output)
 
 
+#: what a swept scene key is, for its coordinate: key -> (long_name, units); keys not
+#: here (strings, flags) get the key itself as long name and no units
+KEY_META = {
+    "layers": ("layer count", "1"), "width": ("layer width", "m"),
+    "density": ("layer density", "kg m-3"), "pressure": ("pressure at plate A", "Pa"),
+    "gravity": ("gravity", "m s-2"), "tilt": ("angle between the flow and gravity", "degree"),
+    "mu_d": ("dynamic friction coefficient", "1"), "mu_s": ("static friction coefficient", "1"),
+    "friction.mu_2": ("mu(I) at large I", "1"), "friction.i_0": ("mu(I) midpoint I", "1"),
+    "friction.grain_size": ("grain diameter", "m"),
+    "friction.solid_fraction": ("solid fraction", "1"),
+    "profile.mean": ("mean initial velocity", "m s-1"),
+    "profile.amplitude": ("initial velocity amplitude", "m s-1"),
+    "profile.hurst": ("Hurst exponent of the initial profile", "1"),
+    "profile.correlation": ("correlation length of the initial profile", "m"),
+    "profile.seed": ("profile seed", "1"),
+}
+
+
 def grid_attrs(key):
-    """Attributes of the coordinate of the swept scene key ``key``."""
-    return store.attrs(f"swept {key}"[:store.LONG_NAME_MAX], comment=f"the scene key "
-                       f"{key} of the sweep's grid", dvf_key=key)
+    """Attributes of the coordinate of the swept scene key ``key``: its name, units and
+    the key itself (``dvf_key``)."""
+    name, units = KEY_META.get(key, (key, None))
+    return store.attrs(name[:store.LONG_NAME_MAX], units, comment=f"the scene key {key} of "
+                       "the sweep's grid", dvf_key=key)
 
 
 def complete(sweep, output):

@@ -73,6 +73,8 @@ def test_sweep_equals_direct_runs_member_by_member(tmp_path, client):
     # grid dimensions are identifiers, with the scene key kept beside them
     assert sw.dims == ["layers", "profile_kind"]
     assert ds.profile_kind.attrs["dvf_key"] == "profile.kind"
+    assert ds.profile_kind.attrs["long_name"] == "profile.kind"  # a string: no units
+    assert (ds.layers.attrs["long_name"], ds.layers.attrs["units"]) == ("layer count", "1")
     assert ds.sel(profile_kind="white", layers=80).cluster_count.dims == ("member", "t")
     assert_cf(out)
     with xr.open_dataset(out) as again:  # and so from the file, with xarray alone
@@ -271,7 +273,9 @@ BAD = [
     ("members = 6", 'members = "six"', "sweep.members"),
     ('name = "tiny"', 'name = "tiny"\ncolour = 1', "sweep.colour"),
     ("layers = [40, 80]", "layers = []", "grid.layers"),
-    ("layers = [40, 80]", "layers = [40, 0]", "base.layers"),
+    ("layers = [40, 80]", "layers = [40, 0]", "grid.layers"),
+    ('"profile.kind" = ["white", "fbm"]', '"profile.knd" = ["white", "fbm"]',
+     "grid.profile.knd"),
     ("hurst = 0.4", "hurst = 0.4\nspin = 2", "base.profile.spin"),
     ('"profile.kind" = ["white", "fbm"]', '"profile.kind" = ["white"]', "base.profile.hurst"),
     ("[grid]", "[output]\nobservables = [\"speed\"]\n[grid]", "output.observables"),

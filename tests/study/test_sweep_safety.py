@@ -435,7 +435,7 @@ BAD_SWEEPS = [
     ('mean = 3.0', 'mean = 3.0\nseed = 18446744073709551616', "base.profile.seed"),
     ("width = 0.01", "width = 1979-05-27", "base.width"),
     ("layers = [40, 80]", "layers = [40, 1979-05-27T07:32:00Z]", "grid.layers[1]"),
-    ("layers = [40, 80]", "layers = [40, 99999999999999999999]", "base.layers"),
+    ("layers = [40, 80]", "layers = [40, 99999999999999999999]", "grid.layers"),
     ("samples = 11", "samples = 1000000000", "base.run.samples"),
 ]
 
