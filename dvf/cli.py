@@ -218,6 +218,7 @@ def run(scene_file, output, member, seed, velocity, events, forces, overwrite, q
         click.echo(f"{path}: {scene.layers} layers, {ds.attrs['event_count']} {what}, "
                    f"convergence_time = {ct:.6g} s, ambiguous_onsets = "
                    f"{ds.attrs['ambiguous_onsets']}", err=True)
+    click.echo(str(path))  # the result, on stdout, as every command's (-q keeps it)
 
 
 @main.command()

@@ -369,6 +369,17 @@ def test_quiet_sweep_prints_only_its_result(tmp_path):
     assert res.stderr == "" and res.stdout.strip() == str(tmp_path / "o.nc")
 
 
+def test_quiet_run_prints_only_its_result(tmp_path):
+    """One output convention: the result (the file written) on stdout, also with -q;
+    the summary and progress on stderr, which -q silences."""
+    scene = _write(tmp_path, GOOD)
+    res = _invoke(["run", scene, "-o", tmp_path / "o.nc", "-q"])
+    assert res.exit_code == 0 and res.stderr == "", res.output
+    assert res.stdout.strip() == str(tmp_path / "o.nc")
+    loud = _invoke(["run", scene, "-o", tmp_path / "p.nc"])
+    assert loud.stdout.strip() == str(tmp_path / "p.nc") and "layers" in loud.stderr
+
+
 def test_history_lines_are_stamped_and_record_only_options_that_took_effect(tmp_path):
     import click
 
