@@ -606,14 +606,16 @@ def report_cmd(dataset, output, fits_path, observable, window, confidence, resam
 @click.option("--quick", is_flag=True, help="Only the cases CI runs (all but N = 10^6).")
 @click.option("-o", "--output", default="check.nc", show_default=True, type=click.Path(),
               help="netCDF file for the table.")
+@_OVERWRITE
 @_quiet
-def check_cmd(quick, output, quiet):
+def check_cmd(quick, output, overwrite, quiet):
     """Run the catalogue of stiff and extreme cases with every solver; exit 1 on a failure."""
     from .bench import catalogue as check_mod
-    from . import store
+    from . import outputs, store
 
-    try:
-        path = check_output(output)
+    try:  # an earlier check's table is this job's own
+        path = outputs.claim(output, lambda attrs, names: attrs.get("title") == check_mod.TITLE,
+                             overwrite=overwrite)
     except InputError as err:
         _fail_input(err)
     ds = check_mod.run(quick=quick, echo=_info(quiet))
@@ -665,14 +667,20 @@ def bench_event(members, layers, big, repeat, scaling, max_layers):
 @click.option("--repeat", default=3, show_default=True, type=click.IntRange(min=1),
               help="Runs of each measurement; the best is reported.")
 @click.option("--quick", is_flag=True, help="Three scenes, a shorter ladder and two prox sizes.")
-def bench_work_precision(output, limit, repeat, quick):
+@_OVERWRITE
+def bench_work_precision(output, limit, repeat, quick, overwrite):
     """Error against run time of every solver on fixed scenes, against the exact solution."""
-    from . import store
+    from . import outputs, store
     from .bench import workprec
 
     folder = Path(output)
-    if folder.exists() and not folder.is_dir():
-        _fail_input(InputError("-o", f"{folder} exists and is not a folder"))
+    try:  # an earlier benchmark's folder is this job's own (its report says so first)
+        outputs.claim_folder(folder, ("work_precision.nc", "work_precision.png", "report.md"),
+                             lambda path: outputs.first_line_is(folder / "report.md",
+                                                                workprec.REPORT_TITLE),
+                             overwrite=overwrite)
+    except InputError as err:
+        _fail_input(err)
     folder.mkdir(parents=True, exist_ok=True)
     ds, condat = workprec.run(limit=limit, repeat=repeat, quick=quick,
                               echo=lambda s: click.echo(s, err=True))

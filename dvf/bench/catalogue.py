@@ -32,6 +32,9 @@ from .._version import __version__
 from ..scene import Scene
 from ..solvers import SOLVERS, event
 
+#: the title of dvf check's table (how a rerun knows the file as its own)
+TITLE = "dvf check: stiff and extreme cases"
+
 STEPPING_TOL = 2e-2
 REGULARIZED_TOL = 5e-2
 MOMENTUM_TOL = 1e-9
@@ -426,7 +429,7 @@ def run(quick=False, echo=print):
         ds[name].attrs = store.attrs(*meta)
     for name in ("passed", "skipped"):
         ds[name].attrs.update(flag_values=np.array([0, 1], dtype=np.int8), flag_meanings="no yes")
-    ds.attrs = {"title": "dvf check: stiff and extreme cases", "Conventions": store.CONVENTIONS,
+    ds.attrs = {"title": TITLE, "Conventions": store.CONVENTIONS,
                 "source": store.SOURCE, "dvf_version": __version__, "quick": int(quick)}
     return ds
 

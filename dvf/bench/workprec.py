@@ -50,6 +50,9 @@ from ..solvers import event, regularized, stepping
 from . import peers
 from .event import best_of
 
+#: the first line of the report (how a rerun knows the folder as its own)
+REPORT_TITLE = "# dvf work-precision benchmark"
+
 REG_METHODS = ("RK45", "LSODA", "Radau")
 EPS = (1e-2, 1e-3, 1e-4)
 BATCH = 64
@@ -450,7 +453,7 @@ def table(ds):
 
 def report(ds, condat, limit):
     """Markdown: the summary against the targets, the Condat comparison, the full table."""
-    lines = ["# dvf work-precision benchmark", "",
+    lines = [REPORT_TITLE, "",
              f"dvf {__version__}. Errors against the exact event-driven solution of each scene; "
              f"regularized runs were given {limit:g} s each. ![work-precision]"
              "(work_precision.png)", "",

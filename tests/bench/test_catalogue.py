@@ -215,3 +215,19 @@ def test_fuzzed_sweep_files_are_read_or_refused_with_an_input_error(tmp_path, ed
         assert "\n" not in str(err) and err.key
     else:
         assert sw.n_points >= 1
+
+
+def test_check_and_work_precision_replace_only_their_own_outputs(tmp_path):
+    """dvf check's table and the work-precision folder follow the rule of every output:
+    a user's file of the same name is refused before any work, and left as it was."""
+    mine = tmp_path / "check.nc"
+    mine.write_bytes(b"my table")
+    res = CliRunner().invoke(main, ["check", "--quick", "-o", str(mine)])
+    assert res.exit_code == 2 and "--overwrite" in res.stderr, res.output
+    assert mine.read_bytes() == b"my table"
+    folder = tmp_path / "wp"
+    folder.mkdir()
+    (folder / "report.md").write_text("my notes\n")
+    res = CliRunner().invoke(main, ["bench", "work-precision", "--quick", "-o", str(folder)])
+    assert res.exit_code == 2 and "report.md" in res.stderr, res.output
+    assert (folder / "report.md").read_text() == "my notes\n"

@@ -737,14 +737,19 @@ def _interrupt(args, cwd, after=None, delay=0.0):
 
 @pytest.mark.parametrize("phase,after,delay", [
     ("imports", None, 0.3),
+    ("validation", "validating the grid", 0.5),
     ("cluster start-up", "plan:", 0.05),
     ("tasks", "dashboard", 2.0),
 ])
 def test_ctrl_c_at_every_phase_of_a_sweep_is_one_line_and_130(tmp_path, phase, after, delay):
     path = tmp_path / "s.toml"
-    path.write_text(SWEEP.replace("members = 6", "members = 2000").replace(
+    text = SWEEP.replace("members = 6", "members = 2000").replace(
         "members_per_task = 4", "members_per_task = 10").replace(
-        "layers = [40, 80]", "layers = [2000, 4000]"))
+        "layers = [40, 80]", "layers = [2000, 4000]")
+    if phase == "validation":  # 40 000 points: about 20 s of validation
+        values = ", ".join(f"{0.3 + 1e-6 * i:.6f}" for i in range(10000))
+        text = text.replace("layers = [2000, 4000]", f"layers = [40, 80]\nmu_d = [{values}]")
+    path.write_text(text)
     code, took, err = _interrupt(["sweep", path, "-o", tmp_path / "out.nc"], tmp_path,
                                  after, delay)
     assert code == 130, err
