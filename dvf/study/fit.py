@@ -570,15 +570,21 @@ def fit_growth(t, y, layers, opts):
     With two or more members the window is found by :class:`Windows` and the
     interval is a bootstrap over members in which the window is chosen anew on
     every resample, so that it carries the uncertainty of the window's choice:
-    BCa, or percentile where BCa fails. With one member (a deterministic profile)
-    there is no ensemble to resample: the interval is the range of the local
-    slopes over the window (``ci_method = "slope_range"``), a measure of how far
-    the lattice makes the slope wander, not a confidence interval.
+    BCa, or percentile where BCa fails. With one member, or members that are all
+    the same (a deterministic profile), there is no ensemble to resample: the
+    interval is the range of the local slopes over the window (``ci_method =
+    "slope_range"``), a measure of how far the lattice makes the slope wander, not a
+    confidence interval.
     """
     out = no_growth()
     ybar = ensemble_mean(y)
     has = np.any(np.isfinite(y), axis=1)
-    varied = has.sum() >= 2 and np.ptp(y[has][np.isfinite(y[has])]) > 0
+    rows = y[has]
+    # identical members (a deterministic profile run several times) are one member: a
+    # bootstrap over copies would give an interval of zero width
+    same = rows.shape[0] < 2 or bool(np.all((rows == rows[0]) | (np.isnan(rows)
+                                                                 & np.isnan(rows[0]))))
+    varied = not same and np.ptp(rows[np.isfinite(rows)]) > 0
     rule = None
     if varied and opts.window is None:
         rule = Windows(t, y[has], layers, opts)
@@ -926,7 +932,8 @@ def fit_dataset(ds, opts=None, progress=None, history=None):
     data = {name: (dims, cols[name], store.attrs(*FIT_VARS[name])) for name in FIT_VARS}
     data["ci_method"] = (dims, method.astype(str), store.attrs(
         "how the beta interval was made", comment="bca or percentile: bootstrap over "
-        "members, the window chosen anew in each resample; slope_range (one member): the "
+        "members, the window chosen anew in each resample; slope_range (one member, or "
+        "identical members): the "
         "range of the local slopes over the window, not a confidence interval; 'given "
         "window': the bootstrap with the window held; none: no window"))
     for name, col in texts.items():

@@ -137,7 +137,9 @@ def _figures(ds, fits, sw, folder, echo):
             pred = f["beta_predicted"].item()
             if np.isfinite(pred) and pred not in preds:
                 preds.add(pred)
-                axs.axhline(pred, color="k", ls=":", lw=1)
+                # a wide grey line behind the curves: unlike any curve's style (dashed
+                # profile kinds included)
+                axs.axhline(pred, color="0.55", lw=4, alpha=0.45, zorder=0)
                 axs.annotate(f"predicted {pred:.3g}", (t[t > 0][0], pred), fontsize=7,
                              va="bottom")
         ax.set_title(title or f"growth of {obs}", fontsize=9)
@@ -149,7 +151,8 @@ def _figures(ds, fits, sw, folder, echo):
         axs.tick_params(labelbottom=True)
     # wrapped to the figure's width (about 14 characters an inch at this size)
     caption = (f"{obs}: {int(100 * conf)}% bootstrap band; thick lines: fit in its window "
-               "(below: at the fitted beta, shaded its interval); dotted: predictions")
+               "(below: at the fitted beta, shaded its interval); wide grey lines: "
+               "predictions")
     fig.suptitle(textwrap.fill(caption, int(14 * fig.get_figwidth())), fontsize=9)
     fig.tight_layout()
     files["growth"] = "growth.png"
@@ -227,8 +230,13 @@ def _later_figures(ds, fits, sw, keys, plt, folder, files, echo):
                 fits["convergence_exponent"].item()
             err = np.where(np.isfinite(err), err, 0.0)  # an end beyond t_end is not drawn
             exponent = f"T ~ N^{a:.3g}" if np.isfinite(a) else "no exponent (see the table)"
-            ax.errorbar(ns, m, yerr=err, marker="o", capsize=3,
-                        label=f"{_label(others, combo)}: {exponent}")
+            # the medians as points, and the fitted power law as the line
+            drawn = ax.errorbar(ns, m, yerr=err, marker="o", ls="none", capsize=3,
+                                label=f"{_label(others, combo)}: {exponent}")
+            ok = np.isfinite(m) & (m > 0)
+            if np.isfinite(a) and ok.sum() >= 2:
+                scale = np.exp(np.mean(np.log(m[ok]) - a * np.log(ns[ok])))
+                ax.plot(ns[ok], scale * ns[ok] ** a, color=drawn[0].get_color(), lw=1)
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("layers N")
@@ -564,9 +572,10 @@ def _window_text(fits, conf):
                      "the mean fit of the other ensembles in 91-97% "
                      "(scripts/interval_coverage.py)")
     if "slope_range" in methods:
-        parts.append("with one member (a deterministic profile) the interval is the range "
-                     "of the local slopes over the window: how far the lattice makes the "
-                     "slope wander, not a confidence interval")
+        parts.append("with one member, or members that are all the same (a deterministic "
+                     "profile), the interval is the range of the local slopes over the "
+                     "window: how far the lattice makes the slope wander, not a confidence "
+                     "interval")
     return text + ("; ".join(parts) + "." if parts else "")
 
 

@@ -398,3 +398,16 @@ def test_pipe_against_channel_sweep_fits_both_and_predicts_only_for_the_channel(
     folder = report.write_report(ds, fits, tmp_path / "rep", echo=lambda s: None).parent
     _check_report(folder, ["growth.png", "convergence.png"])
     assert "E12c" in (folder / "report.md").read_text()
+
+
+def test_identical_members_are_fitted_as_one_member():
+    """A deterministic profile run as several members: no bootstrap over copies (its
+    interval would have zero width), but the slope range of one member."""
+    one = np.clip(10.0 * T ** 0.5 * (1 + 0.05 * np.sin(3 * np.log(T))), 1.0, 100.0)
+    alone, _ = fit.fit_growth(T, one[None, :], 200, fit.FitOptions())
+    copies, _ = fit.fit_growth(T, np.repeat(one[None, :], 8, axis=0), 200, fit.FitOptions())
+    assert copies["ci_method"] == alone["ci_method"] == "slope_range"
+    assert copies["beta_ci_high"] - copies["beta_ci_low"] > 0
+    for name in ("beta", "beta_ci_low", "beta_ci_high", "window_start", "window_end"):
+        assert copies[name] == pytest.approx(alone[name], rel=1e-12), name  # (the mean of
+        # eight copies can differ from one in its last bit)
