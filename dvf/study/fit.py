@@ -37,6 +37,7 @@ For every grid point of a ``dvf sweep`` dataset:
 
 import itertools
 import json
+import textwrap
 import warnings
 from dataclasses import dataclass
 
@@ -1250,8 +1251,9 @@ def _columns(head, lines):
     """``head`` and ``lines`` (lists of strings) as aligned plain-text lines."""
     widths = [max(len(h), *(len(line[i]) for line in lines)) if lines else len(h)
               for i, h in enumerate(head)]
-    out = ["  ".join(h.ljust(w) for h, w in zip(head, widths))]
-    return out + ["  ".join(c.ljust(w) for c, w in zip(line, widths)) for line in lines]
+    out = ["  ".join(h.ljust(w) for h, w in zip(head, widths)).rstrip()]
+    return out + ["  ".join(c.ljust(w) for c, w in zip(line, widths)).rstrip()
+                  for line in lines]
 
 
 def format_flow_table(fits, notes=True):
@@ -1260,14 +1262,25 @@ def format_flow_table(fits, notes=True):
     dt, and where the flow stops its arrest time (:func:`arrest_time`)."""
     fits = with_omitted(fits)
     keys = list(fits["flow_regime"].dims)
-    slope = ["theta (deg)"] if "tilt" in keys else []  # the slope from horizontal
-    head = keys + slope + ["regime", "predicted", "v_surface (m/s)", "E10", "profile error",
-                           "tau (s)", "E11 at dt", "arrest (s)", "T median (s)", "max I"]
+    slope = ["theta"] if "tilt" in keys else []  # the slope from horizontal
+    head = keys + slope + ["regime", "predicted", "v_s (m/s)", "E10", "error", "tau (s)",
+                           "E11 at dt", "arrest (s)", "T (s)", "max I"]
     lines = []
     for r, point in flow_points(fits, keys):
         theta = [fmt(90.0 - point[keys.index("tilt")])] if slope else []
         lines.append([str(v) for v in point] + theta + flow_cells(r))
-    return "\n".join(_columns(head, lines) + (reason_lines(fits) if notes else []))
+    legend = [("theta: the slope from horizontal (degrees); " if slope else "")
+              + "v_s: the surface velocity, beside E10's; error: the profile's largest "
+              "error over v_s; tau: the relaxation time, beside E11's at the run's dt; T: "
+              "the median convergence time; max I: the largest inertial number"]
+    return "\n".join(_columns(head, lines) + _wrapped(legend + (reason_lines(fits) if notes
+                                                                 else [])))
+
+
+def _wrapped(lines):
+    """Note lines wrapped to :data:`TABLE_WIDTH`, continuations indented."""
+    return [part for line in lines
+            for part in textwrap.wrap(line, TABLE_WIDTH, subsequent_indent="    ")]
 
 
 def flow_points(fits, keys):
@@ -1305,6 +1318,10 @@ def reason_lines(fits):
     return out
 
 
+#: the width the text tables' notes are wrapped to (the tables themselves fit in it)
+TABLE_WIDTH = 120
+
+
 def format_table(fits):
     """A plain-text table of every grid point's fitted numbers (mu(I) inclines: the
     flow table of :func:`format_flow_table`, and the growth table only where some point
@@ -1315,17 +1332,29 @@ def format_table(fits):
     if flow and not np.isfinite(fits["beta"].values).any():
         return format_flow_table(fits)
     keys = list(fits["beta"].dims)
-    head = keys + ["beta", f"{conf}% interval", "predicted", "verdict", "window (s)",
-                   "members", "T median (s)", f"{conf}% interval", "not conv."]
-    lines = []
+    head = keys + ["beta", f"{conf}% CI", "pred.", "verdict", "window (s)", "memb.",
+                   "T (s)", f"{conf}% CI", "cens."]
+    lines, notes = [], {}
     for r in table_rows(fits):
+        verdict = verdict_text(r)
+        if verdict.startswith("differs: "):  # the reason as a numbered note below
+            number = notes.setdefault(verdict[len("differs: "):], len(notes) + 1)
+            verdict = f"differs [{number}]"
+        mark = {" (given)": " g", " (not flat)": " *"}.get(window_mark(r), "")
         lines.append([str(r[k]) for k in keys] + [
-            fmt(r["beta"]), interval_text(r), fmt(r["beta_predicted"]), verdict_text(r),
-            f"{fmt(r['window_start'], 3)} - {fmt(r['window_end'], 3)}{window_mark(r)}",
+            fmt(r["beta"]), interval_text(r), fmt(r["beta_predicted"]), verdict,
+            f"{fmt(r['window_start'], 3)}-{fmt(r['window_end'], 3)}{mark}",
             str(int(r["members_used"])), fmt(r["convergence_time_median"]),
-            f"[{fmt(r['convergence_time_ci_low'])}, {fmt(r['convergence_time_ci_high'])}]",
+            f"[{fmt(r['convergence_time_ci_low'], 3)}, "
+            f"{fmt(r['convergence_time_ci_high'], 3)}]",
             fmt(r["nonconverged_fraction"], 3)])
-    out = _columns(head, lines) + scaling_lines(fits) + reason_lines(fits)
+    legend = ["T: the median convergence time; cens.: the fraction of members not one "
+              "cluster by t_end"]
+    if any(line[len(keys) + 4].endswith((" *", " g")) for line in lines):
+        legend.append("window: * no flat window (an effective slope), g given (--window)")
+    below = legend + [f"[{n}] {why}" for why, n in notes.items()] + scaling_lines(fits) \
+        + reason_lines(fits)
+    out = _columns(head, lines) + _wrapped(below)
     if flow:
         out += ["", format_flow_table(fits, notes=False)]
     return "\n".join(out)

@@ -376,7 +376,8 @@ seed = 1""", layers=20, profile='kind = "white"\nmean = 0.1\namplitude = 0.02',
     assert (path.parent / "regimes.png").read_bytes()[:4] == b"\x89PNG"
     # the CLI's table is the flow table: theta, the regime beside its prediction, E10, E11
     table = fit.format_table(f)
-    assert table.splitlines()[0].split()[:3] == ["tilt", "theta", "(deg)"]
+    assert table.splitlines()[0].split()[:3] == ["tilt", "theta", "regime"]
+    assert max(len(line) for line in table.splitlines()) <= fit.TABLE_WIDTH
     assert "steady        steady" in table and "E11 at dt" in table
     # no bare NaN: beta and the median T say why they are missing, in the fits and the table
     growth = theory.growth_reason(sw.scene(0))
@@ -385,8 +386,9 @@ seed = 1""", layers=20, profile='kind = "white"\nmean = 0.1\namplitude = 0.02',
     assert reasons[0] == "" and np.isfinite(float(f.convergence_time_median[0]))
     assert reasons[1] == reasons[2] and "predicted steady" in reasons[1]
     assert "predicted accelerating" in reasons[3]
-    assert f"no growth fit at 4 of 4 point(s): {growth}" in table
-    assert "no median T at 2 of 4 point(s): the flow is predicted steady" in table
+    flat = " ".join(line.strip() for line in table.splitlines())  # the notes are wrapped
+    assert f"no growth fit at 4 of 4 point(s): {growth}" in flat
+    assert "no median T at 2 of 4 point(s): the flow is predicted steady" in flat
     # the largest inertial number of each point is its members' largest
     np.testing.assert_array_equal(f.max_inertial_number, ds.max_inertial_number.max("member"))
     flagged = f.max_inertial_number.values > 0.5

@@ -250,7 +250,8 @@ def test_parabola_sweep_gives_one_third_and_the_corrected_prefactor(tmp_path, cl
     assert "range [" in text and "not a confidence interval" in text and "BCa" not in text
     given = fit.fit_dataset(ds, fit.FitOptions(window=(1e-5, 1e-3)))
     assert given.attrs["window_rule"].startswith("given")
-    assert "(given)" in fit.format_table(given) and "(not flat)" not in fit.format_table(given)
+    table = fit.format_table(given)  # windows marked g (given), never * (not flat)
+    assert " g  " in table and "g given (--window)" in table and " *  " not in table
 
 
 def test_graded_sweep_gives_the_e2_time_member_by_member(tmp_path, client):
@@ -325,7 +326,7 @@ def test_cli_fit_writes_the_named_variables_and_report_uses_them(tmp_path, clien
         assert f.attrs["confidence"] == 0.9
         lines = f.attrs["history"].splitlines()  # the sweep's line, then the fit's appended
         assert len(lines) == 2 and "dvf fit" in lines[1] and lines[0].endswith("test")
-    assert "beta" in res.stdout and "90% interval" in res.stdout
+    assert "beta" in res.stdout and "90% CI" in res.stdout
     res = CliRunner().invoke(main, ["report", str(out), "-o", str(tmp_path / "r"),
                                     "--fits", str(fits_path)])
     assert res.exit_code == 0, res.output
