@@ -668,7 +668,8 @@ def bench_event(members, layers, big, repeat, scaling, max_layers):
               help="Runs of each measurement; the best is reported.")
 @click.option("--quick", is_flag=True, help="Three scenes, a shorter ladder and two prox sizes.")
 @_OVERWRITE
-def bench_work_precision(output, limit, repeat, quick, overwrite):
+@_quiet
+def bench_work_precision(output, limit, repeat, quick, overwrite, quiet):
     """Error against run time of every solver on fixed scenes, against the exact solution."""
     from . import outputs, store
     from .bench import workprec
@@ -682,8 +683,7 @@ def bench_work_precision(output, limit, repeat, quick, overwrite):
     except InputError as err:
         _fail_input(err)
     folder.mkdir(parents=True, exist_ok=True)
-    ds, condat = workprec.run(limit=limit, repeat=repeat, quick=quick,
-                              echo=lambda s: click.echo(s, err=True))
+    ds, condat = workprec.run(limit=limit, repeat=repeat, quick=quick, echo=_info(quiet))
     ds.attrs["history"] = _history()
     store.write_netcdf(ds, folder / "work_precision.nc")
     workprec.figure(ds, folder / "work_precision.png")
