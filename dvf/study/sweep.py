@@ -418,11 +418,17 @@ def _remove_temporaries(output):
 
 
 def check_parts_dir(output):
-    """Refuse a parts folder path that holds something other than a folder."""
+    """Refuse a parts folder path that holds something other than a folder, or whose
+    manifest or journal names hold something other than files."""
     folder = parts_dir(output)
     if folder.is_symlink() or (folder.exists() and not folder.is_dir()):
         raise InputError(str(folder), "exists and is not a folder (dvf keeps a sweep's parts "
                          "there): move it away")
+    manifest = folder / "sweep.json"
+    if manifest.is_symlink() or (manifest.exists() and not manifest.is_file()):
+        raise InputError(str(manifest), "is not a regular file (dvf keeps the sweep's "
+                         "manifest there): move it away")
+    journal_of(folder)  # refuses journal names that are not files
     return folder
 
 

@@ -882,3 +882,12 @@ def test_a_scheduler_without_workers_and_one_that_loses_them_exit_2(tmp_path):
                 except ProcessLookupError:
                     pass
                 proc.wait()
+
+
+def test_a_manifest_that_is_a_folder_exits_2(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text(SWEEP)
+    (sweep_mod.parts_dir(tmp_path / "out.nc") / "sweep.json").mkdir(parents=True)
+    res = _cli("sweep", path, "-o", tmp_path / "out.nc", "--workers", 1)
+    assert res.exit_code == 2 and "sweep.json" in res.stderr, res.output
+    assert len(res.stderr.strip().splitlines()) == 1
