@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 from click.testing import CliRunner
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from dvf.bench import catalogue as check
@@ -136,7 +136,8 @@ edits = st.lists(st.tuples(
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(edits, st.booleans())
-def test_fuzzed_scene_files_exit_0_or_2_with_one_line_and_never_a_traceback(tmp_path, edit, broken):
+@example(edit=[("run.max_events", 1)], broken=False)  # a run that fails: exit 1, one line
+def test_fuzzed_scene_files_end_in_one_line_and_never_a_traceback(tmp_path, edit, broken):
     table = json.loads(json.dumps(VALID))
     for key, value in edit:
         target = table
@@ -152,10 +153,12 @@ def test_fuzzed_scene_files_exit_0_or_2_with_one_line_and_never_a_traceback(tmp_
     path.write_text(text)
     out = folder / "out.nc"
     res = CliRunner().invoke(main, ["run", str(path), "-o", str(out), "--quiet"])
-    assert res.exit_code in (0, 2), (text, res.output, res.exception)
-    if res.exit_code == 2:
+    # 1: a run that fails (more than run.max_events events), as documented
+    assert res.exit_code in (0, 1, 2), (text, res.output, res.exception)
+    if res.exit_code in (1, 2):
         lines = res.stderr.strip().splitlines()
-        assert len(lines) == 1 and lines[0].startswith("dvf: error: "), res.stderr
+        lead = "dvf: error: " if res.exit_code == 2 else "dvf: run failed: "
+        assert len(lines) == 1 and lines[0].startswith(lead), res.stderr
         assert sorted(p.name for p in folder.iterdir()) == ["s.toml"]
     else:
         assert not np.isnan(xr.open_dataset(out).velocity.values).any()
