@@ -164,8 +164,13 @@ def _figures(ds, fits, sw, folder, echo):
 
 def _growth_left_out(sw):
     """Why the report leaves plug growth out ('' where some grid point has it)."""
-    reasons = {theory.growth_reason(sw.scene(p)) for p in range(len(sw.points()))}
-    return "" if "" in reasons else "; ".join(sorted(reasons))
+    reasons = set()
+    for p in range(len(sw.points())):  # stops at the first point that has growth
+        reason = theory.growth_reason(sw.scene(p))
+        if not reason:
+            return ""
+        reasons.add(reason)
+    return "; ".join(sorted(reasons))
 
 
 def _convergence_figure(ds, sw, keys, points, plt, folder, files):
