@@ -326,8 +326,13 @@ class Scene:
         sqrt(P_j / rho_g)`` with the grain size ``d_g`` and the grains' density ``rho_g =
         rho_j / phi`` (``docs/model.md``), so the scale is ``(d / d_g) sqrt(P_j / rho_g)``:
         ``sqrt(P_j / rho_j)`` with the defaults ``d_g = d``, ``phi = 1``."""
+        return self.inertial_scale_at(self.pressure)
+
+    def inertial_scale_at(self, pressure):
+        """:attr:`inertial_scale` with the interfaces' pressures ``pressure`` (another
+        load of the same layers: an incline at another slope)."""
         rho_grain = self.interface_density / self.solid_fraction
-        return np.sqrt(self.pressure / rho_grain) * (self.width / self.grain_size)
+        return np.sqrt(pressure / rho_grain) * (self.width / self.grain_size)
 
     @property
     def slip_scale(self):

@@ -707,11 +707,12 @@ def beta_verdict(row, members_needed=10):
     """``(consistent, distance, reason)`` of a fitted beta against its prediction: the
     reason says why they differ, '' where they agree (NaN, NaN, '' without one).
 
-    The diagnosis reads how the mean length bends at the window's end
-    (:func:`end_slopes`): slopes there still moving toward the prediction are a
-    finite-size crossover (larger N, or ``beta_inf``); slopes that fall away from it
-    at the window's end and on to the saturation cap are saturation pulling beta down
-    (a lower ``saturation`` cap); otherwise beta just differs."""
+    The diagnosis reads how the mean length bends over the window
+    (:func:`end_slopes`): local slopes that move toward the prediction from the
+    window's first half to its last are a finite-size crossover (larger N, or
+    ``beta_inf``); slopes that fall over the window and stay low near the saturation
+    cap are saturation pulling beta down (a lower ``saturation`` cap); otherwise beta
+    just differs."""
     pred, beta = row["beta_predicted"], row["beta"]
     lo, hi = row["beta_ci_low"], row["beta_ci_high"]
     if not (np.isfinite(pred) and np.isfinite(beta) and np.isfinite(lo) and np.isfinite(hi)):
@@ -913,13 +914,13 @@ def fit_dataset(ds, opts=None, progress=None, history=None):
             if "velocity" in sub and first.size:
                 v = sub["velocity"].isel(member=0, t=first[0]).values[: scene.layers]
                 row["onset_layers"] = theory.top_cluster(v)
-        if "velocity" in sub and theory.incline_regime(scene) is not None:
+        regime = theory.incline_regime(scene)
+        if "velocity" in sub and regime is not None:
             flow = steady_flow(t, sub["velocity"].values[..., : scene.layers], scene)
             regimes["flow_regime"][at] = flow.pop("flow_regime")
             regimes["flow_regime_predicted"][at] = flow.pop("flow_regime_predicted")
             row.update(flow)
-        texts["convergence_time_reason"][at] = theory.convergence_reason(
-            scene, T, theory.incline_regime(scene))
+        texts["convergence_time_reason"][at] = theory.convergence_reason(scene, T, regime)
         if "max_inertial_number" in sub:
             row["max_inertial_number"] = float(np.nanmax(sub["max_inertial_number"].values))
             texts["inertial_number_note"][at] = store.inertial_number_warning(
@@ -1194,9 +1195,9 @@ def table_rows(fits):
     return rows
 
 
-def window_mark(r):
-    """What the table says beside a window: given, not flat, or nothing."""
-    return " (given)" if r["window_given"] else ("" if r["window_flat"] else " (not flat)")
+def window_mark(r, given=" (given)", not_flat=" (not flat)"):
+    """What a table says beside a window: given, not flat, or nothing."""
+    return given if r["window_given"] else ("" if r["window_flat"] else not_flat)
 
 
 def verdict_text(r):
@@ -1334,13 +1335,14 @@ def format_table(fits):
     keys = list(fits["beta"].dims)
     head = keys + ["beta", f"{conf}% CI", "pred.", "verdict", "window (s)", "memb.",
                    "T (s)", f"{conf}% CI", "cens."]
-    lines, notes = [], {}
+    lines, notes, marked = [], {}, False
     for r in table_rows(fits):
         verdict = verdict_text(r)
         if verdict.startswith("differs: "):  # the reason as a numbered note below
             number = notes.setdefault(verdict[len("differs: "):], len(notes) + 1)
             verdict = f"differs [{number}]"
-        mark = {" (given)": " g", " (not flat)": " *"}.get(window_mark(r), "")
+        mark = window_mark(r, " g", " *")
+        marked = marked or bool(mark)
         lines.append([str(r[k]) for k in keys] + [
             fmt(r["beta"]), interval_text(r), fmt(r["beta_predicted"]), verdict,
             f"{fmt(r['window_start'], 3)}-{fmt(r['window_end'], 3)}{mark}",
@@ -1350,7 +1352,7 @@ def format_table(fits):
             fmt(r["nonconverged_fraction"], 3)])
     legend = ["T: the median convergence time; cens.: the fraction of members not one "
               "cluster by t_end"]
-    if any(line[len(keys) + 4].endswith((" *", " g")) for line in lines):
+    if marked:
         legend.append("window: * no flat window (an effective slope), g given (--window)")
     below = legend + [f"[{n}] {why}" for why, n in notes.items()] + scaling_lines(fits) \
         + reason_lines(fits)

@@ -464,8 +464,8 @@ def prepare(sweep, output, restart=False):
             # manifest, or a damaged file): the journal says whose parts these are; its
             # records of this sweep by this code are kept, and the manifest written anew
             done, failed, _ = scan(sweep, folder)
-            empty = not journal_of(folder).path.exists() or not (done or failed) and \
-                journal_of(folder).path.stat().st_size == 0
+            book = journal_of(folder).path
+            empty = not book.exists() or not (done or failed) and book.stat().st_size == 0
             if done or failed or empty:
                 manifest.unlink(missing_ok=True)
                 old = {"digest": sweep.digest, "code": store.code_digest()}
@@ -506,10 +506,10 @@ def status(output):
     manifest = folder / "sweep.json"
     finished = _finished_sweep(output)
 
-    def all_done(sw, bad=0):
+    def all_done(sw):
         tasks = sw.tasks()
         members = sum(t[2] for t in tasks)
-        return {"done": len(tasks), "pending": 0, "failed": 0, "bad": bad, "tasks": len(tasks),
+        return {"done": len(tasks), "pending": 0, "failed": 0, "bad": 0, "tasks": len(tasks),
                 "members_done": members, "members": members, "combined": True}
 
     try:
@@ -768,11 +768,14 @@ def run(sweep, output, *, client, history, progress=None, restart=False, keep_pa
     """
     from dask.distributed import as_completed
 
-    if not restart and finished(sweep, output):
+    def nothing_to_run():
         if progress is not None:
             total = sweep.members * sweep.n_points
             progress(total, total, 1.0)
         return Path(output), []
+
+    if not restart and finished(sweep, output):
+        return nothing_to_run()
     folder = prepare(sweep, output, restart=restart)
     book = journal_of(folder)
     tasks = sweep.tasks()
@@ -782,10 +785,7 @@ def run(sweep, output, *, client, history, progress=None, restart=False, keep_pa
         # clean-up of the parts): nothing to recompute, only the clean-up to finish (with
         # the parts kept, the missing records are recomputed: the journal is repaired)
         _clear(folder)
-        if progress is not None:
-            total = sweep.members * sweep.n_points
-            progress(total, total, 1.0)
-        return Path(output), []
+        return nothing_to_run()
     asm = _Assembly(sweep)
     for (task, rec), arrays in zip(done.items(),
                                    book.read_all(list(done.values()), exclude=("velocity",))):
@@ -847,11 +847,10 @@ def run(sweep, output, *, client, history, progress=None, restart=False, keep_pa
             if watch is not None:
                 watch.close()
                 if watch.lost:
-                    kept_now = len(scan(sweep, folder)[0])
                     raise InputError("--scheduler", f"the scheduler's workers left and none "
                                      f"joined within {worker_timeout:g} s "
-                                     f"(--worker-timeout); {kept_now} of {len(tasks)} "
-                                     "tasks kept: rerun to resume")
+                                     f"(--worker-timeout); {kept(sweep, output)} of "
+                                     f"{len(tasks)} tasks kept: rerun to resume")
     if failures:
         return None, failures
     out = write_output(sweep, asm, book, output, history, scenes)

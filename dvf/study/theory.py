@@ -222,12 +222,8 @@ def incline_flow(scene, theta=None):
     inertial = np.zeros(ratio.size)
     with np.errstate(divide="ignore", invalid="ignore"):
         inertial[sliding] = (scene.i_0 * (ratio - mu_s) / (mu_2 - ratio))[sliding]
-    if theta is None:
-        scale = np.asarray(scene.inertial_scale, dtype=float)
-    else:
-        pressure = _incline_loads(scene, theta)[1]
-        rho_grain = scene.interface_density / scene.solid_fraction
-        scale = np.sqrt(pressure / rho_grain) * (scene.width / scene.grain_size)
+    scale = np.asarray(scene.inertial_scale if theta is None else
+                       scene.inertial_scale_at(_incline_loads(scene, theta)[1]), dtype=float)
     slip = inertial * scale  # slip across interface j: layer j over layer j + 1
     velocity = np.cumsum(slip[1:][::-1])[::-1]
     return InclineFlow("steady" if sliding.any() else "arrest", ratio, inertial, velocity,
