@@ -6,6 +6,7 @@ naming the key or file, with nothing written; 1 a failure of the run itself.
 
 import os
 import shlex
+import signal
 import sys
 import time
 from pathlib import Path
@@ -359,6 +360,15 @@ def sweep(sweep_file, output, workers, threads_per_worker, scheduler, connect_ti
             client = Client(cluster)
             _info(quiet)(f"dvf: local dask cluster of {workers} worker(s); dashboard "
                          f"{cluster.dashboard_link}")
+        def interrupted(*_):
+            kept = sweep_mod.kept(sw, path)
+            lock.release()
+            exit_now(130, f"\ndvf: interrupted; {kept} of {len(sw.tasks())} tasks kept; "
+                     f"resume with: {shlex.join(['dvf'] + sys.argv[1:])}")
+
+        # while tasks run, Ctrl-C ends the process from its handler: a KeyboardInterrupt
+        # raised there could land in a dask object's __del__, which swallows it
+        previous = signal.signal(signal.SIGINT, interrupted)
         try:
             with _RunBar(f"sweep {sw.name}", quiet=quiet) as progress:
                 out, failures = sweep_mod.run(
@@ -369,12 +379,10 @@ def sweep(sweep_file, output, workers, threads_per_worker, scheduler, connect_ti
         except InputError as err:  # the scheduler's workers left and none came back:
             lock.release()         # no teardown (the client would wait on the scheduler)
             exit_now(2, f"dvf: error: {err.key}: {err.problem}")
-        except KeyboardInterrupt:
-            kept = sweep_mod.kept(sw, path)
-            lock.release()
-            exit_now(130, f"\ndvf: interrupted; {kept} of {len(sw.tasks())} tasks kept; "
-                     f"resume with: {shlex.join(['dvf'] + sys.argv[1:])}")
+        except KeyboardInterrupt:  # one raised before the handler took over
+            interrupted()
         finally:
+            signal.signal(signal.SIGINT, previous)
             if client is not None:
                 client.close()
             if cluster is not None:
