@@ -12,19 +12,21 @@ Public API (``docs/api.md`` has a runnable example of each):
   dvf dataset goes through;
 * errors: :class:`InputError` (bad input, refused before work), :class:`RunError`.
 
-The sweep, fit and report functions are imported on first use, so that
-``import dvf`` does not load dask.
+Every name but the version and the errors is imported on first use, so that
+``import dvf`` loads neither numba nor xarray nor dask.
 """
 
 from ._version import __version__
-from .api import as_scene, simulate
 from .errors import InputError, RunError
-from .observables import cluster_stats
-from .scene import Scene, load_scene
-from .store import write_netcdf
 
-#: the names of the study API, by the module that defines them (imported lazily)
+#: the public names, by the module that defines them (imported on first use)
 _LAZY = {
+    "Scene": ("dvf.scene", "Scene"),
+    "load_scene": ("dvf.scene", "load_scene"),
+    "as_scene": ("dvf.api", "as_scene"),
+    "simulate": ("dvf.api", "simulate"),
+    "cluster_stats": ("dvf.observables", "cluster_stats"),
+    "write_netcdf": ("dvf.store", "write_netcdf"),
     "load_sweep": ("dvf.study.sweep", "load_sweep"),
     "run_sweep": ("dvf.study.sweep", "run_file"),
     "fit_dataset": ("dvf.study.fit", "fit_dataset"),

@@ -162,7 +162,18 @@ def main():
     """Exact simulation of da Vinci fluids: layers coupled by Coulomb friction."""
 
 
-@main.command()
+class _SolversListed(click.Command):
+    """A command whose help ends with the registered solvers, each in one line (read
+    when the help is shown, so that the command line itself does not load them)."""
+
+    def format_epilog(self, ctx, formatter):
+        from .solvers import SOLVERS
+
+        with formatter.section("Solvers ([run] solver)"):
+            formatter.write_dl([(name, SOLVERS[name].description) for name in SOLVERS])
+
+
+@main.command(cls=_SolversListed)
 @click.argument("scene_file", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", required=True, type=click.Path(), help="netCDF file to write.")
 @click.option("--member", default=0, show_default=True,
@@ -215,7 +226,7 @@ def run(scene_file, output, member, seed, velocity, events, forces, overwrite, q
         ct = ds.attrs["convergence_time"]
         from .solvers import WORK_COUNTERS, get
 
-        what = WORK_COUNTERS[get(scene.solver).WORK]
+        what = WORK_COUNTERS[get(scene.solver).work]
         click.echo(f"{path}: {scene.layers} layers, {ds.attrs['event_count']} {what}, "
                    f"convergence_time = {ct:.6g} s, ambiguous_onsets = "
                    f"{ds.attrs['ambiguous_onsets']}", err=True)
@@ -321,7 +332,7 @@ def sweep(sweep_file, output, workers, threads_per_worker, scheduler, connect_ti
     from dask.distributed import Client
 
     from . import store
-    from .study import sweep as sweep_mod
+    from .study import plan as plan_mod, sweep as sweep_mod
 
     lock = store.OutputLock(output, echo=lambda s: click.echo(s, err=True))  # even with -q
     try:
@@ -335,18 +346,18 @@ def sweep(sweep_file, output, workers, threads_per_worker, scheduler, connect_ti
             click.echo(str(path))
             return
         if dry_run:
-            plan = sweep_mod.plan(sw, workers=workers)
-            click.echo(sweep_mod.format_plan(plan))
-            sweep_mod.check_plan(plan, path.parent, force)
+            plan = plan_mod.plan(sw, workers=workers)
+            click.echo(plan_mod.format_plan(plan))
+            plan_mod.check_plan(plan, path.parent, force)
             return
         client = _connect(scheduler, connect_timeout, worker_timeout) if scheduler else None
-        plan = sweep_mod.plan(sw, workers=_worker_count(client, workers),
+        plan = plan_mod.plan(sw, workers=_worker_count(client, workers),
                               worker_memory=_worker_memory(client))
-        sweep_mod.check_plan(plan, path.parent, force)
+        plan_mod.check_plan(plan, path.parent, force)
         lock.acquire()
     except InputError as err:
         _fail_input(err)
-    _info(quiet)(f"dvf: {sweep_mod.format_plan(plan)}")
+    _info(quiet)(f"dvf: {plan_mod.format_plan(plan)}")
     cluster = None
     try:
         try:
@@ -554,6 +565,7 @@ def fit_cmd(dataset, output, observable, window, confidence, resamples, saturati
             overwrite, quiet):
     """Growth exponents and convergence times of a sweep DATASET, with intervals."""
     from .study import fit as fit_mod
+    from .study.report import tables as report_tables
     from . import outputs, store
 
     out = output or fits_name(dataset)
@@ -576,7 +588,7 @@ def fit_cmd(dataset, output, observable, window, confidence, resamples, saturati
     except InputError as err:
         _fail_input(err)
     store.write_netcdf(fits, path)
-    click.echo(fit_mod.format_table(fits))
+    click.echo(report_tables.format_table(fits))
     _info(quiet)(f"fits: {path}")
 
 
@@ -618,7 +630,7 @@ def report_cmd(dataset, output, fits_path, observable, window, confidence, resam
 @_quiet
 def check_cmd(quick, output, overwrite, quiet):
     """Run the catalogue of stiff and extreme cases with every solver; exit 1 on a failure."""
-    from .bench import catalogue as check_mod
+    from .check import catalogue as check_mod
     from . import outputs, store
 
     try:  # an earlier check's table is this job's own

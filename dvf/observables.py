@@ -19,7 +19,9 @@ Definitions (``docs/model.md``):
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+
+from .jit import jit, jit_inline
+from .registry import Registry
 
 
 @dataclass(frozen=True)
@@ -40,6 +42,11 @@ class Observable:
     dtype: str
     column: object
     comment: str = ""
+
+    @property
+    def description(self):
+        """Its one-line description (the registry's shape): the short name."""
+        return self.long_name
 
     @property
     def meta(self):
@@ -68,8 +75,9 @@ SCHEMA = (
                "over N in a channel; shells a..b of a pipe cover (b^2 - (a-1)^2) / N^2 (0 if "
                "there is no plug)"),
 )
-BY_NAME = {obs.name: obs for obs in SCHEMA}
-#: columns of the float observables (the last axis of the kernels' ``extw`` arrays)
+#: the observables by name
+BY_NAME = Registry("observable", SCHEMA)
+#: columns of the float observables (the last axis of the kernels' ``floats`` arrays)
 EXT_WIDTH, AREA_SHARE = 0, 1
 FLOAT_COLUMNS = {"extremal_plug_width": EXT_WIDTH, "max_plug_area_fraction": AREA_SHARE}
 N_FLOATS = len(FLOAT_COLUMNS)
@@ -79,7 +87,7 @@ COUNT_NAMES = tuple(o.name for o in sorted((o for o in SCHEMA if o.column is not
                                            key=lambda o: o.column))
 
 
-@njit(cache=True, inline="always")
+@jit_inline
 def add_cluster(width, share, v, has_l, left, has_r, right, n_plugs, max_w, n_ext, sum_ext,
                 max_share):
     """Add a cluster of ``width`` layers covering ``share`` of the cross-section, at
@@ -106,7 +114,7 @@ def add_cluster(width, share, v, has_l, left, has_r, right, n_plugs, max_w, n_ex
     return n_plugs, max_w, n_ext, sum_ext, max_share
 
 
-@njit(cache=True, inline="always")
+@jit_inline
 def put_counts(out, k, n_clusters, n_plugs, max_w, n_ext, sum_ext):
     """Write the counts of one profile into ``out[k]`` (its columns) and return the mean
     extremal plug width (NaN if none). Shared with the exact solver's kernel."""
@@ -117,7 +125,7 @@ def put_counts(out, k, n_clusters, n_plugs, max_w, n_ext, sum_ext):
     return sum_ext / n_ext if n_ext > 0 else np.nan
 
 
-@njit(cache=True)
+@jit
 def row_stats(v, rough_a, rough_b, tol, cum, out, k, floats):
     """Counts of profile ``v`` into ``out[k]`` (columns of :data:`COUNT_NAMES`) and its
     float observables into ``floats[k]`` (:data:`FLOAT_COLUMNS`); ``cum[i]`` is the share
@@ -158,10 +166,10 @@ def row_stats(v, rough_a, rough_b, tol, cum, out, k, floats):
     floats[k, AREA_SHARE] = max_share
 
 
-@njit(cache=True)
-def _stats(v2, rough_a, rough_b, tol, cum, counts, extw):
+@jit
+def _stats(v2, rough_a, rough_b, tol, cum, counts, floats):
     for k in range(v2.shape[0]):
-        row_stats(v2[k], rough_a, rough_b, tol, cum, counts, k, extw)
+        row_stats(v2[k], rough_a, rough_b, tol, cum, counts, k, floats)
 
 
 def section_cumulative(n, geometry="channel"):
@@ -173,7 +181,7 @@ def section_cumulative(n, geometry="channel"):
     return i * i / (fn * fn) if geometry == "pipe" else i / fn
 
 
-@njit(cache=True, inline="always")
+@jit_inline
 def section_share(a, b, n, pipe):
     """``cum[b + 1] - cum[a]`` of :func:`section_cumulative` without the array: the share
     of the cross-section of layers ``a..b`` (0-based), bit for bit. The exact solver's
@@ -219,15 +227,15 @@ def cluster_stats(velocity, plate_a="rough", plate_b="rough", tol=0.0, geometry=
     lead = v.shape[:-1]
     v2 = np.ascontiguousarray(v.reshape(-1, v.shape[-1]))
     counts = np.zeros((v2.shape[0], len(COUNT_NAMES)), np.int64)
-    extw = np.zeros((v2.shape[0], N_FLOATS))
+    floats = np.zeros((v2.shape[0], N_FLOATS))
     _stats(v2, plate_a == "rough", plate_b == "rough", float(tol),
-           section_cumulative(v.shape[-1], geometry), counts, extw)
-    return {name: values.reshape(lead) for name, values in by_name(counts, extw).items()}
+           section_cumulative(v.shape[-1], geometry), counts, floats)
+    return {name: values.reshape(lead) for name, values in by_name(counts, floats).items()}
 
 
-def by_name(counts, extw):
+def by_name(counts, floats):
     """The schema's observables as ``name -> array`` from the integer ``counts`` (their
-    columns on the last axis) and the float observables ``extw`` (:data:`FLOAT_COLUMNS`
+    columns on the last axis) and the float observables ``floats`` (:data:`FLOAT_COLUMNS`
     on the last axis)."""
-    return {obs.name: extw[..., FLOAT_COLUMNS[obs.name]] if obs.column is None
+    return {obs.name: floats[..., FLOAT_COLUMNS[obs.name]] if obs.column is None
             else counts[..., obs.column] for obs in SCHEMA}

@@ -33,10 +33,13 @@ kind           formula (keys, defaults)
 =============  ===============================================================
 """
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from . import validators
 from .errors import InputError
+from .registry import Registry
 
 REQUIRED = object()
 
@@ -143,21 +146,36 @@ _SEED = ("seed", validators.seed, 0)
 _MEAN = ("mean", _num(), 0.0)
 _AMP = ("amplitude", _num(minimum=0.0), 1.0)
 
-#: kind -> (generator, ((key, validator, default), ...))
-KINDS = {
-    "graded": (_graded, (_MEAN, ("amplitude", _num(positive=True), 1.0),
-                         ("power", _num(positive=True), 1.0),
-                         ("random", validators.boolean, False), _SEED)),
-    "parabola": (_parabola, (_MEAN, ("curvature", _num(positive=True), REQUIRED),
-                             ("curvature_b", _num(positive=True), None),
-                             ("center", _num(), None), ("power", _num(positive=True), 2.0))),
-    "white": (_white, (_MEAN, _AMP, _SEED)),
-    "random_walk": (_random_walk, (_MEAN, _AMP, _SEED)),
-    "fbm": (_fbm, (_MEAN, _AMP, _SEED,
-                   ("hurst", _num(minimum=0.0, maximum=1.0, strict_min=True), REQUIRED))),
-    "smooth": (_smooth, (_MEAN, _AMP, _SEED, ("correlation", _num(positive=True), REQUIRED))),
-    "values": (_values, (("values", None, REQUIRED),)),
-}
+@dataclass(frozen=True)
+class Kind:
+    """One profile kind: its ``generate(params, layers, width, seeds)`` and its keys
+    ``((key, validator, default), ...)`` (``REQUIRED``: no default)."""
+
+    name: str
+    description: str
+    generate: object
+    keys: tuple
+
+
+#: the profile kinds (``[profile] kind``)
+KINDS = Registry("profile kind", (
+    Kind("graded", "a monotone profile from plate A to B, fixed or randomly graded", _graded,
+         (_MEAN, ("amplitude", _num(positive=True), 1.0), ("power", _num(positive=True), 1.0),
+          ("random", validators.boolean, False), _SEED)),
+    Kind("parabola", "one quadratic (or power-law) maximum, symmetric or not", _parabola,
+         (_MEAN, ("curvature", _num(positive=True), REQUIRED),
+          ("curvature_b", _num(positive=True), None), ("center", _num(), None),
+          ("power", _num(positive=True), 2.0))),
+    Kind("white", "independent Gaussian velocities, one per layer", _white, (_MEAN, _AMP, _SEED)),
+    Kind("random_walk", "a Brownian profile (cumulative sum of white noise)", _random_walk,
+         (_MEAN, _AMP, _SEED)),
+    Kind("fbm", "fractional Brownian motion of Hurst exponent hurst", _fbm,
+         (_MEAN, _AMP, _SEED,
+          ("hurst", _num(minimum=0.0, maximum=1.0, strict_min=True), REQUIRED))),
+    Kind("smooth", "a Gaussian field with a Gaussian correlation of length correlation",
+         _smooth, (_MEAN, _AMP, _SEED, ("correlation", _num(positive=True), REQUIRED))),
+    Kind("values", "the given velocities, one per layer", _values, (("values", None, REQUIRED),)),
+))
 
 #: the longest correlation of a smooth profile, in layers: its noise is made over the
 #: stack and 5 correlation lengths either side (8 bytes each, per member)
@@ -175,7 +193,7 @@ def validate(table, layers, prefix="profile", width=None):
     if "kind" not in table:
         raise InputError(f"{prefix}.kind", f"required; one of {', '.join(KINDS)}")
     kind = validators.choice(table["kind"], f"{prefix}.kind", tuple(KINDS))
-    _, spec = KINDS[kind]
+    spec = KINDS[kind].keys
     allowed = {"kind"} | {name for name, _, _ in spec}
     validators.no_unknown(table, allowed, prefix, f" for profile kind {kind!r}")
     out = {"kind": kind}
@@ -212,7 +230,7 @@ def generate(profile, layers, width, seeds):
     ``seeds`` are :class:`numpy.random.SeedSequence` objects, one per member
     (see :func:`member_seeds`); deterministic kinds ignore them.
     """
-    gen, _ = KINDS[profile["kind"]]
+    gen = KINDS[profile["kind"]].generate
     params = {k: v for k, v in profile.items() if k != "kind"}
     v = gen(params, layers, width, list(seeds))
     if not np.all(np.isfinite(v)):

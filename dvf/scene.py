@@ -38,6 +38,9 @@ GEOMETRIES = ("channel", "pipe")
 #: friction laws (``[friction] law``): constant coefficients mu_d and mu_s, or the
 #: rate-dependent mu(I) = mu_s + (mu_2 - mu_s) / (1 + i_0 / I) of the inertial number
 LAWS = ("constant", "mu_of_i")
+#: the inertial numbers the mu(I) law was fitted on reach about this (Jop, Forterre and
+#: Pouliquen 2006): a run beyond it says so beside its results
+MUI_RANGE = 0.5
 FRICTION_KEYS = {"constant": ("law",),
                  "mu_of_i": ("law", "mu_2", "i_0", "grain_size", "solid_fraction")}
 #: the largest i_0 of mu(I) (measured: steps solve to 1e7, not at 1e8)
@@ -243,13 +246,13 @@ def _run_table(run, n, law="constant"):
     validators.table(run, "run")
     default = "event" if law == "constant" else "stepping"
     solver = validators.choice(run.get("solver", default), "run.solver", tuple(SOLVERS))
-    if law not in getattr(SOLVERS[solver], "LAWS", ("constant",)):
-        able = [name for name, mod in SOLVERS.items() if law in getattr(mod, "LAWS", ())]
+    if law not in SOLVERS[solver].laws:
+        able = [name for name in SOLVERS if law in SOLVERS[name].laws]
         why = (" (between events the accelerations are no longer constant)"
                if solver == "event" else "")
         raise InputError("run.solver", f'solver "{solver}" cannot run friction.law = "{law}"'
                          f"{why}; use {' or '.join(repr(a) for a in able)}")
-    spec = SOLVERS[solver].OPTIONS
+    spec = SOLVERS[solver].options
     validators.no_unknown(run, set(RUN_KEYS) | set(spec.names), "run", f" for solver {solver!r}")
     times, t_end = _times(run)
     max_events = validators.integer(run.get("max_events", 1000 * (n + 1) + 100_000),

@@ -23,6 +23,7 @@ import xarray as xr
 from ._version import __version__
 from .errors import InputError
 from .observables import BY_NAME, SCHEMA
+from .scene import MUI_RANGE
 
 CONVENTIONS = "CF-1.10"
 
@@ -41,33 +42,11 @@ SCALAR_ATTRS = {
     "convergence_time": ("convergence time", "s",
                          "first time the stack is one cluster; NaN: not one cluster by t_end"),
     # the solver's work counter (BatchResult.work_count) under one name
-    "event_count": ("events in the run", "1", "exact solver: events; stepping solver: "
-                    "steps; regularized solver: right-hand-side evaluations"),
+    "event_count": ("work count of the run", "1", "the solver's work counter: events, "
+                    "steps or right-hand-side evaluations, by the solver that ran it"),
     "ambiguous_onsets": ("ambiguous onsets", "1",
                          "onset resolutions with more than one overloaded interface"),
     "wall_time": ("wall-clock time of the run", "s", "wall-clock time of the member's run"),
-}
-
-
-#: the inertial numbers the mu(I) law was fitted on reach about this (Jop, Forterre and
-#: Pouliquen 2006): a run beyond it says so beside its results
-MUI_RANGE = 0.5
-
-#: per-run counts of the mu(I) step's Newton iterations (results that have them)
-SOLVE_ATTRS = {
-    "solve_iterations": ("Newton iterations of the run", "1", "mu(I) friction: Newton "
-                         "iterations of all the implicit steps of the member, failed "
-                         "attempts included"),
-    "solve_iterations_max": ("most Newton iterations of a step", "1", "mu(I) friction: the "
-                             "most Newton iterations one implicit step of the member needed, "
-                             "failed attempts included"),
-    "solve_retries": ("steps solved on a retry", "1", "mu(I) friction: implicit steps whose "
-                      "first solve failed, solved from the constant-friction step's forces "
-                      "or in substeps"),
-    "max_inertial_number": ("largest inertial number reached", "1", "mu(I) friction: the "
-                            "largest I of any interface at any step end of the member; "
-                            "mu(I) was fitted to flows with I up to about "
-                            f"{MUI_RANGE:g} (Jop, Forterre and Pouliquen 2006)"),
 }
 
 
@@ -127,14 +106,13 @@ def ensemble_arrays(result, members, observables=None):
     """The per-member arrays of a batch result, as an ensemble dataset stores them:
     ``member``, the count observables ``(member, t)`` (``observables``: a subset of the
     names of :data:`dvf.observables.SCHEMA`, default all), the per-run scalars
-    ``(member)`` (:data:`SCALAR_ATTRS`, and :data:`SOLVE_ATTRS` where the result has
+    ``(member)`` (:data:`SCALAR_ATTRS`, and the solver's ``extras`` where the result has
     them) and, if the result kept them, ``velocity`` ``(member, t, layer)``."""
     names = [o.name for o in SCHEMA] if observables is None else list(observables)
     out = {"member": np.asarray(members, dtype=np.int32)}
     out.update((name, result.observables[name]) for name in names)
     out.update((name, _scalar(result, name)) for name in SCALAR_ATTRS)
-    if result.solve_iterations is not None:
-        out.update((name, getattr(result, name)) for name in SOLVE_ATTRS)
+    out.update(result.extras)
     if result.velocity is not None:
         out["velocity"] = result.velocity
     return out
@@ -146,7 +124,11 @@ def member_attrs(name):
         return attrs(*BY_NAME[name].meta)
     if name == "velocity":
         return attrs(*VELOCITY_ATTRS)
-    return attrs(*{**SCALAR_ATTRS, **SOLVE_ATTRS}[name])
+    if name in SCALAR_ATTRS:
+        return attrs(*SCALAR_ATTRS[name])
+    from .solvers import extras
+
+    return attrs(*extras()[name])
 
 
 def member_coord(members):
@@ -177,14 +159,13 @@ def friction_variables(scene):
                                    "phi: the grains' density is the layer density over phi")}
 
 
-def _solve_attrs(result, row):
-    """The mu(I) step's per-run results of row ``row`` as global attributes of a run
-    dataset, with :func:`inertial_number_warning` where it applies."""
-    out = {name: int(getattr(result, name)[row]) for name in SOLVE_ATTRS
-           if name != "max_inertial_number"}
-    largest = float(result.max_inertial_number[row])
-    out["max_inertial_number"] = largest
-    warning = inertial_number_warning(largest)
+def _extra_attrs(result, row):
+    """The solver's own per-run results (its ``extras``) of row ``row`` as global
+    attributes of a run dataset, with :func:`inertial_number_warning` where it applies."""
+    out = {name: (int(a[row]) if np.issubdtype(a.dtype, np.integer) else float(a[row]))
+           for name, a in result.extras.items()}
+    warning = inertial_number_warning(out["max_inertial_number"]) \
+        if "max_inertial_number" in out else ""
     return {**out, "inertial_number_warning": warning} if warning else out
 
 
@@ -270,7 +251,7 @@ def run_dataset(scene, result, row=0, member=0, seed=None, history=""):
                               *obs.meta)
     if result.events:
         sel = result.events["member"] == row
-        kinds = np.asarray(result.event_kind_names, dtype="U7")
+        kinds = np.asarray(result.event_kinds, dtype="U7")
         count = int(np.count_nonzero(sel))
         coords["event"] = _var("event", np.arange(count, dtype=np.int32), "event number", "1",
                                "events in the order they happened, from 0")
@@ -295,11 +276,11 @@ def run_dataset(scene, result, row=0, member=0, seed=None, history=""):
         "convergence_time_units": "s",
         "ambiguous_onsets": int(result.ambiguous_onsets[row]),
         "event_count": int(result.work_count[row]),
-        "split_checks": int(result.split_checks),
+        **result.settings,
         "onset": scene.onset,
         "friction_law": scene.friction,
         "geometry": scene.geometry,
-        **({} if result.solve_iterations is None else _solve_attrs(result, row)),
+        **_extra_attrs(result, row),
         "member": int(member),
         "seed": -1 if seed is None else int(seed),
         "scene": scene.to_json(),
@@ -310,8 +291,9 @@ def run_dataset(scene, result, row=0, member=0, seed=None, history=""):
 
 #: the code that computes what a sweep stores (paths below the package): a change here
 #: refuses the resume of a sweep; reports, fits, benchmarks and the CLI are left out
-RESULT_CODE = ("__init__.py", "validators.py", "api.py", "errors.py", "observables.py",
-               "profiles.py", "scene.py", "store.py", "solvers", "study/sweep.py",
+RESULT_CODE = ("__init__.py", "validators.py", "api.py", "errors.py", "jit.py",
+               "observables.py", "profiles.py", "registry.py", "scene.py", "store.py",
+               "solvers", "study/spec.py", "study/sweep.py", "study/combine.py",
                "study/journal.py")
 
 

@@ -55,7 +55,8 @@ def choice(value, key, options):
     if not isinstance(value, str):
         raise InputError(key, f"must be a string, one of {', '.join(options)}; got {value!r}")
     if value not in options:
-        raise InputError(key, f"unknown value {value!r}; valid: {', '.join(options)}")
+        raise InputError(key, f"unknown value {value!r}{suggestion(value, options)}; valid: "
+                         f"{', '.join(options)}")
     return value
 
 

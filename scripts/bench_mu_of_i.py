@@ -71,8 +71,8 @@ def run(table, steps):
     its, iterated = np.empty(steps, np.int64), np.empty(steps, np.int64)
     for s in range(steps):
         t0 = time.perf_counter()
-        ok = _mui.mui_advance(v, sc.gz, m, cs, c2, us, DT, ra, rb, q, y, work, segs, lam2, tv,
-                              keep_v, keep_q, spent)
+        ok = _mui.mui_advance(v, sc.gz, (m, (cs, c2, us), DT), (ra, rb), q, y, (work, segs),
+                              (lam2, tv), (keep_v, keep_q), spent)
         mui[s] = time.perf_counter() - t0
         its[s], iterated[s] = spent[0], spent[2]
         if not ok:

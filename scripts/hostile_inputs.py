@@ -2,7 +2,7 @@
 
     python scripts/hostile_inputs.py [--scenes 1500] [--sweeps 600] [--seed 31]
 
-Draws files as the fuzz tests of ``tests/bench/test_catalogue.py`` do (each with one
+Draws files as the fuzz tests of ``tests/check/test_catalogue.py`` do (each with one
 to three keys set to hostile values: huge integers, NaN, infinities, dates, lists,
 tables, empty strings; a fifth of them cut off mid-line), runs each scene with
 ``dvf run`` and each sweep with ``dvf sweep --dry-run`` in a folder of its own, and
@@ -22,7 +22,7 @@ from pathlib import Path
 from click.testing import CliRunner
 
 TESTS = Path(__file__).resolve().parent.parent / "tests"
-sys.path[:0] = [str(TESTS / "bench"), str(TESTS)]  # the generators and their helpers
+sys.path[:0] = [str(TESTS / "check"), str(TESTS)]  # the generators and their helpers
 from test_catalogue import NASTY, VALID, _toml, _toml_value  # noqa: E402
 
 from dvf.cli import main  # noqa: E402

@@ -32,6 +32,7 @@ from scipy import stats
 
 from dvf.study import fit, theory
 from dvf.study import sweep as sweep_mod
+from dvf.study.dataset import grid_of
 
 SWEEP = """
 [sweep]
@@ -132,7 +133,7 @@ def main():
     print(f"{'profile':12} {'N':>6} {'beta':>6} {'sd':>6} {'pred':>6} {'coverage':>9} "
           f"{'width/spread':>12} {'excl.':>6}  verdicts where excluded")
     pooled = collections.defaultdict(lambda: [0, 0])
-    grids = [(ds, sweep_mod.grid_of(ds)) for ds in datasets]
+    grids = [(ds, grid_of(ds)) for ds in datasets]
     for ds, sw, p in ((ds, sw, p) for ds, sw in grids for p in range(len(sw.points()))):
         scene, pred, rows = ensembles(ds, sw, p, args.members)
         s = summary(rows, conf)

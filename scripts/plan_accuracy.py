@@ -126,12 +126,13 @@ def cases(quick):
 def measure(name, text, folder, workers):
     """The plan of sweep ``text`` (made here), then `dvf sweep` on it in a fresh process."""
     from dvf.study import sweep as sweep_mod
+    from dvf.study.plan import plan
 
     src = folder / f"{name}.toml"
     src.write_text(text)
     out = folder / f"{name}.nc"
     t0 = time.perf_counter()
-    pl = sweep_mod.plan(sweep_mod.load_sweep(src), workers=workers)
+    pl = plan(sweep_mod.load_sweep(src), workers=workers)
     planning = time.perf_counter() - t0
     t0 = time.perf_counter()
     res = subprocess.run([sys.executable, "-m", "dvf.cli", "sweep", str(src), "-o", str(out),

@@ -5,7 +5,7 @@
 
 Each run starts from rest on the glass-bead incline (mu_s = tan 20.9 deg, mu_2 = tan
 32.76 deg, i_0 = 0.279, d = 1 mm) and lasts 25 relaxation times; the measured time is the
-fits' (dvf.study.fit.relaxation_times: the e-folding time of the largest deviation from
+fits' (dvf.study.verdicts.relaxation_times: the e-folding time of the largest deviation from
 E10 once it is below 1e-2 of the surface velocity). E11 gives it exactly for the
 discrete model linearised about E10, for implicit Euler steps of dt and as dt -> 0, and
 in closed form for many layers. The last table shows first-order convergence in dt:
@@ -19,7 +19,7 @@ import numpy as np
 
 import dvf
 from dvf.solvers import stepping
-from dvf.study import fit, theory
+from dvf.study import theory, verdicts
 
 MU_S, MU_2, I_0 = math.tan(math.radians(20.9)), math.tan(math.radians(32.76)), 0.279
 
@@ -39,7 +39,7 @@ def measure(theta, layers, dt):
     sc, rate = scene(theta, layers, dt)
     res = stepping.solve(sc, sc.initial_velocities(1))
     expect = theory.steady_incline(sc)
-    tau = fit.relaxation_times(np.asarray(sc.times), res.velocity, expect)[0]
+    tau = verdicts.relaxation_times(np.asarray(sc.times), res.velocity, expect)[0]
     return tau, 1.0 / rate, theory.relaxation_time_implicit(rate, dt), \
         theory.relaxation_continuum(sc)
 

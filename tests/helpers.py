@@ -18,13 +18,14 @@ def values(v):
 
 
 def solve(scene, v0=None, members=1, **kw):
-    """Run the exact solver directly (arrays, not datasets)."""
+    """Run the exact solver directly (arrays, not datasets), its event log kept unless
+    ``events=False``."""
     from dvf.solvers import event
 
     sc = dvf.as_scene(scene)
     if v0 is None:
         v0 = sc.initial_velocities(members)
-    return sc, event.solve(sc, v0, **kw)
+    return sc, event.solve(sc, v0, **{"events": True, **kw})
 
 
 #: CF findings of the IOOS compliance checker that dvf keeps on purpose: none. A dataset

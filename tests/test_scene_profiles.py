@@ -44,7 +44,7 @@ def test_output_times():
 def _example(kind, layers):
     """A profile table of ``kind`` from its registry entry alone: required numbers 0.5,
     ``values`` a ramp, switches on (``graded``'s ``random``), a ``seed`` where it has one."""
-    _, spec = profiles.KINDS[kind]
+    spec = profiles.KINDS[kind].keys
     table = {"kind": kind}
     for name, _, default in spec:
         if default is profiles.REQUIRED:

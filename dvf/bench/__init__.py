@@ -1,4 +1,3 @@
-"""Measuring dvf: the event benchmark (:mod:`.event`), work-precision against other
-solvers (:mod:`.workprec`, with the peers of :mod:`.peers`) and the catalogue of
-stiff and extreme cases (:mod:`.catalogue`, run by ``dvf check``). Nothing here
-computes a result that a sweep stores."""
+"""Measuring dvf: the event benchmark (:mod:`.event`) and work-precision against other
+solvers (:mod:`.workprec`, with the peers of :mod:`.peers`). Nothing here computes a
+result that a sweep stores; verification (``dvf check``) is :mod:`dvf.check`."""

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..scene import Scene
 from ..solvers import event
-from ..solvers._jit import jit
+from ..jit import jit
 
 
 def white_channel(layers, samples=2, spacing="linear", t_end=1e6):

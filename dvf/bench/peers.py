@@ -126,7 +126,7 @@ def nivp_solve(scene, v0, *, dt, velocity=True, wall_limit=None):
     members, n = v0.shape
     times = np.asarray(scene.times, float)
     out = allocate(members, times, n, True)
-    vel_out, counts, extw = out.velocity, out.counts, out.extw
+    vel_out, counts, floats = out.velocity, out.counts, out.floats
     conv = np.full(members, np.nan)
     steps = np.zeros(members, np.int64)
     wall = np.zeros(members)
@@ -164,7 +164,9 @@ def nivp_solve(scene, v0, *, dt, velocity=True, wall_limit=None):
                     raise RunError(f"solve-nivp: over the wall-clock limit of {wall_limit:g} s "
                                    f"at t = {t:g} of {scene.t_end:g}")
             vel_out[r, k] = y[:n]
-            row_stats(vel_out[r, k], ra, rb, sysm.zero, cum, counts[r], k, extw[r])
+            row_stats(vel_out[r, k], ra, rb, sysm.zero, cum, counts[r], k, floats[r])
         wall[r] = time.perf_counter() - t_start
-    out.keep_velocity = bool(velocity)
-    return base.result("solve-nivp", times, v0, out, conv, {"n_steps": steps}, wall)
+    return base.BatchResult(solver="solve-nivp", times=times, initial_velocity=v0,
+                            observables=out.observables(), convergence_time=conv,
+                            work={"n_steps": steps}, wall_time=wall,
+                            velocity=out.velocity if velocity else None)

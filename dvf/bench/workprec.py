@@ -202,7 +202,7 @@ MUI_SCENE = {"layers": 40, "width": 1e-3, "density": 1500.0, "pressure": 0.0,
 
 def _mui_rows(repeat, quick, echo):
     """The mu(I) incline over the ``dt`` ladder: errors against E10 and E11."""
-    from ..study import fit, theory
+    from ..study import theory, verdicts
 
     scene = Scene.from_dict(MUI_SCENE)
     v0 = scene.initial_velocities(1)
@@ -213,7 +213,7 @@ def _mui_rows(repeat, quick, echo):
         sec, res = _timed(lambda: stepping.solve(scene, v0, dt=dt), repeat)
         err = _no_errors()
         err["final_error_max"] = float(np.abs(res.velocity[0, -1] - expect).max() / expect[0])
-        measured = fit.relaxation_times(np.asarray(scene.times), res.velocity, expect)[0]
+        measured = verdicts.relaxation_times(np.asarray(scene.times), res.velocity, expect)[0]
         rows.append(dict(scene="mu_of_i_incline", solver="stepping", method="moreau-jean",
                          resolution=dt, seconds=sec, status="ok",
                          relaxation_time_error=abs(measured / tau - 1.0), **err))

@@ -1,44 +1,57 @@
-"""The solver contract: what every solver in :data:`dvf.solvers.SOLVERS` provides.
+"""The solver contract and its template: what every solver of :data:`dvf.solvers.SOLVERS` is.
 
-A solver is a module (or subpackage) registered by one line in
-:mod:`dvf.solvers`. The rest of dvf (scenes, the run path, the store, sweeps,
-fits, the benchmarks) talks to it only through what is listed here, so adding
-a solver touches its own folder and that line. A solver module must:
+A solver is a module (or subpackage) named in :data:`dvf.solvers.REGISTRY` by its
+module path; it is imported the first time a scene or a run asks for it. The rest
+of dvf (scenes, the run path, the store, sweeps, fits, reports, the benchmarks)
+talks to it only through what is listed here, so adding a solver touches its own
+folder and that one line. A solver module defines ``SOLVER``, a :class:`Solver`
+that declares:
 
-1. Define ``NAME``, the value of ``[run] solver`` that selects it.
-2. Define ``OPTIONS``, an :class:`OptionSpec` of its own ``[run]`` keys with
-   their defaults and checks. The scene validates ``[run]`` with it: an
-   unknown key is refused (``run.KEY`` named), a missing one gets its default,
-   and ``scene.solver_options`` holds the result, filled in.
-3. Define ``WORK``, the name of the one work counter it fills (a key of
-   :data:`WORK_COUNTERS`: ``n_events``, ``n_steps`` or ``n_rhs``).
-4. Define ``solve(scene, v0, *, velocity=True, forces=False, events=False,
-   diagnostics=False, progress=None, **options)`` that:
+1. ``name``, the value of ``[run] solver`` that selects it, and ``description``,
+   one line in words (the report and ``dvf run --help`` print it);
+2. ``options``, an :class:`OptionSpec` of its own ``[run]`` keys with their
+   defaults and checks. The scene validates ``[run]`` with it: an unknown key is
+   refused (``run.KEY`` named), a missing one gets its default, and
+   ``scene.solver_options`` holds the result, filled in;
+3. ``work``, the name of the one work counter it fills (a key of
+   :data:`WORK_COUNTERS`: ``n_events``, ``n_steps`` or ``n_rhs``);
+4. its capabilities: ``laws`` (the ``[friction] law`` values it runs),
+   ``geometries`` (``channel``, ``pipe``), ``keeps`` (which of ``forces``,
+   ``events``, ``diagnostics`` it can keep besides the velocities), ``keywords``
+   (Python-only keywords of ``solve`` with their defaults) and ``extras`` (its
+   per-member results beyond the contract, name -> ``(long_name, units,
+   comment)``, stored beside the contract's scalars);
+5. ``tolerance``: the relative velocity error it reaches on the exact results
+   E1, E2 and E7 at its default options (the generic tests hold it to that);
+6. ``solving(job)``, the solver's own function: the only code a solver writes.
 
-   a. checks ``v0`` with :func:`initial_batch` first (shape, NaN, inf);
-   b. takes its options from :meth:`OptionSpec.merge`: the scene's ``[run]``
-      values, each overridden by a keyword of the same name (an unknown keyword
-      is a ``TypeError``), defaults filled in; and from nothing else;
-   c. fills every observable of :data:`dvf.observables.SCHEMA` at every output
-      time ``scene.times``, allocated with :func:`allocate`;
-   d. keeps velocities, interface forces, the event log or diagnostics only
-      where asked and where it can; what it cannot keep stays ``None`` / empty,
-      and its docstring says which;
-   e. calls ``progress(done_members, total_members, member_fraction, work_done)``,
-      if given, at least once per member and about every :data:`SLICE_SECONDS`
-      on long members: ``member_fraction`` (0..1) is its estimate of the share of
-      the running member's *work* (steps, events or evaluations, which is what
-      costs wall time) already done, not of its simulated time;
-   f. returns a :class:`BatchResult`, or raises :class:`dvf.errors.RunError`
-      when a member cannot finish (a budget ran out) and
-      :class:`dvf.errors.InputError` when an option turns out unusable for this
-      run (naming ``run.KEY``).
-5. Be deterministic: the same scene, ``v0`` and options give bit-identical
+:meth:`Solver.solve` runs the contract's steps around ``solving``, so that no solver
+repeats them: it checks ``v0`` (:func:`initial_batch`: shape, NaN, inf), merges the
+options (:meth:`OptionSpec.merge`: the scene's ``[run]`` values, each overridden by
+a keyword of the same name, defaults filled in; an unknown keyword is a
+``TypeError``), allocates the observables of :data:`dvf.observables.SCHEMA` at
+every output time (:class:`Outputs`; ``allocates=False`` for a solver that
+computes them from velocities), hands the solver a :class:`Job`, and makes the
+:class:`BatchResult` from the :class:`Solved` it returns. ``solving``:
+
+a. fills the observables at every output time ``scene.times`` (``job.out``), or
+   returns them;
+b. keeps velocities, interface forces, the event log or diagnostics only where
+   ``job`` asks (what it cannot keep, by ``keeps``, is never asked);
+c. calls ``job.progress(done_members, total_members, member_fraction, work_done)``
+   about every :data:`SLICE_SECONDS` on long members: ``member_fraction`` (0..1) is
+   its estimate of the share of the running member's *work* (steps, events or
+   evaluations, which is what costs wall time) already done, not of its simulated
+   time. The template makes it at most 0.99 and never lower than the last report
+   of the same member, and reports every member's end;
+d. raises :class:`dvf.errors.RunError` when a member cannot finish (a budget ran
+   out) and :class:`dvf.errors.InputError` when an option turns out unusable for
+   this run (naming ``run.KEY``);
+e. is deterministic: the same scene, ``v0`` and options give bit-identical
    results, whatever the batch it is run in.
 
 The generic tests (``tests/solvers/test_contract.py``) run every registered
-solver on the exact results E1, E2 and E7 with a tolerance the solver
-declares as ``TOLERANCE`` (relative velocity error on those scenes).
+solver on E1, E2 and E7 and check its declarations.
 """
 
 from dataclasses import dataclass, field
@@ -46,11 +59,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import validators
+from . import WORK_COUNTERS
 from ..observables import COUNT_NAMES, N_FLOATS, by_name
 
-#: work counters a solver may fill: name -> what one count is (for messages)
-WORK_COUNTERS = {"n_events": "events", "n_steps": "steps",
-                 "n_rhs": "right-hand-side evaluations"}
 
 STATUS_OK = 0  # per-member status of a finished member
 
@@ -145,7 +156,7 @@ class Outputs:
     """Output arrays of a batch, allocated by :func:`allocate` (what kernels fill).
 
     ``counts``: the integer observables of the schema, ``(members, time, k)`` in
-    :data:`dvf.observables.COUNT_NAMES` order, -1 until recorded; ``extw``: the
+    :data:`dvf.observables.COUNT_NAMES` order, -1 until recorded; ``floats``: the
     float observables ``(members, time, 2)`` in :data:`dvf.observables.FLOAT_COLUMNS`
     order (the mean extremal plug width, the largest plug's share of the section);
     ``velocity``: ``(members, time, N)`` if kept, else a ``(members, 1, 1)`` placeholder
@@ -153,13 +164,13 @@ class Outputs:
     """
 
     counts: np.ndarray
-    extw: np.ndarray
+    floats: np.ndarray
     velocity: np.ndarray
     keep_velocity: bool
 
     def observables(self):
         """The schema's observables as ``name -> (members, time)`` arrays."""
-        return by_name(self.counts, self.extw)
+        return by_name(self.counts, self.floats)
 
 
 def allocate(members, times, layers, velocity, fill_velocity=True):
@@ -171,7 +182,7 @@ def allocate(members, times, layers, velocity, fill_velocity=True):
     nt = np.asarray(times).size
     shape = (members, nt, layers) if velocity else (members, 1, 1)
     return Outputs(counts=np.full((members, nt, len(COUNT_NAMES)), -1, np.int64),
-                   extw=np.full((members, nt, N_FLOATS), np.nan),
+                   floats=np.full((members, nt, N_FLOATS), np.nan),
                    velocity=np.full(shape, np.nan) if fill_velocity else np.empty(shape),
                    keep_velocity=bool(velocity))
 
@@ -186,11 +197,14 @@ class BatchResult:
     per member ``convergence_time`` (NaN: not one cluster by ``t_end``),
     ``wall_time`` (s), ``ambiguous_onsets`` (onset resolutions with more than one
     overloaded interface; 0 for solvers without an onset rule) and ``status``
-    (:data:`STATUS_OK`); ``work``: the solver's work counter (``WORK``) -> per
-    member counts. ``events`` maps ``time``, ``kind``, ``interface``, ``member``
-    to 1-D arrays and ``diagnostics`` ``time``, ``momentum``,
-    ``external_force``, ``worst_static_ratio``, ``member`` (empty unless asked
-    for and kept).
+    (:data:`STATUS_OK`); ``work``: the solver's work counter (its ``work``) -> per
+    member counts. ``events`` maps ``time``, ``kind`` (an index into
+    ``event_kinds``), ``interface``, ``member`` to 1-D arrays and ``diagnostics``
+    ``time``, ``momentum``, ``external_force``, ``worst_static_ratio``, ``member``
+    (empty unless asked for and kept). ``extras``: the solver's own per-member
+    results (its :attr:`Solver.extras`, name -> ``(members,)`` array, only those it
+    made for this run); ``settings``: what it chose for the whole batch (name ->
+    int, float or str; the exact solver's ``split_checks``).
     """
 
     solver: str
@@ -204,19 +218,11 @@ class BatchResult:
     interface_force: object = None
     ambiguous_onsets: np.ndarray = None
     status: np.ndarray = None
-    split_checks: bool = False
     events: dict = field(default_factory=dict)
     diagnostics: dict = field(default_factory=dict)
-    event_kind_names: tuple = ()
-    #: rate-dependent friction: Newton iterations of the implicit steps per member, in
-    #: all and at most in one step, and the steps that needed a second start or
-    #: substeps (None for other scenes)
-    solve_iterations: np.ndarray = None
-    solve_iterations_max: np.ndarray = None
-    solve_retries: np.ndarray = None
-    #: rate-dependent friction: the largest inertial number of any interface at any step
-    #: end, per member (None for other scenes)
-    max_inertial_number: np.ndarray = None
+    event_kinds: tuple = ()
+    extras: dict = field(default_factory=dict)
+    settings: dict = field(default_factory=dict)
 
     def __post_init__(self):
         members = self.initial_velocity.shape[0]
@@ -238,10 +244,156 @@ class BatchResult:
         return WORK_COUNTERS[next(iter(self.work))]
 
 
-def result(solver, times, v0, out, convergence_time, work, wall_time, **extra):
-    """A :class:`BatchResult` from the :class:`Outputs` a kernel filled."""
-    return BatchResult(solver=solver, times=times, initial_velocity=v0,
-                       observables=out.observables(), convergence_time=convergence_time,
-                       work=work, wall_time=wall_time,
-                       velocity=out.velocity if out.keep_velocity else None, **extra)
+@dataclass(frozen=True)
+class Keep:
+    """What a run keeps besides the observables (only what its solver can keep)."""
 
+    velocity: bool = True
+    forces: bool = False
+    events: bool = False
+    diagnostics: bool = False
+
+
+@dataclass
+class Job:
+    """What :meth:`Solver.solve` hands a solver's ``solving`` function.
+
+    ``scene``; ``v0`` (members x N, checked); ``options`` (its ``[run]`` options,
+    merged and filled in); ``keywords`` (its Python-only keywords, defaults filled
+    in); ``keep`` (:class:`Keep`); ``out`` (the :class:`Outputs` to fill, or None for
+    a solver that does not allocate); ``progress`` (a callable, never None; see the
+    contract, item c).
+    """
+
+    scene: object
+    v0: np.ndarray
+    options: dict
+    keywords: dict
+    keep: Keep
+    out: object
+    progress: object
+
+    @property
+    def members(self):
+        return self.v0.shape[0]
+
+    @property
+    def times(self):
+        return np.asarray(self.scene.times, dtype=float)
+
+
+@dataclass
+class Solved:
+    """What a solver's ``solving`` function returns: the per-member results the
+    template cannot know. ``observables`` and ``velocity`` default to those of
+    ``job.out``; the rest are the fields of :class:`BatchResult` of the same name."""
+
+    convergence_time: np.ndarray
+    work: np.ndarray
+    wall_time: np.ndarray
+    observables: dict = None
+    velocity: object = None
+    interface_force: object = None
+    ambiguous_onsets: np.ndarray = None
+    status: np.ndarray = None
+    events: dict = field(default_factory=dict)
+    diagnostics: dict = field(default_factory=dict)
+    extras: dict = field(default_factory=dict)
+    settings: dict = field(default_factory=dict)
+
+
+class _Reports:
+    """The progress callable a solver gets: at most 0.99 of a member, never below its
+    last report of the same member, and nothing when nobody listens."""
+
+    def __init__(self, progress):
+        self.progress = progress
+        self.member, self.share = -1, 0.0
+
+    @property
+    def listening(self):
+        """Whether anybody takes the reports (a solver may skip the work of making them)."""
+        return self.progress is not None
+
+    def __call__(self, done, total, share, work):
+        if self.progress is None:
+            return
+        share = min(max(float(share), 0.0), 0.99)
+        if done == self.member:
+            share = max(share, self.share)
+        self.member, self.share = done, share
+        self.progress(done, total, share, work)
+
+
+#: what a solver may keep besides the velocities (its ``keeps``)
+KEEPABLE = ("forces", "events", "diagnostics")
+
+
+@dataclass(frozen=True)
+class Solver:
+    """A solver's declarations and the template that runs its ``solving`` function
+    (the contract at the top of this module)."""
+
+    name: str
+    description: str
+    work: str
+    tolerance: float
+    solving: object
+    options: OptionSpec = field(default_factory=OptionSpec)
+    laws: tuple = ("constant",)
+    geometries: tuple = ("channel", "pipe")
+    keeps: tuple = ()
+    keywords: dict = field(default_factory=dict)
+    extras: dict = field(default_factory=dict)
+    event_kinds: tuple = ()
+    #: whether the template allocates the :class:`Outputs` (False: the solver computes
+    #: the observables from velocities it returns), and whether their velocities are
+    #: set to NaN first (False for a kernel that writes every value itself)
+    allocates: bool = True
+    prefill_velocity: bool = True
+
+    def __post_init__(self):
+        if self.work not in WORK_COUNTERS:
+            raise ValueError(f"{self.name}: work must be one of {', '.join(WORK_COUNTERS)}")
+        if set(self.keeps) - set(KEEPABLE):
+            raise ValueError(f"{self.name}: keeps must be among {', '.join(KEEPABLE)}")
+        if "\n" in self.description or not self.description:
+            raise ValueError(f"{self.name}: the description is one line")
+
+    def solve(self, scene, v0, *, velocity=True, forces=False, events=False, diagnostics=False,
+              progress=None, **options):
+        """Run this solver on the initial profiles ``v0`` (members x N, or N) of ``scene``.
+
+        ``velocity``, ``forces``, ``events``, ``diagnostics``: what to keep besides the
+        observables (what the solver cannot keep, by :attr:`keeps`, stays None /
+        empty); ``progress``: see the contract (item c); ``options``: its ``[run]``
+        options and its Python-only :attr:`keywords`. Returns a :class:`BatchResult`.
+        """
+        v0 = initial_batch(scene, v0)
+        keywords = dict(self.keywords)
+        for name in set(options) & set(keywords):
+            keywords[name] = options.pop(name)
+        merged = self.options.merge(scene, options)
+        keep = Keep(velocity=bool(velocity), forces=bool(forces) and "forces" in self.keeps,
+                    events=bool(events) and "events" in self.keeps,
+                    diagnostics=bool(diagnostics) and "diagnostics" in self.keeps)
+        times = np.asarray(scene.times, dtype=float)
+        out = (allocate(v0.shape[0], times, scene.layers, keep.velocity,
+                        fill_velocity=self.prefill_velocity)
+               if self.allocates else None)
+        reports = _Reports(progress)
+        done = self.solving(Job(scene, v0, merged, keywords, keep, out, reports))
+        members = v0.shape[0]
+        reports(members, members, 0.0, int(np.sum(done.work)))
+        observables = done.observables if done.observables is not None else out.observables()
+        kept_velocity = done.velocity if done.velocity is not None else (
+            out.velocity if out is not None else None)
+        return BatchResult(
+            solver=self.name, times=times, initial_velocity=v0, observables=observables,
+            convergence_time=done.convergence_time, work={self.work: done.work},
+            wall_time=done.wall_time, velocity=kept_velocity if keep.velocity else None,
+            interface_force=done.interface_force if keep.forces else None,
+            ambiguous_onsets=done.ambiguous_onsets, status=done.status,
+            events=done.events if keep.events else {},
+            diagnostics=done.diagnostics if keep.diagnostics else {},
+            event_kinds=self.event_kinds, extras=dict(done.extras), settings=dict(done.settings))

@@ -36,11 +36,8 @@ from .. import validators
 from . import base
 from ..errors import InputError, RunError
 from ..observables import cluster_stats
-from .base import BatchResult, Option, OptionSpec, choice, initial_batch, positive
+from .base import Option, OptionSpec, choice, positive
 
-NAME = "regularized"
-WORK = "n_rhs"
-TOLERANCE = 5e-2  # eps = 1e-4 on the contract scenes (no static friction to hold there)
 METHODS = ("RK45", "LSODA", "Radau", "BDF")
 OPTIONS = OptionSpec(
     Option("eps", positive, 1e-3, "velocity scale of tanh(dv/eps) (m/s)"),
@@ -132,19 +129,18 @@ def _reporting(fun, progress, row, members, t_end, before, expected):
     return reporting
 
 
-def solve(scene, v0, *, velocity=True, forces=False, events=False, diagnostics=False,
-          wall_limit=None, progress=None, **options):
-    """Integrate the regularised model for every member of ``v0`` (members x N).
+def _solve(job):
+    """The regularised model's part of :meth:`dvf.solvers.base.Solver.solve`: every
+    member integrated by :func:`scipy.integrate.solve_ivp`.
 
-    Options (``eps``, ``method``, ``rtol``, ``atol``, ``plug_tol``) are the
-    scene's ``[run]`` values, each overridden by a keyword of that name.
+    Options ``eps``, ``method``, ``rtol``, ``atol``, ``plug_tol``; keyword
     ``wall_limit`` (s): give up on a member after that much wall time
-    (:class:`dvf.errors.RunError`). Forces, event logs and diagnostics are not
-    available (they stay None / empty).
+    (:class:`dvf.errors.RunError`). It keeps velocities only; the observables are
+    computed from them (:func:`dvf.observables.cluster_stats`).
     """
-    v0 = initial_batch(scene, v0)
+    scene, v0, opts, progress = job.scene, job.v0, job.options, job.progress
+    wall_limit = job.keywords["wall_limit"]
     members, n = v0.shape
-    opts = OPTIONS.merge(scene, options)
     eps, method, plug_tol = float(opts["eps"]), opts["method"], float(opts["plug_tol"])
     rtol, atol = float(opts["rtol"]), float(opts["atol"])
     times = np.asarray(scene.times, dtype=float)
@@ -173,7 +169,7 @@ def solve(scene, v0, *, velocity=True, forces=False, events=False, diagnostics=F
     for r in range(members):
         t0 = time.perf_counter()
         fun = rhs if wall_limit is None else _limited(rhs, t0, wall_limit)
-        if progress is not None:
+        if progress.listening:
             fun = _reporting(fun, progress, r, members, float(scene.t_end),
                              int(nfev[:r].sum()), float(nfev[:r].mean()) if r else None)
         try:
@@ -195,10 +191,16 @@ def solve(scene, v0, *, velocity=True, forces=False, events=False, diagnostics=F
             conv[r] = sol.t_events[0][0]
         nfev[r] = sol.nfev
         wall[r] = time.perf_counter() - t0
-        if progress is not None:
-            progress(r + 1, members, 0.0, int(nfev[: r + 1].sum()))
+        progress(r + 1, members, 0.0, int(nfev[: r + 1].sum()))
     stats = cluster_stats(vel, scene.plate_a, scene.plate_b, tol=plug_tol,
                           geometry=scene.geometry)
-    return BatchResult(solver=NAME, times=times, initial_velocity=v0, observables=stats,
-                       convergence_time=conv, work={WORK: nfev}, wall_time=wall,
-                       velocity=vel if velocity else None)
+    return base.Solved(convergence_time=conv, work=nfev, wall_time=wall, observables=stats,
+                       velocity=vel)
+
+
+SOLVER = base.Solver(
+    name="regularized", work="n_rhs", solving=_solve, options=OPTIONS,
+    description="the regularized ODE solver",
+    tolerance=5e-2,  # eps = 1e-4 on the contract scenes (no static friction to hold there)
+    keywords={"wall_limit": None}, allocates=False)
+solve = SOLVER.solve

@@ -121,7 +121,7 @@ def run(folder, members=100, layers=3000, history=None, echo=print, workers=2,
                                history=history, progress=progress)
     fits = fit.fit_dataset(ds, history="dvf demo: fit")
     store.write_netcdf(fits, folder / "sweep.fits.nc")
-    echo(fit.format_table(fits))
+    echo(report.tables.format_table(fits))
     return report.write_report(ds, fits, folder, title="dvf demo report", echo=echo,
                                intro=intro + "\n\nData: `sweep.nc` (the sweep), "
                                "`sweep.fits.nc` (the fits); open with `xarray.open_dataset`.")

@@ -1,8 +1,8 @@
 """Every registered solver against the exact results E1, E2 and E7, and the contract.
 
 A solver added to ``dvf.solvers.SOLVERS`` is tested here without a new test list:
-it runs each scene with its own defaults and must agree within the ``TOLERANCE``
-its module declares (relative to the largest speed for velocities, to the exact
+it runs each scene with its own defaults and must agree within the ``tolerance``
+its ``SOLVER`` declares (relative to the largest speed for velocities, to the exact
 time for E2).
 """
 
@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import dvf
+import dvf.scene
 from dvf.solvers import SOLVERS, WORK_COUNTERS
 from dvf.solvers.base import BatchResult
 from dvf.observables import SCHEMA
@@ -39,9 +40,12 @@ def solver(request):
 
 def test_declares_the_contract(solver):
     module = SOLVERS[solver]
-    assert module.NAME == solver
-    assert module.WORK in WORK_COUNTERS
-    assert 0 < module.TOLERANCE < 1
+    assert module.name == solver
+    assert module.work in WORK_COUNTERS
+    assert 0 < module.tolerance < 1
+    assert module.description and "\n" not in module.description
+    assert set(module.laws) <= set(dvf.scene.LAWS) and "constant" in module.laws
+    assert set(module.geometries) <= set(dvf.scene.GEOMETRIES)
     scene = _scene(solver, values(np.linspace(4.0, 6.0, N)))
     res = _run(scene)
     assert set(res.observables) == {o.name for o in SCHEMA}
@@ -49,7 +53,7 @@ def test_declares_the_contract(solver):
         assert res.observables[obs.name].dtype == np.dtype(obs.dtype)
         assert res.observables[obs.name].shape == (1, scene.times.size)
     assert res.work_count.shape == (1,) and res.work_count[0] > 0
-    assert set(scene.solver_options) == set(module.OPTIONS.names)
+    assert set(scene.solver_options) == set(module.options.names)
     with pytest.raises(TypeError, match="unknown option"):
         module.solve(scene, scene.initial_velocities(1), no_such_option=1)
 
@@ -61,7 +65,7 @@ def test_e1_rigid_plug(solver):
     res = _run(scene)
     expect = v0 + (G - 2 * MU_D * P / (RHO * N * D)) * scene.times
     err = np.abs(res.velocity[0] - expect[:, None]).max() / expect.max()
-    assert err <= SOLVERS[solver].TOLERANCE, err
+    assert err <= SOLVERS[solver].tolerance, err
     assert np.all(res.observables["cluster_count"][0] == 1)
 
 
@@ -92,7 +96,7 @@ def test_e2_graded_profile_time_to_one_plug(solver):
     scene = _scene(solver, values(v0), t_end=2 * T)
     res = _run(scene)
     err = abs(res.convergence_time[0] / T - 1)
-    assert err <= SOLVERS[solver].TOLERANCE, err
+    assert err <= SOLVERS[solver].tolerance, err
 
 
 def test_e7_plug_stops_at_the_plates(solver):
@@ -103,7 +107,7 @@ def test_e7_plug_stops_at_the_plates(solver):
     res = _run(scene)
     expect = np.maximum(v0 * (1 - scene.times / T), 0.0)
     err = np.abs(res.velocity[0] - expect[:, None]).max() / v0
-    assert err <= SOLVERS[solver].TOLERANCE, err
+    assert err <= SOLVERS[solver].tolerance, err
 
 
 def test_progress_is_reported_for_every_member(solver):
@@ -115,34 +119,81 @@ def test_progress_is_reported_for_every_member(solver):
     assert {1, 2} <= set(done) or solver == "event"  # the event solver reports per kernel call
 
 
-def test_adding_a_solver_folder_keeps_the_other_kernels_cache(tmp_path):
-    """The cache of a folder's kernels is dropped only when a source they inline changes
-    (its own kernel files, _jit.py, observables.py): a new solver folder, with its
-    __init__.py and kernels, leaves the event kernel's cache alone."""
-    from dvf.solvers import _drop_stale_kernel_cache
+def test_a_solver_keeps_what_it_declares_and_nothing_else(solver):
+    """Forces, the event log and diagnostics are kept where asked and declared (``keeps``);
+    asked of a solver that cannot keep them, they stay None / empty. Its extras are
+    per-member arrays of the names it declares."""
+    module = SOLVERS[solver]
+    scene = _scene(solver, values(np.linspace(4.0, 6.0, N)), t_end=0.2, samples=5)
+    v0 = scene.initial_velocities(2)
+    res = module.solve(scene, v0, velocity=False, forces=True, events=True, diagnostics=True)
+    assert res.velocity is None
+    assert (res.interface_force is not None) == ("forces" in module.keeps)
+    assert bool(res.events) == ("events" in module.keeps)
+    assert bool(res.diagnostics) == ("diagnostics" in module.keeps)
+    if res.events:
+        assert set(np.unique(res.events["kind"])) <= set(range(len(module.event_kinds)))
+    assert set(res.extras) <= set(module.extras)
+    assert all(a.shape == (2,) for a in res.extras.values())
+    plain = module.solve(scene, v0)
+    assert plain.interface_force is None and not plain.events and not plain.diagnostics
 
-    root = tmp_path / "solvers"
-    (root / "event" / "__pycache__").mkdir(parents=True)
-    (root / "_jit.py").write_text("# jit settings\n")
+
+def test_solving_a_scene_loads_its_solver_only():
+    """Importing dvf.scene loads neither numba nor any solver; a scene file asks for its
+    own solver only (the registry imports by module path on first use)."""
+    import subprocess
+    import sys
+
+    code = ("import sys, dvf.scene; "
+            "assert 'numba' not in sys.modules, 'numba'; "
+            "assert not any(m.startswith('dvf.solvers.') for m in sys.modules), 'solver'; "
+            "dvf.scene.Scene.from_dict({'layers': 3, 'width': 0.01, 'density': 1.0, "
+            "'pressure': 1.0, 'mu_d': 0.3, 'mu_s': 0.5, 'profile': {'kind': 'values', "
+            "'values': [1.0, 2.0, 3.0]}, 'run': {'solver': 'regularized', 't_end': 1.0}}); "
+            "assert 'dvf.solvers.regularized' in sys.modules; "
+            "assert 'dvf.solvers.event' not in sys.modules, 'event'")
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_kernel_cache_stamps_follow_what_a_kernel_inlines(tmp_path, monkeypatch):
+    """A cached kernel's stamp (numba's own index compares it) is the digest of its file,
+    its folder's kernel files and the shared sources: a new solver folder, with its
+    __init__.py and kernels, leaves the event kernel's stamp alone, and an edit of a
+    kernel file of its folder or of a shared source changes it. Nothing is deleted."""
+    from dvf import jit
+
+    (tmp_path / "jit.py").write_text("# jit settings\n")
     (tmp_path / "observables.py").write_text("# observables\n")
-    (root / "__init__.py").write_text("")
-    (root / "event" / "__init__.py").write_text("")
-    (root / "event" / "_kernel.py").write_text("# kernel\n")
-    cached = root / "event" / "__pycache__" / "_kernel.run-1.py311.nbi"
-    _drop_stale_kernel_cache(root)  # first sight: stamped
-    cached.write_bytes(b"compiled")
-    _drop_stale_kernel_cache(root)
-    assert cached.exists()
-    (root / "new").mkdir()
-    (root / "new" / "__init__.py").write_text("NAME = 'new'\n")
-    (root / "new" / "_kernel.py").write_text("# another kernel\n")
-    _drop_stale_kernel_cache(root)
-    assert cached.exists()  # the new folder changed nothing the event kernel inlines
-    (root / "event" / "_kernel.py").write_text("# kernel, edited\n")
-    _drop_stale_kernel_cache(root)
-    assert not cached.exists()
-    cached.write_bytes(b"compiled")
-    _drop_stale_kernel_cache(root)
+    monkeypatch.setattr(jit, "SHARED_SOURCES", (tmp_path / "jit.py", tmp_path / "observables.py"))
+    event = tmp_path / "solvers" / "event"
+    event.mkdir(parents=True)
+    (event / "__init__.py").write_text("")
+    (event / "_kernel.py").write_text("# kernel\n")
+    (event / "_heap.py").write_text("# heap\n")
+    stamp = jit.source_digest(event / "_kernel.py")
+    assert jit.source_digest(event / "_heap.py") == stamp  # one folder, one stamp
+    other = tmp_path / "solvers" / "new"
+    other.mkdir()
+    (other / "__init__.py").write_text("NAME = 'new'\n")
+    (other / "_kernel.py").write_text("# another kernel\n")
+    (event / "__init__.py").write_text("# the front end, edited: kernels do not inline it\n")
+    assert jit.source_digest(event / "_kernel.py") == stamp
+    (event / "_heap.py").write_text("# heap, edited\n")
+    edited = jit.source_digest(event / "_kernel.py")
+    assert edited != stamp
     (tmp_path / "observables.py").write_text("# observables, edited\n")
-    _drop_stale_kernel_cache(root)
-    assert not cached.exists()
+    assert jit.source_digest(event / "_kernel.py") not in (stamp, edited)
+
+
+def test_dvf_kernels_use_the_stamping_locator():
+    """Every cached dvf kernel is located by :class:`dvf.jit.KernelCacheLocator` (a
+    source tree that is writable), and numba's locators stay in place for other code."""
+    from dvf import jit
+    from dvf.solvers.event import _run
+
+    classes = jit.CACHE_IMPL._locator_classes
+    assert classes[0] is jit.KernelCacheLocator and jit.IN_TREE in classes
+    locator = _run.run_batch._cache._impl.locator  # the dispatcher's cache, as numba made it
+    assert isinstance(locator, jit.KernelCacheLocator)
+    assert locator.get_source_stamp() == jit.source_digest(_run.__file__)

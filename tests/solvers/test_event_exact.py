@@ -192,7 +192,7 @@ def test_e7_plug_stops_with_zero_gravity():
     sc, res = solve(scene)
     assert res.velocity[0, 1, 0] == pytest.approx(0.5 * v0, rel=1e-12)
     assert np.all(res.velocity[0, 2:] == 0.0)
-    kinds = [dvf.solvers.event.K.EVENT_KINDS[k] for k in res.events["kind"]]
+    kinds = [dvf.solvers.event.SOLVER.event_kinds[k] for k in res.events["kind"]]
     assert kinds == ["stick", "stick"]
     np.testing.assert_allclose(res.events["time"], T, rtol=1e-12)
 
@@ -250,7 +250,7 @@ def test_e8_ratio_rule_whole_stack_slides_as_one_plug():
     sc, res = _incline(n, tilt, mu_s, p, "ratio")
     v = res.velocity[0, 1]
     assert np.all(v > 0) and np.all(v == v[0])
-    kinds = [dvf.solvers.event.K.EVENT_KINDS[k] for k in res.events["kind"]]
+    kinds = [dvf.solvers.event.SOLVER.event_kinds[k] for k in res.events["kind"]]
     assert kinds == ["release"]
     assert res.ambiguous_onsets[0] == 1
     assert res.diagnostics["worst_static_ratio"].max() <= 1 + 1e-9

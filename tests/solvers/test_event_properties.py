@@ -74,7 +74,7 @@ def _merge_only(scene):
 
 def _run(sc, **kw):
     v0 = sc.initial_velocities(1)
-    return event.solve(sc, v0, **kw)
+    return event.solve(sc, v0, **{"events": True, **kw})
 
 
 @SETTINGS
@@ -157,8 +157,8 @@ def test_split_path_equals_merge_only_path_on_a_large_channel():
         "run": {"t_end": 5.0, "samples": 21, "spacing": "log"}})
     assert not event.can_split(sc)
     v0 = sc.initial_velocities(2)
-    full = event.solve(sc, v0, split_checks=True)
-    fast = event.solve(sc, v0, split_checks=False)
+    full = event.solve(sc, v0, split_checks=True, events=True)
+    fast = event.solve(sc, v0, split_checks=False, events=True)
     assert fast.work_count.sum() > 3000
     _assert_same_run(full, fast)
 
@@ -197,8 +197,8 @@ def test_kernel_observables_equal_reference_across_bitmap_words(splits):
         "tilt": 30.0 if splits else 0.0, "profile": {"kind": "values", "values": v.tolist()},
         "run": {"t_end": 2.0, "samples": 61, "spacing": "log", "t_first": 1e-9}})
     assert event.can_split(sc) == splits
-    res = event.solve(sc, sc.initial_velocities(1))
-    names = list(res.event_kind_names)
+    res = event.solve(sc, sc.initial_velocities(1), events=True)
+    names = list(res.event_kinds)
     kinds = np.bincount(res.events["kind"], minlength=len(names))
     plugs = res.observables["plug_count"][0]
     if splits:
@@ -245,12 +245,12 @@ def test_a_uniform_capacity_passed_as_one_value_changes_nothing(monkeypatch, lay
     for c in (sc.dynamic_capacity, sc.static_capacity):
         assert event.capacity(c).size == (sc.layers + 1 if layered else 1)
     kw = dict(forces=True, diagnostics=True)
-    compact = event.solve(sc, sc.initial_velocities(2), **kw)
+    compact = event.solve(sc, sc.initial_velocities(2), **{"events": True, **kw})
     monkeypatch.setattr(event, "capacity", lambda c: c)
-    full = event.solve(sc, sc.initial_velocities(2), **kw)
+    full = event.solve(sc, sc.initial_velocities(2), **{"events": True, **kw})
     assert compact.work_count.sum() > 200
     kinds = set(compact.events["kind"].tolist())
-    names = compact.event_kind_names
+    names = compact.event_kinds
     assert {names.index("stick"), names.index("release")} <= kinds or layered
     for name in ("velocity", "interface_force"):
         np.testing.assert_array_equal(getattr(compact, name), getattr(full, name), err_msg=name)
@@ -303,7 +303,7 @@ def test_both_queue_kinds_give_bit_identical_runs(monkeypatch, case):
     runs = []
     for start in (10**9, 0):  # lists, then blocks
         monkeypatch.setattr(_layout, "HEAP_BLOCKS_FROM", start)
-        runs.append(event.solve(sc, v0, diagnostics=True))
+        runs.append(event.solve(sc, v0, diagnostics=True, events=True))
     assert kinds == [0, 1]
     lists, blocks = runs
     assert lists.work_count.sum() > 300
@@ -326,11 +326,11 @@ def test_same_seed_bit_identical_and_batching_independent():
         "mu_s": 0.6, "tilt": 10.0,
         "profile": {"kind": "fbm", "hurst": 0.3, "amplitude": 2.0, "seed": 11},
         "run": {"t_end": 3.0, "samples": 15}})
-    a = event.solve(sc, sc.initial_velocities(4))
-    b = event.solve(sc, sc.initial_velocities(4))
+    a = event.solve(sc, sc.initial_velocities(4), events=True)
+    b = event.solve(sc, sc.initial_velocities(4), events=True)
     np.testing.assert_array_equal(a.velocity, b.velocity)
     np.testing.assert_array_equal(a.events["time"], b.events["time"])
-    one = event.solve(sc, sc.initial_velocities(1, first=2))
+    one = event.solve(sc, sc.initial_velocities(1, first=2), events=True)
     np.testing.assert_array_equal(one.velocity[0], a.velocity[2])
     np.testing.assert_array_equal(one.convergence_time[0], a.convergence_time[2])
     d1 = dvf.simulate(sc, member=2, history="x")
@@ -345,7 +345,7 @@ def test_every_profile_kind_runs_clean(kind):
     sc = dvf.Scene.from_dict({
         "layers": 200, "width": 1e-2, "density": 1.0, "pressure": 1.0, "mu_d": 0.3,
         "mu_s": 0.5, "profile": {"kind": kind, **extra}, "run": {"t_end": 1.0}})
-    res = event.solve(sc, sc.initial_velocities(3), diagnostics=True)
+    res = event.solve(sc, sc.initial_velocities(3), diagnostics=True, events=True)
     assert np.all(np.isfinite(res.velocity))
     assert res.diagnostics["worst_static_ratio"].max() <= 1 + 1e-9
 

@@ -1,9 +1,9 @@
-"""The numba helpers every kernel shares (dvf.solvers._jit)."""
+"""The numba helpers every kernel shares (dvf.jit)."""
 
 import numpy as np
 from numba import njit
 
-from dvf.solvers._jit import prefetch
+from dvf.jit import prefetch
 
 
 @njit

@@ -75,7 +75,7 @@ def test_steady_flow_is_the_discrete_bagnold_profile(profile, dt):
     dv = -np.diff(np.r_[res.velocity[0, -1], 0.0])
     np.testing.assert_allclose(dv / np.sqrt(sc.pressure[1:] / sc.interface_density[1:]),
                                i_theta, rtol=1e-8)
-    assert res.solve_iterations_max[0] <= 20
+    assert res.extras["solve_iterations_max"][0] <= 20
 
 
 def test_three_regimes_of_the_incline():
@@ -107,7 +107,7 @@ def test_equal_coefficients_are_the_constant_law_bit_for_bit_and_huge_i0_tends_t
     _, same = _run(dict(base, friction={"law": "mu_of_i", "mu_2": 0.5, "i_0": 0.3}))
     np.testing.assert_array_equal(same.velocity, ref.velocity)
     # ... and through it the exact solver, within the stepping solver's first-order
-    # tolerance (stepping.TOLERANCE, 2e-2; measured 6e-14 and 4e-14 on this channel)
+    # tolerance (stepping.SOLVER.tolerance, 2e-2; measured 6e-14 and 4e-14 on this channel)
     from dvf.solvers import event
 
     sc = dvf.Scene.from_dict(dict(base, mu_d=0.5))
@@ -117,12 +117,12 @@ def test_equal_coefficients_are_the_constant_law_bit_for_bit_and_huge_i0_tends_t
         mui = dict(base, friction={"law": "mu_of_i", "mu_2": 0.5, "i_0": 0.3},
                    run=dict(base["run"], dt=dt))
         gaps.append(np.abs(_run(mui)[1].velocity - exact).max() / np.abs(exact).max())
-    assert max(gaps) < stepping.TOLERANCE, gaps
+    assert max(gaps) < stepping.SOLVER.tolerance, gaps
     errs = []
     for i_0 in (1e2, 1e4, 1e6):
         _, res = _run(dict(base, friction={"law": "mu_of_i", "mu_2": 0.8, "i_0": i_0}))
         errs.append(np.abs(res.velocity - ref.velocity).max() / np.abs(ref.velocity).max())
-        assert res.solve_iterations_max[0] <= 20
+        assert res.extras["solve_iterations_max"][0] <= 20
     assert errs[0] < 0.1 and errs[1] < errs[0] / 30 and errs[2] < errs[1] / 30, errs
 
 
@@ -198,8 +198,8 @@ def _steps(table, count):
     y, keep_v, keep_q, lam = np.empty(n), np.empty(n), np.empty(n + 1), np.empty(n + 1)
     spent = np.zeros(3, np.int64)
     for _ in range(count):
-        assert _mui.mui_advance(v, sc.gz, m, cs, c2, us, h, *both, q, y, work, segs, lam,
-                                tv_work(n), keep_v, keep_q, spent)
+        assert _mui.mui_advance(v, sc.gz, (m, (cs, c2, us), h), both, q, y, (work, segs),
+                                (lam, tv_work(n)), (keep_v, keep_q), spent)
         checked = (0, 0) if spent[1] == 2 else _check_step(y, v, q, m, cs, c2, us, h, *both)
         yield int(spent[1]), checked
 
@@ -242,7 +242,7 @@ def test_a_step_that_does_not_solve_is_retried_and_then_meets_its_conditions():
         assert needs in [how for how, _ in done], table["layers"]
     res = stepping.solve(dvf.Scene.from_dict(channel), dvf.Scene.from_dict(channel)
                          .initial_velocities(1))
-    assert res.solve_retries[0] >= 1 and res.solve_iterations_max[0] > stepping.MAX_ITER
+    assert res.extras["solve_retries"][0] >= 1 and res.extras["solve_iterations_max"][0] > stepping.MAX_ITER
 
 
 def test_plugs_are_exact_and_the_run_is_deterministic():
@@ -301,12 +301,12 @@ def test_bad_friction_tables_are_refused_naming_the_key(change, key):
 
 def _relaxation(theta, layers, dt):
     """The measured relaxation time (s) of a run from rest, and E11's rate."""
-    from dvf.study import fit
+    from dvf.study import verdicts
 
     rate = theory.relaxation_rate(dvf.Scene.from_dict(incline(theta, layers=layers)))
     sc, res = _run(incline(theta, layers=layers, t_end=25.0 / rate, samples=201, dt=dt))
     expect = theory.bagnold(sc)[1]
-    return fit.relaxation_times(np.asarray(sc.times), res.velocity, expect)[0], rate
+    return verdicts.relaxation_times(np.asarray(sc.times), res.velocity, expect)[0], rate
 
 
 def test_relaxation_to_the_steady_flow_is_e11():
@@ -334,7 +334,8 @@ def test_fit_of_an_incline_sweep_gives_regimes_and_the_bagnold_profile(tmp_path,
     """dvf fit on a mu(I) incline sweep over the slope: the regime at each slope beside
     its prediction, and in the steady regime the surface velocity, the profile error
     against E10 and the exponent against depth beside the same fit of the exact profile."""
-    from dvf.study import fit
+    from dvf.study import fit, verdicts
+    from dvf.study.report import tables
     from dvf.study import sweep as sweep_mod
 
     text = _incline_sweep("""
@@ -363,7 +364,7 @@ seed = 1""", layers=20, profile='kind = "white"\nmean = 0.1\namplitude = 0.02',
     assert float(f.convergence_time_median.sel(tilt=72.0)) < 1.0  # the arrest time
     # the relaxation to E10 beside E11 at the run's dt (E11's own test is above)
     np.testing.assert_allclose(steady.relaxation_time, steady.relaxation_time_predicted_dt,
-                               rtol=fit.RELAX_TOL)
+                               rtol=verdicts.RELAX_TOL)
     assert (steady.relaxation_time_consistent == 1).all()
     dvf.write_netcdf(f, tmp_path / "mui.fits.nc")
     assert_cf(tmp_path / "mui.fits.nc")
@@ -375,9 +376,9 @@ seed = 1""", layers=20, profile='kind = "white"\nmean = 0.1\namplitude = 0.02',
     assert "## The three regimes of a mu(I) incline" in path.read_text()
     assert (path.parent / "regimes.png").read_bytes()[:4] == b"\x89PNG"
     # the CLI's table is the flow table: theta, the regime beside its prediction, E10, E11
-    table = fit.format_table(f)
+    table = tables.format_table(f)
     assert table.splitlines()[0].split()[:3] == ["tilt", "theta", "regime"]
-    assert max(len(line) for line in table.splitlines()) <= fit.TABLE_WIDTH
+    assert max(len(line) for line in table.splitlines()) <= tables.TABLE_WIDTH
     assert "steady        steady" in table and "E11 at dt" in table
     # no bare NaN: beta and the median T say why they are missing, in the fits and the table
     growth = theory.growth_reason(sw.scene(0))

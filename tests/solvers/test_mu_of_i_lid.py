@@ -9,7 +9,7 @@ import xarray as xr
 
 import dvf
 from dvf.solvers import stepping
-from dvf.study import fit, theory
+from dvf.study import fit, theory, verdicts
 
 #: glass beads (Jop, Forterre and Pouliquen, Nature 441 (2006) 727)
 MU_S, MU_2, I_0 = math.tan(math.radians(20.9)), math.tan(math.radians(32.76)), 0.279
@@ -53,7 +53,7 @@ def test_stress_ratio_and_boundaries():
 @pytest.mark.parametrize("pressure", [0.0, 30.0, 100.0, 300.0])
 def test_regimes_under_a_lid_are_the_solvers_on_both_sides_of_each_boundary(pressure):
     """At 1.5 degrees either side of both boundaries of incline_boundaries, from a moving
-    white-noise start: the regime measured (fit.steady_flow) is the one predicted; a
+    white-noise start: the regime measured (verdicts.steady_flow) is the one predicted; a
     steady flow is the steady profile to 1e-8 (stuck cap and all) and relaxes to it in
     E11's time at the run's dt to RELAX_TOL; an arrested one is at rest; an accelerating
     one still gains speed. Runs last 40 relaxation times where that is long."""
@@ -64,7 +64,7 @@ def test_regimes_under_a_lid_are_the_solvers_on_both_sides_of_each_boundary(pres
         t_end = 80.0 if rate is None else max(80.0, 40.0 / rate)
         sc = incline(theta, pressure, t_end=t_end)
         res = run(sc, members=2)
-        flow = fit.steady_flow(np.asarray(sc.times), res.velocity, sc)
+        flow = verdicts.steady_flow(np.asarray(sc.times), res.velocity, sc)
         assert flow["flow_regime_predicted"] == flow["flow_regime"] == expect, (theta, flow)
         if expect == "steady":
             assert flow["profile_error"] < 1e-8, (theta, flow["profile_error"])
@@ -116,7 +116,7 @@ def test_the_convergence_time_is_the_arrest_time_only_without_a_lid():
     """1.5 degrees below the arrest boundary, 10 layers from white noise, dt = 1 ms: with P =
     0 the stack is one cluster only at rest, so it is at rest at every output time after
     its convergence time; under a lid of 300 Pa it becomes one plug that still slides on
-    plate B (measured: from 0.176 s to 0.216 s). fit.arrest_time is the first output time
+    plate B (measured: from 0.176 s to 0.216 s). verdicts.arrest_time is the first output time
     from which it stays at rest."""
     for pressure in (0.0, 300.0):
         theta = theory.incline_boundaries(incline(25.0, pressure, layers=10))[0] - 1.5
@@ -128,7 +128,7 @@ def test_the_convergence_time_is_the_arrest_time_only_without_a_lid():
         one_plug = np.all(v == v[:, :1], axis=1)
         assert at_rest[-1] and np.all(one_plug[after])
         first = t[np.argmax(np.logical_and.accumulate(at_rest[::-1])[::-1])]
-        assert fit.arrest_time(t, res.velocity) == first
+        assert verdicts.arrest_time(t, res.velocity) == first
         if pressure == 0.0:
             assert np.all(at_rest[after]) and first == t[after][0]
         else:
@@ -144,7 +144,7 @@ def test_e11_under_a_lid_is_the_solvers_relaxation():
     assert 0 < np.count_nonzero(flow.inertial[1:] == 0.0) < 40
     sc = incline(30.0, 50.0, t_end=25.0 / rate, samples=201,
                  profile={"kind": "values", "values": [0.0] * 40})
-    tau = fit.relaxation_times(np.asarray(sc.times), run(sc).velocity, flow.velocity)[0]
+    tau = verdicts.relaxation_times(np.asarray(sc.times), run(sc).velocity, flow.velocity)[0]
     assert abs(tau / theory.relaxation_time_implicit(rate, 1e-2) - 1) < 1e-3, tau
 
 
@@ -197,7 +197,7 @@ def test_largest_inertial_number_is_recorded_and_flagged_beyond_the_fitted_range
 
     sc = incline(25.0, t_end=60.0, samples=3, profile={"kind": "values", "values": [0.0] * 40})
     res = run(sc)
-    assert res.max_inertial_number[0] == pytest.approx(theory.incline_flow(sc).inertial[-1],
+    assert res.extras["max_inertial_number"][0] == pytest.approx(theory.incline_flow(sc).inertial[-1],
                                                        rel=1e-6)
     calm = dvf.simulate(dict(sc.source))
     assert calm.attrs["max_inertial_number"] < 0.5

@@ -10,7 +10,8 @@ import xarray as xr
 from click.testing import CliRunner
 
 
-from dvf.study import fit, report
+from dvf.study import fit, report, windows
+from dvf.study.report import figures, tables
 from dvf.study import sweep as sweep_mod
 from dvf.cli import main
 
@@ -183,12 +184,12 @@ def test_end_slopes_are_read_inside_the_window_and_up_to_the_cap():
     t = np.logspace(-2, 2, 17)
     ybar = np.where(t <= 1.0, t ** 1.5, t ** 0.5)
     i, j = 0, int(np.nonzero(t == 1.0)[0][0])
-    out = fit.end_slopes(t, ybar, (i, j), np.ones(t.size, bool))
+    out = windows.end_slopes(t, ybar, (i, j), np.ones(t.size, bool))
     assert out["slope_at_window_start"] == pytest.approx(1.5, abs=1e-12)
     assert out["slope_at_window_end"] == pytest.approx(1.5, abs=1e-12)
     assert out["slope_near_cap"] == pytest.approx(0.5, abs=1e-12)
     ok = t <= 1.0  # the cap at the window's end: the last 3 points of the window
-    assert fit.end_slopes(t, ybar, (i, j), ok)["slope_near_cap"] == pytest.approx(1.5)
+    assert windows.end_slopes(t, ybar, (i, j), ok)["slope_near_cap"] == pytest.approx(1.5)
 
 
 def test_report_panels_by_kind_past_eight_curves_coloured_by_layers():
@@ -196,20 +197,20 @@ def test_report_panels_by_kind_past_eight_curves_coloured_by_layers():
 
     keys = ["profile_kind", "layers"]
     points = [(k, n) for k in ("white", "random_walk", "smooth", "fbm") for n in (10, 100, 1000)]
-    panels = report._panels(keys, points)
+    panels = figures._panels(keys, points)
     assert [title for title, _ in panels] == [f"profile_kind={k}" for k in
                                               ("white", "random_walk", "smooth", "fbm")]
     assert all(len(members) == 3 for _, members in panels)
-    assert report._panels(keys, points[:6]) == [("", list(range(6)))]  # few: one panel
-    styles = report._styles(keys, points[:6], plt)
+    assert figures._panels(keys, points[:6]) == [("", list(range(6)))]  # few: one panel
+    styles = figures._styles(keys, points[:6], plt)
     assert styles[0][0] == styles[3][0] and styles[0][0] != styles[1][0]  # colour: N
     assert styles[0][1] == styles[1][1] != styles[3][1]  # line style: kind
 
 
 def test_censored_median_counts_nonconverged_members_as_later():
     t = np.array([1.0, 2.0, np.nan, 4.0, np.nan])
-    assert fit.censored_median(t) == 4.0
-    assert np.isnan(fit.censored_median(np.array([1.0, np.nan, np.nan])))
+    assert windows.censored_median(t) == 4.0
+    assert np.isnan(windows.censored_median(np.array([1.0, np.nan, np.nan])))
     out = fit.convergence_stats(t, fit.FitOptions(resamples=200))
     assert out["nonconverged_fraction"] == pytest.approx(0.4)
     assert out["convergence_time_mean"] == pytest.approx(7.0 / 3)
@@ -250,7 +251,7 @@ def test_parabola_sweep_gives_one_third_and_the_corrected_prefactor(tmp_path, cl
     assert "range [" in text and "not a confidence interval" in text and "BCa" not in text
     given = fit.fit_dataset(ds, fit.FitOptions(window=(1e-5, 1e-3)))
     assert given.attrs["window_rule"].startswith("given")
-    table = fit.format_table(given)  # windows marked g (given), never * (not flat)
+    table = tables.format_table(given)  # windows marked g (given), never * (not flat)
     assert " g  " in table and "g given (--window)" in table and " *  " not in table
 
 
@@ -388,7 +389,7 @@ def test_pipe_against_channel_sweep_fits_both_and_predicts_only_for_the_channel(
     assert np.isnan(white.beta_predicted.sel(geometry="pipe").item())
     assert np.all(np.isfinite(white.beta.values))
     rows = {tuple(line.split()[:2]): line.split()
-            for line in fit.format_table(fits).splitlines()[1:5]}
+            for line in tables.format_table(fits).splitlines()[1:5]}
     assert rows["channel", "white"][5] == "2" and rows["pipe", "white"][5] == "-"
     graded = fits.sel(profile_kind="graded")
     assert (graded.convergence_time_max_rel_error < 1e-10).all()

@@ -478,10 +478,12 @@ def test_resume_guard_covers_result_code_only():
     root = Path(store.__file__).parent
     names = {str(p.relative_to(root)) for p in store.result_code_files()}
     for kept in ("scene.py", "profiles.py", "observables.py", "store.py", "api.py",
-                 "study/sweep.py", "solvers/event/_kernel.py", "solvers/stepping/_tv.py"):
+                 "study/sweep.py", "study/spec.py", "study/combine.py", "jit.py",
+                 "solvers/event/_kernel.py", "solvers/stepping/_tv.py"):
         assert kept in names, kept
-    assert not any(n.startswith(("bench/", "study/fit", "study/report", "study/theory",
-                                 "study/demo", "cli")) for n in names), names
+    assert not any(n.startswith(("bench/", "check/", "study/fit", "study/report",
+                                 "study/theory", "study/plan", "study/windows", "study/demo",
+                                 "cli")) for n in names), names
 
 
 def test_parts_are_removed_after_the_combine_unless_kept_and_a_rerun_does_nothing(tmp_path):

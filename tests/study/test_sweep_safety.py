@@ -19,7 +19,7 @@ from click.testing import CliRunner
 
 from dvf import store
 from dvf.cli import main
-from dvf.study import sweep as sweep_mod
+from dvf.study import plan as plan_mod, sweep as sweep_mod
 
 from test_sweep import SWEEP
 
@@ -535,14 +535,14 @@ def test_plan_counts_and_sizes(tmp_path):
     path = tmp_path / "s.toml"
     path.write_text(SWEEP + "\n[output]\nvelocity = true\n")
     sw = sweep_mod.load_sweep(path)
-    pl = sweep_mod.plan(sw, workers=2)
+    pl = plan_mod.plan(sw, workers=2)
     assert pl["tasks"] == len(sw.tasks()) and pl["members_per_task"] == 4
     # at least every member's velocity history at the largest layer count
     assert pl["output_bytes"] >= 8 * 6 * 4 * len(sw.times) * 80
     assert pl["events_per_layer"] > 0 and pl["seconds_per_event"] > 0 and pl["seconds"] > 0
     with pytest.raises(store.InputError, match="members_per_task"):
-        sweep_mod.check_plan(dict(pl, worker_memory=1000.0), tmp_path)
-    sweep_mod.check_plan(dict(pl, worker_memory=1000.0), tmp_path, force=True)
+        plan_mod.check_plan(dict(pl, worker_memory=1000.0), tmp_path)
+    plan_mod.check_plan(dict(pl, worker_memory=1000.0), tmp_path, force=True)
 
 
 def test_a_sweep_too_large_for_the_disk_is_refused_before_compute(tmp_path):

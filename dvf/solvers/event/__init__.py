@@ -19,16 +19,10 @@ import numpy as np
 
 from ...errors import RunError
 from .. import base
-from ..base import OptionSpec, allocate, initial_batch
-from . import _forces as FC
-from . import _kernel as K
-from . import _run as R
-from . import _layout as L
-
-NAME = "event"
-OPTIONS = OptionSpec()  # no [run] options of its own
-WORK = "n_events"
-TOLERANCE = 1e-12  # relative velocity error on the exact scenes of the contract tests
+from . import _forces as forces
+from . import _kernel as kernel
+from . import _layout as layout
+from . import _run as runner
 
 
 def can_split(scene):
@@ -55,7 +49,7 @@ def can_split(scene):
         return True
     rough = [j for j, plate in ((0, scene.plate_a), (n, scene.plate_b)) if plate == "rough"]
     strongest_boundary = max([cd.max()] + [cs[j] for j in rough])
-    return not strongest_boundary <= weakest * (1.0 + FC.STICK_TOL)
+    return not strongest_boundary <= weakest * (1.0 + forces.STICK_TOL)
 
 
 def capacity(c):
@@ -66,17 +60,17 @@ def capacity(c):
 
 
 def _work(n):
-    F = np.zeros((L.N_F, n + 1))
-    I = np.full((L.i_rows(n), n + 1), -1, np.int32)
-    ctr = np.zeros(L.ctr_size(n), np.int64)
-    ctr[L.C_HKIND] = L.uses_blocks(n)
+    F = np.zeros((layout.N_F, n + 1))
+    I = np.full((layout.i_rows(n), n + 1), -1, np.int32)
+    ctr = np.zeros(layout.ctr_size(n), np.int64)
+    ctr[layout.C_HKIND] = layout.uses_blocks(n)
     return F, I, ctr
 
 
 def state_bytes_per_layer(n):
     """Bytes of solver state per layer for ``n`` layers (beyond inputs and requested
     outputs): the state arrays, the plug bitmap and the event queue's blocks."""
-    return (L.N_F * 8 * (n + 1) + L.i_rows(n) * 4 * (n + 1) + 8 * L.ctr_size(n)) / n
+    return (layout.N_F * 8 * (n + 1) + layout.i_rows(n) * 4 * (n + 1) + 8 * layout.ctr_size(n)) / n
 
 
 def _grow(arr):
@@ -103,37 +97,22 @@ def _member_share(events_done, finished, n, split_checks, time_share):
     return min(max(share, min(max(time_share, 0.0), 1.0)), 0.99)
 
 
-def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=False,
-          split_checks=None, progress=None, **options):
-    """Run the exact solver on initial profiles ``v0`` (members x N).
+def _solve(job):
+    """The exact solver's part of :meth:`dvf.solvers.base.Solver.solve`.
 
-    Parameters
-    ----------
-    scene : dvf.Scene
-    v0 : ndarray, shape (members, N) or (N,)
-        Initial velocities (m/s).
-    velocity, forces, events, diagnostics : bool
-        What to keep besides the count observables: velocities and interface
-        forces on the output times, the event log, and per-event-time
-        momentum / external force / worst static ratio (costs O(N) per event).
-    split_checks : bool or None
-        Force the full split checks on (True) or off (False; only valid for
-        merge-only scenes); None chooses from :func:`can_split`.
-    progress : callable or None
-        ``progress(done_members, total_members, member_fraction, events)``,
-        called about every ``base.SLICE_SECONDS``: members finished, the share of
-        the running member's events done, and events so far. The share is
-        estimated as events over the events a member needs: at most N - 1 on
-        a merge-only scene (each merge removes one of N clusters), elsewhere the
-        mean of the members already finished (N - 1 until one is); never less
-        than the share of simulated time, and below 1 until the member ends.
-
-    Returns
-    -------
-    dvf.solvers.base.BatchResult
+    Keyword ``split_checks`` (bool or None): force the full split checks on (True) or
+    off (False; only valid for merge-only scenes); None chooses from
+    :func:`can_split`. Diagnostics are per-event-time momentum, external force and
+    worst static ratio (they cost O(N) per event). The share of a member's work that
+    ``progress`` gets is estimated as events over the events a member needs: at most
+    N - 1 on a merge-only scene (each merge removes one of N clusters), elsewhere the
+    mean of the members already finished (N - 1 until one is); never less than the
+    share of simulated time.
     """
-    v0 = initial_batch(scene, v0)
-    OPTIONS.merge(scene, options)  # none of its own: refuses any keyword
+    scene, v0, progress, out = job.scene, job.v0, job.progress, job.out
+    velocity, forces_kept = job.keep.velocity, job.keep.forces
+    events, diagnostics = job.keep.events, job.keep.diagnostics
+    split_checks = job.keywords["split_checks"]
     members, n = v0.shape
     if split_checks is None:
         split_checks = can_split(scene)
@@ -145,21 +124,20 @@ def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=Fa
     m = np.ascontiguousarray(scene.mass, dtype=float)
     cd = capacity(scene.dynamic_capacity)  # made before the state, so its temporaries
     cs = capacity(scene.static_capacity)  # are not in the peak
-    opt = np.zeros(K.N_OPT, np.int64)
-    opt[K.O_ROUGH_A] = scene.plate_a == "rough"
-    opt[K.O_ROUGH_B] = scene.plate_b == "rough"
-    opt[K.O_SPLITS] = bool(split_checks)
-    opt[K.O_RULE] = FC.RULE_RATIO if scene.onset == "ratio" else FC.RULE_SHALLOWEST
-    opt[K.O_VEL] = bool(velocity)
-    opt[K.O_EVENTS] = bool(events)
-    opt[K.O_FORCES] = bool(forces)
-    opt[K.O_DIAG] = bool(diagnostics)
-    opt[K.O_MAX_EVENTS] = scene.max_events
-    opt[K.O_PIPE] = scene.geometry == "pipe"
+    opt = np.zeros(kernel.N_OPT, np.int64)
+    opt[kernel.O_ROUGH_A] = scene.plate_a == "rough"
+    opt[kernel.O_ROUGH_B] = scene.plate_b == "rough"
+    opt[kernel.O_SPLITS] = bool(split_checks)
+    opt[kernel.O_RULE] = forces.RULE_RATIO if scene.onset == "ratio" else forces.RULE_SHALLOWEST
+    opt[kernel.O_VEL] = bool(velocity)
+    opt[kernel.O_EVENTS] = bool(events)
+    opt[kernel.O_FORCES] = bool(forces_kept)
+    opt[kernel.O_DIAG] = bool(diagnostics)
+    opt[kernel.O_MAX_EVENTS] = scene.max_events
+    opt[kernel.O_PIPE] = scene.geometry == "pipe"
 
-    out = allocate(members, times, n, velocity, fill_velocity=False)  # run_batch fills all
-    force_out = np.full((members, nt, n + 1) if forces else (members, 1, 1), np.nan)
-    scalars = np.zeros((members, 3))
+    force_out = np.full((members, nt, n + 1) if forces_kept else (members, 1, 1), np.nan)
+    scalars = np.zeros((members, runner.N_SCALARS))
     status = np.zeros(members, np.int64)
     wall = np.zeros(members)
     F, I, ctr = _work(n)
@@ -173,47 +151,47 @@ def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=Fa
     first_row = 0
     budget = 1 << 12  # events per kernel call; adapted to about base.SLICE_SECONDS
     events_done = 0
-    ctr[L.C_ROW] = 0
-    ctr[L.C_PHASE] = 0
+    ctr[layout.C_ROW] = 0
+    ctr[layout.C_PHASE] = 0
     t_start = time.perf_counter()
     t_row = t_start
     while True:
-        ctr[L.C_BUDGET] = budget
+        ctr[layout.C_BUDGET] = budget
         t0 = time.perf_counter()
-        R.run_batch(v0, model, run, (F, I, ctr), (log_t, log_i, dg, dg_m),
-                    (out.velocity, force_out, out.counts, out.extw, scalars, status))
+        runner.run_batch(v0, model, run, (F, I, ctr), (log_t, log_i, dg, dg_m),
+                    (out.velocity, force_out, out.counts, out.floats, scalars, status))
         spent = time.perf_counter() - t0
-        result = ctr[L.C_RESULT]
-        if result == R.NEED_LOG:
+        result = ctr[layout.C_RESULT]
+        if result == runner.NEED_LOG:
             log_t, log_i = _grow(log_t), _grow(log_i)
-        elif result == R.NEED_DIAG:
+        elif result == runner.NEED_DIAG:
             dg, dg_m = _grow(dg), _grow(dg_m)
-        used = budget - int(ctr[L.C_BUDGET])
+        used = budget - int(ctr[layout.C_BUDGET])
         events_done += used
         if used == budget:
             budget = int(min(max(1 << 10, budget * base.SLICE_SECONDS / max(spent, 1e-6)),
                              1 << 26))
-        row = int(ctr[L.C_ROW])
+        row = int(ctr[layout.C_ROW])
         if row > first_row:
             now = time.perf_counter()
             wall[first_row:row] = (now - t_row) / (row - first_row)
             first_row, t_row = row, now
-        if progress is not None:
-            sim_t = float(np.array(ctr[L.C_LAST]).view(np.float64)) if ctr[L.C_PHASE] == 1 else 0.0
-            share = 0.0 if row >= members else _member_share(
-                events_done, scalars[:row, 1], n, split_checks, sim_t / (float(scene.t_end) or 1.0))
-            progress(row, members, share, events_done)
-        if result == R.DONE:
+        sim_t = float(np.array(ctr[layout.C_LAST]).view(np.float64)) if ctr[layout.C_PHASE] == 1 else 0.0
+        share = 0.0 if row >= members else _member_share(
+            events_done, scalars[:row, runner.SCALAR_EVENTS], n, split_checks,
+            sim_t / (float(scene.t_end) or 1.0))
+        progress(row, members, share, events_done)
+        if result == runner.DONE:
             break
 
-    bad = np.nonzero(status != R.STATUS_OK)[0]
+    bad = np.nonzero(status != runner.STATUS_OK)[0]
     if bad.size:
         i = int(bad[0])
         raise RunError(f"member {i}: more than run.max_events = {scene.max_events} events "
                        f"before t_end = {scene.t_end}; raise run.max_events if this scene "
                        "really needs that many")
-    nlog = int(ctr[L.C_LOGN])
-    ndg = int(ctr[L.C_DIAGN])
+    nlog = int(ctr[layout.C_LOGN])
+    ndg = int(ctr[layout.C_DIAGN])
     ev = {}
     if events:
         ev = {"time": log_t[:nlog].copy(), "kind": log_i[:nlog, 0].astype(np.int8),
@@ -223,8 +201,18 @@ def solve(scene, v0, *, velocity=True, forces=False, events=True, diagnostics=Fa
         dg_out = {"time": dg[:ndg, 0].copy(), "momentum": dg[:ndg, 1].copy(),
                   "external_force": dg[:ndg, 2].copy(),
                   "worst_static_ratio": dg[:ndg, 3].copy(), "member": dg_m[:ndg].copy()}
-    return base.result(NAME, times, v0, out, scalars[:, 0], {WORK: scalars[:, 1].astype(np.int64)},
-                  wall, interface_force=force_out if forces else None,
-                  ambiguous_onsets=scalars[:, 2].astype(np.int64), status=status,
-                  split_checks=bool(split_checks), events=ev, diagnostics=dg_out,
-                  event_kind_names=K.EVENT_KINDS)
+    return base.Solved(convergence_time=scalars[:, runner.SCALAR_CONVERGENCE],
+                       work=scalars[:, runner.SCALAR_EVENTS].astype(np.int64), wall_time=wall,
+                       interface_force=force_out,
+                       ambiguous_onsets=scalars[:, runner.SCALAR_AMBIGUOUS].astype(np.int64),
+                       status=status, events=ev, diagnostics=dg_out,
+                       settings={"split_checks": int(split_checks)})
+
+
+SOLVER = base.Solver(
+    name="event", work="n_events", solving=_solve,
+    description="the exact event-driven solver",
+    tolerance=1e-12,  # relative velocity error on the exact scenes of the contract tests
+    keeps=("forces", "events", "diagnostics"), keywords={"split_checks": None},
+    event_kinds=kernel.EVENT_KINDS, prefill_velocity=False)  # run_batch writes every value
+solve = SOLVER.solve

@@ -9,7 +9,7 @@ mass ``M_{a..k-1}`` on its A side.
 
 import numpy as np
 
-from .._jit import jit, jit_inline
+from ...jit import jit, jit_inline
 from ._layout import C_STUCK_A, C_STUCK_B, F_M, I_S
 
 RULE_RATIO, RULE_SHALLOWEST = 0, 1

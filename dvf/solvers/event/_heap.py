@@ -76,7 +76,7 @@ from ._layout import (C_AVAIL, C_BHEAD, C_BMASK, C_BUCKET, C_BUMP, C_COMPACT, C_
                       C_FN, C_FREE, C_FRONT, C_HKIND, C_HSIZE, C_LAST, C_MASK, C_PLUGMAP,
                       C_POOL, F_HKEY, FRONT_MAX, HEAP_B, HEAP_BLK, HEAP_DIGIT, I_HID, I_HPOS,
                       I_HPREV, N_BLOCK_BUCKETS, N_BUCKETS, N_MASK_WORDS)
-from .._jit import jit, jit_inline
+from ...jit import jit, jit_inline
 
 U = np.uint64  # array index without the negative-index wraparound (all are >= 0)
 B = HEAP_B

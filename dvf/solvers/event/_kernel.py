@@ -28,7 +28,7 @@ from ._heap import heap_clear, heap_fill, heap_remove, heap_set, key_bits
 from ._layout import (C_AMBIG, C_CLUSTERS, C_EVENTS, C_LAST, C_LOGN, C_PLUGMAP, C_PLUGS, C_ROW,
                       C_STUCK_A, C_STUCK_B, F_A, F_HKEY, F_M, F_T0, F_TSPLIT, F_V, I_CEND,
                       I_CSTART, I_JOINS, I_S, I_STACK)
-from .._jit import jit, jit_inline, unmanaged
+from ...jit import jit, jit_inline, unmanaged
 
 MERGE, CROSS, SPLIT, STICK, RELEASE = 0, 1, 2, 3, 4
 EVENT_KINDS = ("merge", "cross", "split", "stick", "release")

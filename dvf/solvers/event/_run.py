@@ -20,14 +20,17 @@ from ._heap import front, heap_min, heap_min_call, key_bits
 from ._layout import (C_AMBIG, C_BUDGET, C_CLUSTERS, C_DIAGN, C_EVENTS, C_HKIND, C_KOUT,
                       C_LOGN, C_PHASE, C_PLUGMAP, C_REC, C_RESULT, C_ROW, C_STATUS, C_TEV, F_A,
                       F_HKEY, F_M, F_T0, F_V, I_CEND, I_CSTART, I_S)
-from .._jit import jit, jit_inline, prefetch, unmanaged
+from ...jit import jit, jit_inline, prefetch, unmanaged
+from ..base import STATUS_OK
 
 DONE, NEED_LOG, NEED_DIAG, PAUSE = 0, 1, 2, 3
-STATUS_OK, STATUS_MAX_EVENTS = 0, 1
+STATUS_MAX_EVENTS = 1  # a member's status beside base.STATUS_OK
+#: columns of the per-member scalars the kernel writes
+SCALAR_CONVERGENCE, SCALAR_EVENTS, SCALAR_AMBIGUOUS, N_SCALARS = 0, 1, 2, 3
 
 
 @jit
-def record(r, k, t, opt, F, I, ctr, vel_out, counts, extw):
+def record(r, k, t, opt, F, I, ctr, vel_out, counts, floats):
     """Observables of row ``r`` at output index ``k`` (time ``t``); forces are
     :func:`record_forces`' (called apart: a call to it in here, even one never made,
     makes every record slower).
@@ -69,9 +72,9 @@ def record(r, k, t, opt, F, I, ctr, vel_out, counts, extw):
             n_plugs, max_w, n_ext, sum_ext, max_share = add_cluster(
                 b - a + 1, share, vel(F, a, t), has_l, left, has_r, right,
                 n_plugs, max_w, n_ext, sum_ext, max_share)
-    extw[r, k, EXT_WIDTH] = put_counts(counts[r], k, ctr[C_CLUSTERS], n_plugs, max_w, n_ext,
+    floats[r, k, EXT_WIDTH] = put_counts(counts[r], k, ctr[C_CLUSTERS], n_plugs, max_w, n_ext,
                                        sum_ext)
-    extw[r, k, AREA_SHARE] = max_share
+    floats[r, k, AREA_SHARE] = max_share
     if opt[O_VEL] == 1:
         record_velocity(r, k, t, F, I, ctr, vel_out)
 
@@ -235,9 +238,9 @@ def advance(r, model, run, state, bufs, out):
     F, I, ctr = unmanaged(F), unmanaged(I), unmanaged(ctr)
     log_t, log_i, dg, dg_m = bufs
     log_t, log_i, dg, dg_m = unmanaged(log_t), unmanaged(log_i), unmanaged(dg), unmanaged(dg_m)
-    vel_out, force_out, counts, extw, scalars, _ = out
+    vel_out, force_out, counts, floats, scalars, _ = out
     vel_out, force_out, counts = unmanaged(vel_out), unmanaged(force_out), unmanaged(counts)
-    extw, scalars = unmanaged(extw), unmanaged(scalars)
+    floats, scalars = unmanaged(floats), unmanaged(scalars)
     model = (m, gz, cd, cs)
     n = m.shape[0]
     nt = t_out.shape[0]
@@ -261,12 +264,12 @@ def advance(r, model, run, state, bufs, out):
                 # equal at an event part), are as they were, and so is every observable
                 for c in range(counts.shape[2]):  # loops: a slice copy compiles numba's
                     counts[r, k, c] = counts[r, k - 1, c]  # shape-error machinery (4 s)
-                for c in range(extw.shape[2]):
-                    extw[r, k, c] = extw[r, k - 1, c]
+                for c in range(floats.shape[2]):
+                    floats[r, k, c] = floats[r, k - 1, c]
                 if opt[O_VEL] == 1:
                     record_velocity(r, k, t_out[k], F, I, ctr, vel_out)
             else:
-                record(r, k, t_out[k], opt, F, I, ctr, vel_out, counts, extw)
+                record(r, k, t_out[k], opt, F, I, ctr, vel_out, counts, floats)
             ctr[C_REC] = ctr[C_EVENTS]
             if opt[O_FORCES] == 1:
                 record_forces(r, ctr[C_KOUT], model, F, I, ctr, force_out)
@@ -288,8 +291,8 @@ def advance(r, model, run, state, bufs, out):
         ctr[C_BUDGET] -= 1
         process(jnext, tnext, model, opt, F, I, ctr, log)
         ctr[C_TEV] = key_bits(tnext)
-        if ctr[C_CLUSTERS] == 1 and np.isnan(scalars[r, 0]):
-            scalars[r, 0] = tnext
+        if ctr[C_CLUSTERS] == 1 and np.isnan(scalars[r, SCALAR_CONVERGENCE]):
+            scalars[r, SCALAR_CONVERGENCE] = tnext
         if opt[O_DIAG] == 1 and heap_min_call(F, I, ctr)[0] > tnext:
             diagnose(tnext, model, F, I, ctr, dg, dg_m)
 
@@ -303,7 +306,7 @@ def run_batch(v0, model, run, state, bufs, out):
     :func:`._forces.cap`); ``run = (opt, t_out, t_end)``: the integer options
     (``O_*``), the output times and the end time; ``state = (F, I, ctr)`` (see
     :mod:`._layout`); ``bufs = (log_t, log_i, dg, dg_m)``: the event log and the
-    diagnostics; ``out = (vel_out, force_out, counts, extw, scalars, status)``: the
+    diagnostics; ``out = (vel_out, force_out, counts, floats, scalars, status)``: the
     outputs, ``scalars[r]`` receiving (convergence_time, event_count,
     ambiguous_onsets) and ``status[r]`` the member's status code.
 
@@ -318,8 +321,8 @@ def run_batch(v0, model, run, state, bufs, out):
     F, I, ctr = unmanaged(F), unmanaged(I), unmanaged(ctr)
     log_t, log_i, dg, dg_m = bufs
     log_t, log_i, dg, dg_m = unmanaged(log_t), unmanaged(log_i), unmanaged(dg), unmanaged(dg_m)
-    vel_out, force_out, counts, extw, scalars, status = out
-    out = (unmanaged(vel_out), unmanaged(force_out), unmanaged(counts), unmanaged(extw),
+    vel_out, force_out, counts, floats, scalars, status = out
+    out = (unmanaged(vel_out), unmanaged(force_out), unmanaged(counts), unmanaged(floats),
            unmanaged(scalars), unmanaged(status))
     scalars, status = out[4], out[5]
     model = (m, gz, cd, cs)
@@ -341,7 +344,7 @@ def run_batch(v0, model, run, state, bufs, out):
             ctr[C_KOUT] = 0
             ctr[C_TEV] = 0  # the set-up's splits and sticks happen at t = 0
             init_state(v0[r], model, opt, F, I, ctr, (log_t, log_i))
-            scalars[r, 0] = 0.0 if ctr[C_CLUSTERS] == 1 else np.nan
+            scalars[r, SCALAR_CONVERGENCE] = 0.0 if ctr[C_CLUSTERS] == 1 else np.nan
             if opt[O_DIAG] == 1:
                 diagnose(0.0, model, F, I, ctr, dg, dg_m)
             ctr[C_PHASE] = 1
@@ -351,8 +354,8 @@ def run_batch(v0, model, run, state, bufs, out):
             vel_out = out[0]
             for k in range(ctr[C_KOUT], vel_out.shape[1]):
                 vel_out[r, k, :] = np.nan
-        scalars[r, 1] = ctr[C_EVENTS]
-        scalars[r, 2] = ctr[C_AMBIG]
+        scalars[r, SCALAR_EVENTS] = ctr[C_EVENTS]
+        scalars[r, SCALAR_AMBIGUOUS] = ctr[C_AMBIG]
         status[r] = ctr[C_STATUS]
         ctr[C_PHASE] = 0
         ctr[C_ROW] = r + 1

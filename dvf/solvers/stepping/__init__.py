@@ -18,19 +18,14 @@ import time
 import numpy as np
 
 from ...errors import InputError, RunError
+from ...scene import MUI_RANGE
 from .. import base
-from ..base import Option, OptionSpec, allocate, initial_batch, positive
-from . import _kernel as S
+from ..base import Option, OptionSpec, positive
+from . import _kernel as kernel
 from ._mui import MAX_ITER, SPLIT_MAX
 from ._tv import tv_prox, tv_work  # the prox step, public for the benchmarks
 
-__all__ = ["NAME", "OPTIONS", "WORK", "TOLERANCE", "solve", "tv_prox", "tv_work"]
-
-NAME = "stepping"
-WORK = "n_steps"
-#: friction laws it runs (``[friction] law``)
-LAWS = ("constant", "mu_of_i")
-TOLERANCE = 2e-2  # first order: relative velocity error at the default dt on the contract scenes
+__all__ = ["SOLVER", "solve", "rate_dependent", "tv_prox", "tv_work"]
 
 
 #: the most steps a run may plan: far beyond a day of stepping on one layer (30 ns a
@@ -54,24 +49,24 @@ OPTIONS = OptionSpec(
     finish=_dt_within_run)
 
 
-def solve(scene, v0, *, velocity=True, forces=False, events=False, diagnostics=False,
-          max_steps=None, progress=None, **options):
-    """Run the time-stepping solver on ``v0`` (members x N); same result as the exact solver.
+def _solve(job):
+    """The time-stepping solver's part of :meth:`dvf.solvers.base.Solver.solve`.
 
-    ``dt`` (keyword) overrides ``[run] dt``. Forces, event logs and diagnostics
-    are not available (they stay None / empty). The kernel runs a bounded number
-    of steps a call (about 0.2 s), so Ctrl-C stops a run at once and ``progress``
-    is called between calls (the share of the member's steps done, which with a
-    fixed ``dt`` is its share of simulated time) and after every member.
+    Option ``dt`` (``[run] dt``, or the keyword); keyword ``max_steps`` (None: what
+    the run needs). It keeps velocities only. The kernel runs a bounded number of
+    steps a call (about :data:`dvf.solvers.base.SLICE_SECONDS`), so Ctrl-C stops a
+    run at once and ``progress`` is called between calls (the share of the member's
+    steps done, which with a fixed ``dt`` is its share of simulated time) and after
+    every member.
     """
-    v0 = initial_batch(scene, v0)
+    scene, v0, out, progress = job.scene, job.v0, job.out, job.progress
     members, n = v0.shape
-    dt = float(OPTIONS.merge(scene, options)["dt"])
-    times = np.asarray(scene.times, dtype=float)
+    dt = float(job.options["dt"])
+    times = job.times
     nt = times.size
+    max_steps = job.keywords["max_steps"]
     if max_steps is None:
         max_steps = int(min(2**62, scene.t_end / dt + 2 * nt + 10))
-    out = allocate(members, times, n, velocity)
     conv = np.full(members, np.nan)
     steps = np.zeros(members, np.int64)
     m = np.ascontiguousarray(scene.mass, dtype=float)
@@ -88,47 +83,45 @@ def solve(scene, v0, *, velocity=True, forces=False, events=False, diagnostics=F
     retries = np.zeros(members, np.int64)
     largest_i = np.zeros(members)
     run = (times, dt, max_steps, scene.plate_a == "rough", scene.plate_b == "rough",
-           bool(velocity), scene.section_cumulative)
-    state = (np.empty(n), np.zeros(S.N_SF), np.zeros(S.N_SI, np.int64), np.zeros(n + 1))
+           job.keep.velocity, scene.section_cumulative)
+    state = (np.empty(n), np.zeros(kernel.N_SF), np.zeros(kernel.N_SI, np.int64), np.zeros(n + 1))
     budget = max(1, (1 << 20) // n)  # steps per kernel call; adapted to about 0.2 s
     for r in range(members):
         t0 = time.perf_counter()
         rows = slice(r, r + 1)
-        state[2][S.S_PHASE] = S.NEW_MEMBER
+        state[2][kernel.S_PHASE] = kernel.NEW_MEMBER
         while True:  # a kernel call at a time: Ctrl-C and progress between calls
             t_call = time.perf_counter()
-            done = S.run_member(v0[r], model, run,
-                                (out.velocity[rows], out.counts[rows], out.extw[rows]),
+            done = kernel.run_member(v0[r], model, run,
+                                (out.velocity[rows], out.counts[rows], out.floats[rows]),
                                 state, budget)
             spent = time.perf_counter() - t_call
             if done:
                 break
             budget = int(min(max(1, budget * base.SLICE_SECONDS / max(spent, 1e-6)), 1 << 40))
-            if progress is not None:  # fixed dt: the share of time is the share of steps
-                progress(r, members, min(float(state[1][S.F_NOW]) / float(scene.t_end), 0.99),
-                         int(steps[:r].sum() + state[2][S.S_STEPS]))
-        conv[r] = state[1][S.F_CONV]
-        steps[r] = state[2][S.S_STEPS]
+            # fixed dt: the share of time is the share of steps
+            progress(r, members, float(state[1][kernel.F_NOW]) / float(scene.t_end),
+                     int(steps[:r].sum() + state[2][kernel.S_STEPS]))
+        conv[r] = state[1][kernel.F_CONV]
+        steps[r] = state[2][kernel.S_STEPS]
         wall[r] = time.perf_counter() - t0
-        if state[2][S.S_STATUS] == S.OUT_OF_STEPS:
+        if state[2][kernel.S_STATUS] == kernel.OUT_OF_STEPS:
             raise RunError(f"member {r}: more than {max_steps} steps")
-        if state[2][S.S_STATUS] == S.NOT_SOLVED:
-            raise RunError(f"member {r}: a mu(I) step at t = {state[1][S.F_NOW]:.6g} s did "
+        if state[2][kernel.S_STATUS] == kernel.NOT_SOLVED:
+            raise RunError(f"member {r}: a mu(I) step at t = {state[1][kernel.F_NOW]:.6g} s did "
                            f"not solve to its tolerance in {MAX_ITER} Newton iterations, "
                            f"from either start, whole or in up to {SPLIT_MAX} substeps; "
                            "try a smaller run.dt")
-        iterations[r] = state[2][S.S_ITER]
-        iterations_max[r] = state[2][S.S_ITER_MAX]
-        retries[r] = state[2][S.S_RETRY]
-        largest_i[r] = state[1][S.F_IMAX]
-        if progress is not None:
-            progress(r + 1, members, 0.0, int(steps[: r + 1].sum()))
-    rate = rate_dependent(scene)
-    return base.result(NAME, times, v0, out, conv, {WORK: steps}, wall,
-                       solve_iterations=iterations if rate else None,
-                       solve_iterations_max=iterations_max if rate else None,
-                       solve_retries=retries if rate else None,
-                       max_inertial_number=largest_i if rate else None)
+        iterations[r] = state[2][kernel.S_ITER]
+        iterations_max[r] = state[2][kernel.S_ITER_MAX]
+        retries[r] = state[2][kernel.S_RETRY]
+        largest_i[r] = state[1][kernel.F_IMAX]
+        progress(r + 1, members, 0.0, int(steps[: r + 1].sum()))
+    extras = {}
+    if rate_dependent(scene):
+        extras = {"solve_iterations": iterations, "solve_iterations_max": iterations_max,
+                  "solve_retries": retries, "max_inertial_number": largest_i}
+    return base.Solved(convergence_time=conv, work=steps, wall_time=wall, extras=extras)
 
 
 def rate_dependent(scene):
@@ -136,3 +129,28 @@ def rate_dependent(scene):
     (with mu_2 = mu_s everywhere mu(I) is the constant mu_s, and the constant-friction
     step is exact)."""
     return scene.friction == "mu_of_i" and bool(np.any(scene.mu_2 > scene.mu_s))
+
+
+#: the mu(I) step's per-member results (rate-dependent scenes only)
+EXTRAS = {
+    "solve_iterations": ("Newton iterations of the run", "1", "mu(I) friction: Newton "
+                         "iterations of all the implicit steps of the member, failed "
+                         "attempts included"),
+    "solve_iterations_max": ("most Newton iterations of a step", "1", "mu(I) friction: the "
+                             "most Newton iterations one implicit step of the member needed, "
+                             "failed attempts included"),
+    "solve_retries": ("steps solved on a retry", "1", "mu(I) friction: implicit steps whose "
+                      "first solve failed, solved from the constant-friction step's forces "
+                      "or in substeps"),
+    "max_inertial_number": ("largest inertial number reached", "1", "mu(I) friction: the "
+                            "largest I of any interface at any step end of the member; "
+                            "mu(I) was fitted to flows with I up to about "
+                            f"{MUI_RANGE:g} (Jop, Forterre and Pouliquen 2006)"),
+}
+
+SOLVER = base.Solver(
+    name="stepping", work="n_steps", solving=_solve, options=OPTIONS,
+    description="the implicit time-stepping solver",
+    tolerance=2e-2,  # first order: relative velocity error at the default dt on the contract scenes
+    laws=("constant", "mu_of_i"), keywords={"max_steps": None}, extras=EXTRAS)
+solve = SOLVER.solve

@@ -12,18 +12,18 @@ steps, so the last one lands exactly on the output time.
 import numpy as np
 
 from ...observables import row_stats
-from .._jit import jit, jit_inline
+from ...jit import jit, jit_inline
 from ._mui import N_WORK, mui_advance
 from ._tv import tv_prox
 
 
 @jit
-def _record(v, rough_a, rough_b, cum, r, k, vel_out, keep_vel, counts, extw):
+def _record(v, rough_a, rough_b, cum, r, k, vel_out, keep_vel, counts, floats):
     if keep_vel:
         for i in range(v.shape[0]):
             vel_out[r, k, i] = v[i]
     # clusters are runs of exactly equal velocities: the prox copies them exactly
-    row_stats(v, rough_a, rough_b, 0.0, cum, counts[r], k, extw[r])
+    row_stats(v, rough_a, rough_b, 0.0, cum, counts[r], k, floats[r])
 
 
 @jit
@@ -168,7 +168,7 @@ def run_member(v0, model, run, out, state, budget):
     constant friction);
     ``run = (times, dt, max_steps, rough_a, rough_b, keep_vel, cum)`` (``cum``: the
     cross-section share of layers ``1..i``, :attr:`dvf.Scene.section_cumulative`);
-    ``out = (vel_out, counts, extw)``: this member's outputs, each with a leading axis of length 1;
+    ``out = (vel_out, counts, floats)``: this member's outputs, each with a leading axis of length 1;
     ``state = (v, sf, si, q)``: its velocities, the counters above and the interface
     forces of the last mu(I) step, ``si[S_PHASE] = NEW_MEMBER`` to start. Resumable:
     returns False when the budget is spent, True once every output time is recorded;
@@ -182,7 +182,7 @@ def run_member(v0, model, run, out, state, budget):
     """
     m, gz, cd, cs, c2, us, isc = model
     times, dt, max_steps, rough_a, rough_b, keep_vel, cum = run
-    vel_out, counts, extw = out
+    vel_out, counts, floats = out
     v, sf, si, q = state
     rate = c2.shape[0] > 0
     work = np.empty((N_WORK, n_work(v.shape[0], rate)))
@@ -246,8 +246,9 @@ def run_member(v0, model, run, out, state, budget):
             h = span / count
             t_new = target if s == count - 1 else t_start + (s + 1) * h
             if rate:
-                solved = mui_advance(v, gz, m, cs, c2, us, h, rough_a, rough_b, q, y, work,
-                                     segs, lam, (x, a, b, tm, tp), keep_v, keep_q, spent)
+                solved = mui_advance(v, gz, (m, (cs, c2, us), h), (rough_a, rough_b), q, y,
+                                     (work, segs), (lam, (x, a, b, tm, tp)), (keep_v, keep_q),
+                                     spent)
                 si[S_ITER] += spent[0]
                 si[S_ITER_MAX] = max(si[S_ITER_MAX], spent[0])
                 si[S_RETRY] += 1 if spent[1] > 0 else 0
@@ -266,7 +267,7 @@ def run_member(v0, model, run, out, state, budget):
                 sf[F_CONV] = t_new
         if si[S_STATUS] != OK:
             return True
-        _record(v, rough_a, rough_b, cum, 0, k, vel_out, keep_vel, counts, extw)
+        _record(v, rough_a, rough_b, cum, 0, k, vel_out, keep_vel, counts, floats)
         si[S_OUT] = k + 1
         si[S_PHASE] = NEW_INTERVAL
     if sf[F_CONV] < 0.0:  # no step taken (every output at t = 0)

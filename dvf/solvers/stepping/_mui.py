@@ -32,11 +32,18 @@ slowly with N. A step that does not solve is retried (:func:`mui_advance`).
 
 The hot loops read arrays directly and call scalar helpers only (numba's reference
 counting on array arguments of inlined helpers cost several times the arithmetic).
+
+Arguments travel packed by role, as in the event kernel (no function takes more
+than 10): ``system = (m, law, h)`` (masses, the friction law ``law = (cs, c2, us)``:
+static capacities, the rate capacities ``c2`` and slip scales, and the step ``h``),
+``plates = (rough_a, rough_b)``, ``scratch = (work, segs)``, ``prox = (lam, tv)``
+(the constant-friction prox's weights and work arrays) and ``keep = (keep_v,
+keep_q)`` (the step's start, kept for a retry).
 """
 
 import numpy as np
 
-from .._jit import jit, jit_inline
+from ...jit import jit, jit_inline
 from ._tv import tv_prox
 
 #: the step is solved when every slip equation holds to this, relative to the velocity
@@ -117,9 +124,10 @@ def _holds(on, qj, cs, c2, u, scale):
 
 
 @jit
-def _unsolved(q, f, sv, kk, cs, c2, us, active, a, b):
+def _unsolved(q, f, sv, kk, law, active, a, b):
     """The worst of :func:`_bad` over interfaces ``a..b`` (``sv[j], sv[j + 1]``: the
     velocity sizes of the layers beside interface ``j``, 0 beyond the plates)."""
+    cs, c2, us = law
     worst = 0.0
     for j in range(max(a, 0), min(b, cs.shape[0] - 1) + 1):
         if active[j]:
@@ -129,10 +137,12 @@ def _unsolved(q, f, sv, kk, cs, c2, us, active, a, b):
 
 
 @jit
-def _residual(q, y, m, cs, c2, us, h, active, v, sv, f, a, b):
+def _residual(q, y, system, active, v, sv, f, a, b):
     """After a change of ``q`` at interfaces ``a..b``: the velocities ``v(q)`` of the
     layers they touch (and their sizes ``sv``, see :func:`_unsolved`) and the residual
     ``f = g(q) - s(q)`` (0 where inactive) of every interface those layers touch."""
+    m, law, h = system
+    cs, c2, us = law
     n = y.shape[0]
     for i in range(max(a - 1, 0), min(b, n - 1) + 1):
         v[i] = y[i] + h / m[i] * (q[i + 1] - q[i])
@@ -146,11 +156,13 @@ def _residual(q, y, m, cs, c2, us, h, active, v, sv, f, a, b):
 
 
 @jit
-def _energy_change(q, d, t, v, m, cs, c2, us, h, active, a, b):
+def _energy_change(q, d, t, v, system, active, a, b):
     """``E(q + t d) - E(q)`` where ``d`` moves only interfaces ``a..b``, computed as a sum of
     small terms (E itself is large next to its changes near the solution, so differencing
     two values of E would lose them); ``v`` are the velocities at ``q``. +inf outside the
     box."""
+    m, law, h = system
+    cs, c2, us = law
     n = v.shape[0]
     de = 0.0
     for j in range(a, b + 1):
@@ -169,7 +181,7 @@ def _energy_change(q, d, t, v, m, cs, c2, us, h, active, a, b):
 
 
 @jit
-def _blocks(q, f, sv, kk, cs, c2, us, active, cand, ncand, out):
+def _blocks(q, f, sv, kk, law, active, cand, ncand, out):
     """The blocks of the next iteration: every unsolved interface within the ``ncand``
     candidate ranges ``cand[0, k]..cand[1, k]`` (sorted, disjoint; the last blocks with
     one interface beyond each end) with :data:`REACH` interfaces on each side (more where
@@ -177,6 +189,7 @@ def _blocks(q, f, sv, kk, cs, c2, us, active, cand, ncand, out):
     that a block's frozen neighbours slide or are frictionless (a plug is never cut).
     Blocks are separated by at least one frozen interface, so they are independent:
     written to ``out`` (sorted), their number returned."""
+    cs, c2, us = law
     n = cs.shape[0] - 1
     count = 0
     hi_cur = -2
@@ -213,10 +226,12 @@ def _blocks(q, f, sv, kk, cs, c2, us, active, cand, ncand, out):
 
 
 @jit
-def _direction(a, b, m, cs, c2, us, h, active, q, f, work):
+def _direction(a, b, system, active, q, f, work):
     """The Newton direction on interfaces ``a..b`` (the others frozen) into ``work[3]``;
     returns its slope ``f . d``. Where ``work[11]`` is 1 an interface takes the slip law's
     slope from the other side of its static bound (see :func:`_newton`)."""
+    m, law, h = system
+    cs, c2, us = law
     kk, d, diag, sub, qt, other = work[1], work[3], work[4], work[5], work[6], work[11]
     # the Hessian block: diag(g') + h D M^-1 D^T over the active interfaces
     for j in range(a, b + 1):
@@ -265,13 +280,14 @@ def _direction(a, b, m, cs, c2, us, h, active, q, f, work):
 
 
 @jit
-def _search(a, b, slope, y, m, cs, c2, us, h, active, q, v, f, work):
+def _search(a, b, slope, y, system, active, q, v, f, work):
     """Backtracking line search on E along ``work[3]`` from 1, staying inside the box:
     the step length and E's change there."""
+    m, law, h = system
     n = y.shape[0]
     kk, sv, d = work[1], work[2], work[3]
     qt, ft, vt, svt = work[6], work[7], work[8, :n], work[9]
-    now = _unsolved(q, f, sv, kk, cs, c2, us, active, a - 1, b + 1)
+    now = _unsolved(q, f, sv, kk, law, active, a - 1, b + 1)
     noise = 0.0
     for i in range(max(a - 1, 0), min(b, n - 1) + 1):
         noise += m[i] * v[i] * v[i]
@@ -279,7 +295,7 @@ def _search(a, b, slope, y, m, cs, c2, us, h, active, q, v, f, work):
     t = 1.0
     de = 0.0
     for _ in range(80):
-        de = _energy_change(q, d, t, v, m, cs, c2, us, h, active, a, b)
+        de = _energy_change(q, d, t, v, system, active, a, b)
         if de <= 1e-4 * t * slope:
             break
         # across a kink of the slip law, or where E's changes are down to its rounding,
@@ -292,15 +308,15 @@ def _search(a, b, slope, y, m, cs, c2, us, h, active, q, v, f, work):
             svt[min(b + 2, n + 1)] = sv[min(b + 2, n + 1)]
             for i in range(max(a - 2, 0), min(b + 1, n - 1) + 1):
                 vt[i] = v[i]
-            _residual(qt, y, m, cs, c2, us, h, active, vt, svt, ft, a, b)
-            if _unsolved(qt, ft, svt, kk, cs, c2, us, active, a - 1, b + 1) < now:
+            _residual(qt, y, system, active, vt, svt, ft, a, b)
+            if _unsolved(qt, ft, svt, kk, law, active, a - 1, b + 1) < now:
                 break
         t *= 0.5
     return t, de
 
 
 @jit
-def _newton(a, b, y, m, cs, c2, us, h, active, q, v, f, work):
+def _newton(a, b, y, system, active, q, v, f, work):
     """One damped Newton iteration on interfaces ``a..b`` with the others frozen; updates
     ``q`` there and ``v``, ``f`` where they change (:func:`_residual`).
 
@@ -311,11 +327,13 @@ def _newton(a, b, y, m, cs, c2, us, h, active, q, v, f, work):
     crosses their kink take the slope of the side they cross to (0 or the slope just
     past the kink, both in the generalised Jacobian there), and that direction is taken
     if it lowers E more."""
+    _, law, _ = system
+    cs, _, _ = law
     d, other, saved = work[3], work[11], work[12]
     for j in range(a, b + 1):
         other[j] = 0.0
-    slope = _direction(a, b, m, cs, c2, us, h, active, q, f, work)
-    t, de = _search(a, b, slope, y, m, cs, c2, us, h, active, q, v, f, work)
+    slope = _direction(a, b, system, active, q, f, work)
+    t, de = _search(a, b, slope, y, system, active, q, v, f, work)
     if t < RESCUE:
         crossed = False
         for j in range(a, b + 1):
@@ -325,8 +343,8 @@ def _newton(a, b, y, m, cs, c2, us, h, active, q, v, f, work):
                 other[j] = 1.0
                 crossed = True
         if crossed:
-            slope2 = _direction(a, b, m, cs, c2, us, h, active, q, f, work)
-            t2, de2 = _search(a, b, slope2, y, m, cs, c2, us, h, active, q, v, f, work)
+            slope2 = _direction(a, b, system, active, q, f, work)
+            t2, de2 = _search(a, b, slope2, y, system, active, q, v, f, work)
             if slope2 < 0.0 and de2 < de:
                 t = t2
             else:
@@ -334,11 +352,11 @@ def _newton(a, b, y, m, cs, c2, us, h, active, q, v, f, work):
                     d[j] = saved[j]
     for j in range(a, b + 1):
         q[j] += t * d[j]
-    _residual(q, y, m, cs, c2, us, h, active, v, work[2], f, a, b)
+    _residual(q, y, system, active, v, work[2], f, a, b)
 
 
 @jit
-def mui_step(y, m, cs, c2, us, h, rough_a, rough_b, q, v, work, segs, spent):
+def mui_step(y, system, plates, q, v, scratch, spent):
     """Solve one step: ``y`` the free velocities (``v_old + h g cos(tilt)``), ``m``
     masses, per interface ``cs = mu_s P``, ``c2 = mu_2 P``, ``us = i_0 sqrt(P / rho)``.
     ``q`` (length N+1) is the start (the last step's forces) and receives the forces;
@@ -347,6 +365,10 @@ def mui_step(y, m, cs, c2, us, h, rough_a, rough_b, q, v, work, segs, spent):
     over the iterations. Returns the Newton iterations used (the most any interface took
     part in), or -1 if ``MAX_ITER`` were not enough.
     """
+    m, law, h = system
+    cs, c2, us = law
+    rough_a, rough_b = plates
+    work, segs = scratch
     n = y.shape[0]
     active, kk, sv, f = work[0], work[1], work[2], work[10]
     sv[0] = 0.0
@@ -369,7 +391,7 @@ def mui_step(y, m, cs, c2, us, h, rough_a, rough_b, q, v, work, segs, spent):
             q[j] = cs[j] if free > 0.0 else -cs[j] if free < 0.0 else 0.0
         lim = c2[j] * (1.0 - 1e-9)  # a start strictly inside the box
         q[j] = min(max(q[j], -lim), lim)
-    _residual(q, y, m, cs, c2, us, h, active, v, sv, f, np.int64(0), n)  # int64: one copy
+    _residual(q, y, system, active, v, sv, f, np.int64(0), n)  # int64: one copy
     cand = segs[:2]
     blocks = segs[2:]
     cand[0, 0] = -1  # every interface, none at the candidates' end points
@@ -377,7 +399,7 @@ def mui_step(y, m, cs, c2, us, h, rough_a, rough_b, q, v, work, segs, spent):
     ncand = np.int64(1)  # not a literal 1, which compiled _blocks a second time
     it = 0
     while True:
-        nb = _blocks(q, f, sv, kk, cs, c2, us, active, cand, ncand, blocks)
+        nb = _blocks(q, f, sv, kk, law, active, cand, ncand, blocks)
         if nb == 0:
             break
         if it >= MAX_ITER:
@@ -385,7 +407,7 @@ def mui_step(y, m, cs, c2, us, h, rough_a, rough_b, q, v, work, segs, spent):
         it += 1
         for k in range(nb):
             spent[2] += blocks[1, k] - blocks[0, k] + 1
-            _newton(blocks[0, k], blocks[1, k], y, m, cs, c2, us, h, active, q, v, f, work)
+            _newton(blocks[0, k], blocks[1, k], y, system, active, q, v, f, work)
         # next, look again where a residual changed: each block and one interface beyond
         ncand = 0
         for k in range(nb):
@@ -422,13 +444,17 @@ def mui_step(y, m, cs, c2, us, h, rough_a, rough_b, q, v, work, segs, spent):
 
 
 @jit
-def _prox_start(y, m, cs, c2, us, h, rough_a, rough_b, q, v, lam, tv):
+def _prox_start(y, system, plates, q, v, prox):
     """Start forces from the exact constant-friction step at ``mu_s`` (into ``v``; ``lam``
     and ``tv`` are :func:`._tv.tv_prox`'s weights and work arrays): its forces where it
     sticks, summed from a plate whose force it fixes, and where it slides the mu(I) force
     at its slip. That slip is at least the mu(I) step's (mu(I) >= mu_s), so the start is
     on the sliding side of every kink it slides across; for a steep slip law (large
     ``i_0``), where mu(I) is close to mu_s, it is close to the solution."""
+    m, law, h = system
+    cs, c2, us = law
+    rough_a, rough_b = plates
+    lam, tv = prox
     n = y.shape[0]
     for j in range(n + 1):
         lam[j] = h * cs[j]
@@ -458,25 +484,25 @@ def _prox_start(y, m, cs, c2, us, h, rough_a, rough_b, q, v, lam, tv):
 
 
 @jit
-def _attempt(y, m, cs, c2, us, h, rough_a, rough_b, q, v, work, segs, lam, tv, spent):
+def _attempt(y, system, plates, q, v, scratch, prox, spent):
     """:func:`mui_step` from the forces in ``q``, and if that does not solve, once more
     from :func:`_prox_start`. Adds the iterations spent to ``spent[0]``, and sets
     ``spent[1]`` to at least 1 if the second start was needed. Whether it solved."""
-    its = mui_step(y, m, cs, c2, us, h, rough_a, rough_b, q, v, work, segs, spent)
+    _, law, _ = system
+    its = mui_step(y, system, plates, q, v, scratch, spent)
     if its >= 0:
         spent[0] += its
         return True
     spent[0] += MAX_ITER
     spent[1] = max(spent[1], 1)
-    _prox_start(y, m, cs, c2, us, h, rough_a, rough_b, q, v, lam, tv)
-    its = mui_step(y, m, cs, c2, us, h, rough_a, rough_b, q, v, work, segs, spent)
+    _prox_start(y, system, plates, q, v, prox)
+    its = mui_step(y, system, plates, q, v, scratch, spent)
     spent[0] += its if its >= 0 else MAX_ITER
     return its >= 0
 
 
 @jit
-def mui_advance(v, gz, m, cs, c2, us, h, rough_a, rough_b, q, y, work, segs, lam, tv,
-                keep_v, keep_q, spent):
+def mui_advance(v, gz, system, plates, q, y, scratch, prox, keep, spent):
     """One implicit step of size ``h`` in place: ``v`` the velocities (in: at the start, out:
     at the end), ``q`` the forces (in: the last step's, the start of the solve; out:
     this step's), ``gz`` the body force per unit mass. A step :func:`_attempt` does not
@@ -486,6 +512,8 @@ def mui_advance(v, gz, m, cs, c2, us, h, rough_a, rough_b, q, y, work, segs, lam
     substeps, ``spent[2]`` the interfaces iterated (see :func:`mui_step`). ``y``,
     ``keep_v`` (length N), ``keep_q`` (N+1), ``lam`` (N+1) and ``tv`` are work arrays.
     Whether it solved."""
+    m, law, h = system
+    keep_v, keep_q = keep
     n = v.shape[0]
     spent[0] = 0
     spent[1] = 0
@@ -495,7 +523,7 @@ def mui_advance(v, gz, m, cs, c2, us, h, rough_a, rough_b, q, y, work, segs, lam
         y[i] = v[i] + h * gz
     for j in range(n + 1):
         keep_q[j] = q[j]
-    if _attempt(y, m, cs, c2, us, h, rough_a, rough_b, q, v, work, segs, lam, tv, spent):
+    if _attempt(y, system, plates, q, v, scratch, prox, spent):
         return True
     spent[1] = 2
     k = 2
@@ -509,8 +537,7 @@ def mui_advance(v, gz, m, cs, c2, us, h, rough_a, rough_b, q, y, work, segs, lam
         for _ in range(k):
             for i in range(n):
                 y[i] = v[i] + hk * gz
-            if not _attempt(y, m, cs, c2, us, hk, rough_a, rough_b, q, v, work, segs, lam,
-                            tv, spent):
+            if not _attempt(y, (m, law, hk), plates, q, v, scratch, prox, spent):
                 ok = False
                 break
         if ok:

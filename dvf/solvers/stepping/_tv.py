@@ -19,7 +19,7 @@ by a plate exactly 0.
 
 import numpy as np
 
-from .._jit import jit
+from ...jit import jit
 
 
 @jit

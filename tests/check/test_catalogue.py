@@ -13,7 +13,7 @@ from click.testing import CliRunner
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from dvf.bench import catalogue as check
+from dvf.check import catalogue as check
 from dvf.cli import main
 from helpers import assert_cf
 

@@ -30,6 +30,7 @@ import xarray as xr
 from .. import store
 from .._version import __version__
 from ..scene import Scene
+from ..registry import Registry
 from ..solvers import SOLVERS, event
 
 #: the title of dvf check's table (how a rerun knows the file as its own)
@@ -300,10 +301,15 @@ def _momentum_residual(dg):
 class Compare:
     """How the catalogue runs a solver other than the exact one on a case."""
 
+    name: str  # the solver's
     options: object  # options(scene) -> keywords of the solver's solve
     tol: float  # velocity error allowed, relative to the largest speed
     what: str  # the settings in words, for the table
     skip: object = None  # skip(scene) -> None, or why the solver is skipped here
+
+    @property
+    def description(self):
+        return f"{self.name} at {self.what}, within {self.tol:g} of the exact solver"
 
 
 def _regularized_skip(scene):
@@ -313,13 +319,13 @@ def _regularized_skip(scene):
 
 
 #: solver name -> its catalogue settings (the exact solver is the reference)
-COMPARE = {
-    "stepping": Compare(lambda scene: {"dt": scene.t_end / 2000}, STEPPING_TOL,
-                        "dt = t_end/2000"),
-    "regularized": Compare(lambda scene: dict(eps=1e-4, method="LSODA", rtol=1e-8,
+COMPARE = Registry("compared solver", (
+    Compare("stepping", lambda scene: {"dt": scene.t_end / 2000}, STEPPING_TOL,
+            "dt = t_end/2000"),
+    Compare("regularized", lambda scene: dict(eps=1e-4, method="LSODA", rtol=1e-8,
                                               atol=1e-12, wall_limit=60.0),
-                           REGULARIZED_TOL, "eps = 1e-4", _regularized_skip),
-}
+            REGULARIZED_TOL, "eps = 1e-4", _regularized_skip),
+))
 
 
 def run_case(case, solvers=("event", *COMPARE)):

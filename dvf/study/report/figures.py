@@ -1,30 +1,20 @@
-"""Markdown reports with PNG figures from a sweep dataset and its fits (``dvf report``).
-
-Figures: log-log growth curves of the fitted length with a bootstrap band
-(percentile, over members) and the fit line drawn over its window; below them
-the local slopes with each window drawn at its fitted beta (shaded: its
-interval) and the predictions, one panel per combination of the keys other
-than ``layers`` where more than 8 curves would share one, colour by layer count
-and line style by profile kind; Kaplan-Meier survival curves of the convergence
-time with ``t_end`` marked; median ``T`` against ``N`` where ``layers`` is swept. Then a table of every
-fitted number with its interval, window, member count and prediction.
+"""The report's PNG figures: growth curves and local slopes, convergence-time survival,
+median T against N, and for mu(I) inclines the steady profiles and the regimes.
 """
 
 import itertools
-import os
-import tempfile
 import textwrap
 import warnings
-from pathlib import Path
 
 import numpy as np
 from scipy import stats
 
-from ..errors import InputError
-from . import fit as fit_mod, theory
-from .sweep import grid_of
+from .. import theory, windows
+
 
 MAX_CURVES = 48  # grid points drawn per figure (the table always has them all)
+
+
 MAX_PANELS = 6  # panels of the growth figure
 
 
@@ -72,7 +62,7 @@ def _band(y, confidence, resamples, seed):
     return res.confidence_interval.low, res.confidence_interval.high
 
 
-def _figures(ds, fits, sw, folder, echo):
+def figures(ds, fits, sw, folder, echo):
     import matplotlib
 
     matplotlib.use("Agg")
@@ -84,7 +74,7 @@ def _figures(ds, fits, sw, folder, echo):
     points = sw.points()[:MAX_CURVES]
     keys = sw.dims
     files = {}
-    if _growth_left_out(sw):
+    if growth_left_out(sw):
         _convergence_figure(ds, sw, keys, points, plt, folder, files)
         return _later_figures(ds, fits, sw, keys, plt, folder, files, echo)
 
@@ -108,8 +98,8 @@ def _figures(ds, fits, sw, folder, echo):
             sel = dict(zip(keys, point))
             sub = ds.sel(sel) if sel else ds
             scene = sw.scene(p)
-            y = fit_mod.lengths(sub, obs, scene.layers)
-            ybar = fit_mod.ensemble_mean(y)
+            y = windows.lengths(sub, obs, scene.layers)
+            ybar = windows.ensemble_mean(y)
             ok = (t > 0) & (ybar > 0)
             label = _label([k for k in keys if k not in title], [v for k, v in zip(keys, point)
                                                                  if k not in title])
@@ -121,7 +111,7 @@ def _figures(ds, fits, sw, folder, echo):
                 ax.fill_between(t[good], lo[good], hi[good], color=color, alpha=0.25, lw=0)
             f = fits.sel(sel) if sel else fits
             beta = f["beta"].item()
-            slopes = fit_mod.local_slopes(t, np.where(ok, ybar, np.nan))
+            slopes = windows.local_slopes(t, np.where(ok, ybar, np.nan))
             axs.semilogx(t, slopes, color=color, ls=ls, lw=1)
             if np.isfinite(beta):
                 t0, t1 = f["window_start"].item(), f["window_end"].item()
@@ -162,7 +152,7 @@ def _figures(ds, fits, sw, folder, echo):
     return _later_figures(ds, fits, sw, keys, plt, folder, files, echo)
 
 
-def _growth_left_out(sw):
+def growth_left_out(sw):
     """Why the report leaves plug growth out ('' where some grid point has it)."""
     reasons = set()
     for p in range(len(sw.points())):  # stops at the first point that has growth
@@ -400,278 +390,3 @@ def _regimes(ds, fits, sw, keys, plt, path):
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return True
-
-
-#: how the report names each solver
-SOLVER_TEXT = {"event": "the exact event-driven solver",
-               "stepping": "the implicit time-stepping solver",
-               "regularized": "the regularized ODE solver"}
-
-
-def _has_pipe(sw):
-    """Whether any point of the sweep is a pipe (swept, or in its base)."""
-    return any(sw.scene(p).geometry == "pipe" for p in range(len(sw.points())))
-
-
-def _solvers_text(sw):
-    """The solvers the sweep's points ran, in words."""
-    names = sorted({sw.scene(p).solver for p in range(len(sw.points()))})
-    return " and ".join(SOLVER_TEXT.get(n, f"the {n} solver") for n in names)
-
-
-def _g(x, digits=4):
-    return fit_mod.fmt(x, digits)
-
-
-#: the files a report writes into its folder
-REPORT_FILES = ("report.md", "growth.png", "convergence.png", "scaling.png", "profile.png",
-                "regimes.png")
-
-
-def _marker(ds):
-    """The first line of a report: which sweep it is of (a comment in Markdown)."""
-    return f"<!-- dvf report of sweep_sha256 {ds.attrs.get('sweep_sha256')} -->"
-
-
-def claim_folder(folder, ds, inputs=(), overwrite=False, option="-o"):
-    """Refuse a report folder where a report of ``ds`` would replace anything but a
-    report of the same sweep (:func:`dvf.outputs.claim_folder`)."""
-    from ..outputs import claim_folder as claim, first_line_is
-
-    folder = Path(folder)
-    marker = _marker(ds)
-    return claim(folder, REPORT_FILES, lambda path: first_line_is(folder / "report.md", marker),
-                 option, inputs, overwrite)
-
-
-def open_fits(path, ds, option="--fits"):
-    """The fits file at ``path``, refused unless it is a fits file of ``ds``'s sweep."""
-    import xarray as xr
-
-    from ..outputs import read_dataset_facts
-
-    if not Path(path).is_file():
-        raise InputError(option, f"{path}: no such file")
-    facts = read_dataset_facts(path)
-    if facts is None:
-        raise InputError(option, f"{path} cannot be read as netCDF (not a fits file, or "
-                         "truncated)")
-    attrs, names = facts
-    if "ci_method" not in names or "observable" not in attrs:
-        raise InputError(option, f"{path} is not a fits file of `dvf fit`")
-    if attrs.get("sweep_sha256") != ds.attrs.get("sweep_sha256"):
-        raise InputError(option, f"{path} holds fits of another sweep (SHA-256 "
-                         f"{str(attrs.get('sweep_sha256'))[:12]}..., the dataset's is "
-                         f"{str(ds.attrs.get('sweep_sha256'))[:12]}...)")
-    with xr.open_dataset(path) as f:
-        return f.load()
-
-
-def write_report(ds, fits, folder, title=None, echo=print, intro=""):
-    """Write ``report.md`` and its PNG figures into ``folder``; returns the report's path.
-
-    Everything is made in a temporary folder beside it and moved in at the end, so an
-    error or an interrupt leaves the folder as it was."""
-    folder = Path(folder)
-    parent = folder.parent if str(folder.parent) else Path(".")
-    with tempfile.TemporaryDirectory(prefix=f".{folder.name}.", suffix=".part",
-                                     dir=parent) as tmp:
-        made = _write_report(ds, fits, Path(tmp), title, echo, intro)
-        folder.mkdir(exist_ok=True)
-        for name in made:
-            os.replace(Path(tmp) / name, folder / name)
-    return folder / "report.md"
-
-
-def _write_report(ds, fits, folder, title, echo, intro):
-    """Write the report into ``folder``; returns the names of the files it made."""
-    sw = grid_of(ds)
-    fits = fit_mod.with_omitted(fits)
-    files = _figures(ds, fits, sw, folder, echo)
-    conf = int(round(100 * float(fits.attrs["confidence"])))
-    obs = fits.attrs["observable"]
-    runs = len(sw.points()) * sw.members
-    lines = [_marker(ds), f"# {title or 'dvf report: sweep ' + sw.name}", ""]
-    if intro:
-        lines += [intro, ""]
-    lines += [
-        "## What was run", "",
-        f"Sweep `{sw.name}`: {len(sw.points())} grid point(s) x {sw.members} member(s) = "
-        f"{runs} runs of {_solvers_text(sw)}, master seed {sw.seed}; dvf "
-        f"{ds.attrs.get('dvf_version', '?')}; command `{ds.attrs.get('history', '?')}`.",
-        "Grid: " + ("; ".join(f"`{k}` = {v}" for k, v in zip(sw.keys, sw.values)) or "none")
-        + ".", "",
-        "Sweep file (its SHA-256 is `" + sw.digest + "`):", "", "```toml",
-        sw.text.rstrip(), "```", ""]
-    left_out = _growth_left_out(sw)
-    if left_out:
-        lines += [f"Plug growth is left out: {left_out}.", ""]
-    else:
-        lines += [
-            "## Plug growth", "",
-            f"Fitted length: `{obs}` ({fit_mod.LENGTHS[obs]}), ensemble mean over members, "
-            "fitted in log-log over the window shown. " + _window_text(fits, conf), "",
-            f"![growth curves and local slopes]({files['growth']})", ""]
-    lines += [
-        "## Convergence time", "",
-        "Time until the stack is a single cluster. Members not converged by `t_end` are "
-        "censored there: the survival curves below (Kaplan-Meier) keep them, and the "
-        "median counts them as later than every member that converged (so it is NaN when "
-        "half or more are censored); mean and standard deviation are of the converged "
-        "members only. The exponent of median T against N needs at least three N with "
-        "less than half censored.", "",
-        f"![survival curves of the convergence time]({files['convergence']})", ""]
-    lines += [f"- {line}" for line in fit_mod.reason_lines(fits)
-              if line.startswith("no median T")] + [""]
-    if "scaling" in files:
-        lines += [f"![median T against N]({files['scaling']})", ""]
-    if "profile" in files:
-        lines += ["## Steady mu(I) flow", "",
-                  "Where theory predicts a steady flow (a rough plate B, and at some "
-                  "interface a stress ratio r_j between mu_s and mu_2), the velocity "
-                  "profile at `t_end` beside the steady profile of E10: with a free "
-                  "surface the discrete Bagnold profile, under a lid each interface at the "
-                  "I its own r_j gives, and a stuck cap where r_j < mu_s (docs/model.md); "
-                  "`flow_regime`, `profile_error` and `profile_exponent` in the fits say "
-                  "how close it came.", "",
-                  f"![steady profiles beside E10]({files['profile']})", ""]
-    if "regimes" in files:
-        lines += ["## The three regimes of a mu(I) incline", "",
-                  "Surface velocity against time at each slope, and at `t_end` against the "
-                  "slope beside E10, coloured by the regime `dvf fit` measured "
-                  "(`flow_regime`; its prediction is `flow_regime_predicted`). Near a steady "
-                  "state the flow relaxes to it in `relaxation_time`, beside E11.", "",
-                  f"![the three regimes]({files['regimes']})", ""]
-    pipe = _has_pipe(sw)
-    lines += ["## Every fitted number", ""]
-    if not left_out:
-        lines += [_markdown_table(fits, conf, pipe), ""]
-    if "flow_regime" in fits and bool((fits["flow_regime"] != "").any()):
-        lines += [_flow_markdown(fits), ""]
-    notes = _notes(fits, pipe, left_out)
-    if notes:
-        lines += ["## Notes", ""] + notes + [""]
-    (folder / "report.md").write_text("\n".join(lines))
-    return list(files.values()) + ["report.md"]
-
-
-def _window_text(fits, conf):
-    """How the windows and intervals of these fits were made, from what they record."""
-    methods = set(np.asarray(fits["ci_method"].values).ravel().tolist())
-    if fits.attrs.get("window_rule", "").startswith("given"):
-        text = "The window was given (`--window`), not found: its flatness is not tested. "
-    else:
-        text = ("The window is found from the data: Lepski's rule, anchored at the latest "
-                "time where the curve has not yet bent into saturation, grows it back towards early times while its slope stays "
-                "within one bootstrap standard error of every shorter window's slope, so "
-                "that the crossover at early times is left out (the rule in full is the "
-                "fits file's `window_rule`). ")
-    parts = []
-    if methods & {"bca", "percentile"}:
-        label = " or ".join(m.upper() if m == "bca" else m for m in sorted(methods & {"bca", "percentile"}))
-        parts.append(f"{conf}% intervals are bootstraps over members ({fits.attrs['resamples']} "
-                     f"resamples, {label}) in which the window is chosen anew on every "
-                     "resample; on synthetic ensembles with a crossover they contained the "
-                     "true exponent in 94-95% of 300 trials, and on real ones (40 "
-                     "ensembles of 50 members per N, white noise, random walk and fBm) "
-                     "the mean fit of the other ensembles in 91-97% "
-                     "(scripts/interval_coverage.py)")
-    if "slope_range" in methods:
-        parts.append("with one member, or members that are all the same (a deterministic "
-                     "profile), the interval is the range of the local slopes over the "
-                     "window: how far the lattice makes the slope wander, not a confidence "
-                     "interval")
-    return text + ("; ".join(parts) + "." if parts else "")
-
-
-def _markdown_table(fits, conf, pipe=False):
-    keys = list(fits["beta"].dims)
-    rows = fit_mod.table_rows(fits)
-    has_pref = any(np.isfinite(r["prefactor"]) for r in rows)
-    has_e2 = any(np.isfinite(r["convergence_time_predicted"]) for r in rows)
-    has_e8 = any(np.isfinite(r["onset_layers_predicted"]) for r in rows)
-    head = keys + ["beta", f"{conf}% CI", "predicted", "verdict", "window (s)", "members"]
-    if has_pref:
-        head += ["w^3/t (m^3/s)", f"{conf}% CI", "12 lambda/C", "paper 2 lambda/(3C)"]
-    head += ["T median (s)", f"{conf}% CI", "not conv."]
-    if has_e2:
-        head += ["T from E2 or E12c (median)" if pipe else "T from E2 (median)",
-                 "max rel. diff."]
-    if has_e8:
-        head += ["k* (layers)", "n, E8", "n, paper eq. 9", "n, dvf (top cluster)"]
-    out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for r in rows:
-        cells = [str(r[k]) for k in keys] + [
-            _g(r["beta"]), fit_mod.interval_text(r), _g(r["beta_predicted"]),
-            fit_mod.verdict_text(r),
-            f"{_g(r['window_start'], 3)} - {_g(r['window_end'], 3)}{fit_mod.window_mark(r)}",
-            str(int(r["members_used"]))]
-        if has_pref:
-            cells += [_g(r["prefactor"]),
-                      fit_mod.interval_text(r, "prefactor_ci_low", "prefactor_ci_high"),
-                      _g(r["prefactor_predicted"]),
-                      _g(r["prefactor_paper"])]
-        cells += [_g(r["convergence_time_median"]),
-                  f"[{_g(r['convergence_time_ci_low'])}, {_g(r['convergence_time_ci_high'])}]",
-                  _g(r["nonconverged_fraction"], 3)]
-        if has_e2:
-            cells += [_g(r["convergence_time_predicted"]),
-                      _g(r["convergence_time_max_rel_error"], 2)]
-        if has_e8:
-            cells += [_g(r["critical_depth"]), _g(r["onset_layers_predicted"]),
-                      _g(r["onset_layers_paper"]), _g(r["onset_layers"])]
-        out.append("| " + " | ".join(cells) + " |")
-    lines = fit_mod.scaling_lines(fits, _g)
-    if lines:
-        out += [""] + [f"- {line}" for line in lines]
-    return "\n".join(out)
-
-
-def _flow_markdown(fits):
-    """The flow table of ``dvf fit`` (mu(I) inclines) as Markdown."""
-    keys = list(fits["flow_regime"].dims)
-    slope = ["theta (deg)"] if "tilt" in keys else []
-    head = keys + slope + ["regime", "predicted", "v_surface (m/s)", "E10 (m/s)",
-                           "profile error", "tau (s)", "E11 at dt (s)", "arrest (s)",
-                           "T median (s)", "max I"]
-    out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for r, point in fit_mod.flow_points(fits, keys):
-        theta = [_g(90.0 - point[keys.index("tilt")])] if slope else []
-        out.append("| " + " | ".join([str(v) for v in point] + theta
-                                     + fit_mod.flow_cells(r, _g)) + " |")
-    return "\n".join(out)
-
-
-def _notes(fits, pipe=False, left_out=""):
-    """The notes under the table; ``left_out``: the growth left out (said above)."""
-    notes = [f"- {line}" for line in fit_mod.reason_lines(fits)
-             if not line.startswith("no median T")
-             and not (left_out and line.startswith("no growth fit"))]
-    if "prefactor_paper" in fits and np.isfinite(fits["prefactor_paper"].values).any():
-        notes.append("- The paper's eq. (15) prefactor `2 lambda/(3C)` is 18 times smaller "
-                     "than `12 lambda/C` in `w^3/t` (18^(1/3) = 2.62 in `w`): docs/model.md E4 "
-                     "corrects a dropped factor 2 and a wrong integration of `w^2 dw = K dt`.")
-    if ((fits["window_flat"].values == 0) & (fits["window_points"].values > 0)).any() \
-            and not fits.attrs.get(
-            "window_rule", "").startswith("given"):
-        notes.append("- Rows marked (not flat) had no window longer than the shortest that "
-                     "the rule accepts: their beta is an effective slope, not a scaling "
-                     "exponent.")
-    differs = np.asarray(fits["beta_consistent"].values == 0)
-    if differs.any():
-        notes.append(f"- {int(differs.sum())} of {int(np.isfinite(fits['beta_consistent'].values).sum())} "
-                     "fitted exponents with a prediction exclude it; the verdict column "
-                     "says why for each. A finite-size crossover (local slopes still moving "
-                     "toward the prediction) is resolved by larger N or by `beta_inf`.")
-    if "convergence_time_predicted" in fits and np.isfinite(
-            fits["convergence_time_predicted"].values).any():
-        notes.append("- `T from E2`: eq. (8) of the paper (docs/model.md E2), "
-                     "`rho d/(2 mu_d P) sum_m (v0_m - v0_1)`, "
-                     "recomputed member by member from the seeds (the paper's eq. 7 prints "
-                     "the velocity difference with the wrong sign; eq. 8 is right).")
-        if pipe:
-            notes.append("- In a pipe the prediction is E12c (docs/model.md, \"Flow in a "
-                         "pipe\"): the largest over the interfaces of the time at which the "
-                         "shells inside and outside them would reach one velocity, made "
-                         "only where the flow slides on the wall throughout.")
-    return notes

@@ -1,9 +1,74 @@
-"""Compilation settings shared by every solver's numba kernels."""
+"""The numba settings of every dvf kernel: one decorator each for called and inlined
+functions, the cache's source stamp, and two intrinsics the exact solver needs.
+
+Every compiled function of dvf is made with :func:`jit` or :func:`jit_inline` and
+cached on disk (``__pycache__`` beside its source, where writable). Numba keys a
+cached function on a stamp of its own file; a kernel also inlines functions from
+the other kernel files of its folder (``_*.py``), from this module and from
+:mod:`dvf.observables`, so dvf's functions are stamped with a digest of all of those
+(:class:`KernelCacheLocator`). Editing any of them makes numba's own index see a
+stale entry and compile anew; nothing is deleted, and adding a folder or another
+solver's file changes no other folder's stamp.
+"""
+
+import hashlib
+import os
+from pathlib import Path
 
 from llvmlite import ir
 from numba import njit
-from numba.core import cgutils, types
+from numba.core import caching, cgutils, types
 from numba.extending import intrinsic
+
+PACKAGE = Path(__file__).resolve().parent
+#: files every kernel may inline, whatever its folder
+SHARED_SOURCES = (PACKAGE / "jit.py", PACKAGE / "observables.py")
+
+
+def kernel_sources(py_file):
+    """The sources a function of ``py_file`` may inline: its own file, the kernel files
+    (``_name.py``, never ``__init__.py``) of its folder and :data:`SHARED_SOURCES`."""
+    own = Path(py_file).resolve()
+    folder = sorted(p for p in own.parent.glob("_*.py") if not p.name.startswith("__"))
+    return sorted({own, *folder, *SHARED_SOURCES})
+
+
+def source_digest(py_file):
+    """SHA-256 of :func:`kernel_sources` of ``py_file`` (names and contents)."""
+    h = hashlib.sha256()
+    for path in kernel_sources(py_file):
+        h.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+#: numba's locator of caches beside the source (``_InTreeCacheLocator`` before 0.61)
+IN_TREE = getattr(caching, "InTreeCacheLocator", None) or caching._InTreeCacheLocator
+
+
+class KernelCacheLocator(IN_TREE):
+    """Numba's in-tree cache locator for dvf's own files, stamped with
+    :func:`source_digest` instead of the one file's hash (numba recompiles a function
+    whose stamp changed and overwrites its entry)."""
+
+    def get_source_stamp(self):
+        return source_digest(self._py_file)
+
+    @classmethod
+    def from_function(cls, py_func, py_file):
+        try:
+            inside = Path(py_file).resolve().is_relative_to(PACKAGE)
+        except OSError:
+            return None
+        if not inside or not os.access(Path(py_file).parent, os.W_OK):
+            return None  # a read-only install: numba's other locators decide
+        return super().from_function(py_func, py_file)
+
+
+#: numba's cache machinery (``CacheImpl``; ``_CacheImpl`` before numba 0.61)
+CACHE_IMPL = getattr(caching, "CacheImpl", None) or caching._CacheImpl
+if KernelCacheLocator not in CACHE_IMPL._locator_classes:
+    # numba's list of locators, asked in order: this one answers for dvf's files only
+    CACHE_IMPL._locator_classes.insert(0, KernelCacheLocator)
 
 #: njit options for every kernel function: cached, no Python error checks on division
 JIT = dict(cache=True, error_model="numpy", nogil=True)

@@ -1,0 +1,246 @@
+"""A sweep file read and checked: :class:`Sweep` and :func:`load_sweep`.
+
+A sweep file (TOML) has ``[sweep]`` (``name``, ``members`` per grid point,
+master ``seed``, optional ``members_per_task``), ``[base]`` (a scene table),
+``[grid]`` (scene keys, dotted for nested ones such as ``"profile.kind"``,
+each a non-empty list; the sweep is their Cartesian product) and optionally
+``[output]`` (``observables``: which count observables to keep, default all;
+``velocity = true`` to keep every member's velocity profile at every output
+time as well). The output times come from ``base.run`` and are the same at
+every grid point. Every key is checked before any work starts.
+"""
+
+import hashlib
+import itertools
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .. import profiles, store, validators
+from ..api import check_output_memory
+from ..errors import InputError
+from ..observables import SCHEMA
+from ..scene import Scene, parse_toml, read_toml, require_memory
+
+
+SWEEP_KEYS = ("sweep", "base", "grid", "output")
+
+
+SWEEP_TABLE_KEYS = ("name", "members", "seed", "members_per_task")
+
+
+OUTPUT_KEYS = ("observables", "velocity")
+
+
+OBSERVABLES = tuple(obs.name for obs in SCHEMA)
+
+#: layer-runs (members x layers) of a task that :meth:`Sweep.chunk` aims at
+LAYER_RUNS = 2_000_000
+#: the most members per point and grid points a sweep may have (every run is a task's
+#: share of the journal and of the output's arrays)
+MAX_MEMBERS, MAX_POINTS = 10**9, 10**6
+
+
+
+def _set_dotted(table, key, value):
+    parts = key.split(".")
+    for part in parts[:-1]:
+        table = table.setdefault(part, {})
+        if not isinstance(table, dict):
+            raise InputError(f"grid.{key}", f"{part} is not a table in base")
+    table[parts[-1]] = value
+
+
+def _copy(d):
+    return json.loads(json.dumps(d))
+
+
+class Sweep:
+    """A validated sweep: grid points as scenes, task plan, provenance."""
+
+    def __init__(self, spec, text, validate=True, progress=None):
+        self.text = text
+        self.digest = hashlib.sha256(text.encode()).hexdigest()
+        for key in spec:
+            if key not in SWEEP_KEYS:
+                raise InputError(key, f"unknown table{validators.suggestion(key, SWEEP_KEYS)}; "
+                                 f"expected one of {', '.join(SWEEP_KEYS)}")
+        for key in ("sweep", "base"):
+            if not isinstance(spec.get(key), dict):
+                raise InputError(key, "required table")
+        sw = spec["sweep"]
+        for key in sw:
+            if key not in SWEEP_TABLE_KEYS:
+                raise InputError(f"sweep.{key}", "unknown key"
+                                 + validators.suggestion(key, SWEEP_TABLE_KEYS))
+        self.name = sw.get("name", "sweep")
+        if not isinstance(self.name, str):
+            raise InputError("sweep.name", f"must be a string, got {type(self.name).__name__}")
+        self.members = _int(sw, "members", 1, maximum=MAX_MEMBERS)
+        self.seed = validators.seed(sw.get("seed", 0), "sweep.seed")
+        self.members_per_task = _int(sw, "members_per_task", 1, default=None)
+        grid = spec.get("grid", {})
+        if not isinstance(grid, dict):
+            raise InputError("grid", "must be a table of lists")
+        self.keys = list(grid)
+        self.values = []
+        for key in self.keys:
+            vals = grid[key]
+            if not isinstance(vals, list) or not vals:
+                raise InputError(f"grid.{key}", "must be a non-empty list")
+            for i, v in enumerate(vals):
+                if isinstance(v, (list, dict)):
+                    raise InputError(f"grid.{key}[{i}]", "a grid value must be a number, string "
+                                     "or boolean (it becomes a coordinate); sweep whole lists "
+                                     "as separate sweeps or set them in base")
+            if len({json.dumps(v) for v in vals}) != len(vals):
+                raise InputError(f"grid.{key}", "has repeated values")
+            numeric = [v for v in vals if isinstance(v, (int, float)) and not isinstance(v, bool)]
+            if len(numeric) == len(vals) > 1:
+                steps = np.diff(np.asarray(vals, dtype=float))
+                if not (np.all(steps > 0) or np.all(steps < 0)):
+                    raise InputError(f"grid.{key}", "numbers must be in increasing or "
+                                     "decreasing order (they become a netCDF coordinate, "
+                                     "which CF requires to be monotonic)")
+            if key == "run" or key.startswith("run."):
+                raise InputError(f"grid.{key}", "the output times are shared by all grid "
+                                 "points: run keys cannot be swept")
+            self.values.append(vals)
+        out = spec.get("output", {})
+        for key in out:
+            if key not in OUTPUT_KEYS:
+                raise InputError(f"output.{key}", "unknown key"
+                                 + validators.suggestion(key, OUTPUT_KEYS))
+        observables = out.get("observables", list(OBSERVABLES))
+        if not isinstance(observables, list) or not observables:
+            raise InputError("output.observables", "must be a non-empty list of names, one of "
+                             f"{', '.join(OBSERVABLES)}")
+        self.observables = list(observables)
+        for name in self.observables:
+            if name not in OBSERVABLES:
+                raise InputError("output.observables", f"unknown observable {name!r}; "
+                                 f"one of {', '.join(OBSERVABLES)}")
+        self.velocity = out.get("velocity", False)
+        if not isinstance(self.velocity, bool):
+            raise InputError("output.velocity", f"must be true or false, got {self.velocity!r}")
+        self.base = spec["base"]
+        self.dims = [store.dim_name(key) for key in self.keys]
+        self.n_points = int(np.prod([len(v) for v in self.values], dtype=object))
+        if self.n_points > MAX_POINTS:
+            raise InputError("grid", f"{self.n_points:.3g} grid points (the product of the "
+                             f"lists' lengths); at most {MAX_POINTS:.0e} in one sweep")
+        self._cache = {}
+        # every point is validated up front, keeping only what the plan needs (not the
+        # scenes' arrays: 200 points of 10^6 layers would hold gigabytes); a worker
+        # running one task builds its one scene
+        self.layers, self._profile_keys = [], []
+        if validate:
+            show = progress is not None and self.n_points > 2000
+            for k, point in enumerate(self.points()):
+                sc = self._scene(point)
+                self.layers.append(sc.layers)
+                self._profile_keys.append(set(sc.source.get("profile", {})))
+                if show and (k % 500 == 499 or k == self.n_points - 1):
+                    progress(k + 1, self.n_points)
+        self.times = self.scene(0).times
+        # the sweep process holds every member's observables and counts (Assembly)
+        per_member = 8 * (len(self.observables) * len(self.times) + 8)
+        require_memory(self.n_points * self.members * per_member, "sweep.members",
+                       f"{self.n_points} point(s) x {self.members} member(s) x "
+                       f"{len(self.times)} output times of {len(self.observables)} "
+                       "observable(s) in the sweep process", ": fewer members, output "
+                       "times or observables")
+
+    def scene(self, p):
+        """The scene of grid point ``p`` (flat index), built anew (the last few are kept)."""
+        if p not in self._cache:
+            if len(self._cache) >= 4:
+                self._cache.pop(next(iter(self._cache)))
+            self._cache[p] = self._scene(self.points()[p])
+        return self._cache[p]
+
+    def points(self):
+        """Grid points as tuples of values, C order (last key fastest)."""
+        return list(itertools.product(*self.values)) if self.keys else [()]
+
+    @property
+    def shape(self):
+        return tuple(len(v) for v in self.values)
+
+    def _scene(self, point):
+        table = _copy(self.base)
+        for key, value in zip(self.keys, point):
+            _set_dotted(table, key, value)
+        # base profile keys that this point's profile kind does not use are dropped
+        prof = table.get("profile")
+        if isinstance(prof, dict) and prof.get("kind") in profiles.KINDS:
+            spec = profiles.KINDS[prof["kind"]].keys
+            allowed = {"kind"} | {name for name, _, _ in spec}
+            swept = {k.split(".", 1)[1] for k in self.keys if k.startswith("profile.")}
+            for name in list(prof):
+                if name not in allowed and name not in swept and name in self._base_profile():
+                    del prof[name]
+        try:
+            return Scene.from_dict(table)
+        except InputError as err:
+            where = ", ".join(f"{k} = {v!r}" for k, v in zip(self.keys, point))
+            # a key the grid sets is the grid's (its value, or its name, is the problem)
+            swept = [k for k in self.keys if err.key == k or str(err.key).startswith(k + ".")
+                     or str(err.key).startswith(k + "[")]
+            key = (f"grid.{swept[0]}" if swept else f"base.{err.key}") if err.key else "base"
+            raise InputError(key, f"{err.problem}" + (f" (at grid point {where})" if where
+                                                      else ""))
+
+    def _base_profile(self):
+        prof = self.base.get("profile", {})
+        return prof if isinstance(prof, dict) else {}
+
+    def check_base_keys_used(self):
+        """Every base profile key must be used by at least one grid point."""
+        used = set().union(*self._profile_keys)
+        for name in self._base_profile():
+            if name not in used:
+                raise InputError(f"base.profile.{name}", "not used by any grid point")
+
+    def chunk(self):
+        """Members per task: about 2 million layer-runs (a few tenths of a second of
+        solver time for white noise), and at most 64 MB of velocity history."""
+        if self.members_per_task:
+            return self.members_per_task
+        layers = max(self.layers)
+        size = LAYER_RUNS // max(layers, 1)
+        if self.velocity:
+            size = min(size, 64 * 2**20 // (8 * layers * len(self.times)))
+        return int(min(self.members, max(1, size)))
+
+    def tasks(self):
+        """``(point_index, first_member, count)`` for every task."""
+        size = self.chunk()
+        return [(p, first, min(size, self.members - first))
+                for p in range(self.n_points) for first in range(0, self.members, size)]
+
+
+def _int(table, key, minimum, default=..., maximum=MAX_MEMBERS):
+    if key not in table:
+        if default is ...:
+            raise InputError(f"sweep.{key}", "required")
+        return default
+    return validators.integer(table[key], f"sweep.{key}", minimum=minimum, maximum=maximum)
+
+
+def load_sweep(path, progress=None):
+    """Read and validate a sweep file; every grid point is checked before anything runs
+    (``progress(done, points)`` is called while a grid of more than 2000 points is)."""
+    spec = read_toml(path)
+    text = Path(path).read_text()
+    sw = Sweep(spec, text, progress=progress)
+    sw.check_base_keys_used()
+    # the largest task's outputs must fit in memory: refused here, not in a worker
+    big = int(np.argmax(sw.layers))
+    check_output_memory(sw.scene(big), sw.chunk(), velocity=sw.velocity)
+    return sw
+
+
+def read_toml_text(text):
+    return parse_toml(text, "sweep text")
