@@ -47,3 +47,12 @@ def test_public_api_is_exported():
     for name in dvf.__all__:
         assert getattr(dvf, name) is not None, name
     assert {"run_sweep", "load_sweep", "fit_dataset", "write_report"} <= set(dvf.__all__)
+
+
+def test_readme_is_short_and_links_every_page_of_docs():
+    """The README is for users (at most about 250 lines); everything else lives in docs/,
+    and every page there is reachable from it."""
+    text = (ROOT / "README.md").read_text()
+    assert len(text.splitlines()) <= 250
+    for page in sorted((ROOT / "docs").glob("*.md")):
+        assert f"](docs/{page.name})" in text, page.name
