@@ -49,7 +49,7 @@ PLATES = ("rough", "smooth")
 ONSETS = ("ratio", "shallowest")
 SPACINGS = ("linear", "log")
 #: [run] keys of every solver; each solver adds its own (its ``OPTIONS``)
-RUN_KEYS = ("solver", "t_end", "times", "samples", "spacing", "t_first", "max_events")
+RUN_KEYS = ("solver", "t_end", "times", "samples", "spacing", "t_first")
 DEFAULT_SAMPLES = 61
 
 
@@ -255,10 +255,7 @@ def _run_table(run, n, law="constant"):
     spec = SOLVERS[solver].options
     validators.no_unknown(run, set(RUN_KEYS) | set(spec.names), "run", f" for solver {solver!r}")
     times, t_end = _times(run)
-    max_events = validators.integer(run.get("max_events", 1000 * (n + 1) + 100_000),
-                                "run.max_events", minimum=1)
-    return {"solver": solver, "times": times, "t_end": t_end, "max_events": max_events,
-            "options": spec.read(run, t_end)}
+    return {"solver": solver, "times": times, "t_end": t_end, "options": spec.read(run, t_end)}
 
 
 @dataclass(frozen=True, eq=False)
@@ -282,7 +279,6 @@ class Scene:
     solver: str
     times: np.ndarray
     t_end: float
-    max_events: int
     mass: np.ndarray
     pressure: np.ndarray
     mu_s: np.ndarray
@@ -424,7 +420,7 @@ class Scene:
         return cls(source=_plain(d), layers=n, width=width, gravity=gravity, tilt=tilt,
                    plate_a=plates[0], plate_b=plates[1], onset=onset, profile=profile,
                    solver=run["solver"], times=run["times"], t_end=run["t_end"],
-                   max_events=run["max_events"], mass=mass, pressure=p_int, mu_s=mu_s,
+                   mass=mass, pressure=p_int, mu_s=mu_s,
                    mu_d=mu_d, gz=gravity * cos_t, solver_options=run["options"],
                    friction=law, mu_2=mu_2, i_0=i_0, interface_density=rho,
                    grain_size=grain, solid_fraction=phi, geometry=geometry, area=area)

@@ -60,7 +60,7 @@ def plan(sweep, workers=2, calibrate=True, worker_memory=None):
     bytes one worker may use (default: available memory / ``workers``).
     """
     tasks = sweep.tasks()
-    per_task = sweep.chunk()
+    per_task = sweep.task_members()
     nt = len(sweep.times)
     n_max = max(sweep.layers)
     n_obs = len(sweep.observables) + 4  # observables and the per-member scalars

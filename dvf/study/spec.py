@@ -35,7 +35,7 @@ OUTPUT_KEYS = ("observables", "velocity")
 
 OBSERVABLES = tuple(obs.name for obs in SCHEMA)
 
-#: layer-runs (members x layers) of a task that :meth:`Sweep.chunk` aims at
+#: layer-runs (members x layers) of a task that :meth:`Sweep.task_members` aims at
 LAYER_RUNS = 2_000_000
 #: the most members per point and grid points a sweep may have (every run is a task's
 #: share of the journal and of the output's arrays)
@@ -79,7 +79,7 @@ class Sweep:
             raise InputError("sweep.name", f"must be a string, got {type(self.name).__name__}")
         self.members = _int(sw, "members", 1, maximum=MAX_MEMBERS)
         self.seed = validators.seed(sw.get("seed", 0), "sweep.seed")
-        self.members_per_task = _int(sw, "members_per_task", 1, default=None)
+        self.members_per_task_given = _int(sw, "members_per_task", 1, default=None)
         grid = spec.get("grid", {})
         if not isinstance(grid, dict):
             raise InputError("grid", "must be a table of lists")
@@ -203,11 +203,12 @@ class Sweep:
             if name not in used:
                 raise InputError(f"base.profile.{name}", "not used by any grid point")
 
-    def chunk(self):
-        """Members per task: about 2 million layer-runs (a few tenths of a second of
-        solver time for white noise), and at most 64 MB of velocity history."""
-        if self.members_per_task:
-            return self.members_per_task
+    def task_members(self):
+        """Members per task: ``members_per_task`` where the sweep file gives it, else about
+        2 million layer-runs (a few tenths of a second of solver time for white noise),
+        and at most 64 MB of velocity history."""
+        if self.members_per_task_given:
+            return self.members_per_task_given
         layers = max(self.layers)
         size = LAYER_RUNS // max(layers, 1)
         if self.velocity:
@@ -216,7 +217,7 @@ class Sweep:
 
     def tasks(self):
         """``(point_index, first_member, count)`` for every task."""
-        size = self.chunk()
+        size = self.task_members()
         return [(p, first, min(size, self.members - first))
                 for p in range(self.n_points) for first in range(0, self.members, size)]
 
@@ -238,7 +239,7 @@ def load_sweep(path, progress=None):
     sw.check_base_keys_used()
     # the largest task's outputs must fit in memory: refused here, not in a worker
     big = int(np.argmax(sw.layers))
-    check_output_memory(sw.scene(big), sw.chunk(), velocity=sw.velocity)
+    check_output_memory(sw.scene(big), sw.task_members(), velocity=sw.velocity)
     return sw
 
 

@@ -52,7 +52,7 @@ def groups(sweep, tasks, workers):
     """``tasks`` in dask tasks of several each, so that small ones do not each pay dask's
     fixed cost (a few ms): consecutive tasks up to :data:`GROUP_RUNS` layer-runs and
     :data:`GROUP_MAX` tasks, and at least four dask tasks per worker where there are
-    enough tasks. A task sized by :meth:`Sweep.chunk` fills a dask task alone."""
+    enough tasks. A task sized by :meth:`Sweep.task_members` fills a dask task alone."""
     most = int(min(GROUP_MAX, max(1, -(-len(tasks) // (4 * max(workers, 1))))))
     out, group, runs = [], [], 0
     for task in tasks:

@@ -17,6 +17,7 @@ import time
 
 import numpy as np
 
+from ... import validators
 from ...errors import RunError
 from .. import base
 from . import _forces as forces
@@ -133,7 +134,8 @@ def _solve(job):
     opt[kernel.O_EVENTS] = bool(events)
     opt[kernel.O_FORCES] = bool(forces_kept)
     opt[kernel.O_DIAG] = bool(diagnostics)
-    opt[kernel.O_MAX_EVENTS] = scene.max_events
+    max_events = max_events_of(job.options, n)
+    opt[kernel.O_MAX_EVENTS] = max_events
     opt[kernel.O_PIPE] = scene.geometry == "pipe"
 
     force_out = np.full((members, nt, n + 1) if forces_kept else (members, 1, 1), np.nan)
@@ -187,7 +189,7 @@ def _solve(job):
     bad = np.nonzero(status != runner.STATUS_OK)[0]
     if bad.size:
         i = int(bad[0])
-        raise RunError(f"member {i}: more than run.max_events = {scene.max_events} events "
+        raise RunError(f"member {i}: more than run.max_events = {max_events} events "
                        f"before t_end = {scene.t_end}; raise run.max_events if this scene "
                        "really needs that many")
     nlog = int(ctr[layout.C_LOGN])
@@ -209,8 +211,19 @@ def _solve(job):
                        settings={"split_checks": int(split_checks)})
 
 
+def max_events_of(options, layers):
+    """The events a member may take: ``[run] max_events``, by default 1000 (N + 1) +
+    100 000 (far beyond what a scene of N layers needs: a runaway guard)."""
+    given = options["max_events"]
+    return 1000 * (layers + 1) + 100_000 if given is None else int(given)
+
+
+OPTIONS = base.OptionSpec(base.Option(
+    "max_events", lambda value, key: validators.integer(value, key, minimum=1), None,
+    "events a member may take before the run fails (default 1000 (N + 1) + 100000)"))
+
 SOLVER = base.Solver(
-    name="event", work="n_events", solving=_solve,
+    name="event", work="n_events", solving=_solve, options=OPTIONS,
     description="the exact event-driven solver",
     tolerance=1e-12,  # relative velocity error on the exact scenes of the contract tests
     keeps=("forces", "events", "diagnostics"), keywords={"split_checks": None},
