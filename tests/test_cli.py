@@ -383,7 +383,7 @@ def test_quiet_run_prints_only_its_result(tmp_path):
 def test_history_lines_are_stamped_and_record_only_options_that_took_effect(tmp_path):
     import click
 
-    from dvf.cli import _history
+    from dvf.cli import command_history
 
     @click.command()
     @click.option("--workers", default=2)
@@ -391,7 +391,7 @@ def test_history_lines_are_stamped_and_record_only_options_that_took_effect(tmp_
     @click.option("--scheduler", default=None)
     @click.option("-q", "--quiet", is_flag=True)
     def fake(workers, threads_per_worker, scheduler, quiet):
-        click.echo(_history())
+        click.echo(command_history())
 
     local = CliRunner().invoke(fake, ["--workers", "3"]).output
     remote = CliRunner().invoke(fake, ["--workers", "3", "--scheduler", "tcp://h:1", "-q"]).output

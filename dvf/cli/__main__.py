@@ -1,0 +1,5 @@
+"""``python -m dvf.cli``: the ``dvf`` command."""
+
+from . import entry
+
+entry()
