@@ -187,8 +187,23 @@ def allocate(members, times, layers, velocity, fill_velocity=True):
                    keep_velocity=bool(velocity))
 
 
+@dataclass(kw_only=True)
+class Kept:
+    """What a run keeps beside the observables, as :class:`BatchResult` and
+    :class:`Solved` both carry it (see :class:`BatchResult`)."""
+
+    velocity: object = None
+    interface_force: object = None
+    ambiguous_onsets: np.ndarray = None
+    status: np.ndarray = None
+    events: dict = field(default_factory=dict)
+    diagnostics: dict = field(default_factory=dict)
+    extras: dict = field(default_factory=dict)
+    settings: dict = field(default_factory=dict)
+
+
 @dataclass
-class BatchResult:
+class BatchResult(Kept):
     """What a solver returns for a batch of ``members`` runs of one scene.
 
     ``observables``: name -> ``(members, time)`` array, one per entry of
@@ -214,15 +229,7 @@ class BatchResult:
     convergence_time: np.ndarray
     work: dict
     wall_time: np.ndarray
-    velocity: object = None
-    interface_force: object = None
-    ambiguous_onsets: np.ndarray = None
-    status: np.ndarray = None
-    events: dict = field(default_factory=dict)
-    diagnostics: dict = field(default_factory=dict)
     event_kinds: tuple = ()
-    extras: dict = field(default_factory=dict)
-    settings: dict = field(default_factory=dict)
 
     def __post_init__(self):
         members = self.initial_velocity.shape[0]
@@ -283,7 +290,7 @@ class Job:
 
 
 @dataclass
-class Solved:
+class Solved(Kept):
     """What a solver's ``solving`` function returns: the per-member results the
     template cannot know. ``observables`` and ``velocity`` default to those of
     ``job.out``; the rest are the fields of :class:`BatchResult` of the same name."""
@@ -292,14 +299,6 @@ class Solved:
     work: np.ndarray
     wall_time: np.ndarray
     observables: dict = None
-    velocity: object = None
-    interface_force: object = None
-    ambiguous_onsets: np.ndarray = None
-    status: np.ndarray = None
-    events: dict = field(default_factory=dict)
-    diagnostics: dict = field(default_factory=dict)
-    extras: dict = field(default_factory=dict)
-    settings: dict = field(default_factory=dict)
 
 
 class _Reports:
