@@ -242,7 +242,7 @@ def _grain_scale(table, width, n):
     return grain, phi
 
 
-def _run_table(run, n, law="constant"):
+def _run_table(run, n, law="constant", geometry="channel"):
     validators.table(run, "run")
     default = "event" if law == "constant" else "stepping"
     solver = validators.choice(run.get("solver", default), "run.solver", tuple(SOLVERS))
@@ -252,6 +252,10 @@ def _run_table(run, n, law="constant"):
                if solver == "event" else "")
         raise InputError("run.solver", f'solver "{solver}" cannot run friction.law = "{law}"'
                          f"{why}; use {' or '.join(repr(a) for a in able)}")
+    if geometry not in SOLVERS[solver].geometries:
+        able = [name for name in SOLVERS if geometry in SOLVERS[name].geometries]
+        raise InputError("run.solver", f'solver "{solver}" cannot run geometry = "{geometry}"; '
+                         f"use {' or '.join(repr(a) for a in able)}")
     spec = SOLVERS[solver].options
     validators.no_unknown(run, set(RUN_KEYS) | set(spec.names), "run", f" for solver {solver!r}")
     times, t_end = _times(run)
@@ -395,7 +399,7 @@ class Scene:
             mu_2, i_0 = _rate_law(d["friction"], n, plates, mu_s)
             grain, phi = _grain_scale(d["friction"], width, n)
         profile = profiles.validate(d["profile"], n, width=width)
-        run = _run_table(d["run"], n, law)
+        run = _run_table(d["run"], n, law, geometry)
         rad = math.radians(tilt)
         cos_t = 0.0 if tilt == 90.0 else math.cos(rad)
         sin_t = math.sin(rad)

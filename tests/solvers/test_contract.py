@@ -197,3 +197,26 @@ def test_dvf_kernels_use_the_stamping_locator():
     locator = _run.run_batch._cache._impl.locator  # the dispatcher's cache, as numba made it
     assert isinstance(locator, jit.KernelCacheLocator)
     assert locator.get_source_stamp() == jit.source_digest(_run.__file__)
+
+
+def test_a_scene_is_refused_by_a_solver_that_does_not_declare_its_law_or_geometry(monkeypatch):
+    """The scene reads a solver's declared capabilities: a geometry or friction law it
+    does not list is refused before any work, naming run.solver and who can."""
+    import dataclasses
+
+    SOLVERS["regularized"]  # loaded, so that the replacement below is what the scene reads
+    channel_only = dataclasses.replace(SOLVERS["regularized"], geometries=("channel",))
+    monkeypatch.setitem(SOLVERS._entries, "regularized", channel_only)
+    pipe = {"layers": 4, "width": 0.01, "density": 1.0, "pressure": 1.0, "mu_d": 0.3,
+            "mu_s": 0.3, "geometry": "pipe", "plate_a": "smooth",
+            "profile": {"kind": "values", "values": [1.0, 2.0, 3.0, 4.0]},
+            "run": {"solver": "regularized", "t_end": 1.0}}
+    with pytest.raises(dvf.InputError, match="cannot run geometry") as err:
+        dvf.Scene.from_dict(pipe)
+    assert err.value.key == "run.solver" and "'event'" in str(err.value)
+    dvf.Scene.from_dict({**pipe, "run": {"solver": "event", "t_end": 1.0}})
+    with pytest.raises(dvf.InputError, match="cannot run friction.law"):
+        dvf.Scene.from_dict({**{k: v for k, v in pipe.items() if k != "mu_d"},
+                             "geometry": "channel", "plate_a": "rough",
+                             "friction": {"law": "mu_of_i", "mu_2": 0.6, "i_0": 0.3},
+                             "run": {"solver": "event", "t_end": 1.0}})
