@@ -74,6 +74,14 @@ if KernelCacheLocator not in CACHE_IMPL._locator_classes:
 JIT = dict(cache=True, error_model="numpy", nogil=True)
 
 
+def load(dispatcher, *args):
+    """Make ``dispatcher`` ready for arguments like ``args`` (compiled, or loaded from the
+    cache) without running it, so that a timing that follows leaves the loading out."""
+    from numba import typeof
+
+    dispatcher.compile(tuple(typeof(a) for a in args))
+
+
 def jit(fn):
     """A kernel function called, not inlined. It is compiled once per distinct argument
     types: a literal ``0`` or an int32 index where another call passes an int64 makes a

@@ -46,7 +46,9 @@ SCALAR_ATTRS = {
                     "steps or right-hand-side evaluations, by the solver that ran it"),
     "ambiguous_onsets": ("ambiguous onsets", "1",
                          "onset resolutions with more than one overloaded interface"),
-    "wall_time": ("wall-clock time of the run", "s", "wall-clock time of the member's run"),
+    "wall_time": ("wall-clock time of the run", "s", "wall-clock time of the member's run, "
+                  "kernel loading left out (where one solver call runs several members, "
+                  "each gets the share of its events)"),
 }
 
 

@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 import dvf
 from dvf.observables import SCHEMA, cluster_stats
 from dvf.solvers import event
+from helpers import channel
 
 SETTINGS = settings(max_examples=80, deadline=None,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
@@ -413,3 +414,17 @@ def test_results_do_not_depend_on_the_order_members_run_in(table, members):
     behind = event.solve(sc, v0[::-1], events=False)
     np.testing.assert_array_equal(ahead.velocity, behind.velocity[::-1])
     np.testing.assert_array_equal(ahead.convergence_time, behind.convergence_time[::-1])
+
+
+def test_wall_time_is_each_members_own():
+    """Members that one kernel call runs together share its time by their events: a
+    member with no event (one plug) gets far less than one with N - 1 merges."""
+    n = 3000
+    sc = dvf.Scene.from_dict(channel(n, {"kind": "white", "mean": 3.0, "seed": 1},
+                                     run={"t_end": 100.0, "samples": 3}))
+    v0 = sc.initial_velocities(3)
+    v0[1] = 2.0  # one plug: no event at all
+    res = event.solve(sc, v0, velocity=False)
+    assert res.work_count[1] == 0 and res.work_count[0] == n - 1
+    assert res.wall_time[1] < 0.5 * min(res.wall_time[0], res.wall_time[2]), res.wall_time
+    assert np.all(res.wall_time > 0)

@@ -19,6 +19,7 @@ import numpy as np
 
 from ... import validators
 from ...errors import RunError
+from ...jit import load
 from .. import base
 from . import _forces as forces
 from . import _kernel as kernel
@@ -87,6 +88,37 @@ def _grow(arr):
 SETUP_EVENTS_PER_LAYER = 0.2
 
 
+class _MemberClock:
+    """Each member's wall time, from the kernel calls that ran it: a call that finishes
+    several members (small ones) or runs part of one (a large one) shares its time
+    among them by their events in it, a member's set-up counting as ``setup`` events."""
+
+    def __init__(self, members, setup):
+        self.wall = np.zeros(members)
+        self.counted = np.zeros(members)  # events already given their time
+        self.seen = np.zeros(members, bool)  # set-up already given its time
+        self.setup = setup
+
+    def call(self, before, after, used, seconds, events):
+        """A kernel call that began at member ``before`` and left member ``after`` running
+        (or all done), taking ``used`` events and ``seconds``; ``events``: the per-member
+        event counts the kernel writes as members finish."""
+        members = self.wall.size
+        rows = np.arange(before, min(after + 1, members))
+        if rows.size == 0:
+            return
+        share = np.zeros(rows.size)
+        finished = rows < after
+        share[finished] = events[rows[finished]] - self.counted[rows[finished]]
+        if not finished[-1]:  # the member still running: the call's other events
+            share[-1] = max(used - share[finished].sum(), 0.0)
+        self.counted[rows] += share
+        share += np.where(self.seen[rows], 0.0, self.setup)
+        self.seen[rows] = True
+        total = share.sum()
+        self.wall[rows] += seconds * (share / total if total > 0 else 1.0 / rows.size)
+
+
 def _member_share(events_done, finished, n, split_checks, time_share):
     """Estimated share of the running member's work done (see :func:`solve`,
     ``progress``): ``finished`` are the event counts of the members already done.
@@ -141,7 +173,6 @@ def _solve(job):
     force_out = np.full((members, nt, n + 1) if forces_kept else (members, 1, 1), np.nan)
     scalars = np.zeros((members, runner.N_SCALARS))
     status = np.zeros(members, np.int64)
-    wall = np.zeros(members)
     F, I, ctr = _work(n)
     cap = 4 * (n + 4) if events else 1
     log_t, log_i = np.zeros(cap), np.zeros((cap, 3), np.int32)
@@ -155,13 +186,13 @@ def _solve(job):
     events_done = 0
     ctr[layout.C_ROW] = 0
     ctr[layout.C_PHASE] = 0
-    t_start = time.perf_counter()
-    t_row = t_start
+    outputs = (out.velocity, force_out, out.counts, out.floats, scalars, status)
+    load(runner.run_batch, v0, model, run, (F, I, ctr), (log_t, log_i, dg, dg_m), outputs)
+    clock = _MemberClock(members, SETUP_EVENTS_PER_LAYER * n)
     while True:
         ctr[layout.C_BUDGET] = budget
         t0 = time.perf_counter()
-        runner.run_batch(v0, model, run, (F, I, ctr), (log_t, log_i, dg, dg_m),
-                    (out.velocity, force_out, out.counts, out.floats, scalars, status))
+        runner.run_batch(v0, model, run, (F, I, ctr), (log_t, log_i, dg, dg_m), outputs)
         spent = time.perf_counter() - t0
         result = ctr[layout.C_RESULT]
         if result == runner.NEED_LOG:
@@ -174,10 +205,8 @@ def _solve(job):
             budget = int(min(max(1 << 10, budget * base.SLICE_SECONDS / max(spent, 1e-6)),
                              1 << 26))
         row = int(ctr[layout.C_ROW])
-        if row > first_row:
-            now = time.perf_counter()
-            wall[first_row:row] = (now - t_row) / (row - first_row)
-            first_row, t_row = row, now
+        clock.call(first_row, row, used, spent, scalars[:, runner.SCALAR_EVENTS])
+        first_row = row
         sim_t = float(np.array(ctr[layout.C_LAST]).view(np.float64)) if ctr[layout.C_PHASE] == 1 else 0.0
         share = 0.0 if row >= members else _member_share(
             events_done, scalars[:row, runner.SCALAR_EVENTS], n, split_checks,
@@ -204,7 +233,8 @@ def _solve(job):
                   "external_force": dg[:ndg, 2].copy(),
                   "worst_static_ratio": dg[:ndg, 3].copy(), "member": dg_m[:ndg].copy()}
     return base.Solved(convergence_time=scalars[:, runner.SCALAR_CONVERGENCE],
-                       work=scalars[:, runner.SCALAR_EVENTS].astype(np.int64), wall_time=wall,
+                       work=scalars[:, runner.SCALAR_EVENTS].astype(np.int64),
+                       wall_time=clock.wall,
                        interface_force=force_out,
                        ambiguous_onsets=scalars[:, runner.SCALAR_AMBIGUOUS].astype(np.int64),
                        status=status, events=ev, diagnostics=dg_out,

@@ -18,6 +18,7 @@ import time
 import numpy as np
 
 from ...errors import InputError, RunError
+from ...jit import load
 from ...scene import MUI_RANGE
 from .. import base
 from ..base import Option, OptionSpec, positive
@@ -86,6 +87,9 @@ def _solve(job):
            job.keep.velocity, scene.section_cumulative)
     state = (np.empty(n), np.zeros(kernel.N_SF), np.zeros(kernel.N_SI, np.int64), np.zeros(n + 1))
     budget = max(1, (1 << 20) // n)  # steps per kernel call; adapted to about 0.2 s
+    if members:  # compiled or loaded here, so that no member's wall time includes it
+        load(kernel.run_member, v0[0], model, run,
+             (out.velocity[:1], out.counts[:1], out.floats[:1]), state, budget)
     for r in range(members):
         t0 = time.perf_counter()
         rows = slice(r, r + 1)
