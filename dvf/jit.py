@@ -74,6 +74,17 @@ if KernelCacheLocator not in CACHE_IMPL._locator_classes:
 JIT = dict(cache=True, error_model="numpy", nogil=True)
 
 
+def cached(dispatcher):
+    """Whether ``dispatcher`` is compiled in this process or has a current copy in the
+    cache (False: its next call compiles it; True where numba's cache cannot be read)."""
+    if dispatcher.overloads:
+        return True
+    try:
+        return bool(dispatcher._cache._cache_file._load_index())  # numba's index, stamped
+    except (AttributeError, OSError, EOFError, ValueError):
+        return True
+
+
 def load(dispatcher, *args):
     """Make ``dispatcher`` ready for arguments like ``args`` (compiled, or loaded from the
     cache) without running it, so that a timing that follows leaves the loading out."""

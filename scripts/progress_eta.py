@@ -1,69 +1,194 @@
-"""How right the progress bar's ETA is: for runs of each solver, the remaining time that
-the bar's fraction predicts (elapsed x (1 - f) / f, which is what click's bar shows) at
-10%, 25% and 50% of the bar, over the remaining time that followed.
+"""How right the progress bar's remaining time is, measured on the bar itself.
 
-    python scripts/progress_eta.py            # about a minute on 2 cores
-    python scripts/progress_eta.py --quick    # smaller runs
+Each case runs a real ``dvf`` command with ``DVF_PROGRESS_LOG`` set, so that the bar
+writes every estimate it shows (``dvf/cli/progress.py``), and compares each estimate
+with the time that actually followed until the bar ended:
 
-A ratio of 1 is a perfect ETA; above 1 the bar promises more time than it takes.
-The aim is within a factor of two from 10% of the work on. Figures vary with the
-machine's load: compare ratios, not seconds.
+- ``dvf run`` of an exact white-noise channel, of a stepping run and of a mu(I)
+  channel (the mu(I) steps cost most at the start: the first tenth of the bar takes
+  about twice the time of the next);
+- ``dvf sweep`` from scratch on a local cluster, and on an existing scheduler with
+  two workers started here (``dask scheduler`` / ``dask worker``);
+- the same sweep resumed: interrupted (Ctrl-C) at about 40%, then run again.
+
+    python scripts/progress_eta.py            # about four minutes on 2 cores
+    python scripts/progress_eta.py --quick    # smaller cases
+
+The table gives the estimate over the time that followed at 10%, 25%, 50% and 75% of
+the bar and the worst over 10-90% (1 is a perfect estimate; above 1 the bar promised
+more time than it took). The aim: within a factor of 1.5 from 10% of the bar on.
+Figures vary with the machine's load: compare ratios, not seconds.
 """
 
 import argparse
+import math
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
-import dvf
-from dvf.solvers import SOLVERS
+CHANNEL = """width = 0.001
+density = 1.0
+pressure = 1.0
+mu_s = 0.5
+layers = {layers}
+[profile]
+kind = "white"
+mean = 3.0
+[run]
+"""
 
-CHANNEL = {"width": 1e-3, "density": 1.0, "pressure": 1.0, "mu_d": 0.3, "mu_s": 0.5}
+SWEEP = """[sweep]
+name = "eta"
+members = {members}
+seed = 1
+members_per_task = 4
+
+[base]
+width = 0.001
+density = 1500.0
+pressure = 100.0
+mu_d = 0.3
+mu_s = 0.5
+layers = 1000
+[base.profile]
+kind = "white"
+mean = 5.0
+[base.run]
+t_end = 1000.0
+samples = 41
+spacing = "log"
+
+[grid]
+layers = {layers}
+"""
 
 
-def scenes(scale):
-    return [
-        ("event, white noise, log-spaced output (merge-only)", dict(
-            CHANNEL, layers=int(1_000_000 * scale), profile={"kind": "white", "mean": 3.0},
-            run={"t_end": 100.0, "samples": 61, "spacing": "log"}), 1),
-        ("event, incline, random walk (splits), 4 members", dict(
-            CHANNEL, layers=int(200_000 * scale), tilt=10.0,
-            profile={"kind": "random_walk", "mean": 0.0, "amplitude": 0.01},
-            run={"t_end": 1.0, "samples": 11}), 4),
-        ("stepping, white noise", dict(
-            CHANNEL, layers=int(20_000 * scale), profile={"kind": "white", "mean": 3.0},
-            run={"t_end": 1.0, "samples": 11, "solver": "stepping", "dt": 1e-4}), 1),
-        ("regularized LSODA, white noise, 3 members", dict(
-            CHANNEL, layers=int(400 * scale), profile={"kind": "white", "mean": 3.0},
-            run={"t_end": 0.5, "samples": 11, "solver": "regularized", "eps": 1e-3,
-                 "method": "LSODA"}), 3),
-    ]
+def dvf(*args, env=None, **kw):
+    return subprocess.Popen([sys.executable, "-m", "dvf.cli", *args], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, **kw)
+
+
+def read_log(path):
+    """``(time, fraction, eta)`` of every estimate, and the time the bar ended."""
+    rows, end = [], None
+    for line in Path(path).read_text().splitlines():
+        parts = line.split()
+        if parts[1] == "end":
+            end = float(parts[0])
+        else:
+            rows.append((float(parts[0]), float(parts[1]), float(parts[2])))
+    return rows, end
+
+
+def ratios(rows, end):
+    """Estimate over the time that followed, at each mark, and the worst over 10-90%."""
+    def at(mark):
+        for t, f, eta in rows:
+            if f >= mark and not math.isnan(eta) and end - t > 0:
+                return eta / (end - t)
+        return math.nan
+    inside = [eta / (end - t) for t, f, eta in rows
+              if 0.1 <= f <= 0.9 and not math.isnan(eta) and end - t > 0.5]
+    worst = max(inside, key=lambda r: max(r, 1 / r)) if inside else math.nan
+    return [at(m) for m in (0.10, 0.25, 0.50, 0.75)] + [worst]
+
+
+def timed(name, args, folder, env_extra=None, interrupt_at=None):
+    log = Path(folder) / f"{name.replace(' ', '_')}.log"
+    log.unlink(missing_ok=True)
+    env = dict(os.environ, DVF_PROGRESS_LOG=str(log), **(env_extra or {}))
+    t0 = time.time()
+    proc = dvf(*args, env=env)
+    if interrupt_at is not None:  # Ctrl-C once the bar passes this fraction
+        while proc.poll() is None:
+            time.sleep(0.2)
+            if log.exists():
+                rows = [ln.split() for ln in log.read_text().splitlines()]
+                if any(r[1] != "end" and float(r[1]) >= interrupt_at for r in rows):
+                    proc.send_signal(signal.SIGINT)
+                    break
+    err = proc.communicate(timeout=1800)[1]
+    if proc.returncode not in (0, 130):
+        raise SystemExit(f"{name}: exit {proc.returncode}\n{err}")
+    return log, time.time() - t0
+
+
+def free_port():
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="runs a quarter the size")
+    ap.add_argument("--quick", action="store_true", help="smaller cases")
     args = ap.parse_args()
-    # compile the kernels first, so that no run pays it
-    for _, table, _ in scenes(0.001 if not args.quick else 0.00025):
-        sc = dvf.Scene.from_dict(dict(table, layers=max(table["layers"], 20)))
-        SOLVERS[sc.solver].solve(sc, sc.initial_velocities(1), velocity=False)
-    print(f"{'run':52s} {'wall (s)':>8s}  ETA / actual remaining at 10%, 25%, 50% of the bar")
-    for name, table, members in scenes(0.25 if args.quick else 1.0):
-        sc = dvf.Scene.from_dict(table)
-        v0 = sc.initial_velocities(members)
-        calls = []
-        t0 = time.perf_counter()
-        SOLVERS[sc.solver].solve(sc, v0, velocity=False, progress=lambda d, tot, share, w:
-                                 calls.append((time.perf_counter() - t0, (d + share) / tot)))
-        wall = time.perf_counter() - t0
-        ratios = []
-        for mark in (0.10, 0.25, 0.50):
-            at = next(((t, f) for t, f in calls if f >= mark), None)
-            if at is None or at[1] >= 1.0:
-                ratios.append("-")
-                continue
-            t, f = at
-            ratios.append(f"{t * (1 - f) / f / max(wall - t, 1e-9):.2f}")
-        print(f"{name:52s} {wall:8.2f}  {'  '.join(ratios)}")
+    s = 0.5 if args.quick else 1.0
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        scenes = {
+            "run: exact, 10^7 layers, log-spaced output": CHANNEL.format(
+                layers=int(10_000_000 * s)).replace("mu_s", "mu_d = 0.3\nmu_s")
+            + "t_end = 100.0\nsamples = 61\nspacing = \"log\"\n",
+            "run: stepping, white noise": CHANNEL.format(layers=int(100_000 * s))
+            .replace("mu_s", "mu_d = 0.3\nmu_s")
+            + "solver = \"stepping\"\ndt = 1e-4\nt_end = 1.0\nsamples = 11\n",
+            "run: mu(I), white noise": CHANNEL.format(layers=100_000).replace(
+                "[profile]", "[friction]\nlaw = \"mu_of_i\"\nmu_2 = 0.8\ni_0 = 0.3\n[profile]")
+            + f"dt = 1e-3\nt_end = {s:g}\nsamples = 11\n",
+        }
+        for i, (name, text) in enumerate(scenes.items()):
+            path = folder / f"scene{i}.toml"
+            path.write_text(text)
+            small = folder / f"small{i}.toml"  # compiled before it is timed
+            small.write_text(text.replace(f"layers = {text.split('layers = ')[1].split()[0]}",
+                                          "layers = 50"))
+            dvf("run", str(small), "-o", str(folder / f"small{i}.nc"), "-q").communicate()
+            log, wall = timed(name, ["run", str(path), "-o", str(folder / f"r{i}.nc"),
+                                     "--no-velocity", "--no-events"], folder)
+            rows.append((name, wall, *ratios(*read_log(log))))
+        sweep = folder / "sweep.toml"
+        sweep.write_text(SWEEP.format(members=int(2000 * s), layers=[3000, 10000, 30000]))
+        out = folder / "sweep.nc"
+        log, wall = timed("sweep local", ["sweep", str(sweep), "-o", str(out)], folder)
+        rows.append(("sweep: local cluster, from scratch", wall, *ratios(*read_log(log))))
+        out.unlink()
+        timed("sweep cut", ["sweep", str(sweep), "-o", str(out), "--keep-parts"], folder,
+              interrupt_at=0.4)
+        log, wall = timed("sweep resumed", ["sweep", str(sweep), "-o", str(out)], folder)
+        rows.append(("sweep: resumed after Ctrl-C at 40%", wall, *ratios(*read_log(log))))
+        out.unlink()
+        port = free_port()
+        dask = shutil.which("dask") or "dask"
+        procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port",
+                                   str(port), "--no-dashboard"], stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.DEVNULL, start_new_session=True)]
+        time.sleep(3)
+        procs.append(subprocess.Popen([dask, "worker", f"tcp://127.0.0.1:{port}", "--nworkers",
+                                       "2", "--nthreads", "1", "--no-dashboard"],
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                      start_new_session=True))
+        try:
+            log, wall = timed("sweep scheduler", ["sweep", str(sweep), "-o", str(out),
+                                                  "--scheduler", f"tcp://127.0.0.1:{port}"],
+                              folder)
+            rows.append(("sweep: --scheduler, two workers", wall, *ratios(*read_log(log))))
+        finally:
+            for p in procs:
+                os.killpg(p.pid, signal.SIGTERM)
+    print("estimate of the time left / the time that followed, at each share of the bar")
+    print(f"{'case':42s} {'wall (s)':>8s} {'10%':>6s} {'25%':>6s} {'50%':>6s} {'75%':>6s} "
+          f"{'worst 10-90%':>13s}")
+    for name, wall, *r in rows:
+        print(f"{name:42s} {wall:8.1f} " + " ".join(f"{x:6.2f}" for x in r[:4])
+              + f" {r[4]:13.2f}")
 
 
 if __name__ == "__main__":

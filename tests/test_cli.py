@@ -264,13 +264,33 @@ def test_progress_bar_appears_after_its_delay_and_completes(capsys):
 
     quiet = Progress(members=2, delay=3600.0)
     quiet(0, 2, 0.5, 100)
-    assert quiet.bar is None  # short work shows nothing
+    assert quiet.bar.bar is None  # short work shows nothing
     bar = Progress(members=2, delay=0.0)
     bar(0, 2, 0.5, 100)
     bar(1, 2, 0.5, 200)
-    assert bar.shown == 750
+    assert bar.bar.pos == 750
     bar.close()
     assert "simulating" in capsys.readouterr().err
+
+
+def test_the_remaining_time_is_measured_on_this_runs_own_work():
+    """Work shown as done at the start (a resumed sweep) is not in the rate, nor is the
+    wait before the first advance; the rate follows the latest half of the run."""
+    from dvf.cli.progress import WINDOW, Eta
+
+    eta = Eta()
+    assert eta.remaining(0, 100) is None
+    eta.add(60, now=10.0)  # the first advance: the clock starts here
+    assert eta.remaining(60, 100) is None
+    eta.add(61, now=10.0 + WINDOW / 2)  # a burst: too little measured for a rate
+    assert eta.remaining(61, 100) is None
+    eta.add(70, now=12.0)  # 6 a second over the latest window (from t = 10.5)
+    assert eta.remaining(70, 100) == pytest.approx(5.0)
+    slow_then_fast = Eta()
+    for t in range(0, 40):  # 1 a second, then 10 a second from t = 20 on
+        slow_then_fast.add(t if t < 20 else 20 + 10 * (t - 20), now=float(t))
+    # the rate is the latest half's (t = 19.5 .. 39): close to 10 a second, not the mean
+    assert slow_then_fast.remaining(210, 310) < 12 and 2 * WINDOW < 39
 
 
 _CHANNEL = {"width": 1e-3, "density": 1.0, "pressure": 1.0, "mu_d": 0.3, "mu_s": 0.5}

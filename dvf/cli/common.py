@@ -8,6 +8,8 @@ import time
 
 import click
 
+from .progress import Bar
+
 
 def fail_input(err):
     click.echo(f"dvf: error: {err}", err=True)
@@ -69,41 +71,28 @@ OVERWRITE = click.option("--overwrite", is_flag=True,
 
 
 class Progress:
-    """A click progress bar over the work of a run (``progress(done, total, member_fraction,
-    work)`` of the solvers), shown once the run passes ``delay`` s. The solvers report
-    the share of work done, not of simulated time, so click's ETA (remaining share at
-    the mean rate so far) holds."""
+    """The bar of a run over its work (``progress(done, total, member_fraction, work)`` of
+    the solvers), shown once the run passes ``delay`` s. The solvers report the share
+    of work done, not of simulated time, and the remaining time is measured on it
+    (:class:`dvf.cli.progress.Bar`)."""
 
     def __init__(self, members, delay=2.0, label="simulating"):
         self.members = members
-        self.delay = delay
-        self.label = label
+        self.delay = 0.0 if os.environ.get("DVF_PROGRESS_LOG") else delay  # measured: at once
         self.start = time.perf_counter()
-        self.bar = None
-        self.shown = 0
+        self.bar = Bar(label)
 
     def __call__(self, done, total, member_fraction, work):
-        if self.bar is None:
+        frac = (done + min(max(member_fraction, 0.0), 1.0)) / total
+        if self.bar.bar is None:
+            self.bar.eta.add(1000 * frac)  # measured from the start, shown after delay
             if time.perf_counter() - self.start < self.delay:
                 return
-            self.bar = click.progressbar(length=1000, label=self.label, file=sys.stderr,
-                                         show_eta=True, show_percent=True)
-            self.bar.__enter__()
-            # click's ETA is the mean rate since the bar began: start it from the run's start
-            self.bar.start = self.bar.start - (time.perf_counter() - self.start)
-        frac = (done + min(max(member_fraction, 0.0), 1.0)) / total
-        target = min(1000, int(1000 * frac))
-        if target > self.shown:
-            self.bar.update(target - self.shown)
-            self.shown = target
+        self.bar.to(1000 * frac)
 
     def close(self, finished=True):
         """End the bar: at 100% when the run ``finished``, where it stood otherwise."""
-        if self.bar is not None:
-            if finished:
-                self.bar.update(1000 - self.shown)
-            self.bar.__exit__(None, None, None)
-            self.bar = None
+        self.bar.close(finished)
 
 
 #: what Ctrl-C outside a sweep's tasks says: every output is written whole or not at all
@@ -139,16 +128,16 @@ def info(quiet):
 
 
 class RunBar:
-    """Progress bar of a sweep: ``progress(done, total)`` over points or runs, or
-    ``progress(done, total, share)`` where the bar measures the share of the work done
-    (its ETA then holds across grid points of very different cost) and shows the runs."""
+    """The bar of a sweep: ``progress(done, total)`` over points or runs, or ``progress(done,
+    total, share)`` where it measures the share of the work done (its remaining time then
+    holds across grid points of very different cost) and shows the runs. The first call
+    is what was done before (a resumed sweep's tasks): shown, not timed."""
 
     def __init__(self, label, unit="runs", quiet=False):
         self.label = label
         self.unit = unit
         self.quiet = quiet
         self.bar = None
-        self.shown = 0
         self.done = 0
 
     def __call__(self, done, total, share=None):
@@ -156,19 +145,25 @@ class RunBar:
             return
         self.done = done
         if self.bar is None:
-            self.bar = click.progressbar(
-                length=total if share is None else 1000, file=sys.stderr, show_eta=True,
-                label=f"{self.label} ({total} {self.unit})", show_pos=share is None,
-                item_show_func=None if share is None else
-                (lambda _: f"{self.done}/{total} {self.unit}"))
-            self.bar.__enter__()
-        at = done if share is None else int(round(1000 * share))
-        self.bar.update(at - self.shown, current_item=done)
-        self.shown = at
+            self.bar = Bar(f"{self.label} ({total} {self.unit})", length=total if share is None
+                           else 1000, show_pos=share is None,
+                           item=None if share is None else lambda: f"{self.done}/{total} {self.unit}")
+            self.bar.begin(done if share is None else round(1000 * share))
+            return
+        self.bar.to(done if share is None else round(1000 * share))
+
+    def note(self, line):
+        """Say ``line`` (a phase of the run) on its own line: below the bar once it shows,
+        which then ends where it stood."""
+        if self.quiet:
+            return
+        if self.bar is not None:
+            self.bar.close(finished=False)
+        click.echo(line, err=True)
 
     def __enter__(self):
         return self
 
     def __exit__(self, *exc):
         if self.bar is not None:
-            self.bar.__exit__(*exc)
+            self.bar.close(finished=exc[0] is None)

@@ -4,8 +4,13 @@ import click
 
 from ..errors import InputError, RunError
 from .app import main
+from .progress import compiling_note
 from .common import (OVERWRITE, QUIET, Progress, RunBar, command_history, exit_now, fail_input,
                      fail_run, info)
+
+
+#: outputs larger than this (bytes, before compression) say so before they are written
+WRITE_NOTE_BYTES = 50e6
 
 
 class _SolversListed(click.Command):
@@ -53,6 +58,9 @@ def run(scene_file, output, member, seed, velocity, events, forces, overwrite, q
         path = outputs.claim(output, same_run, inputs=[scene_file], overwrite=overwrite)
     except InputError as err:
         fail_input(err)
+    note = compiling_note([scene.solver])
+    if note:
+        info(quiet)(note)
     progress = None if quiet else Progress(1)
     try:
         ds = api.simulate(scene, member=member, seed=seed, velocity=velocity, forces=forces,
@@ -67,6 +75,9 @@ def run(scene_file, output, member, seed, velocity, events, forces, overwrite, q
         exit_now(130, "\ndvf: interrupted; nothing written")
     if progress is not None:
         progress.close()
+    size = sum(v.nbytes for v in ds.variables.values())
+    if size > WRITE_NOTE_BYTES:
+        info(quiet)(f"dvf: writing {path} ({size / 1e6:.0f} MB before compression)")
     store.write_netcdf(ds, path)
     if not quiet:
         ct = ds.attrs["convergence_time"]
@@ -98,10 +109,13 @@ def demo(output, members, layers, workers, overwrite, quiet):
         folder = demo_mod.prepare(output, overwrite)
     except InputError as err:
         fail_input(err)
+    note = compiling_note(["event"])
+    if note:
+        info(quiet)(note)
     with RunBar("demo sweep", quiet=quiet) as progress:
         report = demo_mod.run(folder, members=members, layers=layers, history=command_history(),
                               echo=info(quiet), workers=workers,
-                              progress=progress)
+                              progress=progress, note=progress.note)
     click.echo(str(report))
 
 

@@ -8,6 +8,7 @@ import click
 
 from ..errors import InputError
 from .app import main
+from .progress import compiling_note
 from .common import QUIET, RunBar, check_output, command_history, exit_now, fail_input, info
 
 
@@ -62,6 +63,9 @@ def sweep(sweep_file, output, workers, threads_per_worker, scheduler, connect_ti
             plan_mod.check_plan(plan, path.parent, force)
             return
         client = _connect(scheduler, connect_timeout, worker_timeout) if scheduler else None
+        note = compiling_note(sorted({sw.scene(p).solver for p in range(sw.n_points)}))
+        if note:
+            info(quiet)(note)
         plan = plan_mod.plan(sw, workers=_worker_count(client, workers),
                               worker_memory=_worker_memory(client))
         plan_mod.check_plan(plan, path.parent, force)
@@ -78,6 +82,7 @@ def sweep(sweep_file, output, workers, threads_per_worker, scheduler, connect_ti
                 client.close()
             fail_input(err)
         if client is None:
+            info(quiet)(f"dvf: starting a local dask cluster of {workers} worker(s)")
             cluster = sweep_mod.local_cluster(workers, threads_per_worker)
             client = Client(cluster)
             info(quiet)(f"dvf: local dask cluster of {workers} worker(s); dashboard "
@@ -97,7 +102,7 @@ def sweep(sweep_file, output, workers, threads_per_worker, scheduler, connect_ti
                     sw, path, client=client, history=command_history(), progress=progress,
                     keep_parts=keep_parts, restart=restart,
                     worker_timeout=worker_timeout if scheduler else None,
-                    echo=lambda line: click.echo(line, err=True))
+                    echo=lambda line: click.echo(line, err=True), note=progress.note)
         except InputError as err:  # the scheduler's workers left and none came back:
             lock.release()         # no teardown (the client would wait on the scheduler)
             exit_now(2, f"dvf: error: {err.key}: {err.problem}")

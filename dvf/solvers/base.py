@@ -350,6 +350,8 @@ class Solver:
     #: set to NaN first (False for a kernel that writes every value itself)
     allocates: bool = True
     prefill_velocity: bool = True
+    #: the numba functions its runs call first (whose cache says whether a run compiles)
+    kernels: tuple = ()
 
     def __post_init__(self):
         if self.work not in WORK_COUNTERS:
@@ -358,6 +360,12 @@ class Solver:
             raise ValueError(f"{self.name}: keeps must be among {', '.join(KEEPABLE)}")
         if "\n" in self.description or not self.description:
             raise ValueError(f"{self.name}: the description is one line")
+
+    def kernels_ready(self):
+        """Whether its kernels are compiled or cached (False: the next run compiles them)."""
+        from ..jit import cached
+
+        return all(cached(k) for k in self.kernels)
 
     def solve(self, scene, v0, *, velocity=True, forces=False, events=False, diagnostics=False,
               progress=None, **options):

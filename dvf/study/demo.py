@@ -105,7 +105,7 @@ def layer_grid(layers):
 
 
 def run(folder, members=100, layers=3000, history=None, echo=print, workers=2,
-        progress=None):
+        progress=None, note=None):
     """Run the demo into ``folder``; return the path of the report."""
     history = history or store.history_line("dvf demo from " + shlex.join(sys.argv))
     folder = Path(folder)
@@ -118,7 +118,7 @@ def run(folder, members=100, layers=3000, history=None, echo=print, workers=2,
     echo(f"sweep: {members} members at each point of {path.name}, on a local dask cluster of "
          f"{workers} worker(s)")
     _, ds = sweep_mod.run_file(path, out, workers=workers, restart=True, keep_parts=False,
-                               history=history, progress=progress)
+                               history=history, progress=progress, note=note)
     fits = fit.fit_dataset(ds, history="dvf demo: fit")
     store.write_netcdf(fits, folder / "sweep.fits.nc")
     echo(report.tables.format_table(fits))

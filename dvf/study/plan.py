@@ -66,8 +66,7 @@ def plan(sweep, workers=2, calibrate=True, worker_memory=None):
     n_obs = len(sweep.observables) + 4  # observables and the per-member scalars
     task_bytes = per_task * (8 * nt * (n_obs + (n_max if sweep.velocity else 0))
                              + 8 * n_max) + BYTES_PER_LAYER * (n_max + 1)
-    members_total = sweep.members * sweep.n_points
-    out_bytes = members_total * 8 * nt * (n_obs + (n_max if sweep.velocity else 0))
+    out_bytes = sweep.output_bytes()
     out = {"points": sweep.n_points, "tasks": len(tasks), "members_per_task": per_task,
            "task_bytes": task_bytes, "output_bytes": out_bytes,
            "worker_memory": worker_memory or available_memory() / max(workers, 1),

@@ -215,6 +215,12 @@ class Sweep:
             size = min(size, 64 * 2**20 // (8 * layers * len(self.times)))
         return int(min(self.members, max(1, size)))
 
+    def output_bytes(self):
+        """Bytes of the output's per-member arrays before compression: the observables and
+        per-member scalars at every output time, and the velocities if kept."""
+        per_time = len(self.observables) + 4 + (max(self.layers) if self.velocity else 0)
+        return self.members * self.n_points * 8 * len(self.times) * per_time
+
     def tasks(self):
         """``(point_index, first_member, count)`` for every task."""
         size = self.task_members()

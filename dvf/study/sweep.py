@@ -315,7 +315,7 @@ def finished(sweep, output):
 
 
 def run(sweep, output, *, client, history, progress=None, restart=False, keep_parts=True,
-        worker_timeout=None, echo=None):
+        worker_timeout=None, echo=None, note=None):
     """Run the pending tasks on a dask ``client`` and write the output; returns
     ``(path, failures)``.
 
@@ -330,7 +330,8 @@ def run(sweep, output, *, client, history, progress=None, restart=False, keep_pa
     sweep's finished dataset, its parts removed (:func:`finished`), is left as it is,
     unless ``restart``. With ``worker_timeout``, a scheduler left without workers is
     waited for that long (``echo`` says so), then an InputError naming ``--scheduler``
-    ends the run with the finished tasks kept.
+    ends the run with the finished tasks kept. ``note(line)`` is told the phases: the
+    tasks to run and those kept, and the output's write with its size.
     """
     from dask.distributed import as_completed
 
@@ -362,6 +363,10 @@ def run(sweep, output, *, client, history, progress=None, restart=False, keep_pa
     weight = {t: t[2] * (sweep.layers[t[0]] if sweep.layers else 1) for t in tasks}
     work_total = float(sum(weight.values()))
     work = work_total - sum(weight[t] for t in pending)
+    if note is not None and pending:
+        before = f"; {len(tasks) - len(pending)} kept from before" if len(pending) < len(tasks) else ""
+        note(f"dvf: {len(pending)} of {len(tasks)} task(s) to run{before}; the workers start "
+             "and load the kernels")
     if progress is not None:
         progress(finished_runs, total, work / work_total)
     failures, scenes = [], None
@@ -419,6 +424,8 @@ def run(sweep, output, *, client, history, progress=None, restart=False, keep_pa
                                      f"{len(tasks)} tasks kept: rerun to resume")
     if failures:
         return None, failures
+    if note is not None:
+        note(f"dvf: writing {output} ({sweep.output_bytes() / 1e6:.3g} MB before compression)")
     out = write_output(sweep, asm, book, output, history, scenes)
     if not keep_parts:
         _clear(folder)
@@ -431,13 +438,14 @@ def kept(sweep, output):
 
 
 def run_file(path, output, *, client=None, workers=2, restart=False, history=None,
-             progress=None, keep_parts=True):
+             progress=None, keep_parts=True, note=None):
     """Run the sweep file ``path`` into ``output`` and return ``(sweep, dataset)``.
 
     The Python entry point for studies: on ``client`` (a ``dask.distributed``
     client), or on a local cluster of ``workers`` processes started and stopped
     here. Holds the output's lock while it runs (:class:`dvf.store.OutputLock`).
     Resumes like ``dvf sweep``; raises :class:`RuntimeError` if a task keeps failing.
+    ``progress`` and ``note`` are those of :func:`run`.
     """
     from dask.distributed import Client
 
@@ -448,10 +456,11 @@ def run_file(path, output, *, client=None, workers=2, restart=False, history=Non
             with local_cluster(workers) as cluster, Client(cluster) as own:
                 out, failures = run(sw, output, client=own, history=history,
                                     progress=progress, restart=restart,
-                                    keep_parts=keep_parts)
+                                    keep_parts=keep_parts, note=note)
         else:
             out, failures = run(sw, output, client=client, history=history,
-                                progress=progress, restart=restart, keep_parts=keep_parts)
+                                progress=progress, restart=restart, keep_parts=keep_parts,
+                                note=note)
     if failures:
         point, task, err = failures[0]
         raise RuntimeError(f"sweep {sw.name}: {len(failures)} task(s) failed; first at "

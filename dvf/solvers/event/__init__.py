@@ -199,13 +199,16 @@ def _solve(job):
             log_t, log_i = _grow(log_t), _grow(log_i)
         elif result == runner.NEED_DIAG:
             dg, dg_m = _grow(dg), _grow(dg_m)
-        used = budget - int(ctr[layout.C_BUDGET])
-        events_done += used
-        if used == budget:
+        used = budget - int(ctr[layout.C_BUDGET])  # events, and split checks' scans
+        if used >= budget:
             budget = int(min(max(1 << 10, budget * base.SLICE_SECONDS / max(spent, 1e-6)),
                              1 << 26))
         row = int(ctr[layout.C_ROW])
-        clock.call(first_row, row, used, spent, scalars[:, runner.SCALAR_EVENTS])
+        running = int(ctr[layout.C_EVENTS]) if row < members and ctr[layout.C_PHASE] == 1 else 0
+        before = events_done
+        events_done = int(scalars[:row, runner.SCALAR_EVENTS].sum()) + running
+        clock.call(first_row, row, events_done - before, spent,
+                   scalars[:, runner.SCALAR_EVENTS])
         first_row = row
         sim_t = float(np.array(ctr[layout.C_LAST]).view(np.float64)) if ctr[layout.C_PHASE] == 1 else 0.0
         share = 0.0 if row >= members else _member_share(
@@ -253,6 +256,7 @@ OPTIONS = base.OptionSpec(base.Option(
     "events a member may take before the run fails (default 1000 (N + 1) + 100000)"))
 
 SOLVER = base.Solver(
+    kernels=(runner.run_batch,),
     name="event", work="n_events", solving=_solve, options=OPTIONS,
     description="the exact event-driven solver",
     tolerance=1e-12,  # relative velocity error on the exact scenes of the contract tests

@@ -25,13 +25,15 @@ import numpy as np
 
 from ._forces import cap, check_cluster, stuck
 from ._heap import heap_clear, heap_fill, heap_remove, heap_set, key_bits
-from ._layout import (C_AMBIG, C_CLUSTERS, C_EVENTS, C_LAST, C_LOGN, C_PLUGMAP, C_PLUGS, C_ROW,
-                      C_STUCK_A, C_STUCK_B, F_A, F_HKEY, F_M, F_T0, F_TSPLIT, F_V, I_CEND,
-                      I_CSTART, I_JOINS, I_S, I_STACK)
+from ._layout import (C_AMBIG, C_BUDGET, C_CLUSTERS, C_EVENTS, C_LAST, C_LOGN, C_PLUGMAP,
+                      C_PLUGS, C_ROW, C_STUCK_A, C_STUCK_B, F_A, F_HKEY, F_M, F_T0, F_TSPLIT,
+                      F_V, I_CEND, I_CSTART, I_JOINS, I_S, I_STACK)
 from ...jit import jit, jit_inline, unmanaged
 
 MERGE, CROSS, SPLIT, STICK, RELEASE = 0, 1, 2, 3, 4
 EVENT_KINDS = ("merge", "cross", "split", "stick", "release")
+#: layers a split check scans for the cost of one event (a kernel call's budget is in events)
+SCAN_PER_EVENT = 64
 
 # integer options
 O_ROUGH_A, O_ROUGH_B, O_SPLITS, O_RULE, O_VEL, O_EVENTS, O_FORCES = 0, 1, 2, 3, 4, 5, 6
@@ -105,6 +107,9 @@ def consolidate(a0, t, njoin, model, opt, F, I, ctr, log):
             continue
         n_over, k, q, _ = check_cluster(np.int64(a), np.int64(b), n, model, F, I, ctr, internal,
                                           opt[O_RULE])
+        # the check scanned the cluster: its layers, SCAN_PER_EVENT to an event, are spent
+        # from the call's budget, so that a call of large clusters still ends in time
+        ctr[C_BUDGET] -= (b - a) // SCAN_PER_EVENT
         if n_over == 0:
             continue
         if n_over > 1:

@@ -153,6 +153,7 @@ EXTRAS = {
 }
 
 SOLVER = base.Solver(
+    kernels=(kernel.run_member,),
     name="stepping", work="n_steps", solving=_solve, options=OPTIONS,
     description="the implicit time-stepping solver",
     tolerance=2e-2,  # first order: relative velocity error at the default dt on the contract scenes

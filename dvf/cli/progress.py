@@ -1,0 +1,126 @@
+"""Progress that tells the truth: click's bar, with a remaining time measured on this
+run's own work, and the phases around it (compiling, starting, writing) said in words.
+
+click's bar estimates the time left from the mean rate since it began, counting what
+it was started at as done in that time: a resumed sweep (its finished tasks shown at
+once) and a sweep whose workers start and load their kernels before the first result
+both get an estimate that is far off. :class:`Eta` measures the rate from the first
+advance of the bar on (so neither resumed work nor start-up is in it), over the latest
+half of the time measured (at least :data:`WINDOW` s), so that a run whose early work
+costs more than its late work (a mu(I) run from rest) is not held to its start.
+
+With the environment variable ``DVF_PROGRESS_LOG`` set to a file name, every update
+appends ``time fraction eta`` to it (``time.time()``; eta ``nan`` while unknown) and the
+end of the bar appends ``time end``: ``scripts/progress_eta.py`` measures the estimates
+against the time that followed from these.
+"""
+
+import math
+import os
+import sys
+import time
+from collections import deque
+
+import click
+
+#: the shortest span of recent progress the rate is measured over (s)
+WINDOW = 1.0
+
+
+class Eta:
+    """Time left from the rate of this run's own progress (positions in any unit),
+    known once at least :data:`WINDOW` s of it are measured."""
+
+    def __init__(self):
+        self.samples = deque()
+
+    def add(self, pos, now=None):
+        """Progress ``pos`` reached at ``now`` (the first call only starts the clock)."""
+        now = time.monotonic() if now is None else now
+        self.samples.append((now, float(pos)))
+        start = self.samples[0][0]
+        span = max(WINDOW, 0.5 * (now - start))
+        while len(self.samples) > 2 and self.samples[1][0] <= now - span:
+            self.samples.popleft()
+
+    def remaining(self, pos, length):
+        """Seconds to reach ``length`` from ``pos``, or None while no rate is measured."""
+        if len(self.samples) < 2:
+            return None
+        (t0, p0), (t1, p1) = self.samples[0], self.samples[-1]
+        if t1 - t0 < WINDOW or p1 <= p0:  # too little measured yet (a burst of results)
+            return None
+        return max(length - pos, 0.0) * (t1 - t0) / (p1 - p0)
+
+
+class Bar:
+    """A click progress bar of ``length`` steps whose remaining time is :class:`Eta`'s.
+
+    ``begin(at)`` shows it at ``at`` (work done before this run: shown, not timed);
+    ``to(pos)`` moves it; ``close()`` ends it. ``item`` (a function of nothing) gives
+    the text after the bar."""
+
+    def __init__(self, label, length=1000, item=None, show_pos=False):
+        self.label, self.length, self.item, self.show_pos = label, length, item, show_pos
+        self.bar = None
+        self.pos = 0
+        self.eta = Eta()
+        self.log = os.environ.get("DVF_PROGRESS_LOG")
+
+    def begin(self, at=0):
+        if self.bar is not None:
+            return
+        self.bar = click.progressbar(length=self.length, label=self.label, file=sys.stderr,
+                                     show_eta=True, show_percent=True, show_pos=self.show_pos,
+                                     item_show_func=(lambda _: self.item()) if self.item
+                                     else None)
+        self.bar.make_step = self._make_step  # the remaining time is measured here
+        self.bar.__enter__()
+        self.to(at, timed=False)
+
+    def _make_step(self, n_steps):
+        bar = self.bar
+        bar.pos += n_steps
+        if bar.pos >= bar.length:
+            bar.finished = True
+        left = self.eta.remaining(bar.pos, bar.length)
+        bar.eta_known = left is not None
+        bar.avg = [] if left is None else [left / max(bar.length - bar.pos, 1)]
+        if self.log:
+            with open(self.log, "a") as f:
+                f.write(f"{time.time():.3f} {bar.pos / bar.length:.6f} "
+                        f"{math.nan if left is None else left:.3f}\n")
+
+    def to(self, pos, timed=True):
+        """Move to ``pos`` (never back); ``timed=False``: work not done by this run."""
+        self.begin()
+        pos = int(min(max(pos, self.pos), self.length))
+        if timed:
+            self.eta.add(pos)
+        self.bar.update(pos - self.pos, current_item=pos)
+        self.pos = pos
+
+    def close(self, finished=True):
+        """End the bar: at its end when the work ``finished``, where it stood otherwise."""
+        if self.bar is None:
+            return
+        if finished and self.pos < self.length:
+            self.to(self.length)
+        self.bar.__exit__(None, None, None)
+        self.bar = None
+        if self.log:
+            with open(self.log, "a") as f:
+                f.write(f"{time.time():.3f} end\n")
+
+
+def compiling_note(solvers):
+    """What to say before the first use of ``solvers`` (names) whose kernels are not in
+    the cache yet (None when every one is): the run compiles them once."""
+    from ..solvers import SOLVERS
+
+    cold = [name for name in dict.fromkeys(solvers) if not SOLVERS[name].kernels_ready()]
+    if not cold:
+        return None
+    what = " and ".join(SOLVERS[name].description for name in cold)
+    return (f"dvf: compiling the kernels of {what} once (about a minute; later runs load "
+            "them from the cache)")
