@@ -1,6 +1,8 @@
 """``dvf run``: the netCDF round trip, provenance, and refusal of bad input (exit 2)."""
 
+import json
 import re
+import tomllib
 import math
 import subprocess
 import sys
@@ -426,3 +428,28 @@ def test_simulate_names_its_scene_in_the_history(tmp_path):
     assert repr(str(path)) in dvf.simulate(path).attrs["history"]
     sc = dvf.load_scene(path)
     assert f"SHA-256 {sc.digest()}" in dvf.simulate(sc).attrs["history"]
+
+
+def test_key_value_overrides_set_scene_keys_as_the_file_would(tmp_path):
+    """dvf run scene.toml KEY=VALUE...: the run is the file's scene with those keys set,
+    its dataset's scene and history say so, and a bad key or value is refused naming it,
+    with nothing written."""
+    path = _write(tmp_path, GOOD)
+    out = tmp_path / "o.nc"
+    res = _invoke(["run", path, "mu_d=0.35", "profile.kind=random_walk", "run.t_end=2",
+                   "-o", out, "-q"])
+    assert res.exit_code == 0, res.output
+    direct = dvf.simulate({**tomllib.loads(GOOD), "mu_d": 0.35,
+                           "profile": {**tomllib.loads(GOOD)["profile"], "kind": "random_walk"},
+                           "run": {**tomllib.loads(GOOD)["run"], "t_end": 2}})
+    with xr.open_dataset(out) as ds:
+        assert json.loads(ds.attrs["scene"])["mu_d"] == 0.35
+        assert "mu_d=0.35 profile.kind=random_walk run.t_end=2" in ds.attrs["history"]
+        np.testing.assert_array_equal(ds.velocity.values, direct.velocity.values)
+    for words, key in ((["mu_dd=0.35"], "mu_dd"), (["layers.x=3"], "layers.x"),
+                       (["=3"], "=3"), (["mu_d=0.7"], "mu_d"), (["profile.kind=whte"],
+                                                                 "profile.kind")):
+        bad = tmp_path / "bad.nc"
+        res = _invoke(["run", path, *words, "-o", bad])
+        assert res.exit_code == 2 and f"dvf: error: {key}" in res.output, (words, res.output)
+        assert not bad.exists()

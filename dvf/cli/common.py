@@ -47,7 +47,7 @@ def command_history(stamped=True):
             continue
         value = ctx.params.get(param.name)
         if isinstance(param, click.Argument):
-            words.append(str(value))
+            words += [str(v) for v in value] if isinstance(value, tuple) else [str(value)]
         elif param.is_flag and param.secondary_opts:
             words.append(param.opts[0] if value else param.secondary_opts[0])
         elif param.is_flag:

@@ -26,6 +26,7 @@ class _SolversListed(click.Command):
 
 @main.command(cls=_SolversListed)
 @click.argument("scene_file", type=click.Path(dir_okay=False))
+@click.argument("overrides", nargs=-1, metavar="[KEY=VALUE]...")
 @click.option("-o", "--output", required=True, type=click.Path(), help="netCDF file to write.")
 @click.option("--member", default=0, show_default=True,
               type=click.IntRange(min=0, max=2**62),
@@ -40,12 +41,18 @@ class _SolversListed(click.Command):
               help="Keep interface_force(t, interface).")
 @OVERWRITE
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar or summary.")
-def run(scene_file, output, member, seed, velocity, events, forces, overwrite, quiet):
-    """Run SCENE_FILE (TOML) and write the dataset to OUTPUT."""
+def run(scene_file, overrides, output, member, seed, velocity, events, forces, overwrite,
+        quiet):
+    """Run SCENE_FILE (TOML) and write the dataset to OUTPUT.
+
+    KEY=VALUE words set keys of the scene as the file would (mu_d=0.35,
+    profile.kind=random_walk, run.t_end=10); the dataset's scene and history say so."""
     from .. import api, outputs, store
+    from .. import overrides as override
+    from ..scene import Scene, read_toml
 
     try:
-        scene = api.as_scene(scene_file)
+        scene = Scene.from_dict(override.apply(read_toml(scene_file), override.parse(overrides)))
         used_seed = scene.profile.get("seed", 0) if seed is None else seed
 
         def same_run(attrs, names):  # this scene, member, seed, kept variables and code

@@ -14,6 +14,7 @@ from .common import QUIET, RunBar, check_output, command_history, exit_now, fail
 
 @main.command()
 @click.argument("sweep_file", type=click.Path(dir_okay=False))
+@click.argument("overrides", nargs=-1, metavar="[KEY=VALUE]...")
 @click.option("-o", "--output", required=True, type=click.Path(), help="netCDF file to write.")
 @click.option("--workers", default=2, show_default=True, type=click.IntRange(min=1),
               help="Worker processes of the local dask cluster.")
@@ -38,9 +39,13 @@ from .common import QUIET, RunBar, check_output, command_history, exit_now, fail
 @click.option("--force", is_flag=True, help="Run even where a task's memory or the output's "
               "size exceeds what the plan finds available.")
 @QUIET
-def sweep(sweep_file, output, workers, threads_per_worker, scheduler, connect_timeout,
-          worker_timeout, restart, dry_run, keep_parts, force, quiet):
-    """Run the ensemble sweep SWEEP_FILE (TOML) and write OUTPUT; a rerun resumes."""
+def sweep(sweep_file, overrides, output, workers, threads_per_worker, scheduler,
+          connect_timeout, worker_timeout, restart, dry_run, keep_parts, force, quiet):
+    """Run the ensemble sweep SWEEP_FILE (TOML) and write OUTPUT; a rerun resumes.
+
+    KEY=VALUE words set keys of the sweep file (grid.layers=[1000,2000],
+    sweep.members=10, base.mu_d=0.35); they are kept in the dataset's sweep text, so a
+    rerun with the same ones resumes and one with others is another sweep."""
     from dask.distributed import Client
 
     from .. import store
@@ -50,7 +55,7 @@ def sweep(sweep_file, output, workers, threads_per_worker, scheduler, connect_ti
     try:
         path = check_output(output, inputs=[sweep_file])
         with RunBar("validating the grid", unit="points", quiet=quiet) as bar:
-            sw = sweep_mod.load_sweep(sweep_file, progress=bar)
+            sw = sweep_mod.load_sweep(sweep_file, progress=bar, overrides=overrides)
         sweep_mod.check_parts_dir(path)
         sweep_mod.check_output_is_ours(sw, path, restart)
         if not restart and not dry_run and sweep_mod.finished(sw, path):

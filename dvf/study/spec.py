@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import profiles, store, validators
+from .. import overrides as override, profiles, store, validators
 from ..api import check_output_memory
 from ..errors import InputError
 from ..observables import SCHEMA
@@ -62,6 +62,7 @@ class Sweep:
     def __init__(self, spec, text, validate=True, progress=None):
         self.text = text
         self.digest = hashlib.sha256(text.encode()).hexdigest()
+        spec = override.split_sweep(spec)  # what the command line set, kept in the text
         for key in spec:
             if key not in SWEEP_KEYS:
                 raise InputError(key, f"unknown table{validators.suggestion(key, SWEEP_KEYS)}; "
@@ -236,12 +237,17 @@ def _int(table, key, minimum, default=..., maximum=MAX_MEMBERS):
     return validators.integer(table[key], f"sweep.{key}", minimum=minimum, maximum=maximum)
 
 
-def load_sweep(path, progress=None):
+def load_sweep(path, progress=None, overrides=()):
     """Read and validate a sweep file; every grid point is checked before anything runs
-    (``progress(done, points)`` is called while a grid of more than 2000 points is)."""
+    (``progress(done, points)`` is called while a grid of more than 2000 points is).
+    ``overrides``: ``KEY=VALUE`` words (:mod:`dvf.overrides`), kept in the sweep's text."""
     spec = read_toml(path)
-    text = Path(path).read_text()
-    sw = Sweep(spec, text, progress=progress)
+    pairs = override.grid_keys(override.parse(overrides))
+    if pairs and override.TABLE in spec:
+        raise InputError(override.TABLE, "the file has its own [overrides] table: set the keys "
+                         "there or on the command line, not both")
+    text = override.sweep_text(Path(path).read_text(), pairs)
+    sw = Sweep(read_toml_text(text) if pairs else spec, text, progress=progress)
     sw.check_base_keys_used()
     # the largest task's outputs must fit in memory: refused here, not in a worker
     big = int(np.argmax(sw.layers))

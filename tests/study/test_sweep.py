@@ -511,3 +511,35 @@ def test_parts_are_removed_after_the_combine_unless_kept_and_a_rerun_does_nothin
                                                                           "sweep.json"]
     with xr.open_dataset(out) as a, xr.open_dataset(kept) as b:
         xr.testing.assert_equal(_drop_wall(a.load()), _drop_wall(b.load()))
+
+
+def test_key_value_overrides_are_kept_in_the_sweep_text_and_mean_another_sweep(tmp_path):
+    """dvf sweep s.toml KEY=VALUE...: the keys are set as the file would set them
+    (grid.profile.kind means the grid key "profile.kind"), kept in the dataset's sweep
+    text, so that a rerun with the same ones is this sweep (nothing to run) and one with
+    others is refused for this output."""
+    from click.testing import CliRunner
+
+    from dvf.cli import main
+
+    path = tmp_path / "s.toml"
+    path.write_text(SWEEP)
+    out = tmp_path / "o.nc"
+    words = ["sweep", str(path), "grid.layers=[20, 30]", "sweep.members=2",
+             'grid.profile.kind=["fbm"]', "-o", str(out), "-q", "--workers", "1"]
+    res = CliRunner().invoke(main, words)
+    assert res.exit_code == 0, res.output
+    with xr.open_dataset(out) as ds:
+        assert ds["layers"].values.tolist() == [20, 30] and ds.sizes["member"] == 2
+        assert ds["profile_kind"].values.tolist() == ["fbm"]
+        assert ds.attrs["sweep"].startswith(SWEEP.rstrip("\n"))
+        assert '"grid.layers" = [20, 30]' in ds.attrs["sweep"]
+        assert "sweep.members=2" in ds.attrs["history"]
+        assert sweep_mod.Sweep(sweep_mod.read_toml_text(ds.attrs["sweep"]),
+                               ds.attrs["sweep"]).members == 2
+    again = CliRunner().invoke(main, [w for w in words if w != "-q"])
+    assert again.exit_code == 0 and "nothing to run" in again.output
+    other = CliRunner().invoke(main, [w.replace("members=2", "members=3") for w in words])
+    assert other.exit_code == 2 and "not this sweep's output" in other.output
+    bad = CliRunner().invoke(main, words[:2] + ["grid.layer=[20]", "-o", str(tmp_path / "b.nc")])
+    assert bad.exit_code == 2 and "grid.layer" in bad.output
