@@ -167,6 +167,10 @@ KEY_META = {
     "profile.hurst": ("Hurst exponent of the initial profile", "1"),
     "profile.correlation": ("correlation length of the initial profile", "m"),
     "profile.seed": ("profile seed", "1"),
+    "run.dt": ("time step", "s"), "run.eps": ("regularization velocity eps", "m s-1"),
+    "run.rtol": ("relative tolerance", "1"), "run.atol": ("absolute tolerance", "m s-1"),
+    "run.plug_tol": ("plug velocity tolerance", "m s-1"),
+    "run.max_events": ("events a member may take", "1"),
 }
 
 

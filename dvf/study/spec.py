@@ -35,6 +35,8 @@ OUTPUT_KEYS = ("observables", "velocity")
 
 OBSERVABLES = tuple(obs.name for obs in SCHEMA)
 
+#: the run keys that make the output times, which every grid point shares (not swept)
+TIME_KEYS = ("t_end", "times", "samples", "spacing", "t_first")
 #: layer-runs (members x layers) of a task that :meth:`Sweep.task_members` aims at
 LAYER_RUNS = 2_000_000
 #: the most members per point and grid points a sweep may have (every run is a task's
@@ -104,9 +106,11 @@ class Sweep:
                     raise InputError(f"grid.{key}", "numbers must be in increasing or "
                                      "decreasing order (they become a netCDF coordinate, "
                                      "which CF requires to be monotonic)")
-            if key == "run" or key.startswith("run."):
-                raise InputError(f"grid.{key}", "the output times are shared by all grid "
-                                 "points: run keys cannot be swept")
+            if key == "run" or key.split(".", 1)[-1] in TIME_KEYS and key.startswith("run."):
+                raise InputError(f"grid.{key}", f"the output times are shared by all grid "
+                                 f"points (they are the dataset's t axis): "
+                                 f"{', '.join('run.' + k for k in TIME_KEYS)} cannot be "
+                                 "swept (other run keys can: run.solver, run.dt, ...)")
             self.values.append(vals)
         out = spec.get("output", {})
         for key in out:

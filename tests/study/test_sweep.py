@@ -543,3 +543,21 @@ def test_key_value_overrides_are_kept_in_the_sweep_text_and_mean_another_sweep(t
     assert other.exit_code == 2 and "not this sweep's output" in other.output
     bad = CliRunner().invoke(main, words[:2] + ["grid.layer=[20]", "-o", str(tmp_path / "b.nc")])
     assert bad.exit_code == 2 and "grid.layer" in bad.output
+
+
+def test_run_keys_that_keep_the_time_axis_can_be_swept(tmp_path):
+    """A grid may sweep run.dt (or run.solver, ...): the output times stay shared; the
+    keys that make them are refused with the reason."""
+    text = SWEEP.replace('[grid]\nlayers = [40, 80]\n"profile.kind" = ["white", "fbm"]\n',
+                         '[grid]\n"run.dt" = [0.01, 0.001]\n').replace(
+        '[base.run]\n', '[base.run]\nsolver = "stepping"\n').replace("hurst = 0.4\n", "")
+    sw = _sweep(tmp_path, text)
+    assert [sw.scene(p).solver_options["dt"] for p in range(2)] == [0.01, 0.001]
+    from dvf.study.combine import grid_attrs
+
+    assert grid_attrs("run.dt")["units"] == "s"
+    for key in ("run.t_end", "run.samples", "run.times"):
+        bad = SWEEP.replace('[grid]\n', f'[grid]\n"{key}" = [1, 2]\n')
+        with pytest.raises(dvf.InputError, match="output times are shared") as err:
+            _sweep(tmp_path, bad, name="bad.toml")
+        assert err.value.key == f"grid.{key}"
