@@ -2,14 +2,15 @@
 
 import pytest
 
-from dvf import observables, profiles
+from dvf import observables, profiles, templates
 from dvf.check import catalogue
 from dvf.errors import InputError
 from dvf.registry import Registry
 from dvf.solvers import SOLVERS
 
 REGISTRIES = {"solvers": SOLVERS, "profile kinds": profiles.KINDS,
-              "observables": observables.BY_NAME, "compared solvers": catalogue.COMPARE}
+              "observables": observables.BY_NAME, "compared solvers": catalogue.COMPARE,
+              "scene templates": templates.SCENES, "sweep templates": templates.SWEEPS}
 
 
 @pytest.fixture(params=sorted(REGISTRIES))
