@@ -10,6 +10,7 @@ ROOT = Path(__file__).resolve().parents[1]
 #: what users get: the package, the scripts, the sweep files, the tests, the README and
 #: docs/ (this file names the patterns it looks for, so it is left out)
 SHIPPED = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")),
+           *sorted((ROOT / "docs").glob("*.py")),
            *sorted((ROOT / "dvf").rglob("*.py")), *sorted((ROOT / "scripts").glob("*.py")),
            *sorted((ROOT / "sweeps").glob("*.toml")),
            *sorted(p for p in (ROOT / "tests").rglob("*.py") if p.name != "test_docs.py")]
@@ -56,3 +57,16 @@ def test_readme_is_short_and_links_every_page_of_docs():
     assert len(text.splitlines()) <= 250
     for page in sorted((ROOT / "docs").glob("*.md")):
         assert f"](docs/{page.name})" in text, page.name
+
+
+def test_the_tutorial_runs_from_a_scene_to_a_fitted_exponent(tmp_path):
+    """docs/tutorial.py, the notebook as a percent-script, runs whole as users would run
+    it, and reaches its fitted exponents and their interval."""
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, str(ROOT / "docs" / "tutorial.py")], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.stdout.count("beta = ") == 4 and "beta_inf = " in proc.stdout
+    assert "beta.png" in proc.stdout and "one_member.png" in proc.stdout
