@@ -379,14 +379,23 @@ def figure(ds, path):
             err = np.maximum(sub.velocity_error_max.values[sel.values], 1e-16)
             sec = sub.seconds.values[sel.values]
             order = np.argsort(sec)
-            ax.loglog(sec[order], err[order], color=c, marker=mk, label=f"{solver} {method}")
+            exact = solver == "event"  # drawn on top: at rounding level it meets others
+            ax.loglog(sec[order], err[order], color=c, marker=mk, label=f"{solver} {method}",
+                      zorder=4 if exact else 2, markersize=10 if exact else 6)
         ax.set_title(name)
         ax.set_xlabel("run time (s)")
         ax.set_ylabel("max relative velocity error (floor 1e-16)")
         ax.grid(True, which="major", alpha=0.3)
     for ax in list(axes.flat)[len(names):]:
         ax.axis("off")
-    axes.flat[0].legend(fontsize=7)
+    # one legend for every solver drawn in any exact-reference panel (a panel may hold
+    # one that the first does not, the jammed stack's per-member exact runs say)
+    seen = {}
+    for ax in axes.flat:
+        if ax.get_legend() is None:
+            for handle, label in zip(*ax.get_legend_handles_labels()):
+                seen.setdefault(label, handle)
+    axes.flat[0].legend(list(seen.values()), list(seen), fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
