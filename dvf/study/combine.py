@@ -130,6 +130,9 @@ def write_output(sweep, asm, book, output, history, scenes=None):
     data = asm.variables()
     coords = {dim: xr.Variable(dim, np.asarray(values), grid_attrs(key))
               for key, dim, values in zip(sweep.keys, sweep.dims, sweep.values)}
+    for key, values in zip(sweep.zip_keys[1:], sweep.zip_values[1:]):  # along the zip axis
+        coords[store.dim_name(key)] = xr.Variable(sweep.dims[-1], np.asarray(values),
+                                                  grid_attrs(key, "zip"))
     coords["member"] = store.member_coord(np.arange(sweep.members))
     coords[store.TIME] = store.time_coord(sweep.times)
     if sweep.velocity:
@@ -174,9 +177,10 @@ KEY_META = {
 }
 
 
-def grid_attrs(key):
+def grid_attrs(key, table="grid"):
     """Attributes of the coordinate of the swept scene key ``key``: its name, units and
-    the key itself (``dvf_key``)."""
+    the key itself (``dvf_key``); ``table``: where the sweep sets it (grid or zip)."""
     name, units = KEY_META.get(key, (key, None))
+    where = "grid" if table == "grid" else "zip (paired with the others of its [zip])"
     return store.attrs(name[:store.LONG_NAME_MAX], units, comment=f"the scene key {key} of "
-                       "the sweep's grid", dvf_key=key)
+                       f"the sweep's {where}", dvf_key=key)

@@ -315,6 +315,8 @@ def fit_dataset(ds, opts=None, progress=None, history=None):
             progress(p + 1, len(points))
     dims = tuple(sw.dims)
     coords = {dim: ds[dim] for dim in sw.dims}
+    coords.update({name: ds[name] for name in ds.coords  # a [zip]'s partners, on its axis
+                   if name not in coords and ds[name].dims and set(ds[name].dims) <= set(dims)})
     data = {name: (dims, cols[name], store.attrs(*FIT_VARS[name])) for name in FIT_VARS}
     data["ci_method"] = (dims, method.astype(str), store.attrs(
         "how the beta interval was made", comment="bca or percentile: bootstrap over "

@@ -24,7 +24,7 @@ from ..observables import SCHEMA
 from ..scene import Scene, parse_toml, read_toml, require_memory
 
 
-SWEEP_KEYS = ("sweep", "base", "grid", "output")
+SWEEP_KEYS = ("sweep", "base", "grid", "zip", "output")
 
 
 SWEEP_TABLE_KEYS = ("name", "members", "seed", "members_per_task")
@@ -87,31 +87,28 @@ class Sweep:
         if not isinstance(grid, dict):
             raise InputError("grid", "must be a table of lists")
         self.keys = list(grid)
-        self.values = []
-        for key in self.keys:
-            vals = grid[key]
-            if not isinstance(vals, list) or not vals:
-                raise InputError(f"grid.{key}", "must be a non-empty list")
-            for i, v in enumerate(vals):
-                if isinstance(v, (list, dict)):
-                    raise InputError(f"grid.{key}[{i}]", "a grid value must be a number, string "
-                                     "or boolean (it becomes a coordinate); sweep whole lists "
-                                     "as separate sweeps or set them in base")
-            if len({json.dumps(v) for v in vals}) != len(vals):
-                raise InputError(f"grid.{key}", "has repeated values")
-            numeric = [v for v in vals if isinstance(v, (int, float)) and not isinstance(v, bool)]
-            if len(numeric) == len(vals) > 1:
-                steps = np.diff(np.asarray(vals, dtype=float))
-                if not (np.all(steps > 0) or np.all(steps < 0)):
-                    raise InputError(f"grid.{key}", "numbers must be in increasing or "
-                                     "decreasing order (they become a netCDF coordinate, "
-                                     "which CF requires to be monotonic)")
-            if key == "run" or key.split(".", 1)[-1] in TIME_KEYS and key.startswith("run."):
-                raise InputError(f"grid.{key}", f"the output times are shared by all grid "
-                                 f"points (they are the dataset's t axis): "
-                                 f"{', '.join('run.' + k for k in TIME_KEYS)} cannot be "
-                                 "swept (other run keys can: run.solver, run.dt, ...)")
-            self.values.append(vals)
+        self.values = [_grid_list("grid", key, grid[key]) for key in self.keys]
+        self.table_of = {key: "grid" for key in self.keys}  # where each swept key is set
+        # [zip]: lists of one length, paired, swept together along the first key's axis
+        zipped = spec.get("zip", {})
+        if not isinstance(zipped, dict):
+            raise InputError("zip", "must be a table of lists of one length")
+        self.zip_keys, self.zip_values = [], []
+        for key in zipped:
+            if key in grid:
+                raise InputError(f"zip.{key}", "is in [grid] too: a key is swept once")
+            first = not self.zip_keys
+            vals = _grid_list("zip", key, zipped[key], coordinate=first)
+            if not first and len(vals) != len(self.zip_values[0]):
+                raise InputError(f"zip.{key}", f"has {len(vals)} values, zip.{self.zip_keys[0]} "
+                                 f"{len(self.zip_values[0])}: zipped lists pair their values "
+                                 "one to one")
+            self.zip_keys.append(key)
+            self.zip_values.append(vals)
+            self.table_of[key] = "zip"
+        if self.zip_keys:  # the first zipped key is the axis; the others ride along it
+            self.keys.append(self.zip_keys[0])
+            self.values.append(self.zip_values[0])
         out = spec.get("output", {})
         for key in out:
             if key not in OUTPUT_KEYS:
@@ -177,12 +174,16 @@ class Sweep:
         table = _copy(self.base)
         for key, value in zip(self.keys, point):
             _set_dotted(table, key, value)
+        if self.zip_keys:  # the zipped partners of the point's value on the zip axis
+            i = self.zip_values[0].index(point[-1])
+            for key, vals in zip(self.zip_keys[1:], self.zip_values[1:]):
+                _set_dotted(table, key, vals[i])
         # base profile keys that this point's profile kind does not use are dropped
         prof = table.get("profile")
         if isinstance(prof, dict) and prof.get("kind") in profiles.KINDS:
             spec = profiles.KINDS[prof["kind"]].keys
             allowed = {"kind"} | {name for name, _, _ in spec}
-            swept = {k.split(".", 1)[1] for k in self.keys if k.startswith("profile.")}
+            swept = {k.split(".", 1)[1] for k in self.table_of if k.startswith("profile.")}
             for name in list(prof):
                 if name not in allowed and name not in swept and name in self._base_profile():
                     del prof[name]
@@ -190,10 +191,11 @@ class Sweep:
             return Scene.from_dict(table)
         except InputError as err:
             where = ", ".join(f"{k} = {v!r}" for k, v in zip(self.keys, point))
-            # a key the grid sets is the grid's (its value, or its name, is the problem)
-            swept = [k for k in self.keys if err.key == k or str(err.key).startswith(k + ".")
+            # a key the grid (or zip) sets is its own (its value, or its name, is the problem)
+            swept = [k for k in self.table_of if err.key == k or str(err.key).startswith(k + ".")
                      or str(err.key).startswith(k + "[")]
-            key = (f"grid.{swept[0]}" if swept else f"base.{err.key}") if err.key else "base"
+            key = (f"{self.table_of[swept[0]]}.{swept[0]}" if swept else f"base.{err.key}") \
+                if err.key else "base"
             raise InputError(key, f"{err.problem}" + (f" (at grid point {where})" if where
                                                       else ""))
 
@@ -231,6 +233,33 @@ class Sweep:
         size = self.task_members()
         return [(p, first, min(size, self.members - first))
                 for p in range(self.n_points) for first in range(0, self.members, size)]
+
+
+def _grid_list(table, key, vals, coordinate=True):
+    """The checked values of ``table.key`` (a swept key of [grid] or [zip]): a non-empty
+    list of numbers, strings or booleans; where they are a coordinate, without repeats
+    and, if numbers, monotonic; never a key that makes the output times."""
+    name = f"{table}.{key}"
+    if not isinstance(vals, list) or not vals:
+        raise InputError(name, "must be a non-empty list")
+    for i, v in enumerate(vals):
+        if isinstance(v, (list, dict)):
+            raise InputError(f"{name}[{i}]", "a swept value must be a number, string or "
+                             "boolean (it becomes a coordinate); sweep whole lists as "
+                             "separate sweeps or set them in base")
+    if coordinate and len({json.dumps(v) for v in vals}) != len(vals):
+        raise InputError(name, "has repeated values")
+    numeric = [v for v in vals if isinstance(v, (int, float)) and not isinstance(v, bool)]
+    if coordinate and len(numeric) == len(vals) > 1:
+        steps = np.diff(np.asarray(vals, dtype=float))
+        if not (np.all(steps > 0) or np.all(steps < 0)):
+            raise InputError(name, "numbers must be in increasing or decreasing order (they "
+                             "become a netCDF coordinate, which CF requires to be monotonic)")
+    if key == "run" or key.startswith("run.") and key.split(".", 1)[1] in TIME_KEYS:
+        raise InputError(name, f"the output times are shared by all grid points (they are "
+                         f"the dataset's t axis): {', '.join('run.' + k for k in TIME_KEYS)} "
+                         "cannot be swept (other run keys can: run.solver, run.dt, ...)")
+    return vals
 
 
 def _int(table, key, minimum, default=..., maximum=MAX_MEMBERS):

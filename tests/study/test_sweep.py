@@ -561,3 +561,38 @@ def test_run_keys_that_keep_the_time_axis_can_be_swept(tmp_path):
         with pytest.raises(dvf.InputError, match="output times are shared") as err:
             _sweep(tmp_path, bad, name="bad.toml")
         assert err.value.key == f"grid.{key}"
+
+
+ZIP = SWEEP.replace('[grid]\nlayers = [40, 80]\n"profile.kind" = ["white", "fbm"]\n',
+                    '[grid]\n"profile.kind" = ["white", "fbm"]\n\n[zip]\nlayers = [40, 80, 160]\n'
+                    'pressure = [1.0, 2.0, 4.0]\n')
+
+
+def test_zip_pairs_values_along_one_axis(tmp_path):
+    """[zip]: lists of one length swept together: one axis (the first key's), the others
+    its coordinates; every point's scene has the pair; the dataset passes CF."""
+    sw = _sweep(tmp_path, ZIP)
+    assert sw.keys == ["profile.kind", "layers"] and sw.n_points == 6
+    pairs = {(sw.scene(p).layers, float(sw.scene(p).pressure[0])) for p in range(sw.n_points)}
+    assert pairs == {(40, 1.0), (80, 2.0), (160, 4.0)}
+    out = tmp_path / "z.nc"
+    _, ds = sweep_mod.run_file(tmp_path / "s.toml", out, workers=1, keep_parts=False)
+    assert ds["pressure"].dims == ("layers",) and ds["pressure"].values.tolist() == [1, 2, 4]
+    assert ds["pressure"].attrs["units"] == "Pa" and ds["pressure"].attrs["dvf_key"] == "pressure"
+    assert_cf(out)
+    from dvf.study import fit
+
+    fits = fit.fit_dataset(ds)
+    assert fits["pressure"].values.tolist() == [1, 2, 4]
+    for text, key, problem in (
+            (ZIP.replace("pressure = [1.0, 2.0, 4.0]", "pressure = [1.0, 2.0]"), "zip.pressure",
+             "one to one"),
+            (ZIP.replace("pressure = [1.0, 2.0, 4.0]", '"profile.kind" = ["a", "b", "c"]'),
+             "zip.profile.kind", r"in \[grid\] too"),
+            (ZIP.replace("layers = [40, 80, 160]", "layers = [40, 40, 160]"), "zip.layers",
+             "repeated"),
+            (ZIP.replace("pressure = [1.0, 2.0, 4.0]", "pressure = [1.0, -2.0, 4.0]"),
+             "zip.pressure", "")):
+        with pytest.raises(dvf.InputError, match=problem) as err:
+            _sweep(tmp_path, text, name="bad.toml")
+        assert err.value.key == key, (key, err.value)
