@@ -592,7 +592,7 @@ def test_zip_pairs_values_along_one_axis(tmp_path):
             (ZIP.replace("layers = [40, 80, 160]", "layers = [40, 40, 160]"), "zip.layers",
              "repeated"),
             (ZIP.replace("pressure = [1.0, 2.0, 4.0]", "pressure = [1.0, -2.0, 4.0]"),
-             "zip.pressure", "")):
+             "zip.pressure", "at grid point")):
         with pytest.raises(dvf.InputError, match=problem) as err:
             _sweep(tmp_path, text, name="bad.toml")
         assert err.value.key == key, (key, err.value)
