@@ -6,8 +6,8 @@ it was started at as done in that time: a resumed sweep (its finished tasks show
 once) and a sweep whose workers start and load their kernels before the first result
 both get an estimate that is far off. :class:`Eta` measures the rate from the first
 advance of the bar on (so neither resumed work nor start-up is in it), over the latest
-half of the time measured (at least :data:`WINDOW` s), so that a run whose early work
-costs more than its late work (a mu(I) run from rest) is not held to its start.
+quarter of the time measured (:data:`SPAN`; at least :data:`WINDOW` s), so that a run
+whose early work costs more than its late work is not held to its start.
 
 With the environment variable ``DVF_PROGRESS_LOG`` set to a file name, every update
 appends ``time fraction eta`` to it (``time.time()``; eta ``nan`` while unknown) and the
@@ -23,8 +23,9 @@ from collections import deque
 
 import click
 
-#: the shortest span of recent progress the rate is measured over (s)
-WINDOW = 1.0
+#: the shortest span of recent progress the rate is measured over (s), and the share of
+#: the time measured so far that the rate is taken over
+WINDOW, SPAN = 1.0, 0.25
 
 
 class Eta:
@@ -39,7 +40,7 @@ class Eta:
         now = time.monotonic() if now is None else now
         self.samples.append((now, float(pos)))
         start = self.samples[0][0]
-        span = max(WINDOW, 0.5 * (now - start))
+        span = max(WINDOW, SPAN * (now - start))
         while len(self.samples) > 2 and self.samples[1][0] <= now - span:
             self.samples.popleft()
 
