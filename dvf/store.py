@@ -326,12 +326,18 @@ def _umask():
     return mask
 
 
-def write_netcdf(ds, path, checksum=False):
+#: the filter of every numeric variable dvf writes (``scripts/bench_write.py`` compares
+#: the filters netCDF4 ships, side by side)
+COMPRESSION = dict(zlib=True, complevel=4)
+
+
+def write_netcdf(ds, path, checksum=False, compression=None):
     """Write ``ds`` to ``path`` atomically: a temporary file in the same folder, then rename.
 
     A reader never sees a partial file; an interrupted write leaves no ``path``
     (only a ``.NAME.*.part`` file, which the next sweep on that output removes).
-    Numeric variables are compressed (zlib level 4); with ``checksum`` each of
+    Numeric variables are compressed (:data:`COMPRESSION`, or ``compression``: netCDF4
+    encoding keys); with ``checksum`` each of
     their chunks also carries HDF5's Fletcher-32 checksum, which every read
     verifies. Dask-backed variables are computed block by block with the
     synchronous scheduler. As CF asks, coordinate variables have no
@@ -345,7 +351,8 @@ def write_netcdf(ds, path, checksum=False):
     for name, var in ds.variables.items():
         enc = {k: v for k, v in var.encoding.items() if k in ("dtype", "_FillValue")}
         if var.dtype.kind in "fiub" and var.ndim > 0:
-            enc.update(zlib=True, complevel=4, fletcher32=bool(checksum))
+            enc.update(COMPRESSION if compression is None else compression,
+                       fletcher32=bool(checksum))
         if name in ds.dims:
             if var.dtype.kind in "fiub":
                 enc["_FillValue"] = None
