@@ -10,9 +10,9 @@ Printed per sweep:
 
 - est / member: estimated compute seconds over the members' measured seconds
   (the cost model alone: events per layer x ns per event);
-- est / elapsed: the estimate divided by the workers, over the command's
-  elapsed time, which adds Python and cluster start-up, the calibration
-  itself, dask's scheduling, the journal and the output's write.
+- (plan + est) / elapsed: the time the calibration took and the plan's elapsed
+  estimate (start-up, kernel loading, compute over the workers, the output's
+  write), over the command's elapsed time; the aim is within a factor of 1.5.
 
 The sweeps: the README's demo; the repository's graded and parabola sweeps; many
 one-member tasks of 50 layers (scheduling-bound); few members at 2 x 10^5
@@ -159,17 +159,18 @@ def main():
         folder = args.keep or Path(tmp)
         folder.mkdir(parents=True, exist_ok=True)
         r = measure("fixed", TINY.format(members=1), folder, args.workers)
-        fixed = r["elapsed"] - r["planning"] - r["plan"]["wall_seconds"]
-        print(f"start-up of a sweep not in the plan (one member of 50 layers, end to end, "
-              f"less its plan and its estimate): {fixed:.3g} s")
+        fixed = r["elapsed"] - r["planning"] - r["plan"]["wall_seconds"] + r["plan"]["start_seconds"]
+        print(f"start-up of a sweep (one member of 50 layers, end to end, less its plan and "
+              f"the rest of its estimate): {fixed:.3g} s; the plan assumes "
+              f"{r['plan']['start_seconds']:.3g} s (dvf.study.plan.START_SECONDS)")
         print(f"{'sweep':16s} {'members':>8s} {'events':>9s} {'est/events':>10s} "
-              f"{'plan s':>7s} {'est s':>8s} {'elapsed s':>9s} {'(plan+est+start)/elapsed':>24s}")
+              f"{'plan s':>7s} {'est s':>8s} {'elapsed s':>9s} {'(plan+est)/elapsed':>19s}")
         for name, text in cases(args.quick):
             r = measure(name, text, folder, args.workers)
             est = r["plan"]["wall_seconds"]
             print(f"{name:16s} {r['members']:8d} {r['events']:9.3g} "
                   f"{r['est_events'] / r['events']:10.2f} {r['planning']:7.2g} {est:8.3g} "
-                  f"{r['elapsed']:9.3g} {(r['planning'] + est + fixed) / r['elapsed']:24.2f}",
+                  f"{r['elapsed']:9.3g} {(r['planning'] + est) / r['elapsed']:19.2f}",
                   flush=True)
 
 

@@ -72,7 +72,7 @@ def sweep(sweep_file, overrides, output, workers, threads_per_worker, scheduler,
         if note:
             info(quiet)(note)
         plan = plan_mod.plan(sw, workers=_worker_count(client, workers),
-                              worker_memory=_worker_memory(client))
+                              worker_memory=_worker_memory(client), local=client is None)
         plan_mod.check_plan(plan, path.parent, force)
         lock.acquire()
     except InputError as err:

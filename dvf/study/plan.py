@@ -33,7 +33,13 @@ def _calibration_scene(sweep, p, layers):
         return None
 
 
-def plan(sweep, workers=2, calibrate=True, worker_memory=None):
+#: the start of a local cluster and its workers' loading of dvf and of cached kernels (s),
+#: which the plan cannot time without starting one: ``scripts/plan_accuracy.py``
+#: measures it (1.8 s on the 2-core build machine, 2026-12-24)
+START_SECONDS = 2.0
+
+
+def plan(sweep, workers=2, calibrate=True, worker_memory=None, local=True):
     """What a sweep will cost, before it runs: a dict of points, tasks, members per task,
     bytes per task and of the output (uncompressed), and seconds of compute.
 
@@ -53,11 +59,13 @@ def plan(sweep, workers=2, calibrate=True, worker_memory=None):
     cost + layers x events/layer x s/event)``, its events taken as proportional to
     its layers (the merge-only channels' N - 1; scenes that split cost more, and the
     estimate is then low). ``seconds`` is the total over the workers and
-    ``wall_seconds`` the elapsed time: the kernels' loading (timed here), the tasks
-    shared over ``workers``, then the output's write, which runs in this process. Not
-    counted: the local cluster's start (a few seconds) and dask's scheduling (about
-    1.5 ms a task, small tasks sent in groups: :func:`groups`). ``worker_memory``:
-    bytes one worker may use (default: available memory / ``workers``).
+    ``wall_seconds`` the elapsed time: the kernels' loading (timed here), the start of a
+    ``local`` cluster (:data:`START_SECONDS`, assumed; an existing scheduler's workers
+    load the kernels instead, timed as here), the tasks shared over ``workers``, then
+    the output's write, which runs in this process. Not counted: dask's scheduling
+    (about 1.5 ms a task, small tasks sent in groups: :func:`groups`).
+    ``worker_memory``: bytes one worker may use (default: available memory /
+    ``workers``).
     """
     tasks = sweep.tasks()
     per_task = sweep.task_members()
@@ -73,10 +81,13 @@ def plan(sweep, workers=2, calibrate=True, worker_memory=None):
            "events_per_layer": np.nan, "seconds_per_event": np.nan, "seconds_per_task": np.nan,
            "seconds_per_member": np.nan, "event_cost_exponent": 0.0, "load_seconds": np.nan,
            "combine_seconds": np.nan, "seconds": np.nan, "wall_seconds": np.nan,
-           "workers": workers}
+           "workers": workers, "start_seconds": START_SECONDS if local else np.nan}
     if calibrate:
         try:
             out.update(_calibrate(sweep, tasks, workers, out_bytes))
+            # the workers' start: a local cluster's (assumed), or an existing one's kernels
+            out["start_seconds"] = START_SECONDS if local else out["load_seconds"]
+            out["wall_seconds"] += out["start_seconds"]
         except RunError:  # a calibration member itself ran out of its budget: no estimate
             pass
     return out
@@ -168,8 +179,9 @@ def format_plan(pl):
             f"task, output about {pl['output_bytes'] / mib:.3g} MiB before compression")
     if np.isfinite(pl["seconds"]):
         line += (f", about {_duration(pl['wall_seconds'])} on {pl['workers']} worker(s) "
-                 f"({pl['seconds']:.3g} s of compute, {pl['combine_seconds']:.2g} s to "
-                 f"write the output; calibrated here: {pl['events_per_layer']:.3g} {unit} "
+                 f"({pl['start_seconds']:.2g} s to start them, {pl['load_seconds']:.2g} s to "
+                 f"load the kernels here, {pl['seconds']:.3g} s of compute, "
+                 f"{pl['combine_seconds']:.2g} s to write the output; calibrated here: {pl['events_per_layer']:.3g} {unit} "
                  f"per layer, "
                  f"{1e9 * pl['seconds_per_event']:.3g} ns per {unit.split()[-1].rstrip('s')}, "
                  f"{1e3 * pl['seconds_per_task']:.2g} ms per task)")
