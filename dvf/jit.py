@@ -41,34 +41,47 @@ def source_digest(py_file):
     return h.hexdigest()
 
 
-#: numba's locator of caches beside the source (``_InTreeCacheLocator`` before 0.61)
+#: numba's locators of caches beside the source and in NUMBA_CACHE_DIR (``_``-prefixed
+#: before numba 0.61)
 IN_TREE = getattr(caching, "InTreeCacheLocator", None) or caching._InTreeCacheLocator
+USER_DIR = getattr(caching, "UserProvidedCacheLocator", None) or caching._UserProvidedCacheLocator
 
 
-class KernelCacheLocator(IN_TREE):
-    """Numba's in-tree cache locator for dvf's own files, stamped with
+def _stamped(base):
+    """``base``, numba's locator, for dvf's own files only and stamped with
     :func:`source_digest` instead of the one file's hash (numba recompiles a function
     whose stamp changed and overwrites its entry)."""
 
-    def get_source_stamp(self):
-        return source_digest(self._py_file)
+    class Stamped(base):
+        def get_source_stamp(self):
+            return source_digest(self._py_file)
 
-    @classmethod
-    def from_function(cls, py_func, py_file):
-        try:
-            inside = Path(py_file).resolve().is_relative_to(PACKAGE)
-        except OSError:
-            return None
-        if not inside or not os.access(Path(py_file).parent, os.W_OK):
-            return None  # a read-only install: numba's other locators decide
-        return super().from_function(py_func, py_file)
+        @classmethod
+        def from_function(cls, py_func, py_file):
+            try:
+                inside = Path(py_file).resolve().is_relative_to(PACKAGE)
+            except OSError:
+                return None
+            if not inside:
+                return None
+            if base is IN_TREE and not os.access(Path(py_file).parent, os.W_OK):
+                return None  # a read-only install: numba's other locators decide
+            return super().from_function(py_func, py_file)
 
+    Stamped.__name__ = Stamped.__qualname__ = f"Stamped{base.__name__.lstrip('_')}"
+    return Stamped
+
+
+#: dvf's kernels cached in NUMBA_CACHE_DIR where it is set (numba's own rule), else
+#: beside their sources
+KernelDirLocator = _stamped(USER_DIR)
+KernelCacheLocator = _stamped(IN_TREE)
 
 #: numba's cache machinery (``CacheImpl``; ``_CacheImpl`` before numba 0.61)
 CACHE_IMPL = getattr(caching, "CacheImpl", None) or caching._CacheImpl
 if KernelCacheLocator not in CACHE_IMPL._locator_classes:
-    # numba's list of locators, asked in order: this one answers for dvf's files only
-    CACHE_IMPL._locator_classes.insert(0, KernelCacheLocator)
+    # numba's list of locators, asked in order: these answer for dvf's files only
+    CACHE_IMPL._locator_classes[:0] = [KernelDirLocator, KernelCacheLocator]
 
 #: njit options for every kernel function: cached, no Python error checks on division
 JIT = dict(cache=True, error_model="numpy", nogil=True)

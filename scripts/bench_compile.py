@@ -8,7 +8,7 @@ compile events. Prints the time of that first solve, the functions that took
 longest (inclusive: a function's time contains its callees' compilation), and
 every function compiled for more than one set of argument types. A second copy
 usually means a call passes a literal or an int32 where another passes an int64
-(see ``dvf/solvers/_jit.py``); each copy costs its full compile time again.
+(see ``dvf/jit.py``); each copy costs its full compile time again.
 The exact solver's first solve took 108 s before such copies were removed and
 73 s after (2026-12-17, 2-core build machine).
 """

@@ -193,7 +193,8 @@ def test_dvf_kernels_use_the_stamping_locator():
     from dvf.solvers.event import _run
 
     classes = jit.CACHE_IMPL._locator_classes
-    assert classes[0] is jit.KernelCacheLocator and jit.IN_TREE in classes
+    assert classes[:2] == [jit.KernelDirLocator, jit.KernelCacheLocator]
+    assert jit.IN_TREE in classes and jit.USER_DIR in classes
     locator = _run.run_batch._cache._impl.locator  # the dispatcher's cache, as numba made it
     assert isinstance(locator, jit.KernelCacheLocator)
     assert locator.get_source_stamp() == jit.source_digest(_run.__file__)
@@ -220,3 +221,19 @@ def test_a_scene_is_refused_by_a_solver_that_does_not_declare_its_law_or_geometr
                              "geometry": "channel", "plate_a": "rough",
                              "friction": {"law": "mu_of_i", "mu_2": 0.6, "i_0": 0.3},
                              "run": {"solver": "event", "t_end": 1.0}})
+
+
+def test_numba_cache_dir_is_honoured(tmp_path):
+    """With NUMBA_CACHE_DIR set (a read-only install, or a benchmark of the first
+    compilation), dvf's kernels are cached there, stamped the same way."""
+    import os
+    import subprocess
+    import sys
+
+    code = ("from dvf.solvers.event import _run; from dvf import jit; "
+            "loc = _run.run_batch._cache._impl.locator; "
+            "assert isinstance(loc, jit.KernelDirLocator), type(loc); "
+            f"assert loc.get_cache_path().startswith({str(tmp_path)!r}); "
+            "assert loc.get_source_stamp() == jit.source_digest(_run.__file__)")
+    subprocess.run([sys.executable, "-c", code], check=True,
+                   env=dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path)))
