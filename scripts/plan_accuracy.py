@@ -17,7 +17,8 @@ Printed per sweep:
 The sweeps: the README's demo; the repository's graded and parabola sweeps; many
 one-member tasks of 50 layers (scheduling-bound); few members at 2 x 10^5
 layers (the calibration runs at 2 x 10^4 and extrapolates); a tilted channel,
-whose plugs split (more events than layers, so the estimate is low).
+whose plugs split (more events than layers, so the estimate is low); a stepping
+sweep and the repository's mu(I) incline sweep (steps, not events).
 """
 
 import argparse
@@ -105,6 +106,31 @@ samples = 21
 tilt = [10.0, 30.0, 50.0]
 """
 
+STEPPING = """\
+[sweep]
+name = "stepping"
+members = {members}
+seed = 3
+[base]
+layers = 2000
+width = 0.001
+density = 1.0
+pressure = 1.0
+mu_d = 0.3
+mu_s = 0.5
+[base.profile]
+kind = "white"
+mean = 1.0
+[base.run]
+solver = "stepping"
+dt = 1e-3
+t_end = 1.0
+samples = 11
+[grid]
+layers = [1000, 4000, 16000]
+"""
+
+
 def cases(quick):
     from dvf.study import demo
 
@@ -120,6 +146,9 @@ def cases(quick):
         ("tiny_tasks", TINY.format(members=200 if quick else 1000)),
         ("big_layers", BIG.format(members=1 if quick else 40)),
         ("tilted", TILTED.format(members=5 * m)),
+        ("stepping", STEPPING.format(members=4 * m)),
+        ("incline_mu_of_i", (REPO / "sweeps" / "incline_mu_of_i.toml").read_text().replace(
+            "members = 4", f"members = {m}")),
     ]
 
 
