@@ -242,7 +242,7 @@ def _grain_scale(table, width, n):
     return grain, phi
 
 
-def _run_table(run, n, law="constant", geometry="channel"):
+def _run_table(run, law="constant", geometry="channel"):
     validators.table(run, "run")
     default = "event" if law == "constant" else "stepping"
     solver = validators.choice(run.get("solver", default), "run.solver", tuple(SOLVERS))
@@ -399,7 +399,7 @@ class Scene:
             mu_2, i_0 = _rate_law(d["friction"], n, plates, mu_s)
             grain, phi = _grain_scale(d["friction"], width, n)
         profile = profiles.validate(d["profile"], n, width=width)
-        run = _run_table(d["run"], n, law, geometry)
+        run = _run_table(d["run"], law, geometry)
         rad = math.radians(tilt)
         cos_t = 0.0 if tilt == 90.0 else math.cos(rad)
         sin_t = math.sin(rad)
