@@ -14,9 +14,10 @@ with the time that actually followed until the bar ended:
     python scripts/progress_eta.py            # about four minutes on 2 cores
     python scripts/progress_eta.py --quick    # smaller cases
 
-The table gives the estimate over the time that followed at 10%, 25%, 50% and 75% of
-the bar and the worst over 10-90% (1 is a perfect estimate; above 1 the bar promised
-more time than it took). The aim: within a factor of 1.5 from 10% of the bar on.
+The table gives the estimate over the time that followed at the first estimate shown at
+or past 10%, 25%, 50% and 75% of the bar, the worst over 10-90% (1 is a perfect
+estimate; above 1 the bar promised more time than it took), and where the bar first
+showed one. The aim: within a factor of 1.5 from 10% of the bar on.
 Figures vary with the machine's load: compare ratios, not seconds.
 """
 
@@ -87,7 +88,8 @@ def read_log(path):
 
 
 def ratios(rows, end):
-    """Estimate over the time that followed, at each mark, and the worst over 10-90%."""
+    """Estimate over the time that followed at the first estimate shown at or past each
+    mark, the worst over 10-90%, and the share of the bar where the first was shown."""
     def at(mark):
         for t, f, eta in rows:
             if f >= mark and not math.isnan(eta) and end - t > 0:
@@ -96,7 +98,8 @@ def ratios(rows, end):
     inside = [eta / (end - t) for t, f, eta in rows
               if 0.1 <= f <= 0.9 and not math.isnan(eta) and end - t > 0.5]
     worst = max(inside, key=lambda r: max(r, 1 / r)) if inside else math.nan
-    return [at(m) for m in (0.10, 0.25, 0.50, 0.75)] + [worst]
+    first = next((f for t, f, eta in rows if not math.isnan(eta)), math.nan)
+    return [at(m) for m in (0.10, 0.25, 0.50, 0.75)] + [worst, first]
 
 
 def timed(name, args, folder, env_extra=None, interrupt_at=None):
@@ -183,12 +186,13 @@ def main():
         finally:
             for p in procs:
                 os.killpg(p.pid, signal.SIGTERM)
-    print("estimate of the time left / the time that followed, at each share of the bar")
+    print("estimate of the time left / the time that followed, at the first estimate shown")
+    print("at or past each share of the bar (it shows one once 1 s of rate is measured)")
     print(f"{'case':42s} {'wall (s)':>8s} {'10%':>6s} {'25%':>6s} {'50%':>6s} {'75%':>6s} "
-          f"{'worst 10-90%':>13s}")
+          f"{'worst 10-90%':>13s} {'first shown':>12s}")
     for name, wall, *r in rows:
         print(f"{name:42s} {wall:8.1f} " + " ".join(f"{x:6.2f}" for x in r[:4])
-              + f" {r[4]:13.2f}")
+              + f" {r[4]:13.2f} {r[5]:11.0%}")
 
 
 if __name__ == "__main__":

@@ -29,18 +29,21 @@ WINDOW, SPAN = 1.0, 0.25
 
 
 class Eta:
-    """Time left from the rate of this run's own progress (positions in any unit),
-    known once at least :data:`WINDOW` s of it are measured."""
+    """Time left from the rate of this run's own progress (positions in any unit) over
+    the latest :data:`SPAN` of the time measured since its first advance (at least
+    :data:`WINDOW` s), known once that much is measured."""
 
     def __init__(self):
         self.samples = deque()
+        self.start = None
 
     def add(self, pos, now=None):
         """Progress ``pos`` reached at ``now`` (the first call only starts the clock)."""
         now = time.monotonic() if now is None else now
+        if self.start is None:
+            self.start = now
         self.samples.append((now, float(pos)))
-        start = self.samples[0][0]
-        span = max(WINDOW, SPAN * (now - start))
+        span = max(WINDOW, SPAN * (now - self.start))
         while len(self.samples) > 2 and self.samples[1][0] <= now - span:
             self.samples.popleft()
 
