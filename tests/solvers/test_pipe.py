@@ -209,3 +209,25 @@ def test_a_plugs_share_of_the_section_is_its_area_not_its_width(solver):
         assert ref["max_plug_area_fraction"] == got
     # no plug: 0
     assert cluster_stats(np.arange(5.0), geometry="pipe")["max_plug_area_fraction"] == 0.0
+
+
+def test_a_pipe_of_uniform_shells_never_splits_or_crosses():
+    """docs/model.md ("A pipe of uniform shells cannot split either"): with uniform
+    density and coefficients the internal force bound (A b + k^2)/(b + A) <= k keeps
+    every internal interface below its static bound; the full split checks, run on
+    rough profiles, rough and smooth walls and strong gravity, find only merges and the
+    wall's sticks and releases."""
+    from dvf.solvers import event
+
+    kinds = set()
+    for seed, wall, g, prof in ((0, "rough", 9.81, "white"), (1, "rough", 200.0, "random_walk"),
+                                (2, "smooth", 0.0, "white"), (3, "rough", 0.0, "random_walk")):
+        sc = dvf.Scene.from_dict({
+            "geometry": "pipe", "layers": 300, "width": 1e-3, "density": 1500.0,
+            "pressure": 100.0, "mu_d": 0.3, "mu_s": 0.5, "gravity": g, "plate_b": wall,
+            "profile": {"kind": prof, "mean": 0.5, "amplitude": 1.0, "seed": seed},
+            "run": {"t_end": 5.0, "samples": 5}})
+        res = event.solve(sc, sc.initial_velocities(2), events=True, velocity=False)
+        assert res.settings["split_checks"] == 1  # the full checks ran
+        kinds |= {event.SOLVER.event_kinds[k] for k in res.events["kind"]}
+    assert "merge" in kinds and kinds <= {"merge", "stick", "release"}, kinds
