@@ -68,7 +68,7 @@ def sweep(sweep_file, overrides, output, workers, threads_per_worker, scheduler,
             plan_mod.check_plan(plan, path.parent, force)
             return
         client = _connect(scheduler, connect_timeout, worker_timeout) if scheduler else None
-        note = compiling_note(sorted({sw.scene(p).solver for p in range(sw.n_points)}))
+        note = compiling_note(sw.solvers)
         if note:
             info(quiet)(note)
         plan = plan_mod.plan(sw, workers=_worker_count(client, workers),

@@ -43,7 +43,7 @@ c. calls ``job.progress(done_members, total_members, member_fraction, work_done)
    its estimate of the share of the running member's *work* (steps, events or
    evaluations, which is what costs wall time) already done, not of its simulated
    time. The template makes it at most 0.99 and never lower than the last report
-   of the same member, and reports every member's end;
+   of the same member, and reports the batch's end (the solver reports each member's);
 d. raises :class:`dvf.errors.RunError` when a member cannot finish (a budget ran
    out) and :class:`dvf.errors.InputError` when an option turns out unusable for
    this run (naming ``run.KEY``);

@@ -34,8 +34,8 @@ def _calibration_scene(sweep, p, layers):
 
 
 #: the start of a local cluster and its workers' loading of dvf and of cached kernels (s),
-#: which the plan cannot time without starting one: ``scripts/plan_accuracy.py``
-#: measures it (1.8 s on the 2-core build machine, 2026-12-24)
+#: which the plan cannot time without starting one (``scripts/plan_accuracy.py``
+#: measures it beside this figure)
 START_SECONDS = 2.0
 
 

@@ -136,15 +136,18 @@ class Sweep:
         # every point is validated up front, keeping only what the plan needs (not the
         # scenes' arrays: 200 points of 10^6 layers would hold gigabytes); a worker
         # running one task builds its one scene
-        self.layers, self._profile_keys = [], []
+        self.layers, self._profile_keys, solvers = [], [], set()
         if validate:
             show = progress is not None and self.n_points > 2000
             for k, point in enumerate(self.points()):
                 sc = self._scene(point)
                 self.layers.append(sc.layers)
+                solvers.add(sc.solver)
                 self._profile_keys.append(set(sc.source.get("profile", {})))
                 if show and (k % 500 == 499 or k == self.n_points - 1):
                     progress(k + 1, self.n_points)
+        #: the solvers the points run (known where the sweep was validated)
+        self.solvers = sorted(solvers)
         self.times = self.scene(0).times
         # the sweep process holds every member's observables and counts (Assembly)
         per_member = 8 * (len(self.observables) * len(self.times) + 8)

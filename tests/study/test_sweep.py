@@ -553,6 +553,10 @@ def test_run_keys_that_keep_the_time_axis_can_be_swept(tmp_path):
         '[base.run]\n', '[base.run]\nsolver = "stepping"\n').replace("hurst = 0.4\n", "")
     sw = _sweep(tmp_path, text)
     assert [sw.scene(p).solver_options["dt"] for p in range(2)] == [0.01, 0.001]
+    assert sw.solvers == ["stepping"]
+    text = SWEEP.replace('[grid]\n', '[grid]\n"run.solver" = ["event", "regularized"]\n')
+    both = _sweep(tmp_path, text.replace("mu_s = 0.5", "mu_s = 0.3"), name="both.toml")
+    assert both.solvers == ["event", "regularized"]
     from dvf.study.combine import grid_attrs
 
     assert grid_attrs("run.dt")["units"] == "s"
