@@ -102,8 +102,8 @@ def ratios(rows, end):
     return [at(m) for m in (0.10, 0.25, 0.50, 0.75)] + [worst, first]
 
 
-def timed(name, args, folder, env_extra=None, interrupt_at=None):
-    log = Path(folder) / f"{name.replace(' ', '_')}.log"
+def timed(name, args, folder, logs, env_extra=None, interrupt_at=None):
+    log = Path(logs) / f"{name.replace(' ', '_').replace('/', '_')}.log"
     log.unlink(missing_ok=True)
     env = dict(os.environ, DVF_PROGRESS_LOG=str(log), **(env_extra or {}))
     t0 = time.time()
@@ -131,11 +131,14 @@ def free_port():
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="smaller cases")
+    ap.add_argument("--logs", metavar="DIR", help="keep every case's progress log in DIR")
     args = ap.parse_args()
     s = 0.5 if args.quick else 1.0
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
+        logs = Path(args.logs) if args.logs else folder
+        logs.mkdir(parents=True, exist_ok=True)
         scenes = {
             "run: exact, 10^7 layers, log-spaced output": CHANNEL.format(
                 layers=int(10_000_000 * s)).replace("mu_s", "mu_d = 0.3\nmu_s")
@@ -155,17 +158,17 @@ def main():
                                           "layers = 50"))
             dvf("run", str(small), "-o", str(folder / f"small{i}.nc"), "-q").communicate()
             log, wall = timed(name, ["run", str(path), "-o", str(folder / f"r{i}.nc"),
-                                     "--no-velocity", "--no-events"], folder)
+                                     "--no-velocity", "--no-events"], folder, logs)
             rows.append((name, wall, *ratios(*read_log(log))))
         sweep = folder / "sweep.toml"
         sweep.write_text(SWEEP.format(members=int(2000 * s), layers=[3000, 10000, 30000]))
         out = folder / "sweep.nc"
-        log, wall = timed("sweep local", ["sweep", str(sweep), "-o", str(out)], folder)
+        log, wall = timed("sweep local", ["sweep", str(sweep), "-o", str(out)], folder, logs)
         rows.append(("sweep: local cluster, from scratch", wall, *ratios(*read_log(log))))
         out.unlink()
-        timed("sweep cut", ["sweep", str(sweep), "-o", str(out), "--keep-parts"], folder,
+        timed("sweep cut", ["sweep", str(sweep), "-o", str(out), "--keep-parts"], folder, logs,
               interrupt_at=0.4)
-        log, wall = timed("sweep resumed", ["sweep", str(sweep), "-o", str(out)], folder)
+        log, wall = timed("sweep resumed", ["sweep", str(sweep), "-o", str(out)], folder, logs)
         rows.append(("sweep: resumed after Ctrl-C at 40%", wall, *ratios(*read_log(log))))
         out.unlink()
         port = free_port()
@@ -181,7 +184,7 @@ def main():
         try:
             log, wall = timed("sweep scheduler", ["sweep", str(sweep), "-o", str(out),
                                                   "--scheduler", f"tcp://127.0.0.1:{port}"],
-                              folder)
+                              folder, logs)
             rows.append(("sweep: --scheduler, two workers", wall, *ratios(*read_log(log))))
         finally:
             for p in procs:

@@ -588,6 +588,12 @@ def test_zip_pairs_values_along_one_axis(tmp_path):
 
     fits = fit.fit_dataset(ds)
     assert fits["pressure"].values.tolist() == [1, 2, 4]
+    from dvf.study.report import tables
+
+    head, *rows = tables.format_table(fits).splitlines()[:7]
+    assert head.split()[:3] == ["profile_kind", "layers", "pressure"]  # the partner shown
+    assert {tuple(r.split()[1:3]) for r in rows} == {("40", "1.0"), ("80", "2.0"), ("160", "4.0")}
+    assert "| layers | pressure |" in tables.markdown_table(fits, 95)
     for text, key, problem in (
             (ZIP.replace("pressure = [1.0, 2.0, 4.0]", "pressure = [1.0, 2.0]"), "zip.pressure",
              "one to one"),

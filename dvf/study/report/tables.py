@@ -19,14 +19,25 @@ def fmt(x, digits=4):
     return f"{x:.{digits}g}"
 
 
+def point_keys(fits, var):
+    """The columns that name a grid point of ``fits[var]``: each of its dimensions, then
+    the coordinates that ride along it (a ``[zip]``'s partners)."""
+    keys = []
+    for dim in fits[var].dims:
+        keys.append(dim)
+        keys += [name for name in fits.coords if name != dim and fits[name].dims == (dim,)]
+    return keys
+
+
 def table_rows(fits):
-    """One dict per grid point: the grid values and the main fitted numbers."""
+    """One dict per grid point: the grid values (and their [zip] partners) and the main
+    fitted numbers."""
     fits = with_omitted(fits)
-    keys = [d for d in fits["beta"].dims]
+    dims = list(fits["beta"].dims)
     rows = []
-    for point in itertools.product(*[fits[k].values.tolist() for k in keys]):
-        sub = fits.sel(dict(zip(keys, point))) if keys else fits
-        row = {k: v for k, v in zip(keys, point)}
+    for point in itertools.product(*[fits[k].values.tolist() for k in dims]):
+        sub = fits.sel(dict(zip(dims, point))) if dims else fits
+        row = {k: sub[k].item() for k in point_keys(fits, "beta")}
         for name in ("beta", "beta_ci_low", "beta_ci_high", "beta_predicted", "window_start",
                      "window_end", "window_flat", "members_used", "prefactor",
                      "prefactor_ci_low", "prefactor_ci_high", "prefactor_predicted",
@@ -111,12 +122,13 @@ def format_flow_table(fits, notes=True):
     velocity beside E10, the profile error, the relaxation time beside E11 at the run's
     dt, and where the flow stops its arrest time (:func:`arrest_time`)."""
     fits = with_omitted(fits)
-    keys = list(fits["flow_regime"].dims)
+    keys = point_keys(fits, "flow_regime")
     slope = ["theta"] if "tilt" in keys else []  # the slope from horizontal
     head = keys + slope + ["regime", "predicted", "v_s (m/s)", "E10", "error", "tau (s)",
                            "E11 at dt", "arrest (s)", "T (s)", "max I"]
     lines = []
-    for r, point in flow_points(fits, keys):
+    for r in flow_points(fits):
+        point = [r[k].item() for k in keys]
         theta = [fmt(90.0 - point[keys.index("tilt")])] if slope else []
         lines.append([str(v) for v in point] + theta + flow_cells(r))
     legend = [("theta: the slope from horizontal (degrees); " if slope else "")
@@ -133,9 +145,11 @@ def _wrapped(lines):
             for part in textwrap.wrap(line, TABLE_WIDTH, subsequent_indent="    ")]
 
 
-def flow_points(fits, keys):
-    for point in itertools.product(*[fits[k].values.tolist() for k in keys]):
-        yield (fits.sel(dict(zip(keys, point))) if keys else fits), point
+def flow_points(fits):
+    """The fits of each grid point of the flow table, in grid order."""
+    dims = list(fits["flow_regime"].dims)
+    for point in itertools.product(*[fits[k].values.tolist() for k in dims]):
+        yield fits.sel(dict(zip(dims, point))) if dims else fits
 
 
 def flow_cells(r, g=fmt):
@@ -181,7 +195,7 @@ def format_table(fits):
     flow = "flow_regime" in fits and bool((fits["flow_regime"] != "").any())
     if flow and not np.isfinite(fits["beta"].values).any():
         return format_flow_table(fits)
-    keys = list(fits["beta"].dims)
+    keys = point_keys(fits, "beta")
     head = keys + ["beta", f"{conf}% CI", "pred.", "verdict", "window (s)", "memb.",
                    "T (s)", f"{conf}% CI", "cens."]
     lines, notes, marked = [], {}, False
@@ -241,7 +255,7 @@ def window_text(fits, conf):
 
 
 def markdown_table(fits, conf, pipe=False):
-    keys = list(fits["beta"].dims)
+    keys = point_keys(fits, "beta")
     rows = table_rows(fits)
     has_pref = any(np.isfinite(r["prefactor"]) for r in rows)
     has_e2 = any(np.isfinite(r["convergence_time_predicted"]) for r in rows)
@@ -285,13 +299,14 @@ def markdown_table(fits, conf, pipe=False):
 
 def flow_markdown(fits):
     """The flow table of ``dvf fit`` (mu(I) inclines) as Markdown."""
-    keys = list(fits["flow_regime"].dims)
+    keys = point_keys(fits, "flow_regime")
     slope = ["theta (deg)"] if "tilt" in keys else []
     head = keys + slope + ["regime", "predicted", "v_surface (m/s)", "E10 (m/s)",
                            "profile error", "tau (s)", "E11 at dt (s)", "arrest (s)",
                            "T median (s)", "max I"]
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for r, point in flow_points(fits, keys):
+    for r in flow_points(fits):
+        point = [r[k].item() for k in keys]
         theta = [fmt(90.0 - point[keys.index("tilt")])] if slope else []
         out.append("| " + " | ".join([str(v) for v in point] + theta
                                      + flow_cells(r, fmt)) + " |")
