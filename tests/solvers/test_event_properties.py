@@ -428,3 +428,25 @@ def test_wall_time_is_each_members_own():
     assert res.work_count[1] == 0 and res.work_count[0] == n - 1
     assert res.wall_time[1] < 0.5 * min(res.wall_time[0], res.wall_time[2]), res.wall_time
     assert np.all(res.wall_time > 0)
+
+
+def test_member_share_keeps_moving_past_the_expected_events():
+    """Where clusters can split, a member may take many times the events expected of it:
+    its share of the bar keeps rising, continuous and below its cap, instead of resting
+    there; on a merge-only scene the share stays events over N - 1."""
+    from dvf.solvers.event import SETUP_EVENTS_PER_LAYER, _member_share
+
+    n, none = 1001, np.zeros(0)
+    setup = SETUP_EVENTS_PER_LAYER * n
+    xs = np.linspace(0, 20 * n, 2001)
+    split = np.array([_member_share(x, none, n, True, 0.0) for x in xs])
+    assert np.all(np.diff(split) > 0) and split[-1] < 0.99
+    assert split[np.searchsorted(xs, 5 * n)] > 0.9  # still moving at 5x the guess
+    assert np.abs(np.diff(split)).max() < 2 * (xs[1] - xs[0]) / (n - 1 + setup)  # no jump
+    merge = [_member_share(x, none, n, False, 0.0) for x in (0.0, 400.0, 999.0)]
+    assert merge == pytest.approx([min((x + setup) / (n - 1 + setup), 0.99)
+                                   for x in (0.0, 400.0, 999.0)])
+    assert _member_share(10.0, none, n, True, 0.7) == 0.7  # never below the time share
+    finished = np.array([3000.0, 5000.0])  # members done: their mean is the guess
+    assert _member_share(8000.0 + 1000.0, finished, n, True, 0.0) == pytest.approx(
+        (1000.0 + setup) / (4000.0 + setup))

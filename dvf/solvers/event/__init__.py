@@ -122,11 +122,21 @@ class _MemberClock:
 def _member_share(events_done, finished, n, split_checks, time_share):
     """Estimated share of the running member's work done (see :func:`solve`,
     ``progress``): ``finished`` are the event counts of the members already done.
-    The set-up, done by the first report, counts as :data:`SETUP_EVENTS_PER_LAYER` x N."""
+    The set-up, done by the first report, counts as :data:`SETUP_EVENTS_PER_LAYER` x N.
+
+    On a merge-only scene the events a member needs are at most N - 1, and the share is
+    events over that. Where clusters can split, the expectation (the mean of the members
+    finished, N - 1 until one is) is a guess a member may exceed many times over: past
+    half of it the share follows ``1 - E / (4 x)`` (``x`` the work done, ``E`` the work
+    expected; the same value and slope at ``x = E / 2``), so the bar keeps moving, ever
+    slower, instead of resting at its cap while the member's late events run."""
     in_member = events_done - float(finished.sum())
     expected = float(finished.mean()) if split_checks and finished.size else max(n - 1, 1)
     setup = SETUP_EVENTS_PER_LAYER * n
-    share = (in_member + setup) / (max(expected, 1.0) + setup)
+    done, whole = in_member + setup, max(expected, 1.0) + setup
+    share = done / whole
+    if split_checks and done > whole / 2:
+        share = 1.0 - whole / (4.0 * done)
     return min(max(share, min(max(time_share, 0.0), 1.0)), 0.99)
 
 
