@@ -505,9 +505,9 @@ def _attempt(y, system, plates, q, v, scratch, prox, spent):
 def mui_advance(v, gz, system, plates, q, y, scratch, prox, keep, spent):
     """One implicit step of size ``h`` in place: ``v`` the velocities (in: at the start, out:
     at the end), ``q`` the forces (in: the last step's, the start of the solve; out:
-    this step's), ``gz`` the body force per unit mass. A step :func:`_attempt` does not
-    solve is retried from its start in 2, 4, ... :data:`SPLIT_MAX` equal substeps, each
-    an :func:`_attempt`. ``spent[0]`` receives the Newton iterations spent (all attempts),
+    this step's; all 0: none, and the solve starts from :func:`_prox_start`), ``gz`` the
+    body force per unit mass. A step :func:`_attempt` does not solve is retried from its
+    start in 2, 4, ... :data:`SPLIT_MAX` equal substeps, each an :func:`_attempt`. ``spent[0]`` receives the Newton iterations spent (all attempts),
     ``spent[1]`` 0 if the first solve did it, 1 if the second start did, 2 if it took
     substeps, ``spent[2]`` the interfaces iterated (see :func:`mui_step`). ``y``,
     ``keep_v`` (length N), ``keep_q`` (N+1), ``lam`` (N+1) and ``tv`` are work arrays.
@@ -521,8 +521,15 @@ def mui_advance(v, gz, system, plates, q, y, scratch, prox, keep, spent):
     for i in range(n):
         keep_v[i] = v[i]
         y[i] = v[i] + h * gz
+    fresh = True
     for j in range(n + 1):
         keep_q[j] = q[j]
+        fresh = fresh and q[j] == 0.0
+    if fresh:
+        # no previous forces (a member's first step): the constant-friction step's make a
+        # start nearer the solution than the static bounds (a stack from rest on a slope:
+        # half the work of its first step)
+        _prox_start(y, system, plates, q, v, prox)
     if _attempt(y, system, plates, q, v, scratch, prox, spent):
         return True
     spent[1] = 2
