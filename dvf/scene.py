@@ -26,12 +26,14 @@ from pathlib import Path
 
 import numpy as np
 
+from . import packing as packing_law
 from . import validators, profiles
 from .errors import InputError
 from .solvers import SOLVERS
 
 SCENE_KEYS = ("layers", "width", "density", "gravity", "pressure", "mu_d", "mu_s", "tilt",
-              "plate_a", "plate_b", "onset", "profile", "run", "friction", "geometry")
+              "plate_a", "plate_b", "onset", "profile", "run", "friction", "geometry",
+              "packing")
 #: ``geometry``: parallel layers between two plates, or coaxial shells in a pipe (plate A
 #: is then the axis, plate B the wall)
 GEOMETRIES = ("channel", "pipe")
@@ -242,10 +244,17 @@ def _grain_scale(table, width, n):
     return grain, phi
 
 
-def _run_table(run, law="constant", geometry="channel"):
+def _run_table(run, law="constant", geometry="channel", packing=False):
     validators.table(run, "run")
-    default = "event" if law == "constant" else "stepping"
+    default = "event" if law == "constant" and not packing else "stepping"
     solver = validators.choice(run.get("solver", default), "run.solver", tuple(SOLVERS))
+    if packing and not SOLVERS[solver].packing:
+        able = [name for name in SOLVERS if SOLVERS[name].packing]
+        why = (" assumes coefficients that are constant between events"
+               if solver == "event" else " keeps its coefficients fixed")
+        raise InputError("packing", f'[packing] makes friction follow the packing, and solver '
+                         f'"{solver}"{why}; use run.solver = '
+                         + " or ".join(f'"{a}"' for a in able) + " (the default with [packing])")
     if law not in SOLVERS[solver].laws:
         able = [name for name in SOLVERS if law in SOLVERS[name].laws]
         why = (" (between events the accelerations are no longer constant)"
@@ -297,6 +306,7 @@ class Scene:
     solid_fraction: float = 1.0  # mu(I): phi, so that the grains' density is rho / phi
     geometry: str = "channel"  # one of GEOMETRIES
     area: np.ndarray = None  # area of each interface (N+1) per unit area or pipe length
+    packing: object = None  # friction that follows the packing: a dvf.packing.Packing
 
     @property
     def section_cumulative(self):
@@ -399,7 +409,10 @@ class Scene:
             mu_2, i_0 = _rate_law(d["friction"], n, plates, mu_s)
             grain, phi = _grain_scale(d["friction"], width, n)
         profile = profiles.validate(d["profile"], n, width=width)
-        run = _run_table(d["run"], law, geometry)
+        packing = None
+        if "packing" in d:
+            packing = packing_law.read(d["packing"], n, law, mu_s, mu_d)
+        run = _run_table(d["run"], law, geometry, packing is not None)
         rad = math.radians(tilt)
         cos_t = 0.0 if tilt == 90.0 else math.cos(rad)
         sin_t = math.sin(rad)
@@ -427,7 +440,8 @@ class Scene:
                    mass=mass, pressure=p_int, mu_s=mu_s,
                    mu_d=mu_d, gz=gravity * cos_t, solver_options=run["options"],
                    friction=law, mu_2=mu_2, i_0=i_0, interface_density=rho,
-                   grain_size=grain, solid_fraction=phi, geometry=geometry, area=area)
+                   grain_size=grain, solid_fraction=phi, geometry=geometry, area=area,
+                   packing=packing)
 
     @property
     def body_force(self):

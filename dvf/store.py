@@ -36,6 +36,9 @@ SOURCE = f"dvf {__version__}: exact simulation of da Vinci fluids (layered Coulo
 LONG_NAME_MAX = 40
 
 VELOCITY_ATTRS = ("layer velocity", "m s-1", "velocity of the layer along the flow")
+PACKING_ATTRS = ("interface solid fraction", "1", "phi: the packing of the grains that "
+                 "shear at the interface (friction raised by K (phi - phi_eq)); phi_0 where "
+                 "an interface has no friction")
 
 #: per-run scalars of an ensemble: name -> (long_name, units, comment)
 SCALAR_ATTRS = {
@@ -117,6 +120,8 @@ def ensemble_arrays(result, members, observables=None):
     out.update(result.extras)
     if result.velocity is not None:
         out["velocity"] = result.velocity
+    if result.packing is not None:
+        out["packing"] = result.packing
     return out
 
 
@@ -126,6 +131,8 @@ def member_attrs(name):
         return attrs(*BY_NAME[name].meta)
     if name == "velocity":
         return attrs(*VELOCITY_ATTRS)
+    if name == "packing":
+        return attrs(*PACKING_ATTRS)
     if name in SCALAR_ATTRS:
         return attrs(*SCALAR_ATTRS[name])
     from .solvers import extras
@@ -159,6 +166,25 @@ def friction_variables(scene):
                                "rho_g)"),
             "solid_fraction": _var((), scene.solid_fraction, "solid fraction", "1",
                                    "phi: the grains' density is the layer density over phi")}
+
+
+def packing_variables(scene):
+    """The packing law of ``scene`` (``[packing]``), or nothing for a scene without one."""
+    p = scene.packing
+    if p is None:
+        return {}
+    out = {"phi_0": _var("interface", p.phi_0, "initial solid fraction", "1",
+                         "phi at t = 0 per interface"),
+           "phi_c": _var((), p.phi_c, "critical solid fraction", "1",
+                         "phi_c: the packing a slipping interface relaxes to (phi_eq = phi_c"
+                         + (" - a I)" if scene.friction == "mu_of_i" else ")")),
+           "dilatancy": _var((), p.dilatancy, "dilatancy constant", "1",
+                             "K: d phi / dt = -phi gamma K (phi - phi_eq), friction raised "
+                             "by K (phi - phi_eq)")}
+    if scene.friction == "mu_of_i":
+        out["phi_eq_slope"] = _var((), p.a, "slope of phi_eq in I", "1",
+                                   "a of phi_eq = phi_c - a I ([packing] a)")
+    return out
 
 
 def _extra_attrs(result, row):
@@ -236,12 +262,15 @@ def run_dataset(scene, result, row=0, member=0, seed=None, history=""):
                                  "m s-1", "velocity of the layer along the flow at time 0"),
     }
     data.update(friction_variables(scene))
+    data.update(packing_variables(scene))
     if pipe:
         data["interface_area"] = _var("interface", scene.area, "interface area per unit length",
                                       "m", "the cylinder between shells j and j+1: 2 pi j d "
                                       "(0 on the axis)")
     if result.velocity is not None:
         data["velocity"] = _var((TIME, "layer"), result.velocity[row], *VELOCITY_ATTRS)
+    if result.packing is not None:
+        data["packing"] = _var((TIME, "interface"), result.packing[row], *PACKING_ATTRS)
     if result.interface_force is not None:
         data["interface_force"] = _var(
             (TIME, "interface"), result.interface_force[row],

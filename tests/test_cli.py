@@ -156,6 +156,12 @@ BAD = [
     ("t_end = 5.0", "t_end = 5e-324", "run.t_end"),
     ("density = 1500.0", "density = 5e-324", "density"),
     (MU_D, MU_OF_I.replace("mu_2 = 0.64", "mu_2 = 1e308"), "friction.mu_2"),
+    ("tilt = 5.0\n", "tilt = 5.0\n[packing]\nphi_0 = 1.2\nphi_c = 0.58\ndilatancy = 1.0\n",
+     "packing.phi_0"),
+    ("tilt = 5.0\n", "tilt = 5.0\n[packing]\nphi_0 = 0.5\nphi_c = 0.58\ndilatancy = 5.0\n",
+     "packing.dilatancy"),
+    ("tilt = 5.0\n", "tilt = 5.0\n[packing]\nphi0 = 0.6\nphi_c = 0.58\ndilatancy = 1.0\n",
+     "packing.phi0"),
 ]
 
 

@@ -194,6 +194,7 @@ class Kept:
 
     velocity: object = None
     interface_force: object = None
+    packing: object = None
     ambiguous_onsets: np.ndarray = None
     status: np.ndarray = None
     events: dict = field(default_factory=dict)
@@ -208,7 +209,9 @@ class BatchResult(Kept):
 
     ``observables``: name -> ``(members, time)`` array, one per entry of
     :data:`dvf.observables.SCHEMA` with its dtype; ``velocity`` ``(members, time,
-    layer)`` and ``interface_force`` ``(members, time, interface)``, or None;
+    layer)``, ``interface_force`` ``(members, time, interface)`` and ``packing`` (the
+    solid fraction per interface of a scene with ``[packing]``, kept with the velocities)
+    ``(members, time, interface)``, or None;
     per member ``convergence_time`` (NaN: not one cluster by ``t_end``),
     ``wall_time`` (s), ``ambiguous_onsets`` (onset resolutions with more than one
     overloaded interface; 0 for solvers without an onset rule) and ``status``
@@ -341,6 +344,8 @@ class Solver:
     options: OptionSpec = field(default_factory=OptionSpec)
     laws: tuple = ("constant",)
     geometries: tuple = ("channel", "pipe")
+    #: whether it runs friction that follows the packing (a scene's ``[packing]``)
+    packing: bool = False
     keeps: tuple = ()
     keywords: dict = field(default_factory=dict)
     extras: dict = field(default_factory=dict)
@@ -400,6 +405,7 @@ class Solver:
             convergence_time=done.convergence_time, work={self.work: done.work},
             wall_time=done.wall_time, velocity=kept_velocity if keep.velocity else None,
             interface_force=done.interface_force if keep.forces else None,
+            packing=done.packing if keep.velocity else None,
             ambiguous_onsets=done.ambiguous_onsets, status=done.status,
             events=done.events if keep.events else {},
             diagnostics=done.diagnostics if keep.diagnostics else {},

@@ -73,7 +73,7 @@ class Assembly:
         at = (np.unravel_index(p, self.sweep.shape) if self.sweep.keys else ()) + (
             slice(first, first + count),)
         for name, a in arrays.items():
-            if name in ("member", "velocity"):
+            if name in HISTORIES:
                 continue
             if name not in self.arrays:
                 self.arrays[name] = np.zeros(self.shape + a.shape[1:], dtype=a.dtype)
@@ -91,13 +91,18 @@ class Assembly:
         return out
 
 
-def velocity_history(sweep, book, records):
+#: the per-member arrays kept in the journal and copied into the output block by block
+#: (the member index rides along): velocity (..., layer) and packing (..., interface)
+HISTORIES = ("member", "velocity", "packing")
+
+
+def velocity_history(sweep, book, records, name="velocity"):
     """The velocity (grid..., member, t, layer) as a dask array over the journal's
     records, each a block read from the file when it is written, NaN beyond a point's
-    last layer."""
+    last layer; ``name="packing"``: the packing (grid..., member, t, interface)."""
     import dask.array as da
 
-    nt, n_max = len(sweep.times), max(sweep.layers)
+    nt, n_max = len(sweep.times), max(sweep.layers) + (name == "packing")
     whole = book.mapped()
     by_point = [[] for _ in range(sweep.n_points)]
     for task in sweep.tasks():
@@ -106,8 +111,8 @@ def velocity_history(sweep, book, records):
         blocks = []
         for task in tasks:
             rec = records[task]
-            v = book.view(rec, "velocity", whole)
-            block = da.from_array(v, chunks=v.shape, name=f"journal-velocity-{rec.payload_at}")
+            v = book.view(rec, name, whole)
+            block = da.from_array(v, chunks=v.shape, name=f"journal-{name}-{rec.payload_at}")
             if v.shape[2] < n_max:
                 pad = da.full((v.shape[0], nt, n_max - v.shape[2]), np.nan, chunks=-1)
                 block = da.concatenate([block, pad], axis=2)
@@ -140,6 +145,13 @@ def write_output(sweep, asm, book, output, history, scenes=None):
         data["velocity"] = xr.Variable(dims + ["member", store.TIME, "layer"],
                                        velocity_history(sweep, book, asm.velocity),
                                        store.member_attrs("velocity"))
+        if sweep.scene(0).packing is not None:  # every point has [packing], or none
+            coords["interface"] = xr.Variable("interface", np.arange(max(sweep.layers) + 1,
+                                              dtype=np.int32), store.attrs("interface", "1"))
+            data["packing"] = xr.Variable(dims + ["member", store.TIME, "interface"],
+                                          velocity_history(sweep, book, asm.velocity,
+                                                           "packing"),
+                                          store.member_attrs("packing"))
     scenes = scene_texts(sweep) if scenes is None else scenes
     data["scene"] = xr.Variable(dims, scenes.reshape(sweep.shape), SCENE_ATTRS)
     data["point"] = xr.Variable(dims, np.arange(sweep.n_points, dtype=np.int32)
@@ -165,6 +177,10 @@ KEY_META = {
     "friction.mu_2": ("mu(I) at large I", "1"), "friction.i_0": ("mu(I) midpoint I", "1"),
     "friction.grain_size": ("grain diameter", "m"),
     "friction.solid_fraction": ("solid fraction", "1"),
+    "packing.phi_0": ("initial solid fraction", "1"),
+    "packing.phi_c": ("critical solid fraction", "1"),
+    "packing.dilatancy": ("dilatancy constant", "1"),
+    "packing.a": ("slope of phi_eq in I", "1"),
     "profile.mean": ("mean initial velocity", "m s-1"),
     "profile.amplitude": ("initial velocity amplitude", "m s-1"),
     "profile.hurst": ("Hurst exponent of the initial profile", "1"),

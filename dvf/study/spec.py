@@ -222,13 +222,19 @@ class Sweep:
         layers = max(self.layers)
         size = LAYER_RUNS // max(layers, 1)
         if self.velocity:
-            size = min(size, 64 * 2**20 // (8 * layers * len(self.times)))
+            size = min(size, 64 * 2**20 // (8 * self._history_width() * len(self.times)))
         return int(min(self.members, max(1, size)))
+
+    def _history_width(self):
+        """Values a member keeps per output time when velocities are kept: its layers, and
+        with [packing] its interfaces too."""
+        layers = max(self.layers)
+        return layers + (layers + 1 if self.scene(0).packing is not None else 0)
 
     def output_bytes(self):
         """Bytes of the output's per-member arrays before compression: the observables and
         per-member scalars at every output time, and the velocities if kept."""
-        per_time = len(self.observables) + 4 + (max(self.layers) if self.velocity else 0)
+        per_time = len(self.observables) + 4 + (self._history_width() if self.velocity else 0)
         return self.members * self.n_points * 8 * len(self.times) * per_time
 
     def tasks(self):

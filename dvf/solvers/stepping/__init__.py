@@ -17,6 +17,7 @@ import time
 
 import numpy as np
 
+from ... import packing as packing_law
 from ...errors import InputError, RunError
 from ...jit import load
 from ...scene import MUI_RANGE
@@ -78,6 +79,9 @@ def _solve(job):
     if rate_dependent(scene):
         c2, us = scene.rate_capacity, np.asarray(scene.slip_scale, dtype=float)
         isc = np.asarray(scene.inertial_scale, dtype=float)
+    pack, phi_out = _packing(scene, cd, cs, c2, members, nt, job.keep.velocity)
+    if pack[0].size:  # the capacities the packing changes: copies of the scene's
+        cd, cs, c2 = cd.copy(), cs.copy(), c2.copy()
     model = (m, float(scene.gz), cd, cs, c2, us, isc)
     iterations = np.zeros(members, np.int64)
     iterations_max = np.zeros(members, np.int64)
@@ -85,11 +89,12 @@ def _solve(job):
     largest_i = np.zeros(members)
     run = (times, dt, max_steps, scene.plate_a == "rough", scene.plate_b == "rough",
            job.keep.velocity, scene.section_cumulative)
-    state = (np.empty(n), np.zeros(kernel.N_SF), np.zeros(kernel.N_SI, np.int64), np.zeros(n + 1))
+    state = (np.empty(n), np.zeros(kernel.N_SF), np.zeros(kernel.N_SI, np.int64), np.zeros(n + 1),
+             np.empty(n + 1))
     budget = max(1, (1 << 20) // n)  # steps per kernel call; adapted to about 0.2 s
     if members:  # compiled or loaded here, so that no member's wall time includes it
         load(kernel.run_member, v0[0], model, run,
-             (out.velocity[:1], out.counts[:1], out.floats[:1]), state, budget)
+             (out.velocity[:1], out.counts[:1], out.floats[:1], phi_out[:1]), state, budget, pack)
     for r in range(members):
         t0 = time.perf_counter()
         rows = slice(r, r + 1)
@@ -97,8 +102,9 @@ def _solve(job):
         while True:  # a kernel call at a time: Ctrl-C and progress between calls
             t_call = time.perf_counter()
             done = kernel.run_member(v0[r], model, run,
-                                (out.velocity[rows], out.counts[rows], out.floats[rows]),
-                                state, budget)
+                                     (out.velocity[rows], out.counts[rows], out.floats[rows],
+                                      phi_out[rows] if phi_out.shape[0] > 1 else phi_out),
+                                     state, budget, pack)
             spent = time.perf_counter() - t_call
             if done:
                 break
@@ -111,6 +117,8 @@ def _solve(job):
         wall[r] = time.perf_counter() - t0
         if state[2][kernel.S_STATUS] == kernel.OUT_OF_STEPS:
             raise RunError(f"member {r}: more than {max_steps} steps")
+        if state[2][kernel.S_STATUS] == kernel.BAD_PACKING:
+            raise RunError(packing_error(scene, state, r))
         if state[2][kernel.S_STATUS] == kernel.NOT_SOLVED:
             raise RunError(f"member {r}: a mu(I) step at t = {state[1][kernel.F_NOW]:.6g} s did "
                            f"not solve to its tolerance in {MAX_ITER} Newton iterations, "
@@ -125,7 +133,47 @@ def _solve(job):
     if rate_dependent(scene):
         extras = {"solve_iterations": iterations, "solve_iterations_max": iterations_max,
                   "solve_retries": retries, "max_inertial_number": largest_i}
-    return base.Solved(convergence_time=conv, work=steps, wall_time=wall, extras=extras)
+    kept = phi_out if pack[0].size and job.keep.velocity else None
+    return base.Solved(convergence_time=conv, work=steps, wall_time=wall, extras=extras,
+                       packing=kept)
+
+
+def _packing(scene, cd, cs, c2, members, nt, keep):
+    """The kernel's ``pack`` for ``scene`` (see :func:`._kernel.run_member`; empty arrays
+    without packing) and the array the packing is kept in (``(members, time,
+    interface)``; a placeholder where it is not kept)."""
+    p = scene.packing
+    if p is None:
+        empty = np.zeros(0)
+        return (empty, (np.zeros(0, np.uint8), empty, empty, empty, empty, empty)), \
+            np.zeros((1, 1, 1))
+    on = packing_law.frictional(scene).astype(np.uint8)
+    pa = np.asarray(scene.pressure * scene.area, dtype=float)
+    coef = np.array([p.dilatancy, p.phi_c, p.a, scene.width])
+    law = (on, pa, coef, cd, cs, c2)
+    phi_out = np.full((members, nt, scene.layers + 1) if keep else (1, 1, 1), np.nan)
+    return (np.ascontiguousarray(p.phi_0, dtype=float), law), phi_out
+
+
+def packing_error(scene, state, member):
+    """The message of a run the packing stopped: which interface, when, and why."""
+    v = state[0]
+    j = int(state[2][kernel.S_BAD])
+    t = float(state[1][kernel.F_NOW])
+    phi = float(state[4][j])
+    p = scene.packing
+    slip = (v[j] if j < v.size else 0.0) - (v[j - 1] if j > 0 else 0.0)
+    eq = p.phi_c
+    if rate_dependent(scene) and p.a:
+        eq = p.phi_c - p.a * abs(slip) / float(scene.inertial_scale[j])
+    if not eq > 0:
+        return (f"member {member}: at t = {t:.6g} s phi_eq = phi_c - a I = {eq:.4g} <= 0 at "
+                f"interface {j}: packing.a = {p.a:g} is too large for the inertial numbers this "
+                "flow reaches; lower packing.a")
+    mu = float((scene.mu_d if scene.friction == "constant" else scene.mu_s)[j])
+    return (f"member {member}: at t = {t:.6g} s the friction at interface {j} went negative "
+            f"(mu + K (phi - phi_eq) = {mu + p.dilatancy * (phi - eq):.4g}, phi = {phi:.4g}, "
+            f"phi_eq = {eq:.4g}); lower packing.dilatancy or packing.a")
 
 
 def rate_dependent(scene):
@@ -157,5 +205,5 @@ SOLVER = base.Solver(
     name="stepping", work="n_steps", solving=_solve, options=OPTIONS,
     description="the implicit time-stepping solver",
     tolerance=2e-2,  # first order: relative velocity error at the default dt on the contract scenes
-    laws=("constant", "mu_of_i"), keywords={"max_steps": None}, extras=EXTRAS)
+    laws=("constant", "mu_of_i"), packing=True, keywords={"max_steps": None}, extras=EXTRAS)
 solve = SOLVER.solve

@@ -14,6 +14,7 @@ import numpy as np
 from ...observables import row_stats
 from ...jit import jit, jit_inline
 from ._mui import N_WORK, mui_advance
+from ._packing import dilate, shift
 from ._tv import tv_prox
 
 
@@ -142,10 +143,12 @@ def coulomb_step(v, model, h, plates, work, tv):
 
 
 #: per-member state between kernel calls: integers ``si`` and floats ``sf``
-S_OUT, S_STEP, S_COUNT, S_STEPS, S_PHASE, S_STATUS, S_ITER, S_ITER_MAX, S_RETRY = range(9)
-N_SI = 9
-#: ``si[S_STATUS]``: the member finished, ran out of steps, or a mu(I) step did not solve
-OK, OUT_OF_STEPS, NOT_SOLVED = 0, 1, 2
+S_OUT, S_STEP, S_COUNT, S_STEPS, S_PHASE, S_STATUS, S_ITER, S_ITER_MAX, S_RETRY, S_BAD = \
+    range(10)
+N_SI = 10
+#: ``si[S_STATUS]``: the member finished, ran out of steps, a mu(I) step did not solve,
+#: or the packing took a coefficient below 0 (or phi_eq to 0) at interface ``si[S_BAD]``
+OK, OUT_OF_STEPS, NOT_SOLVED, BAD_PACKING = 0, 1, 2, 3
 F_NOW, F_START, F_SPAN, F_CONV, F_IMAX = 0, 1, 2, 3, 4
 N_SF = 5
 NEW_MEMBER, NEW_INTERVAL, STEPPING = 0, 1, 2
@@ -158,7 +161,7 @@ def n_work(n, rate):
 
 
 @jit
-def run_member(v0, model, run, out, state, budget):
+def run_member(v0, model, run, out, state, budget, pack):
     """Step one member from ``v0`` through the output times, at most ``budget`` steps a call.
 
     ``model = (m, gz, cd, cs, c2, us, isc)``: layer masses, body force per unit mass,
@@ -168,9 +171,13 @@ def run_member(v0, model, run, out, state, budget):
     constant friction);
     ``run = (times, dt, max_steps, rough_a, rough_b, keep_vel, cum)`` (``cum``: the
     cross-section share of layers ``1..i``, :attr:`dvf.Scene.section_cumulative`);
-    ``out = (vel_out, counts, floats)``: this member's outputs, each with a leading axis of length 1;
-    ``state = (v, sf, si, q)``: its velocities, the counters above and the interface
-    forces of the last mu(I) step, ``si[S_PHASE] = NEW_MEMBER`` to start. Resumable:
+    ``out = (vel_out, counts, floats, phi_out)``: this member's outputs, each with a
+    leading axis of length 1 (``phi_out``: the packing per interface at each output time
+    where it is kept, else of size 1); ``state = (v, sf, si, q, phi)``: its velocities,
+    the counters above, the interface forces of the last mu(I) step and the packing,
+    ``si[S_PHASE] = NEW_MEMBER`` to start; ``pack``: ``(phi_0, pack)`` with ``pack`` as
+    :mod:`._packing` has it (``phi_0`` empty: no packing; then ``model``'s capacities are
+    fixed, else they are this member's to change). Resumable:
     returns False when the budget is spent, True once every output time is recorded;
     then ``sf[F_CONV]`` is the convergence time (first step end with one cluster, 0 if
     the stack starts as one and the first step keeps it so; NaN if none), ``sf[F_IMAX]`` the largest inertial number at a step end (mu(I); 0
@@ -182,8 +189,10 @@ def run_member(v0, model, run, out, state, budget):
     """
     m, gz, cd, cs, c2, us, isc = model
     times, dt, max_steps, rough_a, rough_b, keep_vel, cum = run
-    vel_out, counts, floats = out
-    v, sf, si, q = state
+    vel_out, counts, floats, phi_out = out
+    v, sf, si, q, phi = state
+    phi_0, law = pack
+    packed = phi_0.shape[0] > 0
     rate = c2.shape[0] > 0
     work = np.empty((N_WORK, n_work(v.shape[0], rate)))
     segs = np.empty((4, n_work(v.shape[0], rate)), np.int64)
@@ -218,6 +227,13 @@ def run_member(v0, model, run, out, state, budget):
         si[S_RETRY] = 0
         for j in range(q.shape[0]):
             q[j] = 0.0
+        if packed:
+            for j in range(phi_0.shape[0]):
+                phi[j] = phi_0[j]
+            si[S_BAD] = shift(v, law, phi, cd, cs, c2, isc)
+            if si[S_BAD] >= 0:
+                si[S_STATUS] = BAD_PACKING
+                return True
         si[S_OUT] = 0
         si[S_PHASE] = NEW_INTERVAL
     while si[S_OUT] < nt:
@@ -258,6 +274,13 @@ def run_member(v0, model, run, out, state, budget):
                 sf[F_IMAX] = max(sf[F_IMAX], _largest_inertial_number(v, c2, isc))
             else:
                 coulomb_step(v, model, h, plates, (y, old, lam, flag), (x, a, b, tm, tp))
+            if packed:  # the packing the step sheared, and the next step's coefficients
+                dilate(v, h, law, phi, isc)
+                si[S_BAD] = shift(v, law, phi, cd, cs, c2, isc)
+                if si[S_BAD] >= 0:
+                    si[S_STATUS] = BAD_PACKING
+                    sf[F_NOW] = t_new
+                    break
             sf[F_NOW] = t_new
             si[S_STEPS] += 1
             si[S_STEP] = s + 1
@@ -268,6 +291,9 @@ def run_member(v0, model, run, out, state, budget):
         if si[S_STATUS] != OK:
             return True
         _record(v, rough_a, rough_b, cum, 0, k, vel_out, keep_vel, counts, floats)
+        if packed and phi_out.shape[2] == phi.shape[0]:
+            for j in range(phi.shape[0]):
+                phi_out[0, k, j] = phi[j]
         si[S_OUT] = k + 1
         si[S_PHASE] = NEW_INTERVAL
     if sf[F_CONV] < 0.0:  # no step taken (every output at t = 0)
