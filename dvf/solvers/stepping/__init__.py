@@ -79,7 +79,7 @@ def _solve(job):
     if rate_dependent(scene):
         c2, us = scene.rate_capacity, np.asarray(scene.slip_scale, dtype=float)
         isc = np.asarray(scene.inertial_scale, dtype=float)
-    pack, phi_out = _packing(scene, cd, cs, c2, members, nt, job.keep.velocity)
+    pack, phi_out = _packing_of(scene, cd, cs, c2, members, nt, job.keep.velocity)
     if pack[0].size:  # the capacities the packing changes: copies of the scene's
         cd, cs, c2 = cd.copy(), cs.copy(), c2.copy()
     model = (m, float(scene.gz), cd, cs, c2, us, isc)
@@ -138,19 +138,23 @@ def _solve(job):
                        packing=kept)
 
 
-def _packing(scene, cd, cs, c2, members, nt, keep):
+def _packing_of(scene, cd, cs, c2, members, nt, keep):
     """The kernel's ``pack`` for ``scene`` (see :func:`._kernel.run_member`; empty arrays
     without packing) and the array the packing is kept in (``(members, time,
     interface)``; a placeholder where it is not kept)."""
     p = scene.packing
     if p is None:
         empty = np.zeros(0)
-        return (empty, (np.zeros(0, np.uint8), empty, empty, empty, empty, empty)), \
-            np.zeros((1, 1, 1))
-    on = packing_law.frictional(scene).astype(np.uint8)
-    pa = np.asarray(scene.pressure * scene.area, dtype=float)
+        return (empty, (np.zeros(0, np.uint8), empty, empty, empty, empty, empty, empty,
+                        empty, empty)), np.zeros((1, 1, 1))
+    on = packing_law.frictional(scene)
+    pa = np.where(on, scene.pressure * scene.area, 0.0)
     coef = np.array([p.dilatancy, p.phi_c, p.a, scene.width])
-    law = (on, pa, coef, cd, cs, c2)
+    ai = np.zeros(0)
+    if scene.friction == "mu_of_i":  # phi_eq = phi_c - a I, I = |slip| / isc
+        ai = np.where(on, p.a / np.where(on, scene.inertial_scale, 1.0), 0.0)
+    law = (on.astype(np.uint8), pa, coef, ai, cd, cs, c2, np.empty(scene.layers + 2),
+           np.empty(scene.layers + 1))
     phi_out = np.full((members, nt, scene.layers + 1) if keep else (1, 1, 1), np.nan)
     return (np.ascontiguousarray(p.phi_0, dtype=float), law), phi_out
 

@@ -14,7 +14,7 @@ import numpy as np
 from ...observables import row_stats
 from ...jit import jit, jit_inline
 from ._mui import N_WORK, mui_advance
-from ._packing import dilate, shift
+from ._packing import follow
 from ._tv import tv_prox
 
 
@@ -230,7 +230,7 @@ def run_member(v0, model, run, out, state, budget, pack):
         if packed:
             for j in range(phi_0.shape[0]):
                 phi[j] = phi_0[j]
-            si[S_BAD] = shift(v, law, phi, cd, cs, c2, isc)
+            si[S_BAD] = follow(v, 0.0, law, phi, cd, cs, c2)  # the first step's coefficients
             if si[S_BAD] >= 0:
                 si[S_STATUS] = BAD_PACKING
                 return True
@@ -275,8 +275,7 @@ def run_member(v0, model, run, out, state, budget, pack):
             else:
                 coulomb_step(v, model, h, plates, (y, old, lam, flag), (x, a, b, tm, tp))
             if packed:  # the packing the step sheared, and the next step's coefficients
-                dilate(v, h, law, phi, isc)
-                si[S_BAD] = shift(v, law, phi, cd, cs, c2, isc)
+                si[S_BAD] = follow(v, h, law, phi, cd, cs, c2)
                 if si[S_BAD] >= 0:
                     si[S_STATUS] = BAD_PACKING
                     sf[F_NOW] = t_new
