@@ -70,3 +70,22 @@ def test_the_tutorial_runs_from_a_scene_to_a_fitted_exponent(tmp_path):
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert proc.stdout.count("beta = ") == 4 and "beta_inf = " in proc.stdout
     assert "beta.png" in proc.stdout and "one_member.png" in proc.stdout
+
+
+def test_the_packing_study_runs_and_reports_every_part(tmp_path):
+    """scripts/packing_study.py --quick writes its report and its three figures, with the
+    band, the exponents against K beside the K = 0 predictions, and the E10 table."""
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "packing_study.py"),
+                           "--quick", "-o", str(tmp_path / "out")], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    report = (tmp_path / "out" / "report.md").read_text()
+    for part in ("## 1. Shear bands", "## 2. Plug growth against K", "## 3. The mu(I) incline"):
+        assert part in report
+    assert "| K = 4, phi_0 - phi_c = 0.02, N = 40 | 1.00 |" in report  # one interface
+    assert report.count("| white |") == 3 and "predicted (K = 0)" in report
+    for name in ("bands.png", "band_profiles.png", "growth.png"):
+        assert (tmp_path / "out" / name).stat().st_size > 10_000, name

@@ -177,7 +177,10 @@ VERDICT_VARS = {"beta_verdict": ("why beta differs from prediction", None,
                                             "'' where it is known"),
                 "inertial_number_note": ("where mu(I) is extrapolated", None,
                                          "'' where max_inertial_number is within the "
-                                         "range mu(I) was fitted on")}
+                                         "range mu(I) was fitted on"),
+                "prediction_note": ("what the predictions assume", None, "'' where the "
+                                    "grid point is within the assumptions of the "
+                                    "predictions beside it (with [packing]: K = 0)")}
 
 #: mu(I) on an incline: the regime, measured and predicted
 REGIME_VARS = {
@@ -276,6 +279,8 @@ def fit_dataset(ds, opts=None, progress=None, history=None):
             beta_verdict(row)
         del row["ci_method"]
         texts["beta_reason"][at] = skip or no_window_reason(row, opts)
+        if np.isfinite(row["beta_predicted"]):
+            texts["prediction_note"][at] = theory.prediction_note(scene)
         if np.isfinite(row["prefactor_predicted"]) and window[0] >= 0:
             k, lo, hi = fit_prefactor(t, y, scene.width, window, opts)
             row.update(prefactor=k, prefactor_ci_low=lo, prefactor_ci_high=hi)

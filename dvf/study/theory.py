@@ -306,6 +306,23 @@ def incline_boundaries(scene):
     return tuple(out)
 
 
+def prediction_note(scene):
+    """What a grid point's predictions assume that its scene does not hold ('' where it
+    holds all): with [packing] at work E4 and E9 are the predictions of uniform
+    friction, K = 0, set beside the measurement as the reference the packing departs
+    from."""
+    from .. import packing
+
+    if scene.packing is None or packing.inert(scene):
+        return ""
+    p = scene.packing
+    low, high = float(p.phi_0.min() - p.phi_c), float(p.phi_0.max() - p.phi_c)
+    start = f"= {low:.3g}" if f"{low:.3g}" == f"{high:.3g}" else f"from {low:.3g} to {high:.3g}"
+    return (f"beta_predicted is for uniform friction (K = 0); here friction follows the "
+            f"packing (K = {p.dilatancy:g}, phi_0 - phi_c {start}), outside that "
+            "derivation: a difference measures the packing's effect")
+
+
 def growth_reason(scene):
     """Why plug growth is not fitted at a grid point ('' where it is): on a mu(I) incline
     the flow arrests, shears steadily or accelerates (:func:`incline_flow`); plugs do not

@@ -173,7 +173,8 @@ def reason_lines(fits):
     out = []
     for name, lead in (("beta_reason", "no growth fit"),
                        ("convergence_time_reason", "no median T"),
-                       ("inertial_number_note", "(!)")):
+                       ("inertial_number_note", "(!)"),
+                       ("prediction_note", "prediction")):
         if name not in fits:
             continue
         values = np.asarray(fits[name].values).ravel().tolist()
