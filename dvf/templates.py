@@ -132,6 +132,47 @@ samples = 41
 dt = 0.01              # the implicit step (s)
 '''
 
+_PACKING = '''
+# Friction that follows the packing (docs/model.md, "Friction that follows the packing"):
+# each interface's solid fraction phi relaxes while it slips towards phi_eq = phi_c,
+# and raises its friction by K (phi - phi_eq). A dense start (phi_0 > phi_c) softens
+# where it shears: on this mu(I) incline the slip first sits on the interface at the
+# rough base, then the band widens as the critical state spreads. Stepping solver only.
+layers = 40
+width = 0.001          # m
+density = 1500.0       # kg/m3
+pressure = 0.0         # a free surface at plate A
+mu_s = 0.38186         # tan(20.9 deg)
+tilt = 65.0            # a 25 degree slope
+plate_a = "smooth"
+plate_b = "rough"
+
+[friction]
+law = "mu_of_i"
+mu_2 = 0.64347         # tan(32.76 deg)
+i_0 = 0.279
+
+[packing]
+phi_0 = 0.62           # the packing at t = 0 (a number, or N + 1 values)
+phi_c = 0.6            # the critical packing
+dilatancy = 4.0        # K
+a = 0.0                # phi_eq = phi_c - a I
+
+[profile]
+kind = "values"        # from rest
+values = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+          0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+          0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+          0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+
+[run]
+t_end = 20.0           # s
+samples = 41
+spacing = "log"
+t_first = 0.01
+dt = 0.001             # the implicit step (s)
+'''
+
 #: scene files to start from
 SCENES = Registry("scene template", (
     Template("channel", "a white-noise channel between rough plates (the exact solver)",
@@ -139,6 +180,8 @@ SCENES = Registry("scene template", (
     Template("incline", "a stack at rest on an incline, smooth on top, rough below", _INCLINE),
     Template("pipe", "coaxial shells in a pipe along gravity", _PIPE),
     Template("mu_of_i", "mu(I) friction on an incline with a free surface", _MU_OF_I),
+    Template("packing", "a dense mu(I) incline whose friction follows the packing: a shear "
+             "band", _PACKING),
 ))
 
 _COARSENING = '''

@@ -1,6 +1,6 @@
 """Hostile scene and sweep files through the command line: how each ends.
 
-    python scripts/hostile_inputs.py [--scenes 1500] [--sweeps 600] [--seed 31]
+    python scripts/hostile_inputs.py [--scenes 1500] [--sweeps 600] [--seed 31] [--packing]
 
 Draws files as the fuzz tests of ``tests/check/test_catalogue.py`` do (each with one
 to three keys set to hostile values: huge integers, NaN, infinities, dates, lists,
@@ -8,7 +8,8 @@ tables, empty strings; a fifth of them cut off mid-line), runs each scene with
 ``dvf run`` and each sweep with ``dvf sweep --dry-run`` in a folder of its own, and
 counts the outcomes: exit 0, exit 1 or 2 with one line and nothing written, and
 anything else (a traceback, more lines, a file left behind), printing the first few
-of those. A measurement: whatever the numbers are, they are printed.
+of those. ``--packing`` gives every scene a valid ``[packing]`` table first and adds its
+keys to those set. A measurement: whatever the numbers are, they are printed.
 """
 
 import argparse
@@ -32,6 +33,9 @@ SCENE_KEYS = ["layers", "width", "density", "pressure", "mu_d", "mu_s", "tilt", 
               "run.t_end", "run.samples", "run.solver", "run.dt", "run.times", "run.spacing",
               "run.max_events", "run.t_first", "profile.mean", "profile.amplitude",
               "profile.correlation"]
+PACKING = {"phi_0": 0.62, "phi_c": 0.6, "dilatancy": 1.0}
+PACKING_KEYS = ["packing.phi_0", "packing.phi_c", "packing.dilatancy", "packing.a",
+                "packing.extra", "friction.law"]
 SWEEP_KEYS = ["sweep.members", "sweep.seed", "sweep.name", "sweep.members_per_task",
               "sweep.extra", "grid.layers", "grid.mu_d", "grid.profile.kind",
               "output.observables", "output.velocity", "base.layers", "base.run.t_end",
@@ -49,10 +53,14 @@ def _set(table, key, value):
     table[parts[-1]] = value
 
 
-def scene_text(rng):
+def scene_text(rng, packing=False):
     table = json.loads(json.dumps(VALID))
+    keys = SCENE_KEYS
+    if packing:
+        table["packing"] = dict(PACKING)
+        keys = SCENE_KEYS + PACKING_KEYS * 3
     for _ in range(rng.randint(1, 3)):
-        _set(table, rng.choice(SCENE_KEYS), rng.choice(NASTY))
+        _set(table, rng.choice(keys), rng.choice(NASTY))
     return _toml(table)
 
 
@@ -102,10 +110,12 @@ def main_():
     ap.add_argument("--scenes", type=int, default=1500)
     ap.add_argument("--sweeps", type=int, default=600)
     ap.add_argument("--seed", type=int, default=31)
+    ap.add_argument("--packing", action="store_true", help="scenes with a [packing] table")
     args = ap.parse_args()
     rng = random.Random(args.seed)
     root = Path(tempfile.mkdtemp(prefix="dvf-hostile-"))
-    for command, count, make in (("run", args.scenes, scene_text),
+    for command, count, make in (("run", args.scenes,
+                                  lambda r: scene_text(r, args.packing)),
                                  ("sweep", args.sweeps, sweep_text)):
         tally, odd = collections.Counter(), []
         for k in range(count):

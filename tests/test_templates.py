@@ -44,3 +44,9 @@ def test_a_file_is_replaced_only_when_it_is_the_template_as_written(tmp_path):
     bad = run(main, ["new", "sweep", str(tmp_path / "x.toml"), "--kind", "graded_"])
     assert bad.exit_code == 2 and "did you mean graded?" in bad.output
     assert not (tmp_path / "x.toml").exists()
+
+
+def test_the_help_names_every_template():
+    text = " ".join(CliRunner().invoke(main, ["new", "--help"]).output.split())
+    for kind in list(templates.SCENES) + list(templates.SWEEPS):
+        assert kind in text, kind

@@ -12,7 +12,8 @@ from .common import OVERWRITE, fail_input
 @click.argument("what", type=click.Choice(["scene", "sweep"]))
 @click.argument("path", required=False, type=click.Path(dir_okay=False))
 @click.option("--kind", default=None, help="The template: for a scene channel (default), "
-              "incline, pipe or mu_of_i; for a sweep coarsening (default), graded or mu_of_i.")
+              "incline, pipe, mu_of_i or packing; for a sweep coarsening (default), graded or "
+              "mu_of_i.")
 @OVERWRITE
 def new_cmd(what, path, kind, overwrite):
     """Write a commented WHAT file (scene or sweep) to PATH [default: WHAT.toml] that runs
