@@ -323,9 +323,9 @@ def run_dataset(scene, result, row=0, member=0, seed=None, history=""):
 #: the code that computes what a sweep stores (paths below the package): a change here
 #: refuses the resume of a sweep; reports, fits, benchmarks and the CLI are left out
 RESULT_CODE = ("__init__.py", "validators.py", "api.py", "errors.py", "jit.py",
-               "observables.py", "overrides.py", "profiles.py", "registry.py", "scene.py",
-               "store.py", "solvers", "study/spec.py", "study/sweep.py", "study/combine.py",
-               "study/journal.py")
+               "observables.py", "overrides.py", "packing.py", "profiles.py", "registry.py",
+               "scene.py", "store.py", "solvers", "study/spec.py", "study/sweep.py",
+               "study/combine.py", "study/journal.py")
 
 
 def result_code_files():

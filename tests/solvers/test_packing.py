@@ -264,3 +264,21 @@ velocity = true
     assert np.isnan(ds.packing.sel(layers=20).values[..., 21:]).all()  # beyond its interfaces
     assert (ds.packing.sel(packing_dilatancy=4.0, layers=30).values < 0.62).any()
     assert_cf(out)
+
+
+def test_dvf_run_refuses_packing_with_the_event_solver_in_one_line(tmp_path):
+    """Exit 2, one line naming the key, nothing written."""
+    from click.testing import CliRunner
+
+    from dvf.cli import main
+
+    scene = tmp_path / "s.toml"
+    scene.write_text('layers = 10\nwidth = 0.001\ndensity = 1500.0\npressure = 100.0\n'
+                     'mu_d = 0.3\nmu_s = 0.5\n[packing]\nphi_0 = 0.62\nphi_c = 0.6\n'
+                     'dilatancy = 1.0\n[profile]\nkind = "white"\n[run]\nt_end = 1.0\n'
+                     'solver = "event"\n')
+    res = CliRunner().invoke(main, ["run", str(scene), "-o", str(tmp_path / "o.nc")])
+    assert res.exit_code == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("dvf: error: packing:"), lines
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
