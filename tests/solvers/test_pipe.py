@@ -227,7 +227,21 @@ def test_a_pipe_of_uniform_shells_never_splits_or_crosses():
             "pressure": 100.0, "mu_d": 0.3, "mu_s": 0.5, "gravity": g, "plate_b": wall,
             "profile": {"kind": prof, "mean": 0.5, "amplitude": 1.0, "seed": seed},
             "run": {"t_end": 5.0, "samples": 5}})
-        res = event.solve(sc, sc.initial_velocities(2), events=True, velocity=False)
+        v0 = sc.initial_velocities(2)
+        res = event.solve(sc, v0, events=True, split_checks=True)
         assert res.settings["split_checks"] == 1  # the full checks ran
         kinds |= {event.SOLVER.event_kinds[k] for k in res.events["kind"]}
+        # so dvf runs such a pipe without the internal scans, with the same results
+        fast = event.solve(sc, v0, events=True)
+        assert fast.settings["split_checks"] == 2 and not event.splits_inside(sc)
+        assert np.array_equal(fast.velocity, res.velocity)
+        assert all(np.array_equal(fast.events[k], res.events[k]) for k in res.events)
+        for name, obs in res.observables.items():
+            assert np.array_equal(fast.observables[name], obs, equal_nan=True), name
+        assert np.array_equal(fast.convergence_time, res.convergence_time, equal_nan=True)
     assert "merge" in kinds and kinds <= {"merge", "stick", "release"}, kinds
+    graded = dvf.Scene.from_dict({
+        "geometry": "pipe", "layers": 4, "width": 1e-3, "density": [1.0, 2.0, 1.0, 1.0],
+        "pressure": 1.0, "mu_d": 0.3, "mu_s": 0.5, "profile": {"kind": "white"},
+        "run": {"t_end": 1.0, "samples": 2}})
+    assert event.splits_inside(graded)  # not uniform: the derivation says nothing

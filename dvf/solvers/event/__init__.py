@@ -119,6 +119,24 @@ class _MemberClock:
         self.wall[rows] += seconds * (share / total if total > 0 else 1.0 / rows.size)
 
 
+def splits_inside(scene):
+    """Whether a cluster of ``scene`` may split at an internal interface, where
+    :func:`can_split` says it may split or cross somewhere. False for a pipe of uniform
+    shells (one density, one ``mu_s`` at every interface with friction, a positive
+    pressure, the ratio rule): docs/model.md ("A pipe of uniform shells cannot split either") bounds its
+    internal forces strictly below their static bounds, and a failing wall hold goes
+    first; its runs then skip the internal scans (:data:`._kernel.FULL_UNSCANNED`),
+    which would find nothing."""
+    if scene.geometry != "pipe" or scene.onset != "ratio":
+        return True
+    rho = scene.interface_density  # the layers' densities, averaged pairwise: exact
+    mu_s = scene.mu_s[1:] if scene.plate_b == "rough" else scene.mu_s[1:-1]
+    # (at P = 0 every bound is 0 and the strict margin of the derivation with it)
+    uniform = (np.all(rho == rho[0]) and mu_s.size > 0 and np.all(mu_s == mu_s[0])
+               and mu_s[0] > 0.0 and bool(np.all(scene.pressure > 0.0)))
+    return not uniform
+
+
 def _member_share(events_done, finished, n, split_checks, time_share):
     """Estimated share of the running member's work done (see :func:`solve`,
     ``progress``): ``finished`` are the event counts of the members already done.
@@ -144,8 +162,9 @@ def _solve(job):
     """The exact solver's part of :meth:`dvf.solvers.base.Solver.solve`.
 
     Keyword ``split_checks`` (bool or None): force the full split checks on (True) or
-    off (False; only valid for merge-only scenes); None chooses from
-    :func:`can_split`. Diagnostics are per-event-time momentum, external force and
+    off (False; only valid for merge-only scenes); None chooses from :func:`can_split`
+    and :func:`splits_inside` (the full path, without its internal scans where no
+    cluster can split inside: the same results). Diagnostics are per-event-time momentum, external force and
     worst static ratio (they cost O(N) per event). The share of a member's work that
     ``progress`` gets is estimated as events over the events a member needs: at most
     N - 1 on a merge-only scene (each merge removes one of N clusters), elsewhere the
@@ -158,10 +177,14 @@ def _solve(job):
     split_checks = job.keywords["split_checks"]
     members, n = v0.shape
     if split_checks is None:
-        split_checks = can_split(scene)
+        path = kernel.MERGE_ONLY if not can_split(scene) else (
+            kernel.FULL if splits_inside(scene) else kernel.FULL_UNSCANNED)
     elif not split_checks and can_split(scene):
         raise ValueError("split_checks=False is only valid for scenes that cannot split "
                          "(see can_split)")
+    else:
+        path = kernel.FULL if split_checks else kernel.MERGE_ONLY
+    splits = path == kernel.FULL  # a member may take more events than N - 1
     times = np.asarray(scene.times, dtype=float)
     nt = times.size
     m = np.ascontiguousarray(scene.mass, dtype=float)
@@ -170,7 +193,7 @@ def _solve(job):
     opt = np.zeros(kernel.N_OPT, np.int64)
     opt[kernel.O_ROUGH_A] = scene.plate_a == "rough"
     opt[kernel.O_ROUGH_B] = scene.plate_b == "rough"
-    opt[kernel.O_SPLITS] = bool(split_checks)
+    opt[kernel.O_SPLITS] = path
     opt[kernel.O_RULE] = forces.RULE_RATIO if scene.onset == "ratio" else forces.RULE_SHALLOWEST
     opt[kernel.O_VEL] = bool(velocity)
     opt[kernel.O_EVENTS] = bool(events)
@@ -222,7 +245,7 @@ def _solve(job):
         first_row = row
         sim_t = float(np.array(ctr[layout.C_LAST]).view(np.float64)) if ctr[layout.C_PHASE] == 1 else 0.0
         share = 0.0 if row >= members else _member_share(
-            events_done, scalars[:row, runner.SCALAR_EVENTS], n, split_checks,
+            events_done, scalars[:row, runner.SCALAR_EVENTS], n, splits,
             sim_t / (float(scene.t_end) or 1.0))
         progress(row, members, share, events_done)
         if result == runner.DONE:
@@ -251,7 +274,7 @@ def _solve(job):
                        interface_force=force_out,
                        ambiguous_onsets=scalars[:, runner.SCALAR_AMBIGUOUS].astype(np.int64),
                        status=status, events=ev, diagnostics=dg_out,
-                       settings={"split_checks": int(split_checks)})
+                       settings={"split_checks": int(path)})
 
 
 def max_events_of(options, layers):

@@ -39,6 +39,12 @@ SCAN_PER_EVENT = 64
 O_ROUGH_A, O_ROUGH_B, O_SPLITS, O_RULE, O_VEL, O_EVENTS, O_FORCES = 0, 1, 2, 3, 4, 5, 6
 O_DIAG, O_MAX_EVENTS, O_PIPE = 7, 8, 9
 N_OPT = 10
+#: ``opt[O_SPLITS]``: the merge-only path; the full path (meetings of one instant joined
+#: together, every cluster's internal interfaces checked for a split); or the full path
+#: with those internal checks left out, for scenes whose clusters are proved never to
+#: split inside (docs/model.md: a pipe of uniform shells), where they would find nothing:
+#: the same results as the full path, bit for bit, without its scans
+MERGE_ONLY, FULL, FULL_UNSCANNED = 0, 1, 2
 
 MEET_TOL = 1e-12  # relative velocity agreement of boundaries joined at one instant
 
@@ -95,7 +101,7 @@ def consolidate(a0, t, njoin, model, opt, F, I, ctr, log):
     """
     m = model[0]
     n = m.shape[0]
-    internal = opt[O_SPLITS] == 1
+    internal = opt[O_SPLITS] == FULL
     top = 1
     I[I_STACK, 0] = a0
     while top > 0:
@@ -286,7 +292,7 @@ def init_state(v0, model, opt, F, I, ctr, log):
             ctr[C_STUCK_B] = 1
         else:
             I[I_S, n] = 1 if v0[n - 1] < 0.0 else -1
-    if opt[O_SPLITS] == 1 or ctr[C_STUCK_A] == 1 or ctr[C_STUCK_B] == 1:
+    if opt[O_SPLITS] != MERGE_ONLY or ctr[C_STUCK_A] == 1 or ctr[C_STUCK_B] == 1:
         a = 0
         while a < n:
             b = I[I_CEND, a]
@@ -455,7 +461,7 @@ def process(j, t, model, opt, F, I, ctr, log):
     njoin = 1
     # (merge-only scenes check nothing unless a plate is involved, and merges at one
     # instant commute there up to rounding, so the search is skipped: 15% faster)
-    while opt[O_SPLITS] == 1 or a == 0 or I[I_CEND, a] == n - 1:
+    while opt[O_SPLITS] != MERGE_ONLY or a == 0 or I[I_CEND, a] == n - 1:
         b = I[I_CEND, a]
         F[F_A, a] = _accel(a, b, n, gz, cd, F, I, ctr)
         if _meets_now(a, t, n, opt, F, I, ctr):
@@ -476,7 +482,11 @@ def process(j, t, model, opt, F, I, ctr, log):
         if other >= 0:
             I[I_JOINS, njoin] = other
             njoin += 1
-    if opt[O_SPLITS] == 1 or sa or sb:
+    # without internal scans, a cluster away from the plates has nothing to check or
+    # rejoin (no split happens inside, so none at this instant): refresh below sets
+    # its accelerations as rejoin would have
+    path = opt[O_SPLITS]
+    if path == FULL or sa or sb or (path == FULL_UNSCANNED and (a == 0 or b == n - 1)):
         consolidate(np.int64(a), t, np.int64(njoin), model, opt, F, I, ctr, log)
         njoin = rejoin(np.int64(a), np.int64(b), t, np.int64(njoin), model, opt, F, I, ctr, log)
     for i in range(njoin):
