@@ -101,7 +101,7 @@ def consolidate(a0, t, njoin, model, opt, F, I, ctr, log):
     """
     m = model[0]
     n = m.shape[0]
-    internal = opt[O_SPLITS] == FULL
+    path = opt[O_SPLITS]
     top = 1
     I[I_STACK, 0] = a0
     while top > 0:
@@ -109,6 +109,11 @@ def consolidate(a0, t, njoin, model, opt, F, I, ctr, log):
         a = I[I_STACK, top]
         b = I[I_CEND, a]
         sa, sb = stuck(a, b, n, ctr)
+        # without internal scans a cluster a plate holds is scanned all the same: when the
+        # hold fails, interfaces inside may be over their bounds too (below the plate's
+        # ratio), and the rule weighs them, and counts an ambiguous onset, as the full
+        # path does
+        internal = path == FULL or (path == FULL_UNSCANNED and (sa or sb))
         if not (sa or sb or (internal and b > a)):
             continue
         n_over, k, q, _ = check_cluster(np.int64(a), np.int64(b), n, model, F, I, ctr, internal,
