@@ -133,10 +133,12 @@ def bands(out, quick):
     if v is not None:
         fig, ax = plt.subplots(figsize=(6, 4.5))
         depth = np.arange(1, v.shape[1] + 1)
-        for i in np.unique(np.linspace(4, t.size - 1, 6).astype(int)):
-            s = slips(v[i])
-            ax.plot(s / max(s.max(), 1e-300), depth, marker="o", ms=3,
-                    label=f"t = {t[i]:.2g} s")
+        shown = np.unique(np.linspace(4, t.size - 1, 6).astype(int))
+        shapes = [slips(v[i]) / max(slips(v[i]).max(), 1e-300) for i in shown]
+        for at, (i, shape) in enumerate(zip(shown, shapes)):
+            hidden = at + 1 < len(shapes) and np.allclose(shape, shapes[at + 1], atol=1e-3)
+            ax.plot(shape, depth, marker="o", ms=3, label=f"t = {t[i]:.2g} s"
+                    + (" (under the next: the same)" if hidden else ""))
         ax.invert_yaxis()
         ax.set_xlabel("slip |v_j - v_(j+1)| / its largest")
         ax.set_ylabel("interface (depth, 40 = the rough base)")
