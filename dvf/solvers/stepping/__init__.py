@@ -10,7 +10,8 @@ smooth and ``mu_s = mu_d`` (E6). Static friction enters through the weights:
 ``mu_s P`` at interfaces that were stuck at the end of the last step, ``mu_d
 P`` at sliding ones, and ``mu_s P`` again where a sliding interface meets its
 neighbour during the step, so that a meeting that needs a force between ``mu_d P``
-and ``mu_s P`` sticks. Its work counter is ``n_steps``.
+and ``mu_s P`` sticks. With ``[packing]`` every coefficient follows the packing of its
+interface, advanced after each step (:mod:`._packing`). Its work counter is ``n_steps``.
 """
 
 import time
@@ -168,7 +169,7 @@ def packing_error(scene, state, member):
     p = scene.packing
     slip = (v[j] if j < v.size else 0.0) - (v[j - 1] if j > 0 else 0.0)
     eq = p.phi_c
-    if rate_dependent(scene) and p.a:
+    if scene.friction == "mu_of_i" and p.a:  # as the kernel: phi_eq = phi_c - a I
         eq = p.phi_c - p.a * abs(slip) / float(scene.inertial_scale[j])
     if not eq > 0:
         return (f"member {member}: at t = {t:.6g} s phi_eq = phi_c - a I = {eq:.4g} <= 0 at "
