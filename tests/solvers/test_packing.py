@@ -59,13 +59,15 @@ def test_no_dilatancy_or_a_critical_start_is_the_scene_without_packing_bit_for_b
     assert plain.packing is None
 
 
-def test_a_constant_slip_follows_the_strain_solution_and_a_plug_keeps_its_packing():
+@pytest.mark.parametrize("v_plug", [0.5, 5e-4], ids=["exponential", "series"])
+def test_a_constant_slip_follows_the_strain_solution_and_a_plug_keeps_its_packing(v_plug):
     """A plug moving at V over a rough plate A that carries no pressure (tilt 90: the
     weight loads the layers, none of it plate A) slips at V there for ever: phi_0 of
     that interface is phi_eq / (1 - (1 - phi_eq / phi_0) exp(-K phi_eq V t / d)) (the
-    update is exact along the strain: tolerance 1e-12 relative), while the interfaces
-    inside the plug never slip and keep phi_0 bit for bit."""
-    v_plug, d, k, phi_0, phi_c = 0.5, 1e-3, 3.0, 0.63, 0.57
+    update is exact along the strain: tolerance 1e-12 relative, by the exponential at
+    0.86 a step and by its series at 8.6e-4), while the interfaces inside the plug never
+    slip and keep phi_0 bit for bit."""
+    d, k, phi_0, phi_c = 1e-3, 3.0, 0.63, 0.57
     scene = channel(8, values([v_plug] * 8), width=d, density=1500.0, pressure=0.0,
                     tilt=90.0, plate_a="rough", plate_b="smooth",
                     run={"t_end": 2.0, "samples": 21, "dt": 1e-3},
@@ -75,7 +77,7 @@ def test_a_constant_slip_follows_the_strain_solution_and_a_plug_keeps_its_packin
     assert np.all(res.velocity[0] == res.velocity[0, :, :1])
     exact = packing.along_strain(phi_0, phi_c, k, v_plug * sc.times / d)
     np.testing.assert_allclose(res.packing[0, :, 0], exact, rtol=1e-12, atol=0)
-    assert exact[-1] == pytest.approx(phi_c, rel=1e-3)  # relaxed most of the way
+    assert exact[-1] < phi_c + 0.25 * (phi_0 - phi_c)  # relaxed most of the way
     assert np.all(res.packing[0, :, 1:8] == phi_0)  # inside the plug: never sheared
     assert np.all(res.packing[0, :, 8] == phi_0)  # the smooth plate has no friction
 

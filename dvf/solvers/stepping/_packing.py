@@ -38,16 +38,18 @@ def _decay(x):
 
 
 @jit
-def _redo(v, h, pack, phi, caps, law):
+def _redo(v, pack, phi, caps, law):
     """The interfaces of a step whose strain :func:`_decay`'s series does not cover:
-    ``phi`` by the exponential, and their capacities after it."""
+    ``phi`` by the exponential, and their capacities after it (``law = (K, phi_c, h /
+    d)``: ``x`` is computed as :func:`follow` computes it, so that the two agree on which
+    interfaces are left here)."""
     on, pa, _, ai, cd0, cs0, c20, _, _ = pack
     cd, cs, c2 = caps
     k, phi_c, strain = law
     for j in range(on.shape[0]):
         s = _slip(v, j)
         eq = phi_c - ai[j] * abs(s) if ai.shape[0] > 0 else phi_c
-        x = k * eq * (abs(s) * h * strain)
+        x = k * eq * (abs(s) * strain)
         if on[j] == 0 or x < 1e-3 or phi[j] == eq:
             continue
         p = eq * phi[j] / (phi[j] - (phi[j] - eq) * np.exp(-x))
@@ -102,8 +104,8 @@ def follow(v, h, pack, phi, cd, cs, c2):
         for j in range(n + 1):
             c2[j] = c20[j] + ups[j]
     if redo:
-        _redo(v, h, pack, phi, (cd, cs, c2), (k, phi_c, 1.0 / coef[3]))
-    if not bad:
+        _redo(v, pack, phi, (cd, cs, c2), (k, phi_c, strain))
+    if not bad:  # (an alarm raised before _redo may be false: checked again below)
         return -1
     for j in range(n + 1):  # which one (a run that stops: no need to be quick)
         s = vp[j + 1] - vp[j]
