@@ -210,7 +210,42 @@ def catalogue():
                                         run={"t_end": 1.0, "samples": 11, "dt": 5e-4}),
              _mui_constant_limit, solver="stepping",
              what="a huge i_0: constant friction at mu_s, to within about 1/i_0"),
+        Case("packing: held by a dense start", _scene(
+            profile=_values([0.0] * 20), pressure=2000.0, run={"t_end": 1.0, "samples": 11},
+            packing={"phi_0": 0.64, "phi_c": 0.6, "dilatancy": 10.0}),
+             _packing_held, solver="stepping",
+             what="not held at mu_s (2943 Pa above 2000), held at mu_s + K (phi_0 - phi_c)"),
+        Case("packing: K = 1e9", _scene(packing={"phi_0": 0.6 + 1e-12, "phi_c": 0.6,
+                                                 "dilatancy": 1e9}),
+             _packing_relaxed, solver="stepping",
+             what="a stiff dilatancy: a slipping interface is at phi_c after one step"),
+        Case("packing: a loose start compacts", _scene(packing={"phi_0": 0.56, "phi_c": 0.6,
+                                                                "dilatancy": 2.0}),
+             _packing_compacts, solver="stepping",
+             what="phi_0 < phi_c: phi rises towards phi_c, never beyond, never back"),
     ]
+
+
+def _packing_held(scene, res):
+    phi = res.packing[0]
+    return _ok(bool((res.velocity[0] == 0).all() and (phi == scene.packing.phi_0).all()),
+               "at rest throughout, and every phi_0 kept bit for bit")
+
+
+def _packing_relaxed(scene, res):
+    phi = res.packing[0, -1, 1:-1]  # the internal interfaces, which all slipped
+    err = float(np.abs(phi - scene.packing.phi_c).max() / scene.packing.phi_c)
+    return _ok(err <= 1e-15 and np.isfinite(res.packing).all(),
+               f"internal phi at phi_c to {err:.1e} at t_end")
+
+
+def _packing_compacts(scene, res):
+    phi, p = res.packing[0], scene.packing
+    rise = np.diff(phi, axis=0)
+    ok = bool((rise >= 0).all() and (phi <= p.phi_c * (1 + 1e-15)).all()
+              and (phi >= p.phi_0).all())
+    return _ok(ok, f"phi from {p.phi_0.min():g} rising to at most {phi.max():.6g} "
+                   f"(phi_c = {p.phi_c:g}), never falling")
 
 
 #: glass beads (Jop, Forterre and Pouliquen 2006): mu_s, mu_2, i_0
@@ -374,13 +409,15 @@ def run_case(case, solvers=("event", *COMPARE)):
 
 
 def _run_other_reference(case, scene, v0, solvers):
-    """A case only ``case.solver`` can run (rate-dependent friction): its own result is
-    checked; the other solvers are reported as skipped."""
+    """A case only ``case.solver`` can run (rate-dependent friction, [packing]): its own
+    result is checked; the other solvers are reported as skipped."""
     rows = []
     for name in solvers:
         if name != case.solver:
+            why = "[packing]" if scene.packing is not None else \
+                f"friction.law = {scene.friction}"
             rows.append(dict(case=case.name, solver=name, passed=True, skipped=True,
-                             detail=f"skipped: cannot run friction.law = {scene.friction}",
+                             detail=f"skipped: cannot run {why}",
                              momentum_residual=np.nan, static_violation=np.nan, count=0,
                              seconds=0.0))
             continue
