@@ -133,8 +133,9 @@ def test_the_mu_of_i_incline_at_the_critical_packing_of_its_flow_is_e10():
     """The generalised E10: on a mu(I) incline (25 degrees) every interface slides at
     I_theta, so phi = phi_eq(I_theta) = phi_c - a I_theta leaves friction as without
     packing and the Bagnold profile is steady: started there it stays (velocities to
-    1e-9, phi to 1e-9 relative: the Newton solve's tolerance); started from rest at phi_c (denser than the flow's
-    critical packing, so stronger) it reaches the same flow and packing (1e-6 at 80 s)."""
+    1e-9, phi to 1e-9 relative: the Newton solve's tolerance); started from rest at
+    phi_c (denser than the flow's critical packing, so stronger) it reaches the same flow
+    and packing (1e-6 at 80 s)."""
     sc0 = dvf.Scene.from_dict(_incline(0.6, 0.0, 0.0, values([0.0] * 30), 1.0))
     i_theta, bagnold = theory.bagnold(sc0)
     a = 0.5

@@ -123,10 +123,10 @@ def splits_inside(scene):
     """Whether a cluster of ``scene`` may split at an internal interface, where
     :func:`can_split` says it may split or cross somewhere. False for a pipe of uniform
     shells (one density, one ``mu_s`` at every interface with friction, a positive
-    pressure, the ratio rule): docs/model.md ("A pipe of uniform shells cannot split either") bounds its
-    internal forces strictly below their static bounds, and a failing wall hold goes
-    first; its runs then skip the internal scans (:data:`._kernel.FULL_UNSCANNED`),
-    which would find nothing."""
+    pressure, the ratio rule): docs/model.md ("A pipe of uniform shells cannot split
+    either") bounds its internal forces strictly below their static bounds, and a
+    failing wall hold goes first; its runs then skip the internal scans
+    (:data:`._kernel.FULL_UNSCANNED`), which would find nothing."""
     if scene.geometry != "pipe" or scene.onset != "ratio":
         return True
     rho = scene.interface_density  # the layers' densities, averaged pairwise: exact
@@ -164,12 +164,12 @@ def _solve(job):
     Keyword ``split_checks`` (bool or None): force the full split checks on (True) or
     off (False; only valid for merge-only scenes); None chooses from :func:`can_split`
     and :func:`splits_inside` (the full path, without its internal scans where no
-    cluster can split inside: the same results). Diagnostics are per-event-time momentum, external force and
-    worst static ratio (they cost O(N) per event). The share of a member's work that
-    ``progress`` gets is estimated as events over the events a member needs: at most
-    N - 1 on a merge-only scene (each merge removes one of N clusters), elsewhere the
-    mean of the members already finished (N - 1 until one is); never less than the
-    share of simulated time.
+    cluster can split inside: the same results). Diagnostics are per-event-time
+    momentum, external force and worst static ratio (they cost O(N) per event). The
+    share of a member's work that ``progress`` gets is estimated as events over the
+    events a member needs: at most N - 1 where no cluster splits (each merge removes
+    one of N clusters), elsewhere the mean of the members already finished (N - 1 until
+    one is; see :func:`_member_share`); never less than the share of simulated time.
     """
     scene, v0, progress, out = job.scene, job.v0, job.progress, job.out
     velocity, forces_kept = job.keep.velocity, job.keep.forces
