@@ -8,7 +8,10 @@ N sees the same stretch of the same dynamics: a glass-bead incline at 25 degrees
 rest (everything slides) and a white-noise channel between rough plates (plugs form,
 stick and break). Each step is timed alone, so the table separates the first step
 (from rest or from the noise, where the start is furthest from the solution) and the
-first ten from the steps after them. The mu(I) step is the solver's own (dvf.solvers.stepping._mui.mui_advance).
+first ten from the steps after them. The mu(I) step is the solver's own
+(dvf.solvers.stepping._plugs.mui_collapsed: the step solved on its chain of plugs where
+they hold); 'whole' times the step without that collapse (_mui.mui_advance), from its
+own trajectory, beside it in the same run.
 Its work apart from the machine is the 'iterated' column: the interfaces its Newton
 iterations worked on, summed over the iterations, per layer and step.
 
@@ -28,7 +31,7 @@ import time
 import numpy as np
 
 import dvf
-from dvf.solvers.stepping import _mui
+from dvf.solvers.stepping import _mui, _plugs
 from dvf.solvers.stepping._tv import tv_prox, tv_work
 
 MU_S, MU_2, I_0 = math.tan(math.radians(20.9)), math.tan(math.radians(32.76)), 0.279
@@ -66,21 +69,32 @@ def run(table, steps):
     segs = np.empty((4, n + 2), np.int64)
     tv = tv_work(n)
     y, keep_v, keep_q, lam2 = np.empty(n), np.empty(n), np.empty(n + 1), np.empty(n + 1)
+    red = (np.empty(n), np.empty(n), np.empty(n), np.empty(n + 1), np.empty(n + 1),
+           np.empty(n + 1), np.empty(n + 1), np.empty(n + 1), np.empty(n + 1, np.int64),
+           np.zeros(3, np.int64), np.zeros(2, np.int64))
+    u, qu = v.copy(), q.copy()  # the trajectory of the step without the collapse
     spent = np.zeros(3, np.int64)
-    mui, const = np.empty(steps), np.empty(steps)
+    mui, const, whole = np.empty(steps), np.empty(steps), np.empty(steps)
     its, iterated = np.empty(steps, np.int64), np.empty(steps, np.int64)
+    system = (m, (cs, c2, us), DT)
     for s in range(steps):
         t0 = time.perf_counter()
-        ok = _mui.mui_advance(v, sc.gz, (m, (cs, c2, us), DT), (ra, rb), q, y, (work, segs),
-                              (lam2, tv), (keep_v, keep_q), spent)
+        ok = _plugs.mui_collapsed(v, sc.gz, system, (ra, rb), q, y, (work, segs), (lam2, tv),
+                                  (keep_v, keep_q), spent, red)
         mui[s] = time.perf_counter() - t0
         its[s], iterated[s] = spent[0], spent[2]
         if not ok:
             raise SystemExit(f"{n} layers: step {s} not solved")
         t0 = time.perf_counter()
+        ok = _mui.mui_advance(u, sc.gz, system, (ra, rb), qu, y, (work, segs), (lam2, tv),
+                              (keep_v, keep_q), spent)
+        whole[s] = time.perf_counter() - t0
+        if not ok:
+            raise SystemExit(f"{n} layers: step {s} not solved whole")
+        t0 = time.perf_counter()
         tv_prox(w + DT * sc.gz, m, lam, w, *tv)
         const[s] = time.perf_counter() - t0
-    return mui, const, its, iterated
+    return mui, const, its, iterated, whole
 
 
 def main():
@@ -97,21 +111,24 @@ def main():
           "'iterated': interfaces\niterated per layer and step (summed over iterations); "
           "'const': the constant-friction step,\nsame scene, same run")
     print(f"{'scene':20s} {'N':>8s} {'first':>6s} {'2..K':>5s} {'10..K':>5s} {'all':>5s} "
-          f"{'iter/step':>9s} {'most':>5s} {'iterated':>8s} {'const':>6s} {'all/const':>9s}")
+          f"{'iter/step':>9s} {'most':>5s} {'iterated':>8s} {'const':>6s} {'all/const':>9s} "
+          f"{'whole':>6s} {'whole/const':>11s}")
     for n in sizes:
         for name, table in scenes(n):
-            mui, const, spent = None, None, 0.0
+            mui, const, whole, spent = None, None, None, 0.0
             while spent < 1.0:  # the fastest repeat of each step
-                a, b, its, iterated = run(table, args.steps)
+                a, b, its, iterated, c = run(table, args.steps)
                 mui = a if mui is None else np.minimum(mui, a)
                 const = b if const is None else np.minimum(const, b)
-                spent += a.sum() + b.sum()
+                whole = c if whole is None else np.minimum(whole, c)
+                spent += a.sum() + b.sum() + c.sum()
             per = 1e9 / n
             print(f"{name:20s} {n:8d} {per * mui[0]:6.0f} {per * mui[1:].mean():5.0f} "
                   f"{per * mui[9:].mean():5.0f} "
                   f"{per * mui.mean():5.0f} {its.mean():9.2f} {its.max():5d} "
                   f"{iterated.mean() / n:8.2f} {per * const.mean():6.1f} "
-                  f"{mui.mean() / const.mean():9.1f}")
+                  f"{mui.mean() / const.mean():9.1f} {per * whole.mean():6.0f} "
+                  f"{whole.mean() / const.mean():11.1f}")
 
 
 if __name__ == "__main__":

@@ -240,9 +240,12 @@ def test_a_step_that_does_not_solve_is_retried_and_then_meets_its_conditions():
     for table, needs in ((channel, 1), (slope, 2)):
         done = list(_steps(table, 60))
         assert needs in [how for how, _ in done], table["layers"]
-    res = stepping.solve(dvf.Scene.from_dict(channel), dvf.Scene.from_dict(channel)
+    # in a run the channel's hard step is solved on its chain of plugs (._plugs), which
+    # needs no retry; the slope's still takes substeps, and the run records them
+    res = stepping.solve(dvf.Scene.from_dict(slope), dvf.Scene.from_dict(slope)
                          .initial_velocities(1))
-    assert res.extras["solve_retries"][0] >= 1 and res.extras["solve_iterations_max"][0] > stepping.MAX_ITER
+    assert res.extras["solve_retries"][0] >= 1
+    assert res.extras["solve_iterations_max"][0] > stepping.MAX_ITER
 
 
 def test_plugs_are_exact_and_the_run_is_deterministic():
@@ -418,3 +421,56 @@ def test_friction_keys_sweep_like_any_scene_key(tmp_path):
         sc = sw.scene(p)
         assert sc.friction == "mu_of_i" and sc.solver == "stepping"
         assert sc.i_0[-1] == i_0 and sc.mu_2[-1] == mu_2
+
+
+def _step_arrays(sc, h):
+    n = sc.layers
+    from dvf.solvers.stepping import _mui
+    from dvf.solvers.stepping._tv import tv_work
+
+    system = (np.ascontiguousarray(sc.mass, dtype=float),
+              (sc.mu_s * sc.pressure, sc.mu_2 * sc.pressure,
+               np.asarray(sc.slip_scale, dtype=float)), h)
+    plates = (sc.plate_a == "rough", sc.plate_b == "rough")
+    work = ((np.empty((_mui.N_WORK, n + 2)), np.empty((4, n + 2), np.int64)),
+            (np.empty(n + 1), tv_work(n)), (np.empty(n), np.empty(n + 1)))
+    red = (np.empty(n), np.empty(n), np.empty(n), np.empty(n + 1), np.empty(n + 1),
+           np.empty(n + 1), np.empty(n + 1), np.empty(n + 1), np.empty(n + 1, np.int64),
+           np.zeros(3, np.int64), np.zeros(2, np.int64))
+    return system, plates, work, red
+
+
+@pytest.mark.parametrize("table", [
+    {"layers": 400, "width": 1e-3, "density": 1500.0, "pressure": 100.0, "mu_s": 0.5,
+     "friction": {"law": "mu_of_i", "mu_2": 0.8, "i_0": 0.3},
+     "profile": {"kind": "white", "mean": 1.0, "amplitude": 0.1, "seed": 1}},
+    {**incline(25.0, layers=60), "profile": {"kind": "values", "values": [0.0] * 60}}],
+    ids=["white-noise channel", "incline from rest"])
+def test_a_step_on_the_chain_of_plugs_is_the_whole_step(table):
+    """dvf.solvers.stepping._plugs: a step solved on its plugs collapsed to one layer each
+    (where they hold; the whole step where one breaks) is the whole step's solution: the
+    same velocities within the solve's tolerance (1e-9 of the largest speed) at every one
+    of 60 steps from the same state, and at least half the steps of the white-noise
+    channel solved with fewer interfaces iterated."""
+    from dvf.solvers.stepping import _mui, _plugs
+
+    h = 1e-3
+    sc = dvf.Scene.from_dict({**table, "run": {"t_end": 0.06, "samples": 2, "dt": h}})
+    system, plates, (scratch, prox, keep), red = _step_arrays(sc, h)
+    v = sc.initial_velocities(1)[0].copy()
+    q = np.zeros(sc.layers + 1)
+    y = np.empty(sc.layers)
+    a, b = np.zeros(3, np.int64), np.zeros(3, np.int64)
+    fewer = 0
+    for _ in range(60):
+        v_whole, q_whole = v.copy(), q.copy()
+        assert _mui.mui_advance(v_whole, sc.gz, system, plates, q_whole, y, scratch, prox,
+                                keep, a)
+        assert _plugs.mui_collapsed(v, sc.gz, system, plates, q, y, scratch, prox, keep, b,
+                                    red)
+        scale = max(np.abs(v_whole).max(), 1e-300)
+        assert np.abs(v - v_whole).max() <= 1e-9 * scale
+        fewer += b[2] < a[2]
+        v, q = v_whole, q_whole  # both go on from the whole step's state
+    if table["profile"]["kind"] == "white":
+        assert fewer >= 30, fewer

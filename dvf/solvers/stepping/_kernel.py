@@ -13,8 +13,9 @@ import numpy as np
 
 from ...observables import row_stats
 from ...jit import jit, jit_inline
-from ._mui import N_WORK, mui_advance
+from ._mui import N_WORK
 from ._packing import follow
+from ._plugs import mui_collapsed
 from ._tv import tv_prox
 
 
@@ -145,7 +146,10 @@ def coulomb_step(v, model, h, plates, work, tv):
 #: per-member state between kernel calls: integers ``si`` and floats ``sf``
 S_OUT, S_STEP, S_COUNT, S_STEPS, S_PHASE, S_STATUS, S_ITER, S_ITER_MAX, S_RETRY, S_BAD = \
     range(10)
-N_SI = 10
+#: two slots for :func:`._plugs.mui_collapsed`'s memory: the steps it still leaves out,
+#: and the breaks in a row
+S_PLUGS = 10
+N_SI = 12
 #: ``si[S_STATUS]``: the member finished, ran out of steps, a mu(I) step did not solve,
 #: or the packing took a coefficient below 0 (or phi_eq to 0) at interface ``si[S_BAD]``
 OK, OUT_OF_STEPS, NOT_SOLVED, BAD_PACKING = 0, 1, 2, 3
@@ -210,6 +214,10 @@ def run_member(v0, model, run, out, state, budget, pack):
     flag = np.empty(0 if rate else n + 1, np.int8)
     keep_v = np.empty(n if rate else 0)
     keep_q = np.empty(n + 1 if rate else 0)
+    nr = n if rate else 0  # the chain of clusters of a mu(I) step (._plugs)
+    red = (np.empty(nr), np.empty(nr), np.empty(nr), np.empty(nr + 1), np.empty(nr + 1),
+           np.empty(nr + 1), np.empty(nr + 1), np.empty(nr + 1), np.empty(nr + 1, np.int64),
+           np.zeros(3, np.int64), si[S_PLUGS:S_PLUGS + 2])
     spent = np.zeros(3, np.int64)
     if si[S_PHASE] == NEW_MEMBER:
         for i in range(n):
@@ -262,9 +270,9 @@ def run_member(v0, model, run, out, state, budget, pack):
             h = span / count
             t_new = target if s == count - 1 else t_start + (s + 1) * h
             if rate:
-                solved = mui_advance(v, gz, (m, (cs, c2, us), h), (rough_a, rough_b), q, y,
-                                     (work, segs), (lam, (x, a, b, tm, tp)), (keep_v, keep_q),
-                                     spent)
+                solved = mui_collapsed(v, gz, (m, (cs, c2, us), h), (rough_a, rough_b), q, y,
+                                       (work, segs), (lam, (x, a, b, tm, tp)),
+                                       (keep_v, keep_q), spent, red)
                 si[S_ITER] += spent[0]
                 si[S_ITER_MAX] = max(si[S_ITER_MAX], spent[0])
                 si[S_RETRY] += 1 if spent[1] > 0 else 0
