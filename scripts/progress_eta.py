@@ -5,8 +5,8 @@ writes every estimate it shows (``dvf/cli/progress.py``), and compares each esti
 with the time that actually followed until the bar ended:
 
 - ``dvf run`` of an exact white-noise channel, of a stepping run and of a mu(I)
-  channel (the mu(I) steps cost most at the start: the first tenth of the bar takes
-  about twice the time of the next);
+  channel (the mu(I) steps cost most at the start, and several times less once plugs
+  have formed and each step is solved on the chain of plugs);
 - ``dvf sweep`` from scratch on a local cluster, and on an existing scheduler with
   two workers started here (``dask scheduler`` / ``dask worker``);
 - the same sweep resumed: interrupted (Ctrl-C) at about 40%, then run again.
