@@ -10,7 +10,8 @@ forces inside each cluster rebuilt; where every rebuilt force is within its stat
 bound ``mu_s P`` (and the interface has friction), each plug holds, the slip law holds
 at every interface (no slip inside, solved at the boundaries), and the result is the
 step's solution (the solve has one). Where some force inside is beyond its bound, the
-plug breaks in the step, and the step is solved whole, from the rebuilt forces.
+plug breaks in the step, and the step is solved whole, from the rebuilt forces of the
+plugs that hold and the last step's forces in those that break.
 """
 
 from ...jit import jit
