@@ -60,13 +60,13 @@ def finished_sweep(output):
 
 class Assembly:
     """The output's per-member arrays (grid..., member, ...), filled task by task as
-    results arrive; velocity histories stay in the journal, and only their records are
-    kept (:func:`write_output` copies them into the output block by block)."""
+    results arrive; the histories (velocity, packing) stay in the journal, and only their
+    records are kept (:func:`write_output` copies them into the output block by block)."""
 
     def __init__(self, sweep):
         self.sweep = sweep
         self.shape = sweep.shape + (sweep.members,)
-        self.arrays, self.velocity = {}, {}
+        self.arrays, self.records = {}, {}
 
     def add(self, task, arrays, record):
         p, first, count = task
@@ -79,7 +79,7 @@ class Assembly:
                 self.arrays[name] = np.zeros(self.shape + a.shape[1:], dtype=a.dtype)
             self.arrays[name][at] = a
         if self.sweep.velocity:
-            self.velocity[task] = record
+            self.records[task] = record
 
     def variables(self):
         """The per-member variables (every task's members filled: a sweep cannot swap
@@ -96,10 +96,11 @@ class Assembly:
 HISTORIES = ("member", "velocity", "packing")
 
 
-def velocity_history(sweep, book, records, name="velocity"):
-    """The velocity (grid..., member, t, layer) as a dask array over the journal's
-    records, each a block read from the file when it is written, NaN beyond a point's
-    last layer; ``name="packing"``: the packing (grid..., member, t, interface)."""
+def kept_history(sweep, book, records, name):
+    """The history ``name`` as a dask array over the journal's records, each a block read
+    from the file when it is written: ``"velocity"`` (grid..., member, t, layer), NaN
+    beyond a point's last layer, or ``"packing"`` (grid..., member, t, interface), NaN
+    beyond its last interface."""
     import dask.array as da
 
     nt, n_max = len(sweep.times), max(sweep.layers) + (name == "packing")
@@ -143,14 +144,13 @@ def write_output(sweep, asm, book, output, history, scenes=None):
     if sweep.velocity:
         coords["layer"] = store.layer_coord(max(sweep.layers))
         data["velocity"] = xr.Variable(dims + ["member", store.TIME, "layer"],
-                                       velocity_history(sweep, book, asm.velocity),
+                                       kept_history(sweep, book, asm.records, "velocity"),
                                        store.member_attrs("velocity"))
         if sweep.scene(0).packing is not None:  # every point has [packing], or none
             coords["interface"] = xr.Variable("interface", np.arange(max(sweep.layers) + 1,
                                               dtype=np.int32), store.attrs("interface", "1"))
             data["packing"] = xr.Variable(dims + ["member", store.TIME, "interface"],
-                                          velocity_history(sweep, book, asm.velocity,
-                                                           "packing"),
+                                          kept_history(sweep, book, asm.records, "packing"),
                                           store.member_attrs("packing"))
     scenes = scene_texts(sweep) if scenes is None else scenes
     data["scene"] = xr.Variable(dims, scenes.reshape(sweep.shape), SCENE_ATTRS)

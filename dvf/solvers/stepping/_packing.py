@@ -37,22 +37,38 @@ def _decay(x):
     return 1.0 - x * (1.0 - 0.5 * x * (1.0 - x / 3.0 * (1.0 - 0.25 * x)))
 
 
+@jit_inline
+def _phi_eq(s, aj, phi_c, rated):
+    """phi_eq at slip ``s``: ``phi_c - a I`` with ``aj = a / isc_j`` (mu(I), ``rated``),
+    else ``phi_c``. Scalars only, as :func:`_decay`."""
+    return phi_c - aj * abs(s) if rated else phi_c
+
+
+@jit_inline
+def _relaxed(p, eq, e):
+    """phi after a strain whose decay factor is ``e``: ``phi_eq phi / (phi - (phi -
+    phi_eq) e)``, the module docstring's solution with one division. Scalars only."""
+    return eq * p / (p - (p - eq) * e)
+
+
 @jit
-def _redo(v, pack, phi, caps, law):
+def _redo(vp, pack, phi, caps, law):
     """The interfaces of a step whose strain :func:`_decay`'s series does not cover:
-    ``phi`` by the exponential, and their capacities after it (``law = (K, phi_c, h /
-    d)``: ``x`` is computed as :func:`follow` computes it, so that the two agree on which
-    interfaces are left here)."""
+    ``phi`` by the exponential, and their capacities after it (``vp``: the padded
+    velocities of :func:`follow`; ``law = (K, phi_c, h / d)``: the slip and ``x`` are
+    computed as :func:`follow` computes them, so that the two agree on which interfaces
+    are left here)."""
     on, pa, _, ai, cd0, cs0, c20, _, _ = pack
     cd, cs, c2 = caps
     k, phi_c, strain = law
+    rated = ai.shape[0] > 0
     for j in range(on.shape[0]):
-        s = _slip(v, j)
-        eq = phi_c - ai[j] * abs(s) if ai.shape[0] > 0 else phi_c
+        s = vp[j + 1] - vp[j]
+        eq = _phi_eq(s, ai[j] if rated else 0.0, phi_c, rated)
         x = k * eq * (abs(s) * strain)
         if on[j] == 0 or x < 1e-3 or phi[j] == eq:
             continue
-        p = eq * phi[j] / (phi[j] - (phi[j] - eq) * np.exp(-x))
+        p = _relaxed(phi[j], eq, np.exp(-x))
         phi[j] = p
         up = k * (p - eq) * pa[j]
         cd[j] = cd0[j] + up
@@ -86,12 +102,11 @@ def follow(v, h, pack, phi, cd, cs, c2):
     bad = 0
     for j in range(n + 1):
         s = vp[j + 1] - vp[j]
-        eq = phi_c - ai[j] * abs(s) if rated else phi_c
+        eq = _phi_eq(s, ai[j] if rated else 0.0, phi_c, rated)
         p = phi[j]
         x = k * eq * (abs(s) * strain)
         moved = (on[j] != 0) & (x > 0.0) & (p != eq)
-        # phi_eq phi / (phi - (phi - phi_eq) e): the module docstring's solution, one division
-        fresh = eq * p / (p - (p - eq) * _decay(x))
+        fresh = _relaxed(p, eq, _decay(x))
         p = fresh if moved & (x < 1e-3) else p
         phi[j] = p
         up = k * (p - eq) * pa[j]  # pa is 0 where there is no friction
@@ -104,18 +119,11 @@ def follow(v, h, pack, phi, cd, cs, c2):
         for j in range(n + 1):
             c2[j] = c20[j] + ups[j]
     if redo:
-        _redo(v, pack, phi, (cd, cs, c2), (k, phi_c, strain))
+        _redo(vp, pack, phi, (cd, cs, c2), (k, phi_c, strain))
     if not bad:  # (an alarm raised before _redo may be false: checked again below)
         return -1
     for j in range(n + 1):  # which one (a run that stops: no need to be quick)
-        s = vp[j + 1] - vp[j]
-        eq = phi_c - ai[j] * abs(s) if rated else phi_c
+        eq = _phi_eq(vp[j + 1] - vp[j], ai[j] if rated else 0.0, phi_c, rated)
         if on[j] != 0 and (cd[j] < 0.0 or not eq > 0.0):
             return j
     return -1
-
-
-@jit_inline
-def _slip(v, j):
-    n = v.shape[0]
-    return (v[j] if j < n else 0.0) - (v[j - 1] if j > 0 else 0.0)
