@@ -69,9 +69,7 @@ def run(table, steps):
     segs = np.empty((4, n + 2), np.int64)
     tv = tv_work(n)
     y, keep_v, keep_q, lam2 = np.empty(n), np.empty(n), np.empty(n + 1), np.empty(n + 1)
-    red = (np.empty(n), np.empty(n), np.empty(n), np.empty(n + 1), np.empty(n + 1),
-           np.empty(n + 1), np.empty(n + 1), np.empty(n + 1), np.empty(n + 1, np.int64),
-           np.zeros(3, np.int64), np.zeros(2, np.int64))
+    red = _plugs.plug_work(n, np.zeros(3, np.int64))
     u, qu = v.copy(), q.copy()  # the trajectory of the step without the collapse
     spent = np.zeros(3, np.int64)
     mui, const, whole = np.empty(steps), np.empty(steps), np.empty(steps)

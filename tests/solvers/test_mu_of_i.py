@@ -425,7 +425,7 @@ def test_friction_keys_sweep_like_any_scene_key(tmp_path):
 
 def _step_arrays(sc, h):
     n = sc.layers
-    from dvf.solvers.stepping import _mui
+    from dvf.solvers.stepping import _mui, _plugs
     from dvf.solvers.stepping._tv import tv_work
 
     system = (np.ascontiguousarray(sc.mass, dtype=float),
@@ -434,9 +434,7 @@ def _step_arrays(sc, h):
     plates = (sc.plate_a == "rough", sc.plate_b == "rough")
     work = ((np.empty((_mui.N_WORK, n + 2)), np.empty((4, n + 2), np.int64)),
             (np.empty(n + 1), tv_work(n)), (np.empty(n), np.empty(n + 1)))
-    red = (np.empty(n), np.empty(n), np.empty(n), np.empty(n + 1), np.empty(n + 1),
-           np.empty(n + 1), np.empty(n + 1), np.empty(n + 1), np.empty(n + 1, np.int64),
-           np.zeros(3, np.int64), np.zeros(2, np.int64))
+    red = _plugs.plug_work(n, np.zeros(3, np.int64))
     return system, plates, work, red
 
 
@@ -448,10 +446,13 @@ def _step_arrays(sc, h):
     ids=["white-noise channel", "incline from rest"])
 def test_a_step_on_the_chain_of_plugs_is_the_whole_step(table):
     """dvf.solvers.stepping._plugs: a step solved on its plugs collapsed to one layer each
-    (where they hold; the whole step where one breaks) is the whole step's solution: the
-    same velocities within the solve's tolerance (1e-9 of the largest speed) at every one
-    of 60 steps from the same state, and at least half the steps of the white-noise
-    channel solved with fewer interfaces iterated."""
+    (where they hold; with the plugs that break opened into their layers, or whole) is
+    the whole step's solution: the same velocities within the solve's tolerance (1e-9 of
+    the largest speed) at every one of 60 steps from the same state, and at least half
+    the steps of the white-noise channel solved with fewer interfaces iterated. Among
+    them at least 20 steps where a plug breaks on the first chain (found here by solving
+    that chain apart, :func:`_breaks_on_the_chain`), at least 3 in 4 of which settle on
+    a later chain, with the plugs that broke opened, not on the whole step."""
     from dvf.solvers.stepping import _mui, _plugs
 
     h = 1e-3
@@ -462,7 +463,9 @@ def test_a_step_on_the_chain_of_plugs_is_the_whole_step(table):
     y = np.empty(sc.layers)
     a, b = np.zeros(3, np.int64), np.zeros(3, np.int64)
     fewer = 0
+    broken = []  # where a plug broke on the first chain: the chains the step took
     for _ in range(60):
+        breaks = _breaks_on_the_chain(sc, system, plates, v, q)
         v_whole, q_whole = v.copy(), q.copy()
         assert _mui.mui_advance(v_whole, sc.gz, system, plates, q_whole, y, scratch, prox,
                                 keep, a)
@@ -471,6 +474,42 @@ def test_a_step_on_the_chain_of_plugs_is_the_whole_step(table):
         scale = max(np.abs(v_whole).max(), 1e-300)
         assert np.abs(v - v_whole).max() <= 1e-9 * scale
         fewer += b[2] < a[2]
+        if breaks:
+            broken.append(red[-1][2])  # the chains it was solved on (0: whole)
         v, q = v_whole, q_whole  # both go on from the whole step's state
     if table["profile"]["kind"] == "white":
         assert fewer >= 30, fewer
+        settled = [c >= 2 for c in broken]
+        assert len(broken) >= 20 and sum(settled) >= 0.75 * len(broken), broken
+
+
+def _breaks_on_the_chain(sc, system, plates, v, q):
+    """Whether some plug of the state ``(v, q)`` breaks when the step is solved on its
+    chain of clusters (built here with numpy: each cluster one layer of its mass; the
+    forces inside rebuilt by momentum and compared with ``mu_s P``). False where the
+    step is not collapsed (no forces yet, or more clusters than half the layers)."""
+    from dvf.solvers.stepping import _mui
+    from dvf.solvers.stepping._tv import tv_work
+
+    m, (cs, c2, us), h = system
+    n = v.size
+    first = np.r_[0, np.flatnonzero(np.diff(v) != 0) + 1]
+    k = first.size
+    if not np.any(q) or k > n / 2:
+        return False
+    bounds = np.r_[first, n]
+    cs, c2 = np.broadcast_to(cs, n + 1), np.broadcast_to(c2, n + 1)
+    rv, rq = v[first].copy(), q[bounds].copy()
+    chain = (np.add.reduceat(m, first), (cs[bounds].copy(), c2[bounds].copy(),
+                                          us[bounds].copy()), h)
+    assert _mui.mui_advance(rv, sc.gz, chain, plates, rq, np.empty(k),
+                            (np.empty((_mui.N_WORK, k + 2)), np.empty((4, k + 2), np.int64)),
+                            (np.empty(k + 1), tv_work(k)), (np.empty(k), np.empty(k + 1)),
+                            np.zeros(3, np.int64))
+    accel = (rv - (v[first] + h * sc.gz)) / h
+    for c in range(k):
+        a, b = bounds[c], bounds[c + 1]
+        inside = rq[c] + np.cumsum(m[a:b - 1] * accel[c])
+        if np.any(np.abs(inside) > cs[a + 1:b]):
+            return True
+    return False

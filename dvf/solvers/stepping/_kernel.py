@@ -15,7 +15,7 @@ from ...observables import row_stats
 from ...jit import jit, jit_inline
 from ._mui import N_WORK
 from ._packing import follow
-from ._plugs import mui_collapsed
+from ._plugs import mui_collapsed, plug_work
 from ._tv import tv_prox
 
 
@@ -146,10 +146,10 @@ def coulomb_step(v, model, h, plates, work, tv):
 #: per-member state between kernel calls: integers ``si`` and floats ``sf``
 S_OUT, S_STEP, S_COUNT, S_STEPS, S_PHASE, S_STATUS, S_ITER, S_ITER_MAX, S_RETRY, S_BAD = \
     range(10)
-#: two slots for :func:`._plugs.mui_collapsed`'s memory: the steps it still leaves out,
-#: and the breaks in a row
+#: three slots for :func:`._plugs.mui_collapsed`'s memory: the steps it still leaves
+#: out, the breaks in a row, and the chains the last step was solved on
 S_PLUGS = 10
-N_SI = 12
+N_SI = 13
 #: ``si[S_STATUS]``: the member finished, ran out of steps, a mu(I) step did not solve,
 #: or the packing took a coefficient below 0 (or phi_eq to 0) at interface ``si[S_BAD]``
 OK, OUT_OF_STEPS, NOT_SOLVED, BAD_PACKING = 0, 1, 2, 3
@@ -215,9 +215,7 @@ def run_member(v0, model, run, out, state, budget, pack):
     keep_v = np.empty(n if rate else 0)
     keep_q = np.empty(n + 1 if rate else 0)
     nr = n if rate else 0  # the chain of clusters of a mu(I) step (._plugs)
-    red = (np.empty(nr), np.empty(nr), np.empty(nr), np.empty(nr + 1), np.empty(nr + 1),
-           np.empty(nr + 1), np.empty(nr + 1), np.empty(nr + 1), np.empty(nr + 1, np.int64),
-           np.zeros(3, np.int64), si[S_PLUGS:S_PLUGS + 2])
+    red = plug_work(nr, si[S_PLUGS:S_PLUGS + 3])
     spent = np.zeros(3, np.int64)
     if si[S_PHASE] == NEW_MEMBER:
         for i in range(n):
