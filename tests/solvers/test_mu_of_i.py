@@ -225,12 +225,13 @@ def test_a_step_that_does_not_solve_is_retried_and_then_meets_its_conditions():
     where mu(I) is close to mu_s) and then meets the step's conditions; the second, with
     mu_2 - mu_s = 0.002, needs substeps. Every step solved whole is checked; the run
     records its retries."""
-    channel = {"layers": 33, "width": 0.0193625, "density": 19.199, "pressure": 115.915,
-               "mu_s": 0.286808, "friction": {"law": "mu_of_i", "mu_2": 0.454913, "i_0": 1099.76},
-               "profile": {"kind": "white", "mean": -0.0381686, "amplitude": 0.0134098,
-                           "seed": 947755},
-               "plate_a": "rough", "plate_b": "smooth",
-               "run": {"t_end": 0.2, "samples": 3, "dt": 0.001015007}}
+    channel = {"layers": 36, "width": 0.011731009698796004, "density": 926.1585298295538,
+               "pressure": 15.983697215613534, "mu_s": 0.134076,
+               "friction": {"law": "mu_of_i", "mu_2": 0.158237, "i_0": 1656.6532912565954},
+               "profile": {"kind": "white", "mean": 0.30699653123443044,
+                           "amplitude": 0.013631877682345202, "seed": 425335},
+               "plate_a": "rough", "plate_b": "rough", "tilt": 90.0,
+               "run": {"t_end": 0.2, "samples": 3, "dt": 0.001603795109761005}}
     slope = {"layers": 68, "width": 0.00459313, "density": 2.71833, "pressure": 0.0,
              "mu_s": 0.115128, "friction": {"law": "mu_of_i", "mu_2": 0.117148, "i_0": 3025.55},
              "profile": {"kind": "white", "mean": 0.68896, "amplitude": 0.0133332,
@@ -240,8 +241,7 @@ def test_a_step_that_does_not_solve_is_retried_and_then_meets_its_conditions():
     for table, needs in ((channel, 1), (slope, 2)):
         done = list(_steps(table, 60))
         assert needs in [how for how, _ in done], table["layers"]
-    # in a run the channel's hard step is solved on its chain of plugs (._plugs), which
-    # needs no retry; the slope's still takes substeps, and the run records them
+    # the slope's step takes substeps in a run too, and the run records them
     res = stepping.solve(dvf.Scene.from_dict(slope), dvf.Scene.from_dict(slope)
                          .initial_velocities(1))
     assert res.extras["solve_retries"][0] >= 1

@@ -26,9 +26,10 @@ own line search. Blocks are separated by frozen interfaces, so E splits into one
 independent part per block and each block's step lowers E; every unsolved interface
 is in a block, so the convergence argument above holds as it is. The work of a step
 then follows the interfaces that need it: a few hard regions no longer make every
-interface iterate (on white noise about 4.8 N interfaces are iterated a step at every N
-from 10^4 to 10^6), while the count of iterations, set by the hardest region, grows
-slowly with N. A step that does not solve is retried (:func:`mui_advance`).
+interface iterate, nor every plug beside them (the interfaces iterated a step are
+flat in N on white noise, docs/model.md), while the count of iterations, set by the
+hardest region, grows with N. A step that does not solve is retried
+(:func:`mui_advance`).
 
 The hot loops read arrays directly and call scalar helpers only (numba's reference
 counting on array arguments of inlined helpers cost several times the arithmetic).
@@ -185,10 +186,12 @@ def _blocks(q, f, sv, kk, law, active, cand, ncand, out):
     """The blocks of the next iteration: every unsolved interface within the ``ncand``
     candidate ranges ``cand[0, k]..cand[1, k]`` (sorted, disjoint; the last blocks with
     one interface beyond each end) with :data:`REACH` interfaces on each side (more where
-    the last blocks leaked), and beyond them the rest of any stuck run they end in, so
-    that a block's frozen neighbours slide or are frictionless (a plug is never cut).
-    Blocks are separated by at least one frozen interface, so they are independent:
-    written to ``out`` (sorted), their number returned."""
+    the last blocks leaked). A block may end inside a plug: the frozen interface there
+    is a candidate of the next iteration, and unsolved once the block's change reaches
+    it, so a change travels through a long plug as through a run that slides at its
+    static bound, with a reach that doubles. Blocks are separated by at least one frozen
+    interface, so they are independent: written to ``out`` (sorted), their number
+    returned."""
     cs, c2, us = law
     n = cs.shape[0] - 1
     count = 0
@@ -208,12 +211,7 @@ def _blocks(q, f, sv, kk, law, active, cand, ncand, out):
             if j + reach <= hi_cur:
                 continue  # already inside the current block
             lo = max(j - reach, 0)
-            if lo > hi_cur + 1:
-                while lo > 0 and active[lo - 1] and abs(q[lo - 1]) <= cs[lo - 1]:
-                    lo -= 1
             hi = min(j + reach, n)
-            while hi < n and active[hi + 1] and abs(q[hi + 1]) <= cs[hi + 1]:
-                hi += 1
             if lo <= hi_cur + 1 and count > 0:
                 hi_cur = max(hi_cur, hi)
                 out[1, count - 1] = hi_cur
