@@ -93,9 +93,13 @@ def _solve(job):
     state = (np.empty(n), np.zeros(kernel.N_SF), np.zeros(kernel.N_SI, np.int64), np.zeros(n + 1),
              np.empty(n + 1))
     budget = max(1, (1 << 20) // n)  # steps per kernel call; adapted to about 0.2 s
+    scratch = None
     if members:  # compiled or loaded here, so that no member's wall time includes it
+        load(kernel.step_work, n, bool(c2.size), state[2])
+        scratch = kernel.step_work(n, bool(c2.size), state[2])
         load(kernel.run_member, v0[0], model, run,
-             (out.velocity[:1], out.counts[:1], out.floats[:1], phi_out[:1]), state, budget, pack)
+             (out.velocity[:1], out.counts[:1], out.floats[:1], phi_out[:1]), state, budget, pack,
+             scratch)
     for r in range(members):
         t0 = time.perf_counter()
         rows = slice(r, r + 1)
@@ -105,7 +109,7 @@ def _solve(job):
             done = kernel.run_member(v0[r], model, run,
                                      (out.velocity[rows], out.counts[rows], out.floats[rows],
                                       phi_out[rows] if phi_out.shape[0] > 1 else phi_out),
-                                     state, budget, pack)
+                                     state, budget, pack, scratch)
             spent = time.perf_counter() - t_call
             if done:
                 break
@@ -206,7 +210,7 @@ EXTRAS = {
 }
 
 SOLVER = base.Solver(
-    kernels=(kernel.run_member,),
+    kernels=(kernel.run_member, kernel.step_work),
     name="stepping", work="n_steps", solving=_solve, options=OPTIONS,
     description="the implicit time-stepping solver",
     tolerance=2e-2,  # first order: relative velocity error at the default dt on the contract scenes

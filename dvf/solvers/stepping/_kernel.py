@@ -165,7 +165,23 @@ def n_work(n, rate):
 
 
 @jit
-def run_member(v0, model, run, out, state, budget, pack):
+def step_work(n, rate, si):
+    """The work arrays of :func:`run_member` for ``n`` layers (``rate``: mu(I)), made once
+    a solve and passed to every call: a fresh set each call cost the first touch of
+    every page (40 ms a call at 10^6 layers with mu(I)). ``si`` is the solve's integer
+    state, whose :data:`S_PLUGS` slots the chain of plugs keeps its memory in."""
+    nw = n_work(n, rate)
+    nr = n if rate else 0  # the chain of clusters of a mu(I) step (._plugs)
+    return ((np.empty((N_WORK, nw)), np.empty((4, nw), np.int64)), np.empty(n),
+            np.empty(n + 1), (np.empty(2 * n + 4), np.empty(2 * n + 4),
+                              np.empty(2 * n + 4), np.empty(n), np.empty(n)),
+            np.empty(0 if rate else n), np.empty(0 if rate else n + 1, np.int8),
+            np.empty(n if rate else 0), np.empty(n + 1 if rate else 0),
+            plug_work(nr, si[S_PLUGS:S_PLUGS + 3]))
+
+
+@jit
+def run_member(v0, model, run, out, state, budget, pack, scratch):
     """Step one member from ``v0`` through the output times, at most ``budget`` steps a call.
 
     ``model = (m, gz, cd, cs, c2, us, isc)``: layer masses, body force per unit mass,
@@ -198,24 +214,10 @@ def run_member(v0, model, run, out, state, budget, pack):
     phi_0, law = pack
     packed = phi_0.shape[0] > 0
     rate = c2.shape[0] > 0
-    work = np.empty((N_WORK, n_work(v.shape[0], rate)))
-    segs = np.empty((4, n_work(v.shape[0], rate)), np.int64)
+    (work, segs), y, lam, (x, a, b, tm, tp), old, flag, keep_v, keep_q, red = scratch
     n = v.shape[0]
     nt = times.shape[0]
-    y = np.empty(n)
-    lam = np.empty(n + 1)
-    x = np.empty(2 * n + 4)
-    a = np.empty(2 * n + 4)
-    b = np.empty(2 * n + 4)
-    tm = np.empty(n)
-    tp = np.empty(n)
     plates = (rough_a, rough_b, bool(np.any(cs > cd)))
-    old = np.empty(0 if rate else n)
-    flag = np.empty(0 if rate else n + 1, np.int8)
-    keep_v = np.empty(n if rate else 0)
-    keep_q = np.empty(n + 1 if rate else 0)
-    nr = n if rate else 0  # the chain of clusters of a mu(I) step (._plugs)
-    red = plug_work(nr, si[S_PLUGS:S_PLUGS + 3])
     spent = np.zeros(3, np.int64)
     if si[S_PHASE] == NEW_MEMBER:
         for i in range(n):
