@@ -285,17 +285,23 @@ def _search(a, b, slope, y, system, active, q, v, f, work):
     n = y.shape[0]
     kk, sv, d = work[1], work[2], work[3]
     qt, ft, vt, svt = work[6], work[7], work[8, :n], work[9]
-    now = _unsolved(q, f, sv, kk, law, active, a - 1, b + 1)
+    # E's rounding and how unsolved the block is now, both wanted only once the full
+    # step fails (most searches take it): worked out then, once
+    measured = False
+    now = 0.0
     noise = 0.0
-    for i in range(max(a - 1, 0), min(b, n - 1) + 1):
-        noise += m[i] * v[i] * v[i]
-    noise *= 1e-14 / h
     t = 1.0
     de = 0.0
     for _ in range(80):
         de = _energy_change(q, d, t, v, system, active, a, b)
         if de <= 1e-4 * t * slope:
             break
+        if not measured:
+            measured = True
+            now = _unsolved(q, f, sv, kk, law, active, a - 1, b + 1)
+            for i in range(max(a - 1, 0), min(b, n - 1) + 1):
+                noise += m[i] * v[i] * v[i]
+            noise *= 1e-14 / h
         # across a kink of the slip law, or where E's changes are down to its rounding,
         # a step that leaves E unchanged to rounding and brings the equations closer to
         # solved is taken (it cannot cycle: each such step lowers that measure)
@@ -328,9 +334,7 @@ def _newton(a, b, y, system, active, q, v, f, work):
     _, law, _ = system
     cs, _, _ = law
     d, other, saved = work[3], work[11], work[12]
-    for j in range(a, b + 1):
-        other[j] = 0.0
-    slope = _direction(a, b, system, active, q, f, work)
+    slope = _direction(a, b, system, active, q, f, work)  # ``other`` is 0 outside a rescue
     t, de = _search(a, b, slope, y, system, active, q, v, f, work)
     if t < RESCUE:
         crossed = False
@@ -348,6 +352,8 @@ def _newton(a, b, y, system, active, q, v, f, work):
             else:
                 for j in range(a, b + 1):
                     d[j] = saved[j]
+            for j in range(a, b + 1):
+                other[j] = 0.0
     for j in range(a, b + 1):
         q[j] += t * d[j]
     _residual(q, y, system, active, v, work[2], f, a, b)
@@ -371,6 +377,8 @@ def mui_step(y, system, plates, q, v, scratch, spent):
     active, kk, sv, f = work[0], work[1], work[2], work[10]
     sv[0] = 0.0
     sv[n + 1] = 0.0
+    for j in range(n + 2):
+        work[11, j] = 0.0  # no interface takes the other side's slope (:func:`_newton`)
     for j in range(n + 1):
         kk[j] = (h / m[j - 1] if j > 0 else 0.0) + (h / m[j] if j < n else 0.0)
         on = c2[j] > cs[j] and c2[j] > 0.0
