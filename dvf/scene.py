@@ -433,7 +433,8 @@ class Scene:
                              f"would be negative ({p_int[j]:.3g})")
         _check_magnitudes(mass, gravity, p_int, (mu_s if mu_2 is None else mu_2) * area,
                           run["t_end"], "mu_s" if mu_2 is None else "friction.mu_2")
-        rho = np.concatenate([[density[0]], 0.5 * (density[:-1] + density[1:]), [density[-1]]])
+        # halves first: the mean of two densities near the float64 limit stays finite
+        rho = np.concatenate([[density[0]], 0.5 * density[:-1] + 0.5 * density[1:], [density[-1]]])
         return cls(source=_plain(d), layers=n, width=width, gravity=gravity, tilt=tilt,
                    plate_a=plates[0], plate_b=plates[1], onset=onset, profile=profile,
                    solver=run["solver"], times=run["times"], t_end=run["t_end"],

@@ -27,6 +27,16 @@ def test_derived_arrays_with_tilt():
     np.testing.assert_allclose(sc.pressure, expected, rtol=1e-14)
 
 
+def test_interface_density_is_the_mean_of_its_layers_even_near_the_float64_limit():
+    """dvf.Scene.interface_density: each inner interface has the mean of its two layers'
+    densities, exactly; densities of 1e308 (their masses still finite) give
+    1e308, not the infinity that adding them first would."""
+    sc = scene(density=[1.0, 3.0, 2.5, 7.0, 1e308, 1.5e308])
+    np.testing.assert_array_equal(sc.interface_density,
+                                  [1.0, 2.0, 2.75, 4.75, 0.5 * 7.0 + 0.5e308, 1.25e308, 1.5e308])
+    assert np.all(np.isfinite(sc.interface_density))
+
+
 def test_smooth_plates_have_no_friction_and_lists_are_per_interface():
     sc = scene(plate_a="smooth", mu_s=[0.0, 0.5, 0.5, 0.6, 0.5, 0.5, 0.5])
     assert sc.mu_s[0] == 0.0 and sc.mu_d[0] == 0.0
