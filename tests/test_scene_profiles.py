@@ -29,8 +29,8 @@ def test_derived_arrays_with_tilt():
 
 def test_interface_density_is_the_mean_of_its_layers_even_near_the_float64_limit():
     """dvf.Scene.interface_density: each inner interface has the mean of its two layers'
-    densities, exactly; densities of 1e308 (their masses still finite) give
-    1e308, not the infinity that adding them first would."""
+    densities, exactly; neighbours of 1e308 and 1.5e308 (their masses still finite) give
+    1.25e308, not the infinity that adding them first would."""
     sc = scene(density=[1.0, 3.0, 2.5, 7.0, 1e308, 1.5e308])
     np.testing.assert_array_equal(sc.interface_density,
                                   [1.0, 2.0, 2.75, 4.75, 0.5 * 7.0 + 0.5e308, 1.25e308, 1.5e308])
