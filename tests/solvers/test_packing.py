@@ -269,39 +269,40 @@ velocity = true
     assert_cf(out)
 
 
-def test_dvf_run_refuses_packing_with_the_event_solver_in_one_line(tmp_path):
-    """Exit 2, one line naming the key, nothing written."""
+def _dvf_run_one_line(tmp_path, text, exit_code):
+    """``dvf run`` of the scene ``text``: it exits with ``exit_code``, says why in one line
+    on stderr (returned) and writes nothing."""
     from click.testing import CliRunner
 
     from dvf.cli import main
 
     scene = tmp_path / "s.toml"
-    scene.write_text('layers = 10\nwidth = 0.001\ndensity = 1500.0\npressure = 100.0\n'
-                     'mu_d = 0.3\nmu_s = 0.5\n[packing]\nphi_0 = 0.62\nphi_c = 0.6\n'
-                     'dilatancy = 1.0\n[profile]\nkind = "white"\n[run]\nt_end = 1.0\n'
-                     'solver = "event"\n')
+    scene.write_text(text)
     res = CliRunner().invoke(main, ["run", str(scene), "-o", str(tmp_path / "o.nc")])
-    assert res.exit_code == 2
+    assert res.exit_code == exit_code
     lines = res.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("dvf: error: packing:"), lines
+    assert len(lines) == 1, lines
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
+    return lines[0]
+
+
+def test_dvf_run_refuses_packing_with_the_event_solver_in_one_line(tmp_path):
+    """Exit 2, one line naming the key, nothing written."""
+    line = _dvf_run_one_line(
+        tmp_path, 'layers = 10\nwidth = 0.001\ndensity = 1500.0\npressure = 100.0\n'
+        'mu_d = 0.3\nmu_s = 0.5\n[packing]\nphi_0 = 0.62\nphi_c = 0.6\n'
+        'dilatancy = 1.0\n[profile]\nkind = "white"\n[run]\nt_end = 1.0\n'
+        'solver = "event"\n', 2)
+    assert line.startswith("dvf: error: packing:"), line
 
 
 def test_dvf_run_stopped_by_the_packing_says_why_in_one_line_and_writes_nothing(tmp_path):
     """The phi_eq <= 0 stop through dvf run: exit 1 (a run that failed), one line naming
     packing.a, no output."""
-    from click.testing import CliRunner
-
-    from dvf.cli import main
-
-    scene = tmp_path / "s.toml"
-    scene.write_text('layers = 60\nwidth = 0.001\ndensity = 1500.0\npressure = 100.0\n'
-                     'mu_s = 0.5\n[friction]\nlaw = "mu_of_i"\nmu_2 = 0.8\ni_0 = 0.3\n'
-                     '[packing]\nphi_0 = 0.6\nphi_c = 0.6\ndilatancy = 1.0\na = 1e6\n'
-                     '[profile]\nkind = "white"\nmean = 1.0\namplitude = 0.5\nseed = 7\n'
-                     '[run]\nt_end = 0.05\nsamples = 6\ndt = 0.001\n')
-    res = CliRunner().invoke(main, ["run", str(scene), "-o", str(tmp_path / "o.nc")])
-    assert res.exit_code == 1
-    lines = res.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("dvf: run failed: ") and "packing.a" in lines[0]
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
+    line = _dvf_run_one_line(
+        tmp_path, 'layers = 60\nwidth = 0.001\ndensity = 1500.0\npressure = 100.0\n'
+        'mu_s = 0.5\n[friction]\nlaw = "mu_of_i"\nmu_2 = 0.8\ni_0 = 0.3\n'
+        '[packing]\nphi_0 = 0.6\nphi_c = 0.6\ndilatancy = 1.0\na = 1e6\n'
+        '[profile]\nkind = "white"\nmean = 1.0\namplitude = 0.5\nseed = 7\n'
+        '[run]\nt_end = 0.05\nsamples = 6\ndt = 0.001\n', 1)
+    assert line.startswith("dvf: run failed: ") and "packing.a" in line, line
