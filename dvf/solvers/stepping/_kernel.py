@@ -167,9 +167,9 @@ def n_work(n, rate):
 @jit
 def step_work(n, rate, si):
     """The work arrays of :func:`run_member` for ``n`` layers (``rate``: mu(I)), made once
-    a solve and passed to every call: a fresh set each call cost the first touch of
-    every page (40 ms a call at 10^6 layers with mu(I)). ``si`` is the solve's integer
-    state, whose :data:`S_PLUGS` slots the chain of plugs keeps its memory in."""
+    a solve and passed to every call, so that their pages are touched once a solve, not
+    once a call. ``si`` is the solve's integer state, whose :data:`S_PLUGS` slots the
+    chain of plugs keeps its memory in."""
     nw = n_work(n, rate)
     nr = n if rate else 0  # the chain of clusters of a mu(I) step (._plugs)
     return ((np.empty((N_WORK, nw)), np.empty((4, nw), np.int64)), np.empty(n),
