@@ -483,12 +483,71 @@ def test_a_step_on_the_chain_of_plugs_is_the_whole_step(table):
         assert len(broken) >= 20 and sum(settled) >= 0.75 * len(broken), broken
 
 
+def test_a_plug_that_creeps_at_its_edges_is_cut_there_and_the_whole_step_agrees():
+    """dvf.solvers.stepping._plugs: plugs that meet creeping neighbours (every rebuilt
+    force inside a hair over its bound) are cut near their edges, not opened, and the
+    step still is the whole step's solution. On a white-noise channel (2000 layers, 300
+    steps, each from the whole step's state): the same velocities within 1e-9 of the
+    largest speed at every step; at least 50 steps with a creeping plug on the first
+    chain, every one of them settled on a later chain (none solved whole) with fewer
+    interfaces iterated than the whole step. The whole step's forces bear out the cut's
+    depth: beside each edge of a creeping plug of 10 layers or more, the force's excess
+    over mu_s P falls by the factor r of ``_plugs._depth`` (``r + 1/r = 2 + kappa``) a
+    layer, within 1%."""
+    from dvf.solvers.stepping import _mui, _plugs
+
+    h, n = 1e-3, 2000
+    sc = dvf.Scene.from_dict({
+        "layers": n, "width": 1e-3, "density": 1.0, "pressure": 1.0, "mu_s": 0.5,
+        "friction": {"law": "mu_of_i", "mu_2": 0.8, "i_0": 0.3},
+        "profile": {"kind": "white", "mean": 3.0, "seed": 1},
+        "run": {"t_end": 0.3, "samples": 2, "dt": h}})
+    system, plates, (scratch, prox, keep), red = _step_arrays(sc, h)
+    m, (cs, c2, us), _ = system
+    cs, c2, us = (np.broadcast_to(x, n + 1) for x in (cs, c2, us))
+    v = sc.initial_velocities(1)[0].copy()
+    q = np.zeros(n + 1)
+    y = np.empty(n)
+    a, b = np.zeros(3, np.int64), np.zeros(3, np.int64)
+    creeping, ratios = [], []
+    for _ in range(300):
+        found = _first_chain(sc, system, plates, v, q) or []
+        v_whole, q_whole = v.copy(), q.copy()
+        assert _mui.mui_advance(v_whole, sc.gz, system, plates, q_whole, y, scratch, prox,
+                                keep, a)
+        assert _plugs.mui_collapsed(v, sc.gz, system, plates, q, y, scratch, prox, keep, b,
+                                    red)
+        assert np.abs(v - v_whole).max() <= 1e-9 * np.abs(v_whole).max()
+        plugs = [(lo, hi) for kind, lo, hi in found if kind == "creep"]
+        if plugs:
+            creeping.append((red[-1][2], b[2] < a[2]))
+        for lo, hi in plugs:
+            if hi - lo >= 10:
+                excess = np.abs(q_whole[lo:hi + 1]) - cs[lo:hi + 1]
+                kappa = us[lo + 1] / (c2[lo + 1] - cs[lo + 1]) * m[lo] / h
+                r = 1 + kappa / 2 - np.sqrt(kappa * (1 + kappa / 4))
+                ratios += [excess[1] / excess[0] / r, excess[-2] / excess[-1] / r]
+        v, q = v_whole, q_whole
+    assert len(creeping) >= 50, len(creeping)
+    assert all(chains >= 2 and fewer for chains, fewer in creeping), creeping
+    assert len(ratios) >= 50 and np.all(np.abs(np.array(ratios) - 1) <= 0.01), ratios
+
+
 def _breaks_on_the_chain(sc, system, plates, v, q):
-    """Whether some plug of the state ``(v, q)`` breaks when the step is solved on its
-    chain of clusters (built here with numpy: each cluster one layer of its mass; the
-    forces inside rebuilt by momentum and compared with ``mu_s P``). False where the
-    step is not collapsed (no forces yet, or more clusters than half the layers)."""
-    from dvf.solvers.stepping import _mui
+    """Whether some plug of the state ``(v, q)`` does not hold when the step is solved on
+    its chain of clusters (:func:`_first_chain`)."""
+    return bool(_first_chain(sc, system, plates, v, q))
+
+
+def _first_chain(sc, system, plates, v, q):
+    """The plugs of the state ``(v, q)`` that do not hold when the step is solved on its
+    chain of clusters, built here with numpy (each cluster one layer of its mass; the
+    forces inside rebuilt by momentum, and the slip each drives compared with the
+    solve's tolerance of the plug's speed): ``(kind, a, b)`` for the plug of layers
+    ``a..b-1``, ``kind`` "creep" where every force inside is over by at most
+    ``_plugs.CREEP`` times the tolerance, else "break". None where the step is not
+    collapsed (no forces yet, or more clusters than half the layers)."""
+    from dvf.solvers.stepping import _mui, _plugs
     from dvf.solvers.stepping._tv import tv_work
 
     m, (cs, c2, us), h = system
@@ -496,7 +555,36 @@ def _breaks_on_the_chain(sc, system, plates, v, q):
     first = np.r_[0, np.flatnonzero(np.diff(v) != 0) + 1]
     k = first.size
     if not np.any(q) or k > n / 2:
-        return False
+        return None
+    bounds = np.r_[first, n]
+    cs, c2, us = (np.broadcast_to(x, n + 1) for x in (cs, c2, us))
+    rv, rq = v[first].copy(), q[bounds].copy()
+    chain = (np.add.reduceat(m, first), (cs[bounds].copy(), c2[bounds].copy(),
+                                          us[bounds].copy()), h)
+    assert _mui.mui_advance(rv, sc.gz, chain, plates, rq, np.empty(k),
+                            (np.empty((_mui.N_WORK, k + 2)), np.empty((4, k + 2), np.int64)),
+                            (np.empty(k + 1), tv_work(k)), (np.empty(k), np.empty(k + 1)),
+                            np.zeros(3, np.int64))
+    free = v[first] + h * sc.gz
+    accel = (rv - free) / h
+    found = []
+    for c in range(k):
+        a, b = bounds[c], bounds[c + 1]
+        if b - a < 2:
+            continue
+        inside = rq[c] + np.cumsum(m[a:b - 1] * accel[c])
+        j = np.arange(a + 1, b)
+        size = np.abs(inside)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            slip = np.where(size > cs[j], us[j] * (size - cs[j]) / (c2[j] - size), 0.0)
+        tol = _mui.TOL * max(abs(free[c]), abs(rv[c]))
+        over = np.where((c2[j] > cs[j]) & (c2[j] > 0) & (size < c2[j]),
+                        slip / tol if tol > 0 else np.where(slip > 0, np.inf, 0.0), np.inf)
+        if np.all(over > 1) and over.max() <= _plugs.CREEP:
+            found.append(("creep", a, b))
+        elif np.any(over > 1):
+            found.append(("break", a, b))
+    return found
     bounds = np.r_[first, n]
     cs, c2 = np.broadcast_to(cs, n + 1), np.broadcast_to(c2, n + 1)
     rv, rq = v[first].copy(), q[bounds].copy()

@@ -9,17 +9,36 @@ are the plugs' boundaries. Then the velocities are spread over the layers and th
 forces inside each plug rebuilt; where every rebuilt force is within its static bound
 ``mu_s P`` (and the interface has friction), each plug holds, the slip law holds at
 every interface (no slip inside, solved at the boundaries), and the result is the
-step's solution (the solve has one). Where some force inside a plug is beyond its
-bound, that plug breaks in the step: it is opened into its layers (their forces inside
-the last step's, its boundaries' the chain's) and the chain solved again, the plugs
-that held still one unit each, until every unit left holds. A step where plugs holding
-much of the stack break is solved whole.
+step's solution (the solve has one). "Within its bound" is the whole solve's own test
+of a stuck interface (:func:`._mui._holds`): the slip the force drives is within the
+solve's tolerance of the plug's speed.
+
+Where some force inside a plug is beyond that, the plug breaks in the step: it is
+opened into its layers (their forces inside the last step's, its boundaries' the
+chain's) and the chain solved again, the plugs that held still one unit each, until
+every unit left holds. A step where plugs holding much of the stack break is solved
+whole.
+
+One break is not a break: a plug that meets a slowly slipping neighbour at both edges
+(a creeping boundary, slips of a few times the tolerance) has every rebuilt force a
+hair over its bound, because a rigid plug carries its boundary force all through. The
+whole solve finds it rigid but for a thin layer at each edge, where the slip decays
+by a factor ``r`` a layer into the plug (``r + 1/r = 2 + kappa``, ``kappa = g'(mu_s P)
+m / h``, from the slip law's slope at its kink and each layer's momentum). Such a plug
+(every force inside over, by at most :data:`CREEP` times the tolerance) is cut instead:
+the layers within :func:`_depth` of each edge, where the slip decays below the
+tolerance, are opened, and the rest stays one unit. Where that is not enough, the next
+chain breaks it as above.
+
+Between chains, a unit that held keeps its mass, and where the next chain gives it the
+same velocity and boundary forces (bit for bit) it holds again without its inside
+being rebuilt: each later chain costs what changed, not the whole stack.
 """
 
 import numpy as np
 
 from ...jit import jit
-from ._mui import mui_advance
+from ._mui import TOL, _slip, mui_advance
 
 #: a step is collapsed when its clusters are at most this share of its layers (with
 #: more, the chain of clusters is nearly the chain of layers, and the collapse is a
@@ -33,23 +52,46 @@ BREAK_SHARE = 0.5
 #: the chain is solved at most this many times a step (each time with the plugs that
 #: broke opened) before the step is solved whole
 ROUNDS = 4
+#: a plug whose every rebuilt force inside is over its bound, by a slip of at most this
+#: many times the solve's tolerance, creeps at its edges and is cut there (the module's
+#: text); over it, it breaks. Creeping boundaries give a few times the tolerance, plugs
+#: that break in earnest 10^4 and more (measured on white noise).
+CREEP = 100.0
+
+
+@jit
+def _depth(worst, m, u, cs, c2, h):
+    """Layers from a creeping edge within which the slip decays from ``worst`` times the
+    tolerance to below it: ``1 + ceil(ln(worst) / ln(1/r))``, ``r`` the decay a layer
+    (the module's text) for a layer of mass ``m`` at an interface of law ``(cs, c2,
+    u)``; beyond any plug (a huge number) where ``r`` rounds to 1."""
+    kappa = u / (c2 - cs) * m / h
+    r = 1.0 + 0.5 * kappa - np.sqrt(kappa * (1.0 + 0.25 * kappa))
+    if not 0.0 < r < 1.0:
+        return np.int64(1) << 62
+    return np.int64(1 + min(np.ceil(np.log(worst) / -np.log(r)), 2.0 ** 62))
 
 
 @jit
 def plug_work(n, memo):
     """The work arrays of :func:`mui_collapsed` for a stack of ``n`` layers (``n = 0``:
     a constant-friction run's, empty), with ``memo`` (3 integers) its memory between
-    steps."""
+    steps. The units' memory between the chains of a step is indexed by a unit's first
+    layer: the step it was made in (a counter, the last array), its end, its mass, and
+    the velocity and boundary forces it last held with (NaN: not checked yet)."""
+    units = (np.zeros(n, np.int64), np.empty(n, np.int64), np.empty(n), np.empty(n),
+             np.empty(n), np.empty(n), np.zeros(1, np.int64))
     return (np.empty(n), np.empty(n), np.empty(n), np.empty(n + 1), np.empty(n + 1),
             np.empty(n + 1), np.empty(n + 1), np.empty(n + 1), np.empty(n + 1, np.int64),
-            np.empty(n + 1, np.int64), np.zeros(3, np.int64), memo)
+            np.empty(n + 1, np.int64), np.zeros(3, np.int64), units, memo)
 
 
 @jit
 def mui_collapsed(v, gz, system, plates, q, y, scratch, prox, keep, spent, red):
     """One implicit mu(I) step in place, as :func:`._mui.mui_advance` (the same arguments,
     and ``red``: :func:`plug_work`'s arrays), solved first on the chain of plugs. Where
-    some plugs break they are opened into their layers and the chain solved again (at
+    some plugs break they are opened into their layers (those that creep at both edges,
+    on the first chain: the layers near their edges) and the chain solved again (at
     most :data:`ROUNDS` times); where the plugs that break hold many layers
     (:data:`BREAK_SHARE`), or the chain does not solve, the step is solved whole, from
     the rebuilt forces of the plugs that held and the last step's forces elsewhere, and
@@ -59,7 +101,8 @@ def mui_collapsed(v, gz, system, plates, q, y, scratch, prox, keep, spent, red):
     whole). Whether it solved."""
     m, law, h = system
     cs, c2, us = law
-    rm, rv, rold, rcs, rc2, rus, rq, q0, start, after, rspent, memo = red
+    rm, rv, rold, rcs, rc2, rus, rq, q0, start, after, rspent, units, memo = red
+    made, end, umass, uv, uql, uqr, stamp = units
     n = v.shape[0]
     memo[2] = 0
     fresh = True
@@ -97,12 +140,22 @@ def mui_collapsed(v, gz, system, plates, q, y, scratch, prox, keep, spent, red):
     spent[1] = 0
     spent[2] = 0
     broken = 0  # layers in plugs that broke
+    stamp[0] += 1
+    now = stamp[0]
     for chains in range(1, ROUNDS + 1):
         for c in range(k):  # the chain: each unit one layer of its mass, at its velocity
             a = start[c]
-            mass = 0.0
-            for i in range(a, start[c + 1]):
-                mass += m[i]
+            b = start[c + 1]
+            if made[a] == now and end[a] == b:  # a unit of the last chain: its mass known
+                mass = umass[a]
+            else:
+                mass = 0.0
+                for i in range(a, b):
+                    mass += m[i]
+                made[a] = now
+                end[a] = b
+                umass[a] = mass
+                uv[a] = np.nan
             rm[c] = mass
             rv[c] = v[a]
             rold[c] = v[a]
@@ -128,24 +181,56 @@ def mui_collapsed(v, gz, system, plates, q, y, scratch, prox, keep, spent, red):
         for c in range(k):
             a = start[c]
             b = start[c + 1]
-            accel = (rv[c] - (rold[c] + h * gz)) / h  # (v_i - y_i) / h, the same in the plug
             q[a] = rq[c]
-            held = True
+            if uv[a] == rv[c] and uql[a] == rq[c] and uqr[a] == rq[c + 1]:
+                after[kk] = a  # it held on the last chain as it moves now: inside unchanged
+                kk += 1
+                continue
+            accel = (rv[c] - (rold[c] + h * gz)) / h  # (v_i - y_i) / h, the same in the plug
+            tol = TOL * max(abs(rold[c] + h * gz), abs(rv[c]))  # the speeds, as in _holds
+            first = -1  # the first and last interface inside over its bound, the most over
+            last = -1
+            worst = 0.0
             for i in range(a, b - 1):  # the interfaces inside the plug
-                q[i + 1] = q[i] + m[i] * accel
-                inside = c2[i + 1] > cs[i + 1] and c2[i + 1] > 0.0
-                held = held and inside and abs(q[i + 1]) <= cs[i + 1]
-            if held:
+                j = i + 1
+                q[j] = q[i] + m[i] * accel
+                over = np.inf  # no friction inside, or a force at mu_2 P or beyond
+                if c2[j] > cs[j] and c2[j] > 0.0 and abs(q[j]) < c2[j]:
+                    slip = abs(_slip(q[j], cs[j], c2[j], us[j]))
+                    over = 0.0 if slip <= tol else np.inf if tol == 0.0 else slip / tol
+                if over > 1.0:
+                    if first < 0:
+                        first = j
+                    last = j
+                    worst = max(worst, over)
+            if first < 0:  # it holds
                 after[kk] = a
                 kk += 1
-            else:  # this plug breaks: opened into its layers, from the last forces inside
-                broken += b - a
-                for i in range(a, b):
-                    after[kk] = i
+                uv[a] = rv[c]
+                uql[a] = rq[c]
+                uqr[a] = rq[c + 1]
+                continue
+            holds = False
+            if worst <= CREEP and chains == 1 and first == a + 1 and last == b - 1:
+                lo = first + _depth(worst, m[first], us[first], cs[first], c2[first], h) - 1
+                hi = last - _depth(worst, m[last - 1], us[last], cs[last], c2[last], h) + 1
+                if lo < hi:  # it creeps: the layers near its edges opened, the rest a unit
+                    after[kk] = a
                     kk += 1
-                for i in range(a + 1, b):
-                    q[i] = q0[i]
-            holds = holds and held
+                    for s in range(first, lo + 1):
+                        after[kk] = s
+                        kk += 1
+                    for s in range(hi, last + 1):
+                        after[kk] = s
+                        kk += 1
+                    continue
+            # it breaks: opened into its layers, from the last forces inside
+            broken += b - a
+            for i in range(a, b):
+                after[kk] = i
+                kk += 1
+            for i in range(a + 1, b):
+                q[i] = q0[i]
         q[n] = rq[k]
         if holds:
             for c in range(k):
