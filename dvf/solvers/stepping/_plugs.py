@@ -19,16 +19,17 @@ chain's) and the chain solved again, the plugs that held still one unit each, un
 every unit left holds. A step where plugs holding much of the stack break is solved
 whole.
 
-One break is not a break: a plug that meets a slowly slipping neighbour at both edges
-(a creeping boundary, slips of a few times the tolerance) has every rebuilt force a
-hair over its bound, because a rigid plug carries its boundary force all through. The
-whole solve finds it rigid but for a thin layer at each edge, where the slip decays
-by a factor ``r`` a layer into the plug (``r + 1/r = 2 + kappa``, ``kappa = g'(mu_s P)
-m / h``, from the slip law's slope at its kink and each layer's momentum). Such a plug
-(every force inside over, by at most :data:`CREEP` times the tolerance) is cut instead:
-the layers within :func:`_depth` of each edge, where the slip decays below the
-tolerance, are opened, and the rest stays one unit. Where that is not enough, the next
-chain breaks it as above.
+Not every plug over its bound breaks: a plug that meets slowly slipping neighbours at
+both edges (creeping boundaries, slips of a few times the tolerance) has every rebuilt
+force a hair over its bound, because a rigid plug carries its boundary force all
+through. The whole solve finds it rigid but for a thin layer at each edge, where the
+slip decays by a factor ``r`` a layer into the plug (``r + 1/r = 2 + kappa``, ``kappa =
+g'(mu_s P) m / h``, from the slip law's slope at its kink and each layer's momentum).
+Such a plug (every force inside over, by at most :data:`CREEP` times the tolerance) is
+cut on the first chain instead: the layers within :func:`_depth` of each edge, where
+the slip decays below the tolerance, are opened, and the rest stays one unit. Where the
+rest is over its bound again on a later chain, its excess is its own, not its edges':
+it breaks as above.
 
 Between chains, a unit that held keeps its mass, and where the next chain gives it the
 same velocity and boundary forces (bit for bit) it holds again without its inside
