@@ -283,7 +283,7 @@ def test_progress_bar_appears_after_its_delay_and_completes(capsys):
 
 def test_the_remaining_time_is_measured_on_this_runs_own_work():
     """Work shown as done at the start (a resumed sweep) is not in the rate, nor is the
-    wait before the first advance; the rate follows the latest quarter of the run."""
+    wait before the first advance; the rate follows the latest tenth of the run."""
     from dvf.cli.progress import WINDOW, Eta
 
     eta = Eta()
@@ -297,7 +297,7 @@ def test_the_remaining_time_is_measured_on_this_runs_own_work():
     slow_then_fast = Eta()
     for t in range(0, 40):  # 1 a second, then 10 a second from t = 20 on
         slow_then_fast.add(t if t < 20 else 20 + 10 * (t - 20), now=float(t))
-    # the rate is the latest quarter's (t = 29.25 .. 39): close to 10 a second, not the mean
+    # the rate is the latest tenth's (t = 35.1 .. 39): close to 10 a second, not the mean
     assert slow_then_fast.remaining(210, 310) < 12 and 2 * WINDOW < 39
 
 

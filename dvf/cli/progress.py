@@ -6,7 +6,7 @@ it was started at as done in that time: a resumed sweep (its finished tasks show
 once) and a sweep whose workers start and load their kernels before the first result
 both get an estimate that is far off. :class:`Eta` measures the rate from the first
 advance of the bar on (so neither resumed work nor start-up is in it), over the latest
-quarter of the time measured (:data:`SPAN`; at least :data:`WINDOW` s), so that a run
+tenth of the time measured (:data:`SPAN`; at least :data:`WINDOW` s), so that a run
 whose early work costs more than its late work is not held to its start.
 
 With the environment variable ``DVF_PROGRESS_LOG`` set to a file name, every update
@@ -25,7 +25,7 @@ import click
 
 #: the shortest span of recent progress the rate is measured over (s), and the share of
 #: the time measured so far that the rate is taken over
-WINDOW, SPAN = 1.0, 0.25
+WINDOW, SPAN = 1.0, 0.1
 
 
 class Eta:
