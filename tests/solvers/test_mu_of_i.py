@@ -533,6 +533,29 @@ def test_a_plug_that_creeps_at_its_edges_is_cut_there_and_the_whole_step_agrees(
     assert len(ratios) >= 50 and np.all(np.abs(np.array(ratios) - 1) <= 0.01), ratios
 
 
+@pytest.mark.parametrize("kappa", [1e-12, 1e-4, 0.3, 1.0, 7.0, 1e4, 1e12])
+def test_the_depth_a_creeping_plug_is_cut_at_is_where_its_creep_decays_below_tolerance(
+        kappa):
+    """dvf.solvers.stepping._plugs._depth: ``1 + ceil(ln(worst) / ln(1/r))`` with ``r``
+    the smaller root of ``r^2 - (2 + kappa) r + 1`` (found here apart: the quadratic
+    formula in long double where the root is near 1, numpy's polynomial roots
+    elsewhere), for slips 1.5, 3 and 90 times the tolerance; 1 where ``kappa`` is past
+    float range, and more than any stack where ``r`` is 1 (``kappa`` = 0)."""
+    from dvf.solvers.stepping._plugs import _depth
+
+    m, u, cs, c2, h = 2.0, kappa, 0.5, 1.5, 2.0  # kappa = u / (c2 - cs) * m / h
+    if kappa < 1:
+        k = np.longdouble(kappa)
+        r = (2 + k - np.sqrt(k * (4 + k))) / 2
+    else:
+        r = np.longdouble(min(np.roots([1.0, -(2.0 + kappa), 1.0]).real))
+    for worst in (1.5, 3.0, 90.0):
+        want = 1 + np.ceil(np.log(worst) / -np.log(np.longdouble(r)))
+        assert _depth(worst, m, u, cs, c2, h) == int(want)
+    assert _depth(3.0, m, 1e300, cs, c2, h) == 1
+    assert _depth(3.0, m, 0.0, cs, c2, h) > 2 ** 60
+
+
 def _breaks_on_the_chain(sc, system, plates, v, q):
     """Whether some plug of the state ``(v, q)`` does not hold when the step is solved on
     its chain of clusters (:func:`_first_chain`)."""

@@ -65,12 +65,14 @@ def _depth(worst, m, u, cs, c2, h):
     """Layers from a creeping edge within which the slip decays from ``worst`` times the
     tolerance to below it: ``1 + ceil(ln(worst) / ln(1/r))``, ``r`` the decay a layer
     (the module's text) for a layer of mass ``m`` at an interface of law ``(cs, c2,
-    u)``; beyond any plug (a huge number) where ``r`` rounds to 1."""
+    u)``; beyond any plug (a huge number) where ``r`` is 1 to rounding. ``ln(1/r)`` is
+    ``log1p(kappa/2 + sqrt(kappa (1 + kappa/4)))``, the larger root of ``r + 1/r = 2 +
+    kappa`` taken so that neither a tiny nor a huge ``kappa`` cancels."""
     kappa = u / (c2 - cs) * m / h
-    r = 1.0 + 0.5 * kappa - np.sqrt(kappa * (1.0 + 0.25 * kappa))
-    if not 0.0 < r < 1.0:
+    rate = np.log1p(0.5 * kappa + np.sqrt(kappa * (1.0 + 0.25 * kappa)))  # ln(1/r)
+    if not rate > 0.0:  # 0, or NaN
         return np.int64(1) << 62
-    return np.int64(1 + min(np.ceil(np.log(worst) / -np.log(r)), 2.0 ** 62))
+    return np.int64(1 + min(np.ceil(np.log(worst) / rate), 2.0 ** 62))
 
 
 @jit
