@@ -608,19 +608,3 @@ def _first_chain(sc, system, plates, v, q):
         elif np.any(over > 1):
             found.append(("break", a, b))
     return found
-    bounds = np.r_[first, n]
-    cs, c2 = np.broadcast_to(cs, n + 1), np.broadcast_to(c2, n + 1)
-    rv, rq = v[first].copy(), q[bounds].copy()
-    chain = (np.add.reduceat(m, first), (cs[bounds].copy(), c2[bounds].copy(),
-                                          us[bounds].copy()), h)
-    assert _mui.mui_advance(rv, sc.gz, chain, plates, rq, np.empty(k),
-                            (np.empty((_mui.N_WORK, k + 2)), np.empty((4, k + 2), np.int64)),
-                            (np.empty(k + 1), tv_work(k)), (np.empty(k), np.empty(k + 1)),
-                            np.zeros(3, np.int64))
-    accel = (rv - (v[first] + h * sc.gz)) / h
-    for c in range(k):
-        a, b = bounds[c], bounds[c + 1]
-        inside = rq[c] + np.cumsum(m[a:b - 1] * accel[c])
-        if np.any(np.abs(inside) > cs[a + 1:b]):
-            return True
-    return False
