@@ -5,10 +5,10 @@ writes every estimate it shows (``dvf/cli/progress.py``), and compares each esti
 with the time that actually followed until the bar ended:
 
 - ``dvf run`` of an exact white-noise channel, of a stepping run and of a mu(I)
-  channel of 10^6 layers, 1000 steps (the mu(I) steps cost most at the start, and
-  several times less once plugs have formed and each step is solved on the chain of
-  plugs; at 10^5 layers the run takes about 1.5 s, and the bar's first estimate, after
-  a second of measured rate, comes at three quarters of it);
+  channel of 10^6 layers, 1000 steps (500 with --quick; the mu(I) steps cost most at
+  the start, and several times less once plugs have formed and each step is solved on
+  the chain of plugs; at 10^5 layers the run takes about 1.5 s, and the bar's first
+  estimate, after a second of measured rate, comes at three quarters of it);
 - ``dvf sweep`` from scratch on a local cluster, and on an existing scheduler with
   two workers started here (``dask scheduler`` / ``dask worker``);
 - the same sweep resumed: interrupted (Ctrl-C) at about 40%, then run again.
@@ -148,9 +148,9 @@ def main():
             "run: stepping, white noise": CHANNEL.format(layers=int(100_000 * s))
             .replace("mu_s", "mu_d = 0.3\nmu_s")
             + "solver = \"stepping\"\ndt = 1e-4\nt_end = 1.0\nsamples = 11\n",
-            "run: mu(I), white noise, 10^6 layers": CHANNEL.format(layers=int(1_000_000 * s)).replace(
+            "run: mu(I), white noise, 10^6 layers": CHANNEL.format(layers=1_000_000).replace(
                 "[profile]", "[friction]\nlaw = \"mu_of_i\"\nmu_2 = 0.8\ni_0 = 0.3\n[profile]")
-            + "dt = 1e-3\nt_end = 1.0\nsamples = 11\n",
+            + f"dt = 1e-3\nt_end = {s:g}\nsamples = 11\n",
         }
         for i, (name, text) in enumerate(scenes.items()):
             path = folder / f"scene{i}.toml"
