@@ -55,8 +55,8 @@ BREAK_SHARE = 0.5
 ROUNDS = 4
 #: a plug whose every rebuilt force inside is over its bound, by a slip of at most this
 #: many times the solve's tolerance, creeps at its edges and is cut there (the module's
-#: text); over it, it breaks. Creeping boundaries give a few times the tolerance, plugs
-#: that break in earnest 10^4 and more (measured on white noise).
+#: text); over it, it breaks. It lies between the two: creeping boundaries drive a few
+#: times the tolerance, plugs that break in earnest orders of magnitude more.
 CREEP = 100.0
 
 
