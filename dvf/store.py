@@ -94,6 +94,13 @@ def _var(dims, data, long_name, units=None, comment=None, **extra):
 TIME = "t"
 
 
+def load_dataset_modules():
+    """Import what making a dataset imports at its first variable: xarray loads
+    ``dask.array`` then (about a quarter of a second), and a run imports it before its
+    progress bar starts, so that the bar ends when the work does."""
+    import dask.array  # noqa: F401
+
+
 def time_coord(times):
     """The ``t`` coordinate (:data:`TIME`): elapsed simulated time in seconds."""
     return _var(TIME, np.asarray(times, dtype=float), "time since the start", "s",

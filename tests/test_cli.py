@@ -304,6 +304,31 @@ def test_the_remaining_time_is_measured_on_this_runs_own_work():
 _CHANNEL = {"width": 1e-3, "density": 1.0, "pressure": 1.0, "mu_d": 0.3, "mu_s": 0.5}
 
 
+def test_a_runs_dataset_is_made_without_importing_anything_new():
+    """``dvf run`` imports what its dataset needs before its bar starts
+    (store.load_dataset_modules), so the bar ends when the work does: making the
+    dataset afterwards imports no module (xarray's first variable imported dask.array,
+    a quarter of a second after the bar reached 100%). In a fresh interpreter, where
+    nothing else has imported it."""
+    code = """
+import sys
+import dvf
+from dvf import api, store
+sc = dvf.Scene.from_dict({"layers": 50, "width": 1e-3, "density": 1.0, "pressure": 1.0,
+                          "mu_d": 0.3, "mu_s": 0.5, "profile": {"kind": "white"},
+                          "run": {"t_end": 1.0}})
+result = api.run_members(sc, seed=0, first=0, velocity=False, forces=False, events=False)
+assert "dask.array" not in sys.modules
+store.load_dataset_modules()
+before = set(sys.modules)
+store.run_dataset(sc, result)
+print(sorted(set(sys.modules) - before))
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip() == "[]", out
+
+
 # The slice: for the exact solver far shorter than any kernel call, so every call runs
 # its floor of 1024 events and the number of reports does not hang on how fast the
 # solver or the machine is (at 0.002 s a faster queue once left 9 reports of 60000

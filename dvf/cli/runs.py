@@ -68,6 +68,7 @@ def run(scene_file, overrides, output, member, seed, velocity, events, forces, o
     note = compiling_note([scene.solver])
     if note:
         info(quiet)(note)
+    store.load_dataset_modules()
     progress = None if quiet else Progress(1)
     try:
         ds = api.simulate(scene, member=member, seed=seed, velocity=velocity, forces=forces,
