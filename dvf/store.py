@@ -10,6 +10,7 @@ solver and its options, and the seed and member index of the initial profile.
 import datetime
 import functools
 import hashlib
+import importlib
 import json
 import os
 import socket
@@ -98,7 +99,7 @@ def load_dataset_modules():
     """Import what making a dataset imports at its first variable: xarray loads
     ``dask.array`` then (about a quarter of a second), and a run imports it before its
     progress bar starts, so that the bar ends when the work does."""
-    import dask.array  # noqa: F401
+    importlib.import_module("dask.array")
 
 
 def time_coord(times):
