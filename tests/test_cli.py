@@ -282,8 +282,8 @@ def test_progress_bar_appears_after_its_delay_and_completes(capsys):
 
 
 def test_the_remaining_time_is_measured_on_this_runs_own_work():
-    """Work shown as done at the start (a resumed sweep) is not in the rate, nor is the
-    wait before the first advance; the rate follows the latest tenth of the run."""
+    """Work shown as done at the start (a resumed sweep) is not in the estimate, nor is
+    the wait before the first advance, and a burst of results gives none."""
     from dvf.cli.progress import WINDOW, Eta
 
     eta = Eta()
@@ -292,13 +292,42 @@ def test_the_remaining_time_is_measured_on_this_runs_own_work():
     assert eta.remaining(60, 100) is None
     eta.add(61, now=10.0 + WINDOW / 2)  # a burst: too little measured for a rate
     assert eta.remaining(61, 100) is None
-    eta.add(70, now=12.0)  # 6 a second over the latest window (from t = 10.5)
-    assert eta.remaining(70, 100) == pytest.approx(5.0)
-    slow_then_fast = Eta()
-    for t in range(0, 40):  # 1 a second, then 10 a second from t = 20 on
-        slow_then_fast.add(t if t < 20 else 20 + 10 * (t - 20), now=float(t))
-    # the rate is the latest tenth's (t = 35.1 .. 39): close to 10 a second, not the mean
-    assert slow_then_fast.remaining(210, 310) < 12 and 2 * WINDOW < 39
+    for k in range(2, 21):  # then 2 a second, evenly: 60 .. 100 takes 20 s in all
+        eta.add(60 + 2 * k, now=10.0 + k)
+        assert eta.remaining(60 + 2 * k, 100) == pytest.approx(20.0 - k, rel=0.03)
+
+
+@pytest.mark.parametrize("exponent", [0.5, 1.0, 1.5])
+def test_a_cost_that_follows_a_power_of_the_work_done_is_carried_forward(exponent):
+    """Where the time taken for work x is a power of it, T = 30 (x / 1000)^b (b < 1: each
+    unit cheaper than the last, as in a mu(I) channel whose plugs grow), the estimate
+    is the time left, from 10% of the work and 2 s on, to 15% (the latest span's mean
+    cost lags the cost at its end: 11% at 10% of the work for b = 0.5). The latest rate
+    alone would promise up to 1 / b times too much for b = 0.5. The exponent stays
+    within EXPONENT whatever the history (a stall: no runaway)."""
+    from dvf.cli.progress import EXPONENT, Eta
+
+    eta = Eta()
+    total = 30.0
+    eta.add(0, now=0.0)  # the first advance: the clock starts at no work done
+    steps = np.linspace(0.0, 1.0, 601)[1:] ** (1.0 / exponent)  # equal times apart
+    checked = 0
+    for share in steps:
+        now = total * share ** exponent
+        eta.add(1000 * share, now=now)
+        left = eta.remaining(1000 * share, 1000)
+        if share >= 0.1 and now >= 2.0 and total - now > 1.0:
+            assert left == pytest.approx(total - now, rel=0.15), (share, left, total - now)
+            checked += 1
+    assert checked > 300
+    stall = Eta()
+    stall.add(0, now=0.0)
+    stall.add(500, now=0.1)  # half the work at once, then a slow second half
+    stall.add(510, now=10.0)
+    rate = 9.9 / 10  # s a unit over the latest span
+    hi = EXPONENT[1]
+    bound = rate * 510 * ((1000 / 510) ** hi - 1) / hi
+    assert stall.remaining(510, 1000) == pytest.approx(bound)
 
 
 _CHANNEL = {"width": 1e-3, "density": 1.0, "pressure": 1.0, "mu_d": 0.3, "mu_s": 0.5}

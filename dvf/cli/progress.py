@@ -4,10 +4,14 @@ run's own work, and the phases around it (compiling, starting, writing) said in 
 click's bar estimates the time left from the mean rate since it began, counting what
 it was started at as done in that time: a resumed sweep (its finished tasks shown at
 once) and a sweep whose workers start and load their kernels before the first result
-both get an estimate that is far off. :class:`Eta` measures the rate from the first
-advance of the bar on (so neither resumed work nor start-up is in it), over the latest
-tenth of the time measured (:data:`SPAN`; at least :data:`WINDOW` s), so that a run
-whose early work costs more than its late work is not held to its start.
+both get an estimate that is far off. :class:`Eta` measures from the first advance of
+the bar on (so neither resumed work nor start-up is in it): the cost of the work now,
+over the latest fifth of the time measured (:data:`SPAN`; at least :data:`WINDOW` s),
+and how that cost changes with the work done, taken to follow a power of it, whose
+exponent comes from how the time so far splits between the first and second half of the
+work. A run whose cost falls as it goes (a mu(I) channel whose steps get cheaper as its
+plugs grow: its first twentieth can take a third of its time) then is not held to its
+present cost, nor a run of even cost to anything but that.
 
 With the environment variable ``DVF_PROGRESS_LOG`` set to a file name, every update
 appends ``time fraction eta`` to it (``time.time()``; eta ``nan`` while unknown) and the
@@ -15,6 +19,7 @@ end of the bar appends ``time end``: ``scripts/progress_eta.py`` measures the es
 against the time that followed from these.
 """
 
+import bisect
 import math
 import os
 import sys
@@ -25,16 +30,28 @@ import click
 
 #: the shortest span of recent progress the rate is measured over (s), and the share of
 #: the time measured so far that the rate is taken over
-WINDOW, SPAN = 1.0, 0.1
+WINDOW, SPAN = 1.0, 0.2
+#: the range allowed the exponent of the time taken against the work done (1: an even
+#: cost; below, a cost that falls as the work goes on, above, one that rises), so that a
+#: burst of results or a stall does not make the estimate run away
+EXPONENT = (0.2, 2.0)
 
 
 class Eta:
-    """Time left from the rate of this run's own progress (positions in any unit) over
-    the latest :data:`SPAN` of the time measured since its first advance (at least
-    :data:`WINDOW` s), known once that much is measured."""
+    """Time left from this run's own progress (positions in any unit) since its first
+    advance: the cost of a unit of work over the latest :data:`SPAN` of the time
+    measured (at least :data:`WINDOW` s), known once that much is measured, carried
+    forward as a power of the work done.
+
+    If the time taken for work ``x`` is ``T(x) = B x^b``, the cost of a unit is
+    ``c(x) = b T(x) / x`` and the time left to ``L`` is ``c(x) x ((L / x)^b - 1) / b``.
+    ``b`` is measured as ``log2(T(x) / T(x / 2))`` (clipped to :data:`EXPONENT`), ``c``
+    is the latest rate: for an even cost (``b = 1``) the estimate is the latest rate
+    times the work left."""
 
     def __init__(self):
-        self.samples = deque()
+        self.samples = deque()  # the latest span
+        self.times, self.positions = [], []  # every advance
         self.start = None
 
     def add(self, pos, now=None):
@@ -43,9 +60,20 @@ class Eta:
         if self.start is None:
             self.start = now
         self.samples.append((now, float(pos)))
+        self.times.append(now)
+        self.positions.append(float(pos))
         span = max(WINDOW, SPAN * (now - self.start))
         while len(self.samples) > 2 and self.samples[1][0] <= now - span:
             self.samples.popleft()
+
+    def _time_at(self, pos):
+        """When the work first reached ``pos`` (linear between advances)."""
+        i = bisect.bisect_left(self.positions, pos)
+        if i == 0:
+            return self.times[0]
+        p0, p1 = self.positions[i - 1], self.positions[i]
+        t0, t1 = self.times[i - 1], self.times[i]
+        return t0 + (t1 - t0) * (pos - p0) / (p1 - p0)
 
     def remaining(self, pos, length):
         """Seconds to reach ``length`` from ``pos``, or None while no rate is measured."""
@@ -54,7 +82,15 @@ class Eta:
         (t0, p0), (t1, p1) = self.samples[0], self.samples[-1]
         if t1 - t0 < WINDOW or p1 <= p0:  # too little measured yet (a burst of results)
             return None
-        return max(length - pos, 0.0) * (t1 - t0) / (p1 - p0)
+        cost = (t1 - t0) / (p1 - p0)
+        first = self.positions[0]
+        done, total = max(pos, p1) - first, length - first
+        taken, half = t1 - self.start, self._time_at(first + done / 2) - self.start
+        lo, hi = EXPONENT
+        b = hi if half <= taken * 2.0 ** -hi else min(max(math.log2(taken / half), lo), hi)
+        if total <= done:
+            return 0.0
+        return cost * done * ((total / done) ** b - 1.0) / b
 
 
 class Bar:
