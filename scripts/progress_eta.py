@@ -9,6 +9,13 @@ with the time that actually followed until the bar ended:
   the start, and several times less once plugs have formed and each step is solved on
   the chain of plugs; at 10^5 layers the run takes about 1.5 s, and the bar's first
   estimate, after a second of measured rate, comes at three quarters of it);
+- ``dvf run`` of two harder cases: the dense mu(I) channel of
+  ``scripts/bench_mu_of_i.py`` at 10^6 layers over 200 steps (100 with --quick), whose
+  step cost falls tenfold, most of it within the first tenth of the run, faster than
+  the power of the work done the bar carries the cost forward as; and an exact
+  incline whose clusters can split, where the work of a run is not known until a
+  member has finished (the bar's share is events over N - 1, then creeps), and its
+  last events, on a few clusters of most of the stack, cost the most;
 - ``dvf sweep`` from scratch on a local cluster, and on an existing scheduler with
   two workers started here (``dask scheduler`` / ``dask worker``);
 - the same sweep resumed: interrupted (Ctrl-C) at about 40%, then run again.
@@ -43,6 +50,25 @@ layers = {layers}
 [profile]
 kind = "white"
 mean = 3.0
+[run]
+"""
+
+# scripts/bench_mu_of_i.py's white-noise channel: its first steps cost ten times its late
+# ones, most of the fall within the first tenth of 200 steps
+DENSE = """width = 0.001
+density = 1500.0
+pressure = 100.0
+mu_s = 0.5
+layers = {layers}
+[friction]
+law = "mu_of_i"
+mu_2 = 0.8
+i_0 = 0.3
+[profile]
+kind = "white"
+mean = 1.0
+amplitude = 0.1
+seed = 1
 [run]
 """
 
@@ -151,6 +177,12 @@ def main():
             "run: mu(I), white noise, 10^6 layers": CHANNEL.format(layers=1_000_000).replace(
                 "[profile]", "[friction]\nlaw = \"mu_of_i\"\nmu_2 = 0.8\ni_0 = 0.3\n[profile]")
             + f"dt = 1e-3\nt_end = {s:g}\nsamples = 11\n",
+            "run: mu(I), dense channel, 10^6 layers": DENSE.format(layers=1_000_000)
+            + f"dt = 1e-3\nt_end = {0.2 * s:g}\nsamples = 5\n",
+            "run: exact incline, clusters split": CHANNEL.format(layers=int(1_000_000 * s))
+            .replace("mu_s", "mu_d = 0.3\ntilt = 10.0\nmu_s").replace(
+                'kind = "white"\nmean = 3.0', 'kind = "random_walk"\nmean = 0.0\namplitude = 0.01')
+            + "t_end = 1.0\nsamples = 11\n",
         }
         for i, (name, text) in enumerate(scenes.items()):
             path = folder / f"scene{i}.toml"
