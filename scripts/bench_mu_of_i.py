@@ -19,8 +19,12 @@ The last columns time the constant-friction step (the exact O(N) prox with mu_d 
 on the same scene, in the same run, interleaved step by step with the mu(I) step: it
 does a fixed amount of work per layer, so its cost per layer shows what the machine's
 memory hierarchy alone does to an O(N) pass as N grows. A mu(I) cost that is a constant
-multiple of it is linear in N. Small N are repeated to fill about a second and the
-fastest repeat of each step is kept. Figures vary with the machine's load: compare
+multiple of it is linear in N. Each N is run at least twice (small N to fill about a
+second) and the fastest repeat of each step is kept, so the work arrays' memory is
+warm; 'cold' is the first step of the first run, whose time includes the first touch
+of that memory (the operating system mapping and zeroing it, once a process for the
+largest stack it runs). 'worst 1-10' is the costliest of the first ten steps over the
+mean of steps 10..K (the settled step). Figures vary with the machine's load: compare
 within one run.
 """
 
@@ -108,22 +112,24 @@ def main():
     print("ns per layer and step: the first step, the mean of steps 2..K, 10..K and all; "
           "'iterated': interfaces\niterated per layer and step (summed over iterations); "
           "'const': the constant-friction step,\nsame scene, same run")
-    print(f"{'scene':20s} {'N':>8s} {'first':>6s} {'2..K':>5s} {'10..K':>5s} {'all':>5s} "
-          f"{'iter/step':>9s} {'most':>5s} {'iterated':>8s} {'const':>6s} {'all/const':>9s} "
-          f"{'whole':>6s} {'whole/const':>11s}")
+    print(f"{'scene':20s} {'N':>8s} {'first':>6s} {'cold':>5s} {'2..K':>5s} {'10..K':>5s} "
+          f"{'worst 1-10':>10s} {'all':>5s} {'iter/step':>9s} {'most':>5s} {'iterated':>8s} "
+          f"{'const':>6s} {'all/const':>9s} {'whole':>6s} {'whole/const':>11s}")
     for n in sizes:
         for name, table in scenes(n):
-            mui, const, whole, spent = None, None, None, 0.0
-            while spent < 1.0:  # the fastest repeat of each step
+            mui, const, whole, spent, repeats, cold = None, None, None, 0.0, 0, None
+            while spent < 1.0 or repeats < 2:  # the fastest repeat of each step
                 a, b, its, iterated, c = run(table, args.steps)
+                repeats += 1
+                cold = a[0] if cold is None else cold
                 mui = a if mui is None else np.minimum(mui, a)
                 const = b if const is None else np.minimum(const, b)
                 whole = c if whole is None else np.minimum(whole, c)
                 spent += a.sum() + b.sum() + c.sum()
             per = 1e9 / n
-            print(f"{name:20s} {n:8d} {per * mui[0]:6.0f} {per * mui[1:].mean():5.0f} "
-                  f"{per * mui[9:].mean():5.0f} "
-                  f"{per * mui.mean():5.0f} {its.mean():9.2f} {its.max():5d} "
+            print(f"{name:20s} {n:8d} {per * mui[0]:6.0f} {per * cold:5.0f} "
+                  f"{per * mui[1:].mean():5.0f} {per * mui[9:].mean():5.0f} "
+                  f"{mui[:10].max() / mui[9:].mean():10.2f} {per * mui.mean():5.0f} {its.mean():9.2f} {its.max():5d} "
                   f"{iterated.mean() / n:8.2f} {per * const.mean():6.1f} "
                   f"{mui.mean() / const.mean():9.1f} {per * whole.mean():6.0f} "
                   f"{whole.mean() / const.mean():11.1f}")
