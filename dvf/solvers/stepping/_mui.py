@@ -248,15 +248,18 @@ def _direction(a, b, system, active, q, f, work):
         # coupling to interface j - 1 (through layer j - 1)
         sub[j] = -h / m[j - 1] if (j > a and active[j - 1]) else 0.0
         d[j] = -f[j]
-    # Thomas: symmetric tridiagonal, sub[j] couples j-1 and j
+    # Thomas: symmetric tridiagonal, sub[j] couples j-1 and j; diag keeps the reciprocal
+    # of each pivot, so that the backward pass multiplies (one division an interface)
+    inv = 1.0 / diag[a]
+    diag[a] = inv
     for j in range(a + 1, b + 1):
-        if sub[j] != 0.0:
-            r = sub[j] / diag[j - 1]
-            diag[j] -= r * sub[j]
-            d[j] -= r * d[j - 1]
-    d[b] /= diag[b]
+        r = sub[j] * inv
+        inv = 1.0 / (diag[j] - r * sub[j])
+        diag[j] = inv
+        d[j] -= r * d[j - 1]
+    d[b] *= diag[b]
     for j in range(b - 1, a - 1, -1):
-        d[j] = (d[j] - sub[j + 1] * d[j + 1]) / diag[j]
+        d[j] = (d[j] - sub[j + 1] * d[j + 1]) * diag[j]
     # each force moves at most BOX_STEP of its way to the box edge mu_2 P (a direction
     # scaled so is used only while it still descends)
     slope = 0.0
