@@ -533,6 +533,44 @@ def test_a_plug_that_creeps_at_its_edges_is_cut_there_and_the_whole_step_agrees(
     assert len(ratios) >= 50 and np.all(np.abs(np.array(ratios) - 1) <= 0.01), ratios
 
 
+def test_a_plug_over_its_bound_by_a_hair_on_a_later_chain_holds_as_the_whole_step_finds():
+    """dvf.solvers.stepping._plugs.HAIR: on a later chain, a plug whose rebuilt forces
+    inside drive slips of at most HAIR times the tolerance holds (the chain's boundary
+    forces are solved to the tolerance, and the forces inside inherit that error); the
+    whole step finds such plugs rigid too. On the progress_eta channel at 2000 layers,
+    400 steps, each from the whole step's state: no step needs a third chain (the
+    build before needed one in 16 steps, each for such a plug opened and formed again);
+    every step within 1e-9 of the whole step's velocities, and the same plugs (the same
+    layers with equal velocities) as the whole step in at least 390 steps (395 in both
+    builds)."""
+    from dvf.solvers.stepping import _mui, _plugs
+
+    h, n, steps = 1e-3, 2000, 400
+    sc = dvf.Scene.from_dict({
+        "layers": n, "width": 1e-3, "density": 1.0, "pressure": 1.0, "mu_s": 0.5,
+        "friction": {"law": "mu_of_i", "mu_2": 0.8, "i_0": 0.3},
+        "profile": {"kind": "white", "mean": 3.0},
+        "run": {"t_end": steps * h, "samples": 2, "dt": h}})
+    system, plates, (scratch, prox, keep), red = _step_arrays(sc, h)
+    v = sc.initial_velocities(1)[0].copy()
+    q = np.zeros(n + 1)
+    y = np.empty(n)
+    spent = np.zeros(3, np.int64)
+    chains, same = np.zeros(_plugs.ROUNDS + 1, int), 0
+    for _ in range(steps):
+        v_whole, q_whole = v.copy(), q.copy()
+        assert _mui.mui_advance(v_whole, sc.gz, system, plates, q_whole, y, scratch, prox,
+                                keep, spent)
+        assert _plugs.mui_collapsed(v, sc.gz, system, plates, q, y, scratch, prox, keep,
+                                    spent, red)
+        chains[red[-1][2]] += 1
+        assert np.abs(v - v_whole).max() <= 1e-9 * np.abs(v_whole).max()
+        same += np.array_equal(np.diff(v) != 0, np.diff(v_whole) != 0)
+        v, q = v_whole, q_whole
+    assert chains[1] + chains[2] >= 300 and chains[3:].sum() == 0, chains
+    assert same >= 390, same
+
+
 @pytest.mark.parametrize("kappa", [1e-12, 1e-4, 0.3, 1.0, 7.0, 1e4, 1e12])
 def test_the_depth_a_creeping_plug_is_cut_at_is_where_its_creep_decays_below_tolerance(
         kappa):

@@ -28,12 +28,19 @@ g'(mu_s P) m / h``, from the slip law's slope at its kink and each layer's momen
 Such a plug (every force inside over, by at most :data:`CREEP` times the tolerance) is
 cut on the first chain instead: the layers within :func:`_depth` of each edge, where
 the slip decays below the tolerance, are opened, and the rest stays one unit. Where the
-rest is over its bound again on a later chain, its excess is its own, not its edges':
-it breaks as above.
+rest is over its bound again on a later chain by more than a hair (below), its excess
+is its own, not its edges': it breaks as above.
 
 Between chains, a unit that held keeps its mass, and where the next chain gives it the
 same velocity and boundary forces (bit for bit) it holds again without its inside
-being rebuilt: each later chain costs what changed, not the whole stack.
+being rebuilt: each later chain costs what changed, not the whole stack. Where they
+moved, its inside is rebuilt and tested again, with one allowance: the chain solves
+its boundary forces to its tolerance, and the forces rebuilt inside inherit that error,
+so on a later chain a plug holds while every force inside drives a slip within
+:data:`HAIR` times the tolerance. Opened instead, such plugs form again as one plug,
+exactly (docs/solvers.md, "mu(I) steps", has the count); opening them costs a chain,
+and where they hold half the stack, the whole step. On the first chain the test stays
+exact: there, plugs over by a hair that broke do not all form again.
 """
 
 import numpy as np
@@ -58,6 +65,10 @@ ROUNDS = 4
 #: text); over it, it breaks. It lies between the two: creeping boundaries drive a few
 #: times the tolerance, plugs that break in earnest orders of magnitude more.
 CREEP = 100.0
+#: on a later chain a plug holds while every rebuilt force inside drives a slip within
+#: this many times the tolerance, the error its boundary forces carry from the chain's
+#: solve (the module's text)
+HAIR = 4.0
 
 
 @jit
@@ -206,7 +217,9 @@ def mui_collapsed(v, gz, system, plates, q, y, scratch, prox, keep, spent, red):
                         first = j
                     last = j
                     worst = max(worst, over)
-            if first < 0:  # it holds
+            # it holds; or, on a later chain, it is over its bound by a hair only, which the
+            # chain's own tolerance on its boundary forces accounts for
+            if first < 0 or (chains > 1 and worst <= HAIR):
                 after[kk] = a
                 kk += 1
                 uv[a] = rv[c]
