@@ -300,12 +300,14 @@ def test_the_remaining_time_is_measured_on_this_runs_own_work():
 @pytest.mark.parametrize("exponent", [0.5, 1.0, 1.5])
 def test_a_cost_that_follows_a_power_of_the_work_done_is_carried_forward(exponent):
     """Where the time taken for work x is a power of it, T = 30 (x / 1000)^b (b < 1: each
-    unit cheaper than the last, as in a mu(I) channel whose plugs grow), the estimate
-    is the time left, from 10% of the work and 2 s on, to 15% (the latest span's mean
-    cost lags the cost at its end: 11% at 10% of the work for b = 0.5). The latest rate
-    alone would promise up to 1 / b times too much for b = 0.5. The exponent stays
-    within EXPONENT whatever the history (a stall: no runaway)."""
-    from dvf.cli.progress import EXPONENT, Eta
+    unit cheaper than the last, as in a mu(I) channel whose plugs grow), the estimate,
+    from 10% of the work and 2 s on, lies between the latest rate times the work left
+    and the power law's own time left, as far from each as DAMPING puts it (in the
+    exponent), to 3%; for an even cost (b = 1) both are the time left, and so is the
+    estimate, to 3%. The latest span's mean cost lags the cost at its end, and the
+    bracket is taken about that rate. The exponent stays within EXPONENT whatever the
+    history (a stall: no runaway)."""
+    from dvf.cli.progress import DAMPING, EXPONENT, Eta
 
     eta = Eta()
     total = 30.0
@@ -317,7 +319,14 @@ def test_a_cost_that_follows_a_power_of_the_work_done_is_carried_forward(exponen
         eta.add(1000 * share, now=now)
         left = eta.remaining(1000 * share, 1000)
         if share >= 0.1 and now >= 2.0 and total - now > 1.0:
-            assert left == pytest.approx(total - now, rel=0.15), (share, left, total - now)
+            (t0, p0), (t1, p1) = eta.samples[0], eta.samples[-1]
+            cost, x = (t1 - t0) / (p1 - p0), 1000 * share
+            e = 1 + DAMPING * (exponent - 1)
+            assert left == pytest.approx(cost * x * ((1000 / x) ** e - 1) / e, rel=0.03)
+            even, law = cost * (1000 - x), cost * x * ((1000 / x) ** exponent - 1) / exponent
+            assert min(even, law) * 0.97 <= left <= max(even, law) * 1.03
+            if exponent == 1.0:
+                assert left == pytest.approx(total - now, rel=0.03)
             checked += 1
     assert checked > 300
     stall = Eta()
@@ -325,8 +334,8 @@ def test_a_cost_that_follows_a_power_of_the_work_done_is_carried_forward(exponen
     stall.add(500, now=0.1)  # half the work at once, then a slow second half
     stall.add(510, now=10.0)
     rate = 9.9 / 10  # s a unit over the latest span
-    hi = EXPONENT[1]
-    bound = rate * 510 * ((1000 / 510) ** hi - 1) / hi
+    e = 1 + DAMPING * (EXPONENT[1] - 1)
+    bound = rate * 510 * ((1000 / 510) ** e - 1) / e
     assert stall.remaining(510, 1000) == pytest.approx(bound)
 
 

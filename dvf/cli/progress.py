@@ -6,12 +6,14 @@ it was started at as done in that time: a resumed sweep (its finished tasks show
 once) and a sweep whose workers start and load their kernels before the first result
 both get an estimate that is far off. :class:`Eta` measures from the first advance of
 the bar on (so neither resumed work nor start-up is in it): the cost of the work now,
-over the latest fifth of the time measured (:data:`SPAN`; at least :data:`WINDOW` s),
+over the latest quarter of the time measured (:data:`SPAN`; at least :data:`WINDOW` s),
 and how that cost changes with the work done, taken to follow a power of it, whose
 exponent comes from how the time so far splits between the first and second half of the
-work. A run whose cost falls as it goes (a mu(I) channel whose steps get cheaper as its
-plugs grow: its first twentieth can take a third of its time) then is not held to its
-present cost, nor a run of even cost to anything but that.
+work, carried forward damped halfway to an even cost (:data:`DAMPING`: a fall seen so
+far flattens out as a run nears its floor of cost, as a mu(I) channel's does once its
+plugs have grown). A run whose cost falls as it goes (a mu(I) channel whose first
+twentieth can take a third of its time) then is not held to its present cost, nor a
+run of even cost to anything but that.
 
 With the environment variable ``DVF_PROGRESS_LOG`` set to a file name, every update
 appends ``time fraction eta`` to it (``time.time()``; eta ``nan`` while unknown) and the
@@ -30,11 +32,13 @@ import click
 
 #: the shortest span of recent progress the rate is measured over (s), and the share of
 #: the time measured so far that the rate is taken over
-WINDOW, SPAN = 1.0, 0.2
+WINDOW, SPAN = 1.0, 0.25
 #: the range allowed the exponent of the time taken against the work done (1: an even
 #: cost; below, a cost that falls as the work goes on, above, one that rises), so that a
 #: burst of results or a stall does not make the estimate run away
 EXPONENT = (0.2, 2.0)
+#: the share of the measured exponent's distance from 1 (an even cost) carried forward
+DAMPING = 0.5
 
 
 class Eta:
@@ -46,8 +50,9 @@ class Eta:
     If the time taken for work ``x`` is ``T(x) = B x^b``, the cost of a unit is
     ``c(x) = b T(x) / x`` and the time left to ``L`` is ``c(x) x ((L / x)^b - 1) / b``.
     ``b`` is measured as ``log2(T(x) / T(x / 2))`` (clipped to :data:`EXPONENT`), ``c``
-    is the latest rate: for an even cost (``b = 1``) the estimate is the latest rate
-    times the work left."""
+    is the latest rate, and the estimate uses ``e = 1 + DAMPING (b - 1)`` for ``b``:
+    between the latest rate times the work left (``e = 1``, the estimate for an even
+    cost) and the power law's own time left."""
 
     def __init__(self):
         self.samples = deque()  # the latest span
@@ -90,7 +95,8 @@ class Eta:
         b = hi if half <= taken * 2.0 ** -hi else min(max(math.log2(taken / half), lo), hi)
         if total <= done:
             return 0.0
-        return cost * done * ((total / done) ** b - 1.0) / b
+        e = 1.0 + DAMPING * (b - 1.0)
+        return cost * done * ((total / done) ** e - 1.0) / e
 
 
 class Bar:
