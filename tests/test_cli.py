@@ -319,7 +319,7 @@ def test_a_cost_that_follows_a_power_of_the_work_done_is_carried_forward(exponen
         eta.add(1000 * share, now=now)
         left = eta.remaining(1000 * share, 1000)
         if share >= 0.1 and now >= 2.0 and total - now > 1.0:
-            (t0, p0), (t1, p1) = eta.samples[0], eta.samples[-1]
+            (t0, p0), (t1, p1) = eta.window()
             cost, x = (t1 - t0) / (p1 - p0), 1000 * share
             e = 1 + DAMPING * (exponent - 1)
             assert left == pytest.approx(cost * x * ((1000 / x) ** e - 1) / e, rel=0.03)

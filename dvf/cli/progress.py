@@ -26,7 +26,6 @@ import math
 import os
 import sys
 import time
-from collections import deque
 
 import click
 
@@ -55,8 +54,8 @@ class Eta:
     cost) and the power law's own time left."""
 
     def __init__(self):
-        self.samples = deque()  # the latest span
         self.times, self.positions = [], []  # every advance
+        self.lo = 0  # the first advance of the latest span
         self.start = None
 
     def add(self, pos, now=None):
@@ -64,12 +63,16 @@ class Eta:
         now = time.monotonic() if now is None else now
         if self.start is None:
             self.start = now
-        self.samples.append((now, float(pos)))
         self.times.append(now)
         self.positions.append(float(pos))
         span = max(WINDOW, SPAN * (now - self.start))
-        while len(self.samples) > 2 and self.samples[1][0] <= now - span:
-            self.samples.popleft()
+        while len(self.times) - self.lo > 2 and self.times[self.lo + 1] <= now - span:
+            self.lo += 1
+
+    def window(self):
+        """The first and last advance of the latest span, ``(time, position)`` each."""
+        return ((self.times[self.lo], self.positions[self.lo]),
+                (self.times[-1], self.positions[-1]))
 
     def _time_at(self, pos):
         """When the work first reached ``pos`` (linear between advances)."""
@@ -82,19 +85,19 @@ class Eta:
 
     def remaining(self, pos, length):
         """Seconds to reach ``length`` from ``pos``, or None while no rate is measured."""
-        if len(self.samples) < 2:
+        if len(self.times) < 2:
             return None
-        (t0, p0), (t1, p1) = self.samples[0], self.samples[-1]
+        (t0, p0), (t1, p1) = self.window()
         if t1 - t0 < WINDOW or p1 <= p0:  # too little measured yet (a burst of results)
             return None
         cost = (t1 - t0) / (p1 - p0)
         first = self.positions[0]
         done, total = max(pos, p1) - first, length - first
+        if total <= done:
+            return 0.0
         taken, half = t1 - self.start, self._time_at(first + done / 2) - self.start
         lo, hi = EXPONENT
         b = hi if half <= taken * 2.0 ** -hi else min(max(math.log2(taken / half), lo), hi)
-        if total <= done:
-            return 0.0
         e = 1.0 + DAMPING * (b - 1.0)
         return cost * done * ((total / done) ** e - 1.0) / e
 
