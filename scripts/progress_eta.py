@@ -14,8 +14,9 @@ with the time that actually followed until the bar ended:
   step cost falls tenfold, most of it within the first tenth of the run, faster than
   the power of the work done the bar carries the cost forward as; and an exact
   incline whose clusters can split, where the work of a run is not known until a
-  member has finished (the bar's share is events over N - 1, then creeps), and its
-  last events, on a few clusters of most of the stack, cost the most;
+  member has finished (the bar's share is events over N - 1, then creeps) and its
+  last events, on a few clusters of most of the stack, cost the most: its bar says
+  that the time left is unknown, and its row shows no estimate ("-");
 - ``dvf sweep`` from scratch on a local cluster, and on an existing scheduler with
   two workers started here (``dask scheduler`` / ``dask worker``);
 - the same sweep resumed: interrupted (Ctrl-C) at about 40%, then run again.
@@ -26,7 +27,8 @@ with the time that actually followed until the bar ended:
 The table gives the estimate over the time that followed at the first estimate shown at
 or past 10%, 25%, 50% and 75% of the bar, the worst over 10-90% (1 is a perfect
 estimate; above 1 the bar promised more time than it took), and where the bar first
-showed one. The aim: within a factor of 1.5 from 10% of the bar on.
+showed one ("-": none, the bar said the time left is unknown). The aim: within a
+factor of 1.5 from 10% of the bar on, wherever an estimate is shown.
 Figures vary with the machine's load: compare ratios, not seconds.
 """
 
@@ -120,13 +122,13 @@ def ratios(rows, end):
     mark, the worst over 10-90%, and the share of the bar where the first was shown."""
     def at(mark):
         for t, f, eta in rows:
-            if f >= mark and not math.isnan(eta) and end - t > 0:
+            if mark <= f < 1.0 and not math.isnan(eta) and end - t > 0:
                 return eta / (end - t)
         return math.nan
     inside = [eta / (end - t) for t, f, eta in rows
               if 0.1 <= f <= 0.9 and not math.isnan(eta) and end - t > 0.5]
     worst = max(inside, key=lambda r: max(r, 1 / r)) if inside else math.nan
-    first = next((f for t, f, eta in rows if not math.isnan(eta)), math.nan)
+    first = next((f for t, f, eta in rows if f < 1.0 and not math.isnan(eta)), math.nan)
     return [at(m) for m in (0.10, 0.25, 0.50, 0.75)] + [worst, first]
 
 
@@ -227,9 +229,12 @@ def main():
     print("at or past each share of the bar (it shows one once 1 s of rate is measured)")
     print(f"{'case':42s} {'wall (s)':>8s} {'10%':>6s} {'25%':>6s} {'50%':>6s} {'75%':>6s} "
           f"{'worst 10-90%':>13s} {'first shown':>12s}")
+    def cell(x, width, form):
+        return f"{'-':>{width}s}" if math.isnan(x) else f"{x:{width}{form}}"
+
     for name, wall, *r in rows:
-        print(f"{name:42s} {wall:8.1f} " + " ".join(f"{x:6.2f}" for x in r[:4])
-              + f" {r[4]:13.2f} {r[5]:11.0%}")
+        print(f"{name:42s} {wall:8.1f} " + " ".join(cell(x, 6, ".2f") for x in r[:4])
+              + f" {cell(r[4], 13, '.2f')} {cell(r[5], 11, '.0%')}")
 
 
 if __name__ == "__main__":

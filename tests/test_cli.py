@@ -6,6 +6,7 @@ import tomllib
 import math
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -413,6 +414,60 @@ def test_solvers_report_progress_that_rises_with_their_work(monkeypatch, solver,
     assert late.sum() >= 5
     ratio = shown[late] / work[late]
     assert ratio.min() >= 0.5 and ratio.max() <= 2.0, ratio
+
+
+def test_a_share_of_work_that_is_a_guess_is_reported_as_one(monkeypatch):
+    """Where clusters can split, the exact solver's share of a member's work is a guess
+    until a member has finished (events over N - 1): a progress callable that takes
+    ``known`` hears False until then and True after, and True throughout a merge-only
+    run; one that does not take it gets the four arguments of the contract."""
+    from dvf.solvers import SOLVERS, base
+
+    monkeypatch.setattr(base, "SLICE_SECONDS", 1e-7)  # a report every kernel call
+    runs = {"incline": dict(_CHANNEL, layers=3000, tilt=10.0, profile={
+        "kind": "random_walk", "mean": 0.0, "amplitude": 0.01}, run={"t_end": 1.0}),
+            "channel": dict(_CHANNEL, layers=3000, profile={"kind": "white", "mean": 3.0},
+                            run={"t_end": 10.0})}
+    heard = {}
+    for name, table in runs.items():
+        sc = dvf.Scene.from_dict(table)
+        calls = []
+        SOLVERS["event"].solve(sc, sc.initial_velocities(3), velocity=False,
+                               progress=lambda d, t, s, w, known: calls.append((d, known)))
+        heard[name] = calls
+    first = [known for done, known in heard["incline"] if done == 0]
+    later = [known for done, known in heard["incline"] if done > 0]
+    assert first and not any(first) and later and all(later)
+    assert all(known for _, known in heard["channel"])
+    plain = []
+    sc = dvf.Scene.from_dict(runs["incline"])
+    SOLVERS["event"].solve(sc, sc.initial_velocities(1), velocity=False,
+                           progress=lambda *a: plain.append(len(a)))
+    assert set(plain) == {4}
+
+
+def test_a_bar_whose_share_is_a_guess_says_the_time_left_is_unknown(monkeypatch, tmp_path):
+    """``known=False`` from the solver: the bar shows no remaining time and says why
+    (its log has no estimate), and one again once the share is known."""
+    from dvf.cli import Progress
+    from dvf.cli import common, progress
+
+    monkeypatch.setattr(progress, "WINDOW", 0.0)  # a rate from the second advance on
+    log = tmp_path / "bar.log"
+    monkeypatch.setenv("DVF_PROGRESS_LOG", str(log))
+    bar = Progress(members=2, delay=0.0)
+    for k in range(1, 5):
+        bar(0, 2, 0.2 * k, 100 * k, known=False)
+        time.sleep(0.01)
+        assert not bar.bar.bar.eta_known and bar.bar.item() == common.UNKNOWN
+    assert all(line.split()[2] == "nan" for line in log.read_text().splitlines())
+    for k in range(1, 5):
+        bar(1, 2, 0.2 * k, 500 + 100 * k)
+        time.sleep(0.01)
+    assert bar.bar.bar.eta_known and bar.bar.item() is None
+    assert log.read_text().splitlines()[-1].split()[2] != "nan"
+    bar.close()
+    assert len(common.UNKNOWN) <= 26  # with the bar and its percentage, 79 columns
 
 
 def test_written_file_has_the_usual_permissions(tmp_path):

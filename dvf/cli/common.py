@@ -70,19 +70,26 @@ OVERWRITE = click.option("--overwrite", is_flag=True,
                           help="Replace an existing output that is not this job's own.")
 
 
+#: what a run's bar shows in place of the time left while its share of work is a guess (a
+#: member whose clusters can split, before one has finished); 79 columns in all
+UNKNOWN = "time left unknown (splits)"
+
+
 class Progress:
-    """The bar of a run over its work (``progress(done, total, member_fraction, work)`` of
-    the solvers), shown once the run passes ``delay`` s. The solvers report the share
-    of work done, not of simulated time, and the remaining time is measured on it
-    (:class:`dvf.cli.progress.Bar`)."""
+    """The bar of a run over its work (``progress(done, total, member_fraction, work,
+    known)`` of the solvers), shown once the run passes ``delay`` s. The solvers report
+    the share of work done, not of simulated time, and the remaining time is measured on
+    it (:class:`dvf.cli.progress.Bar`); where the share is a guess (``known=False``) the
+    bar says that the time left is not known instead."""
 
     def __init__(self, members, delay=2.0, label="simulating"):
         self.members = members
         self.delay = 0.0 if os.environ.get("DVF_PROGRESS_LOG") else delay  # measured: at once
         self.start = time.perf_counter()
-        self.bar = Bar(label)
+        self.bar = Bar(label, item=lambda: None if self.bar.known else UNKNOWN)
 
-    def __call__(self, done, total, member_fraction, work):
+    def __call__(self, done, total, member_fraction, work, known=True):
+        self.bar.known = known
         frac = (done + min(max(member_fraction, 0.0), 1.0)) / total
         if self.bar.bar is None:
             self.bar.eta.add(1000 * frac)  # measured from the start, shown after delay

@@ -107,13 +107,15 @@ class Bar:
 
     ``begin(at)`` shows it at ``at`` (work done before this run: shown, not timed);
     ``to(pos)`` moves it; ``close()`` ends it. ``item`` (a function of nothing) gives
-    the text after the bar."""
+    the text after the bar. While ``known`` is False (the position is a guess that the
+    work may outrun) it shows no remaining time."""
 
     def __init__(self, label, length=1000, item=None, show_pos=False):
         self.label, self.length, self.item, self.show_pos = label, length, item, show_pos
         self.bar = None
         self.pos = 0
         self.eta = Eta()
+        self.known = True
         self.log = os.environ.get("DVF_PROGRESS_LOG")
 
     def begin(self, at=0):
@@ -132,7 +134,7 @@ class Bar:
         bar.pos += n_steps
         if bar.pos >= bar.length:
             bar.finished = True
-        left = self.eta.remaining(bar.pos, bar.length)
+        left = self.eta.remaining(bar.pos, bar.length) if self.known else None
         bar.eta_known = left is not None
         bar.avg = [] if left is None else [left / max(bar.length - bar.pos, 1)]
         if self.log:

@@ -43,7 +43,11 @@ c. calls ``job.progress(done_members, total_members, member_fraction, work_done)
    its estimate of the share of the running member's *work* (steps, events or
    evaluations, which is what costs wall time) already done, not of its simulated
    time. The template makes it at most 0.99 and never lower than the last report
-   of the same member, and reports the batch's end (the solver reports each member's);
+   of the same member, and reports the batch's end (the solver reports each member's).
+   A solver whose share is a guess that the work may outrun (an exact run whose
+   clusters can split, before any member has finished) adds ``known=False``; the
+   template passes it on to a callable that takes a keyword ``known`` (so that a bar
+   shows no remaining time for it) and leaves it out for one that does not;
 d. raises :class:`dvf.errors.RunError` when a member cannot finish (a budget ran
    out) and :class:`dvf.errors.InputError` when an option turns out unusable for
    this run (naming ``run.KEY``);
@@ -311,20 +315,36 @@ class _Reports:
     def __init__(self, progress):
         self.progress = progress
         self.member, self.share = -1, 0.0
+        self.tells_known = progress is not None and _takes_keyword(progress, "known")
 
     @property
     def listening(self):
         """Whether anybody takes the reports (a solver may skip the work of making them)."""
         return self.progress is not None
 
-    def __call__(self, done, total, share, work):
+    def __call__(self, done, total, share, work, known=True):
         if self.progress is None:
             return
         share = min(max(float(share), 0.0), 0.99)
         if done == self.member:
             share = max(share, self.share)
         self.member, self.share = done, share
-        self.progress(done, total, share, work)
+        if self.tells_known:
+            self.progress(done, total, share, work, known=bool(known))
+        else:
+            self.progress(done, total, share, work)
+
+
+def _takes_keyword(fun, name):
+    """Whether ``fun`` can be called with the keyword ``name``."""
+    import inspect
+
+    try:
+        params = inspect.signature(fun).parameters.values()
+    except (TypeError, ValueError):  # a builtin without a signature
+        return False
+    return any(p.name == name and p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
+               or p.kind == p.VAR_KEYWORD for p in params)
 
 
 #: what a solver may keep besides the velocities (its ``keeps``)

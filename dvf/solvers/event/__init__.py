@@ -170,6 +170,8 @@ def _solve(job):
     events a member needs: at most N - 1 where no cluster splits (each merge removes
     one of N clusters), elsewhere the mean of the members already finished (N - 1 until
     one is; see :func:`_member_share`); never less than the share of simulated time.
+    Until a member has finished, the share of a run whose clusters can split is a
+    guess, reported as such (``known=False``: a bar shows no remaining time).
     """
     scene, v0, progress, out = job.scene, job.v0, job.progress, job.out
     velocity, forces_kept = job.keep.velocity, job.keep.forces
@@ -247,7 +249,8 @@ def _solve(job):
         share = 0.0 if row >= members else _member_share(
             events_done, scalars[:row, runner.SCALAR_EVENTS], n, splits,
             sim_t / (float(scene.t_end) or 1.0))
-        progress(row, members, share, events_done)
+        # where clusters split, a member's events are not known until one has finished
+        progress(row, members, share, events_done, known=not splits or row > 0)
         if result == runner.DONE:
             break
 
