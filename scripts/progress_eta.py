@@ -7,8 +7,8 @@ with the time that actually followed until the bar ended:
 - ``dvf run`` of an exact white-noise channel, of a stepping run and of a mu(I)
   channel of 10^6 layers, 1000 steps (500 with --quick; the mu(I) steps cost most at
   the start, and several times less once plugs have formed and each step is solved on
-  the chain of plugs; at 10^5 layers the run takes about 1.5 s, and the bar's first
-  estimate, after a second of measured rate, comes at three quarters of it);
+  the chain of plugs; at 10^5 layers the run takes about 1.5 s, about as long as the
+  rate the bar's first estimate needs);
 - ``dvf run`` of two harder cases: the dense mu(I) channel of
   ``scripts/bench_mu_of_i.py`` at 10^6 layers over 200 steps (100 with --quick), whose
   step cost falls tenfold, most of it within the first tenth of the run, faster than
@@ -226,7 +226,7 @@ def main():
             for p in procs:
                 os.killpg(p.pid, signal.SIGTERM)
     print("estimate of the time left / the time that followed, at the first estimate shown")
-    print("at or past each share of the bar (it shows one once 1 s of rate is measured)")
+    print("at or past each share of the bar (it shows one once 1.5 s of rate is measured)")
     print(f"{'case':42s} {'wall (s)':>8s} {'10%':>6s} {'25%':>6s} {'50%':>6s} {'75%':>6s} "
           f"{'worst 10-90%':>13s} {'first shown':>12s}")
     def cell(x, width, form):

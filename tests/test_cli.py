@@ -291,7 +291,8 @@ def test_the_remaining_time_is_measured_on_this_runs_own_work():
     assert eta.remaining(0, 100) is None
     eta.add(60, now=10.0)  # the first advance: the clock starts here
     assert eta.remaining(60, 100) is None
-    eta.add(61, now=10.0 + WINDOW / 2)  # a burst: too little measured for a rate
+    assert WINDOW > 0.5
+    eta.add(61, now=10.5)  # on the even rate, but too little measured for one yet
     assert eta.remaining(61, 100) is None
     for k in range(2, 21):  # then 2 a second, evenly: 60 .. 100 takes 20 s in all
         eta.add(60 + 2 * k, now=10.0 + k)

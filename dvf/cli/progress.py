@@ -30,8 +30,9 @@ import time
 import click
 
 #: the shortest span of recent progress the rate is measured over (s), and the share of
-#: the time measured so far that the rate is taken over
-WINDOW, SPAN = 1.0, 0.25
+#: the time measured so far that the rate is taken over (a second and a half, not one:
+#: a slow half second of the machine or the work then moves a first estimate less)
+WINDOW, SPAN = 1.5, 0.25
 #: the range allowed the exponent of the time taken against the work done (1: an even
 #: cost; below, a cost that falls as the work goes on, above, one that rises), so that a
 #: burst of results or a stall does not make the estimate run away
