@@ -219,12 +219,38 @@ def test_a_step_meets_its_defining_conditions_wherever_plugs_stick_and_slip():
 
 
 def test_a_step_that_does_not_solve_is_retried_and_then_meets_its_conditions():
-    """Two scenes from a random search over steep slip laws (i_0 in the thousands), each
-    with a step that the Newton solve from the last step's forces does not finish: the
-    first is solved from the constant-friction step's forces (which is near the solution
-    where mu(I) is close to mu_s) and then meets the step's conditions; the second, with
-    mu_2 - mu_s = 0.002, needs substeps. Every step solved whole is checked; the run
-    records its retries."""
+    """A scene from a random search over steep slip laws (i_0 of 10^4, mu_2 - mu_s =
+    0.0013) with a step that the Newton solve from the last step's forces does not
+    finish, even putting forces on their bounds (:func:`_mui._snap`): it is solved from
+    the constant-friction step's forces (near the solution where mu(I) is close to
+    mu_s) and then meets the step's conditions. Every step solved whole is checked; the
+    run records its retries and the iterations of the failed attempt."""
+    channel = {"layers": 27, "width": 0.012857625354915532, "density": 49.409835311739585,
+               "pressure": 4.229923322804978, "mu_s": 0.391661,
+               "friction": {"law": "mu_of_i", "mu_2": 0.392979, "i_0": 15299.780405431797},
+               "profile": {"kind": "white", "mean": 0.6128878264432902,
+                           "amplitude": 0.02647372529595482, "seed": 890468},
+               "plate_a": "smooth", "plate_b": "rough", "tilt": 4.908176179489237,
+               "run": {"t_end": 0.2, "samples": 3, "dt": 0.0006581848123175097}}
+    done = list(_steps(channel, 60))
+    assert 1 in [how for how, _ in done]
+    res = stepping.solve(dvf.Scene.from_dict(channel),
+                         dvf.Scene.from_dict(channel).initial_velocities(1))
+    assert res.extras["solve_retries"][0] >= 1
+    assert res.extras["solve_iterations_max"][0] > stepping.MAX_ITER
+
+
+def test_two_forces_at_their_bounds_that_trade_a_residual_are_put_on_them():
+    """Where the slip law is steep and the step short, two neighbouring forces just past
+    their static bounds can trade a residual for ever (docs/model.md, "When a step does
+    not solve"): the solve then puts them on their bounds (:func:`_mui._snap`). Two
+    scenes of a random search that needed the constant-friction start and substeps
+    before are now solved whole, every step meeting its conditions; a steep channel of
+    1000 layers at dt = 10 us, whose Newton solve cycled at the kinks and took five
+    retries and 962 iterations in a step before, takes no retry and at most
+    MAX_ITER + SNAP_ITER iterations."""
+    from dvf.solvers.stepping import _mui
+
     channel = {"layers": 36, "width": 0.011731009698796004, "density": 926.1585298295538,
                "pressure": 15.983697215613534, "mu_s": 0.134076,
                "friction": {"law": "mu_of_i", "mu_2": 0.158237, "i_0": 1656.6532912565954},
@@ -238,14 +264,19 @@ def test_a_step_that_does_not_solve_is_retried_and_then_meets_its_conditions():
                          "seed": 438911},
              "plate_a": "smooth", "plate_b": "rough", "tilt": 72.7148,
              "run": {"t_end": 0.2, "samples": 3, "dt": 0.00203226}}
-    for table, needs in ((channel, 1), (slope, 2)):
+    for table in (channel, slope):
         done = list(_steps(table, 60))
-        assert needs in [how for how, _ in done], table["layers"]
-    # the slope's step takes substeps in a run too, and the run records them
-    res = stepping.solve(dvf.Scene.from_dict(slope), dvf.Scene.from_dict(slope)
-                         .initial_velocities(1))
-    assert res.extras["solve_retries"][0] >= 1
-    assert res.extras["solve_iterations_max"][0] > stepping.MAX_ITER
+        assert all(how == 0 for how, _ in done)
+        assert sum(a for _, (a, b) in done) > 0 and sum(b for _, (a, b) in done) > 0
+    steep = {"layers": 1000, "width": 1e-3, "density": 1500.0, "pressure": 100.0,
+             "mu_s": 0.5, "friction": {"law": "mu_of_i", "mu_2": 0.52, "i_0": 100.0},
+             "profile": {"kind": "white", "mean": 1.0, "amplitude": 0.1, "seed": 2},
+             "run": {"t_end": 0.01, "samples": 3, "dt": 1e-5}}
+    sc = dvf.Scene.from_dict(steep)
+    res = stepping.solve(sc, sc.initial_velocities(1), velocity=False)
+    assert res.extras["solve_retries"][0] == 0
+    assert stepping.MAX_ITER < res.extras["solve_iterations_max"][0] \
+        <= stepping.MAX_ITER + _mui.SNAP_ITER
 
 
 def test_plugs_are_exact_and_the_run_is_deterministic():

@@ -25,7 +25,7 @@ from ...scene import MUI_RANGE
 from .. import base
 from ..base import Option, OptionSpec, positive
 from . import _kernel as kernel
-from ._mui import MAX_ITER, SPLIT_MAX
+from ._mui import MAX_ITER, SNAP_ITER, SPLIT_MAX
 from ._tv import tv_prox, tv_work  # the prox step, public for the benchmarks
 
 __all__ = ["SOLVER", "solve", "rate_dependent", "tv_prox", "tv_work"]
@@ -126,7 +126,9 @@ def _solve(job):
             raise RunError(packing_error(scene, state, r))
         if state[2][kernel.S_STATUS] == kernel.NOT_SOLVED:
             raise RunError(f"member {r}: a mu(I) step at t = {state[1][kernel.F_NOW]:.6g} s did "
-                           f"not solve to its tolerance in {MAX_ITER} Newton iterations, "
+                           f"not solve to its tolerance in {MAX_ITER} Newton iterations "
+                           f"(and up to {SNAP_ITER} more putting forces on their static "
+                           "bounds), "
                            f"from either start, whole or in up to {SPLIT_MAX} substeps; "
                            "try a smaller run.dt")
         iterations[r] = state[2][kernel.S_ITER]

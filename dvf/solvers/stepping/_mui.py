@@ -65,6 +65,9 @@ BOX_STEP = 0.5
 RESCUE = 1e-3
 #: a step that does not solve is retried in up to this many equal substeps (2, 4, ...)
 SPLIT_MAX = 64
+#: iterations a step may take past :data:`MAX_ITER` while it snaps forces just past their
+#: static bound back onto it (:func:`_snap`), and how far past (relative to mu_2 P)
+SNAP_ITER, SNAP_REACH = 20, 1e-8
 #: rows of the float work array of :func:`mui_step` (each N+2 long)
 N_WORK = 13
 
@@ -362,6 +365,58 @@ def _newton(a, b, y, system, active, q, v, f, work):
     _residual(q, y, system, active, v, work[2], f, a, b)
 
 
+@jit_inline
+def _near_kink(qj, fj, cs, c2, u, scale, k):
+    """An unsolved interface whose force is past its static bound by at most
+    :data:`SNAP_REACH` x mu_2 P."""
+    a = abs(qj)
+    return cs < a <= cs + SNAP_REACH * c2 and _bad(fj, a, cs, c2, u, scale, k) > 1.0
+
+
+@jit
+def _snaps(q, f, sv, kk, law, active, blocks, nb):
+    """Whether an interface of the ``nb`` blocks is unsolved just past its kink (see
+    :func:`_snap`)."""
+    cs, c2, us = law
+    for k in range(nb):
+        for j in range(blocks[0, k], blocks[1, k] + 1):
+            if active[j] and _near_kink(q[j], f[j], cs[j], c2[j], us[j],
+                                        max(sv[j], sv[j + 1]), kk[j]):
+                return True
+    return False
+
+
+@jit
+def _snap(a, b, y, system, active, q, v, f, work):
+    """Past :data:`MAX_ITER`: each unsolved interface of ``a..b`` whose force is just past
+    its static bound (:func:`_near_kink`) is put on the bound, where that leaves its slip
+    equation nearer solved.
+
+    Where the slip law is steep and the step short (``h / m`` small beside its slope),
+    two neighbouring interfaces at their bounds can trade a residual for ever: the
+    Newton step that puts one on its bound moves the other past its own by 1e-9 of the
+    force, through the weak coupling ``h D M^-1 D^T`` that the stuck side leaves in the
+    Hessian, and E tells the two states apart only at its rounding. On the bound, such
+    an interface's slip is 0 and its residual the slip across it, which that weak
+    coupling leaves unchanged to 1e-14: solved."""
+    _, law, _ = system
+    cs, c2, us = law
+    kk, sv = work[1], work[2]
+    for j in range(a, b + 1):
+        if not active[j]:
+            continue
+        scale = max(sv[j], sv[j + 1])
+        if not _near_kink(q[j], f[j], cs[j], c2[j], us[j], scale, kk[j]):
+            continue
+        before = _bad(f[j], abs(q[j]), cs[j], c2[j], us[j], scale, kk[j])
+        old = q[j]
+        q[j] = cs[j] if old > 0.0 else -cs[j]
+        _residual(q, y, system, active, v, sv, f, j, j)
+        if _bad(f[j], cs[j], cs[j], c2[j], us[j], max(sv[j], sv[j + 1]), kk[j]) >= before:
+            q[j] = old
+            _residual(q, y, system, active, v, sv, f, j, j)
+
+
 @jit
 def mui_step(y, system, plates, q, v, scratch, spent):
     """Solve one step: ``y`` the free velocities (``v_old + h g cos(tilt)``), ``m``
@@ -370,7 +425,9 @@ def mui_step(y, system, plates, q, v, scratch, spent):
     ``v`` receives the velocities. ``work``: an (N_WORK, N+2) float array, ``segs`` a
     (4, N+2) integer array; ``spent[2]`` (integers) gains the interfaces iterated, summed
     over the iterations. Returns the Newton iterations used (the most any interface took
-    part in), or -1 if ``MAX_ITER`` were not enough.
+    part in), or ``-1 - k`` after ``k`` iterations that did not solve it: :data:`MAX_ITER`,
+    and up to :data:`SNAP_ITER` more while an unsolved force is just past its static bound,
+    each followed by :func:`_snap` (a step solved within ``MAX_ITER`` never snaps).
     """
     m, law, h = system
     cs, c2, us = law
@@ -411,12 +468,15 @@ def mui_step(y, system, plates, q, v, scratch, spent):
         nb = _blocks(q, f, sv, kk, law, active, cand, ncand, blocks)
         if nb == 0:
             break
-        if it >= MAX_ITER:
-            return -1
+        if it >= MAX_ITER and (it >= MAX_ITER + SNAP_ITER
+                               or not _snaps(q, f, sv, kk, law, active, blocks, nb)):
+            return -1 - it
         it += 1
         for k in range(nb):
             spent[2] += blocks[1, k] - blocks[0, k] + 1
             _newton(blocks[0, k], blocks[1, k], y, system, active, q, v, f, work)
+            if it > MAX_ITER:
+                _snap(blocks[0, k], blocks[1, k], y, system, active, q, v, f, work)
         # next, look again where a residual changed: each block and one interface beyond
         ncand = 0
         for k in range(nb):
@@ -502,11 +562,11 @@ def _attempt(y, system, plates, q, v, scratch, prox, spent):
     if its >= 0:
         spent[0] += its
         return True
-    spent[0] += MAX_ITER
+    spent[0] += -1 - its
     spent[1] = max(spent[1], 1)
     _prox_start(y, system, plates, q, v, prox)
     its = mui_step(y, system, plates, q, v, scratch, spent)
-    spent[0] += its if its >= 0 else MAX_ITER
+    spent[0] += its if its >= 0 else -1 - its
     return its >= 0
 
 
