@@ -95,8 +95,10 @@ def convergence_scaling(ds, sw, opts, fits):
                 samples.append(censored(T))
                 predicted.append(float(expected.sel(layers=n)))
         if len(ns) < 3:
+            single = sum(sub["convergence_time"].sel(layers=n).size < 2 for n in layer_values)
             reason[at] = (f"{len(ns)} of {len(layer_values)} layer counts have a median T "
-                          "(less than half censored): 3 are needed")
+                          "of two or more members, less than half censored: 3 are needed"
+                          + (f" ({single} have a single member)" if single else ""))
             continue
         ln = np.log(np.asarray(ns, float))
 
@@ -104,14 +106,22 @@ def convergence_scaling(ds, sw, opts, fits):
             med = np.log([np.median(x) for x in s])
             return np.polyfit(ln, med, 1)[0] if np.all(np.isfinite(med)) else np.nan
 
-        lo, hi, _ = bootstrap_interval(slope, tuple(samples), opts, allow_inf=True)
+        if all(np.all(x == x[0]) for x in samples):
+            # a deterministic profile: resampling members changes nothing, and a
+            # zero-width interval would read as certainty about the scaling itself
+            lo = hi = np.nan
+            reason[at] = ("the members are all the same at every N (a deterministic "
+                          "profile): no interval over members")
+        else:
+            lo, hi, _ = bootstrap_interval(slope, tuple(samples), opts, allow_inf=True)
         cols["convergence_exponent"][at] = slope(*samples)
         cols["convergence_exponent_ci_low"][at] = lo
         cols["convergence_exponent_ci_high"][at] = hi
         if np.all(np.isfinite(predicted)):
             cols["convergence_exponent_predicted"][at] = np.polyfit(ln, np.log(predicted), 1)[0]
     return _layer_arrays(ds, others, cols, {"convergence_exponent_reason": (
-        reason, ("why convergence_exponent is NaN", None, "'' where it is not"))},
+        reason, ("why the T exponent or its CI is missing", None,
+                 "why convergence_exponent or its interval is NaN; '' where neither is"))},
         SCALING_VARS)
 
 

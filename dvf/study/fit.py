@@ -180,7 +180,9 @@ VERDICT_VARS = {"beta_verdict": ("why beta differs from prediction", None,
                                          "range mu(I) was fitted on"),
                 "prediction_note": ("what the predictions assume", None, "'' where the "
                                     "grid point is within the assumptions of the "
-                                    "predictions beside it (with [packing]: K = 0)")}
+                                    "predictions beside it (with [packing]: K = 0) and "
+                                    "none is withheld (a graded point outside E2's or "
+                                    "E12c's assumptions gets no predicted time)")}
 
 #: mu(I) on an incline: the regime, measured and predicted
 REGIME_VARS = {
@@ -203,6 +205,8 @@ FLAG_VARS = ("window_flat", "beta_consistent", "onset_rest_holds",
 
 #: why a variable can be left out of a fits file (all NaN there): its name's prefix ->
 #: the reason, written into the ``omitted_variables`` attribute
+GRADED_NONE = ("no grid point is a graded channel or pipe within the assumptions of E2 or "
+               "E12c (see prediction_note)")
 OMITTED_BECAUSE = {
     "prefactor": "no grid point is a parabola with a quadratic maximum (E4)",
     "onset": "no grid point is an incline from rest (E8)",
@@ -210,9 +214,9 @@ OMITTED_BECAUSE = {
     "onset_layers_predicted": "no grid point is an incline from rest (E8)",
     "onset_layers_paper": "no grid point is an incline from rest (E8)",
     "critical_depth": "no grid point is an incline from rest (E8)",
-    "convergence_time_predicted": "no grid point is a graded channel (E2)",
-    "convergence_time_max_rel_error": "no grid point is a graded channel (E2)",
-    "convergence_time_consistent": "no grid point is a graded channel (E2)",
+    "convergence_time_predicted": GRADED_NONE,
+    "convergence_time_max_rel_error": GRADED_NONE,
+    "convergence_time_consistent": GRADED_NONE,
     "convergence_time": "too few members converged by t_end at every grid point (see "
                         "nonconverged_fraction)",
     "members_used": "no grid point has a fit window (see window_points)",
@@ -222,7 +226,7 @@ OMITTED_BECAUSE = {
     "beta_inf_predicted": "theory predicts beta at no grid point (E4, E9)",
     "beta_inf_consistent": "theory predicts beta at no grid point (E4, E9)",
     "beta_inf": "see beta_inf_reason",
-    "convergence_exponent_predicted": "no grid point is a graded channel (E2)",
+    "convergence_exponent_predicted": GRADED_NONE,
     "convergence_exponent": "see convergence_exponent_reason",
     "beta": "no grid point has a fit window (see window_points)",
     "surface_velocity": "no grid point is a mu(I) incline with velocities kept (E10)",
@@ -288,8 +292,11 @@ def fit_dataset(ds, opts=None, progress=None, history=None):
         row.update(convergence_stats(T, opts))
         members = sub["member"].values
         point = sw.point_index(p)
-        pred = theory.e2_times(scene, [profiles.member_seeds(sw.seed, 1, int(k), point)[0]
-                                       for k in members])
+        pred, why = theory.e2_prediction(
+            scene, [profiles.member_seeds(sw.seed, 1, int(k), point)[0] for k in members])
+        if why:  # a graded point outside E2's (or E12c's) assumptions: said, not predicted
+            texts["prediction_note"][at] = "; ".join(
+                filter(None, [texts["prediction_note"][at], why]))
         if pred is not None:
             row["convergence_time_predicted"] = float(np.median(pred))
             row["convergence_time_max_rel_error"] = float(np.nanmax(np.abs(T - pred) / pred))

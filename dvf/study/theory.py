@@ -7,7 +7,8 @@ function of a scene:
   profiles (``1/(p+1)``, and on quadratic maxima the prefactor ``w^3/t``
   against ``12 lambda / C`` and the paper's ``2 lambda / (3 C)``) and E9 on
   self-affine profiles (``1/(1+H)``);
-* :func:`e2_times`: E2, the time a graded channel takes to become one plug;
+* :func:`e2_prediction` (and :func:`e2_times`): E2, the time a graded channel takes to
+  become one plug, and why there is none where its assumptions fail;
 * :func:`incline_onset`: E8, the layers that go first on an incline from rest;
 * :func:`incline_flow` (with :func:`incline_regime`, :func:`incline_boundaries`) and
   :func:`bagnold`: E10, mu(I) friction on an incline, with a free surface or a lid;
@@ -93,23 +94,46 @@ def top_cluster(v):
 
 
 def e2_times(scene, seeds):
-    """The convergence time of a graded profile, per member: E2, eq. (8), in a channel,
-    ``rho d / (2 mu_d P) * sum_m (v0_m - v0_1)``, or E12(c) in a pipe (:func:`pipe_graded`).
-    None unless the point is a graded profile of constant friction with uniform layers
-    and ``mu_d P``, in a channel or in a pipe whose wall the flow slides on throughout.
-    ``seeds``: the members' seed sequences (:func:`dvf.profiles.member_seeds`)."""
+    """The convergence time of a graded profile, per member (:func:`e2_prediction`), or
+    None where there is none."""
+    return e2_prediction(scene, seeds)[0]
+
+
+def e2_prediction(scene, seeds):
+    """``(times, why)``: the convergence time of a graded profile, per member: E2, eq. (8),
+    in a channel, ``rho d / (2 mu_d P) * sum_m (v0_m - v0_1)``, or E12(c) in a pipe
+    (:func:`pipe_graded`). ``times`` is None unless the point is a graded profile of
+    constant friction with uniform layers and ``mu_d P``, in a channel whose layers all
+    move faster than the plates until the stack is one plug, or in a pipe whose wall the
+    flow slides on throughout; ``why`` says which of these last two a graded point of
+    uniform layers misses ('' where it holds, or where E2 is not about the point at
+    all). ``seeds``: the members' seed sequences (:func:`dvf.profiles.member_seeds`)."""
     pipe = scene.geometry == "pipe"
     cd = (scene.mu_d * scene.pressure)[1 if pipe else 0:]  # (a pipe's axis has none)
     m = scene.mass / (2.0 * np.arange(1, scene.layers + 1) - 1.0 if pipe else 1.0)
     if (scene.friction != "constant" or scene.profile["kind"] != "graded"
             or np.ptp(cd) > 1e-12 * cd[0] or np.ptp(m) > 1e-12 * m[0]):
-        return None
+        return None, ""
     v0 = profiles.generate(scene.profile, scene.layers, scene.width, seeds)
     if pipe:
-        return pipe_graded(scene, v0)
+        times = pipe_graded(scene, v0)
+        why = "" if times is not None or scene.layers < 2 else (
+            "no E12c time: the flow does not slide on the pipe wall throughout (E12c needs "
+            "every shell moving forward and g at least the hardest pull on the clusters "
+            "at the wall)")
+        return times, why
     if not _channel(scene):
-        return None
-    return m[0] / (2.0 * cd[0]) * np.sum(v0 - v0[:, :1], axis=1)
+        return None, ""
+    times = m[0] / (2.0 * cd[0]) * np.sum(v0 - v0[:, :1], axis=1)
+    # E2's plate A pulls layer 1 back, which needs it faster than the plates (at rest)
+    # until it joins the plug at T; free fall keeps it so unless g < 0
+    slow = v0[:, 0] + min(scene.gz, 0.0) * times <= 0.0
+    if slow.any():
+        return None, (f"no E2 time: layer 1 is not faster than the plates until the stack "
+                      f"is one plug in {int(slow.sum())} of {slow.size} members (E2 needs "
+                      "every layer moving faster than the plates; a slower layer 1 is "
+                      "pushed forward by plate A and nucleates a second plug)")
+    return times, ""
 
 
 def pipe_graded(scene, v0):

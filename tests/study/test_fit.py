@@ -253,6 +253,7 @@ def test_parabola_sweep_gives_one_third_and_the_corrected_prefactor(tmp_path, cl
     assert given.attrs["window_rule"].startswith("given")
     table = tables.format_table(given)  # windows marked g (given), never * (not flat)
     assert " g  " in table and "g given (--window)" in table and " *  " not in table
+    assert "range [" in table and "members that are all the same" in table
 
 
 def test_graded_sweep_gives_the_e2_time_member_by_member(tmp_path, client):
@@ -413,3 +414,66 @@ def test_identical_members_are_fitted_as_one_member():
     for name in ("beta", "beta_ci_low", "beta_ci_high", "window_start", "window_end"):
         assert copies[name] == pytest.approx(alone[name], rel=1e-12), name  # (the mean of
         # eight copies can differ from one in its last bit)
+
+
+def test_identical_members_over_n_give_the_t_exponent_with_no_interval(tmp_path, client):
+    """A deterministic graded profile swept over N, four copies a point: the exponent of
+    median T against N is the fit through the exact E2 times (equal to the prediction
+    beside it, to 1e-8), and its interval is left out with the reason, not shown with
+    zero width; the table's beta intervals say they are slope ranges."""
+    path = tmp_path / "same.toml"
+    path.write_text(
+        '[sweep]\nname = "same"\nmembers = 4\nseed = 1\n[base]\nlayers = 100\n'
+        'width = 0.001\ndensity = 1500.0\npressure = 100.0\nmu_d = 0.3\nmu_s = 0.5\n'
+        '[base.profile]\nkind = "graded"\nmean = 5.0\n[base.run]\nt_end = 100.0\nsamples = 31\n'
+        'spacing = "log"\nt_first = 1e-4\n[grid]\nlayers = [100, 200, 400]\n')
+    sw = sweep_mod.load_sweep(path)
+    out, failures = sweep_mod.run(sw, tmp_path / "same.nc", client=client, history="test")
+    assert not failures
+    with xr.open_dataset(out) as ds:
+        fits = fit.fit_dataset(ds.load(), fit.FitOptions(resamples=200))
+    assert (fits.ci_method == "slope_range").all()
+    np.testing.assert_allclose(fits.convergence_exponent.item(),
+                               fits.convergence_exponent_predicted.item(), rtol=1e-8)
+    for end in ("low", "high"):  # NaN everywhere, so left out (with the reason)
+        assert f"convergence_exponent_ci_{end}" not in fits
+        assert f"convergence_exponent_ci_{end}" in fits.attrs["omitted_variables"]
+    assert "all the same" in fits.convergence_exponent_reason.item()
+    table = tables.format_table(fits)
+    assert "a = 1 [-, -]" in table and "no interval over members" in table
+    assert "range [" in table and "not a confidence interval" in table
+
+
+def test_e2_is_withheld_where_layer_1_is_not_faster_than_the_plates():
+    """E2 assumes every layer moves faster than the plates: a graded channel whose slow
+    end moves backwards (mean 0, velocities from -1/2 to 1/2) converges sooner than eq.
+    (8) says, as the exact solver shows (by more than 10% at N = 100), so no E2 time is
+    given there and the reason is; from mean 5 (the same spread, all forward) eq. (8)
+    holds to 1e-10; with g < 0 layer 1 must stay forward until T."""
+    import dvf
+    from dvf import profiles
+    from dvf.solvers import event
+    from dvf.study import theory
+
+    def scene(mean, gravity=0.0):
+        return dvf.Scene.from_dict({
+            "layers": 100, "width": 0.001, "density": 1500.0, "pressure": 100.0,
+            "mu_d": 0.3, "mu_s": 0.5, "gravity": gravity,
+            "profile": {"kind": "graded", "mean": mean},
+            "run": {"t_end": 100.0, "samples": 2}})
+
+    seeds = profiles.member_seeds(0, 1)
+    for mean, holds in ((0.0, False), (5.0, True)):
+        sc = scene(mean)
+        T = event.solve(sc, sc.initial_velocities(1)).convergence_time[0]
+        times, why = theory.e2_prediction(sc, seeds)
+        formula = 1500.0 * 0.001 / (2 * 0.3 * 100.0) * 100 / 2  # sum of (v0_m - v0_1)
+        assert (abs(T - formula) <= 1e-10 * formula) == holds
+        if holds:
+            assert why == "" and abs(times[0] - T) <= 1e-10 * T
+        else:
+            assert times is None and "layer 1 is not faster than the plates" in why
+            assert T < 0.9 * formula
+    # g < 0: layer 1 at 5 m/s slows by 0.5 m/s over T = 1.25 s (kept), by 6.25 (not)
+    assert theory.e2_prediction(scene(5.0, -0.4), seeds)[1] == ""
+    assert "in 1 of 1 members" in theory.e2_prediction(scene(5.0, -5.0), seeds)[1]

@@ -218,6 +218,10 @@ def format_table(fits):
               "cluster by t_end"]
     if marked:
         legend.append("window: * no flat window (an effective slope), g given (--window)")
+    if (np.asarray(fits["ci_method"].values) == "slope_range").any():
+        legend.append("range: one member, or members that are all the same (a deterministic "
+                      "profile): the range of the local slopes over the window, not a "
+                      "confidence interval")
     below = legend + [f"[{n}] {why}" for why, n in notes.items()] + scaling_lines(fits) \
         + reason_lines(fits)
     out = _columns(head, lines) + _wrapped(below)
