@@ -233,7 +233,7 @@ mu_d = 0.3
 mu_s = 0.5
 [base.profile]
 kind = "graded"
-mean = 5.0
+mean = 5.0             # above amplitude / 2: every layer faster than the plates (E2 needs it)
 amplitude = 1.0
 random = true          # sorted uniform draws (false: a fixed power-law grading)
 [base.run]
