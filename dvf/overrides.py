@@ -48,12 +48,49 @@ def parse(items):
             raise InputError(str(item), "an override is KEY=VALUE (a dotted key of the file, "
                              "for example mu_d=0.35 or profile.kind=white)")
         text = raw.strip()
-        try:
-            value = tomllib.loads(f"v = {text}")["v"]
-        except tomllib.TOMLDecodeError:
-            value, text = text, json.dumps(text)  # a bare word: a string
+        value = _value(text)
+        parts = [part.strip() for part in text[1:-1].split(",")]
+        if value is None and text.startswith("[") and text.endswith("]") and all(parts):
+            # a list of bare words and values, [white,random_walk] or [white, 0.5]
+            items = [_word(part) for part in parts]
+            value = [v for v, _ in items]
+            text = "[" + ", ".join(t for _, t in items) + "]"
+        elif value is None:
+            value, text = _word(text)
         out.append((key, value, text))
+    _refuse_repeats(out)
     return out
+
+
+def _value(text):
+    """The value of a TOML value's text, or None where it is not one."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return None
+
+
+def _word(text):
+    """``(value, toml_text)`` of one override value: a TOML value, or a bare word taken as
+    a string."""
+    value = _value(text)
+    return (text, json.dumps(text)) if value is None else (value, text)
+
+
+def _refuse_repeats(pairs):
+    """An InputError naming a key set twice (however it is spelled: ``profile.kind`` and
+    ``"profile".kind``, ``grid.profile.kind`` and ``grid."profile.kind"`` are one key):
+    which value was meant is not for dvf to guess, and a sweep's stored text could not
+    hold both."""
+    seen = {}
+    for key, _, raw in pairs:
+        parts = path(key)
+        if parts[0] in ("grid", "zip") and len(parts) > 2:
+            parts = [parts[0], ".".join(parts[1:])]
+        first = seen.setdefault(tuple(parts), raw)
+        if first is not raw:
+            raise InputError(key, f"set twice on the command line ({first} and {raw}): "
+                             "give it once")
 
 
 def apply(table, pairs):

@@ -578,3 +578,25 @@ def test_key_value_overrides_set_scene_keys_as_the_file_would(tmp_path):
         res = _invoke(["run", path, *words, "-o", bad])
         assert res.exit_code == 2 and f"dvf: error: {key}" in res.output, (words, res.output)
         assert not bad.exists()
+
+
+def test_an_override_given_twice_is_refused_and_a_list_may_hold_bare_words(tmp_path):
+    """A key set twice on the command line, however spelled, is refused naming it (a
+    sweep's stored text could not hold both, and which was meant is a guess); a list of
+    bare words is a list of strings, as a bare word is a string, and is stored as TOML."""
+    from dvf import overrides
+
+    path = _write(tmp_path, GOOD)
+    for words, key in ((["mu_d=0.3", "mu_d=0.35"], "mu_d"),
+                       (["profile.kind=white", '"profile".kind=fbm'], '"profile".kind')):
+        bad = tmp_path / "bad.nc"
+        res = _invoke(["run", path, *words, "-o", bad])
+        assert res.exit_code == 2 and f"dvf: error: {key}: set twice" in res.output, res.output
+        assert not bad.exists()
+    with pytest.raises(dvf.InputError, match="set twice"):
+        overrides.parse(['grid.profile.kind=[white]', 'grid."profile.kind"=[fbm]'])
+    (key, value, text), = overrides.parse(["grid.profile.kind=[white, random_walk,0.5]"])
+    assert value == ["white", "random_walk", 0.5]
+    assert tomllib.loads(f"v = {text}")["v"] == value
+    assert overrides.parse(["k=[1,2]"])[0][1] == [1, 2]
+    assert overrides.parse(["k=[a,]"])[0][1] == "[a,]"  # not a list: left to validation
