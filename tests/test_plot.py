@@ -70,14 +70,17 @@ def test_every_kind_of_dataset_gets_its_view(datasets, name, var, title):
 
 def test_picks_and_refusals(datasets):
     out = datasets / "white.png"
-    assert _plot(datasets / "s.nc", "--sel", "profile_kind=white", "--sel", "layers=100",
+    assert _plot(datasets / "s.nc", "--sel", "profile_kind=white", "--sel", "layers=120",
                  "-o", out).exit_code == 0
-    again = _plot(datasets / "s.nc", "--sel", "profile_kind=white", "--sel", "layers=100",
+    again = _plot(datasets / "s.nc", "--sel", "profile_kind=white", "--sel", "layers=120",
                   "-o", out)
     assert again.exit_code == 0  # dvf's own plot of the same picks: replaced
     for args, key in (([datasets / "s.nc", "nope"], "VAR"),
                       ([datasets / "s.nc", "--sel", "kind=white"], "--sel kind"),
                       ([datasets / "s.nc", "--sel", "profile_kind=fbm"], "--sel profile_kind"),
+                      # a grid value is one of the grid's, never the nearest of them
+                      ([datasets / "s.nc", "--sel", "layers=100"], "--sel layers"),
+                      ([datasets / "s.nc", "--sel", "layers"], "--sel"),
                       ([datasets / "s.toml"], str(datasets / "s.toml")),
                       ([datasets / "s.nc", "-o", datasets / "s.toml"], "-o")):
         res = _plot(*args, *([] if "-o" in map(str, args) else ["-o", datasets / "no.png"]))
@@ -85,3 +88,25 @@ def test_picks_and_refusals(datasets):
         assert not (datasets / "no.png").exists()
     other = _plot(datasets / "s.nc", "cluster_count", "-o", out)  # another plot's file
     assert other.exit_code == 2 and "not this plot" in other.output
+
+
+def test_a_picked_time_is_the_nearest_output_time_and_the_title_says_which(datasets):
+    """--sel t=... takes the nearest output time (a run: that one velocity profile; a
+    sweep: the variable against the swept key then), and the title gives the time taken;
+    a file that is not netCDF is refused in one line."""
+    import xarray as xr
+
+    from dvf.study import plot
+
+    with xr.open_dataset(datasets / "r.nc") as ds:
+        run = ds.load()
+    t = float(run["t"].values[7])
+    fig, _ = plot.figure(run, None, {"t": t * 1.01})
+    assert f"velocity profile at t = {t:.4g} s" in fig.axes[0].get_title()
+    assert len(fig.axes[0].lines) == 1
+    with xr.open_dataset(datasets / "s.nc") as ds:
+        fig, _ = plot.figure(ds.load(), None, {"t": t, "profile.kind": "white"})
+    assert fig.axes[0].get_title().endswith(f"against layers at t = {t:.4g} s, "
+                                            "profile_kind = white")
+    res = _plot(datasets / "s.toml", "-o", datasets / "no.png")
+    assert res.exit_code == 2 and res.output.count("\n") == 1 and "not a netCDF file" in res.output

@@ -54,6 +54,10 @@ def plot_cmd(dataset, var, sel, output, overwrite):
     stem = dataset[:-3] if dataset.endswith(".nc") else dataset
     out = output or (f"{stem}.{var}.png" if var else f"{stem}.png")
     try:
+        for item in sel:
+            if "=" not in item:
+                raise InputError("--sel", f"{item!r}: a pick is KEY=VALUE (for example "
+                                 "--sel profile_kind=white)")
         picks = {key: value for key, value, _ in overrides.parse(sel)}
         job = f"dvf plot {dataset} {var or ''} {sorted(picks.items())}"
         path = outputs.check_path(out, "-o", inputs=[dataset])
@@ -62,8 +66,10 @@ def plot_cmd(dataset, var, sel, output, overwrite):
                              "or --overwrite to replace it")
         try:
             ds = xr.open_dataset(dataset)
-        except (OSError, ValueError) as err:
+        except OSError as err:
             raise InputError(str(dataset), f"cannot read as netCDF: {err}") from None
+        except ValueError:  # xarray found no engine that reads it
+            raise InputError(str(dataset), "cannot read as netCDF: not a netCDF file") from None
         with ds:
             fig, _ = plot.figure(ds.load(), var, picks)
     except InputError as err:

@@ -34,15 +34,22 @@ def kind_of(ds):
 
 
 def select(ds, sel):
-    """``ds`` at the values ``sel`` gives (name -> value) of its dimensions."""
+    """``ds`` at the values ``sel`` gives (name -> value) of its dimensions: each one of
+    the dimension's values (to 1e-9 relative), except an output time ``t``, where the
+    nearest is taken."""
     for name, value in (sel or {}).items():
         dim = name.replace(".", "_")
         if dim not in ds.dims:
             raise InputError(f"--sel {name}", f"no such dimension; the dataset has "
                              f"{', '.join(d for d in ds.dims) or 'none'}")
         coord = ds[dim]
-        if coord.dtype.kind in "fiu" and not isinstance(value, str):
+        number = coord.dtype.kind in "fiu" and isinstance(value, (int, float)) \
+            and not isinstance(value, bool)
+        if number and dim == "t":  # an output time: the nearest one
             ds = ds.sel({dim: value}, method="nearest")
+        elif number and np.isclose(coord.values, value, rtol=1e-9, atol=0.0).any():
+            # a grid value (or member, layer) as given, not the nearest of others
+            ds = ds.isel({dim: int(np.argmin(np.abs(coord.values - value)))})
         elif value in coord.values.tolist():
             ds = ds.sel({dim: value})
         else:
@@ -101,8 +108,19 @@ def figure(ds, var=None, sel=None, title=None):
     else:
         var = var or "beta"
         shown = _fits(ds, var, ax)
+    picked = [name.replace(".", "_") for name in (sel or {})]  # the values taken, as taken
+    if picked:
+        shown += " at " + ", ".join(f"{d} = {_value_text(ds[d])}" for d in picked)
     ax.set_title(title or f"{ds.attrs.get('title', 'dvf dataset')}: {shown}", fontsize=10)
     return fig, var
+
+
+def _value_text(coord):
+    """A picked coordinate's value as the title shows it (a time with its units)."""
+    value = coord.values.item()
+    units = coord.attrs.get("units")
+    text = f"{value:.4g}" if isinstance(value, float) else str(value)
+    return f"{text} {units}" if units and units != "1" and coord.name == "t" else text
 
 
 def _sweep_default(ds):
@@ -118,6 +136,12 @@ def _sweep_default(ds):
 
 def _run(ds, var, ax, plt):
     v = ds[var]
+    if var == "velocity" and "layer" in v.dims and "t" not in v.dims:  # --sel t=...
+        ax.plot(ds["layer"].values, v.values, label=f"t = {float(ds['t']):.3g} s")
+        ax.set_xlabel(_label(ds["layer"]))
+        ax.set_ylabel(_label(v))
+        ax.legend(fontsize=8)
+        return "velocity profile"
     if var == "velocity" and "layer" in v.dims:
         times = ds["t"].values
         picks = np.unique(np.linspace(0, times.size - 1, min(6, times.size)).round().astype(int))
