@@ -180,7 +180,8 @@ VERDICT_VARS = {"beta_verdict": ("why beta differs from prediction", None,
                                          "range mu(I) was fitted on"),
                 "prediction_note": ("what the predictions assume", None, "'' where the "
                                     "grid point is within the assumptions of the "
-                                    "predictions beside it (with [packing]: K = 0) and "
+                                    "predictions beside it (uniform layers and mu_d P; "
+                                    "with [packing]: K = 0) and "
                                     "none is withheld (a graded point outside E2's or "
                                     "E12c's assumptions gets no predicted time)")}
 

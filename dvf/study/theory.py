@@ -331,20 +331,37 @@ def incline_boundaries(scene):
 
 
 def prediction_note(scene):
-    """What a grid point's predictions assume that its scene does not hold ('' where it
-    holds all): with [packing] at work E4 and E9 are the predictions of uniform
-    friction, K = 0, set beside the measurement as the reference the packing departs
-    from."""
+    """What a grid point's growth predictions (E4, E9) assume that its scene does not hold
+    ('' where it holds all): both rest on the flow's scale invariance, which needs uniform
+    layers and ``mu_d P`` between them, and with [packing] at work they are the
+    predictions of uniform friction, K = 0. The prediction stays beside the measurement
+    as the reference the scene departs from, and this says so."""
     from .. import packing
 
-    if scene.packing is None or packing.inert(scene):
-        return ""
-    p = scene.packing
-    low, high = float(p.phi_0.min() - p.phi_c), float(p.phi_0.max() - p.phi_c)
-    start = f"= {low:.3g}" if f"{low:.3g}" == f"{high:.3g}" else f"from {low:.3g} to {high:.3g}"
-    return (f"beta_predicted is for uniform friction (K = 0); here friction follows the "
-            f"packing (K = {p.dilatancy:g}, phi_0 - phi_c {start}), outside that "
-            "derivation: a difference measures the packing's effect")
+    notes = []
+    m = np.asarray(scene.mass, dtype=float)
+    cd = np.asarray(scene.mu_d * scene.pressure, dtype=float)
+    inner = cd[1:-1] if cd.size > 2 else cd  # between layers (the plates' are apart)
+    uneven = []
+    if np.ptp(m) > 1e-9 * np.abs(m).max():
+        uneven.append(f"the layers' mass per area runs from {m.min():.3g} to {m.max():.3g} "
+                      "kg m-2")
+    if inner.size and np.ptp(inner) > 1e-9 * np.abs(inner).max():
+        uneven.append(f"mu_d P runs from {inner.min():.3g} to {inner.max():.3g} Pa"
+                      + (" (the weight loads the deeper interfaces)" if scene.tilt != 0.0
+                         and scene.gravity != 0.0 else ""))
+    if uneven:
+        notes.append("beta_predicted is derived for uniform layers and mu_d P (the flow's "
+                     "scale invariance); here " + " and ".join(uneven) + ", outside that "
+                     "derivation: a difference may be the gradient's effect")
+    if scene.packing is not None and not packing.inert(scene):
+        p = scene.packing
+        low, high = float(p.phi_0.min() - p.phi_c), float(p.phi_0.max() - p.phi_c)
+        start = f"= {low:.3g}" if f"{low:.3g}" == f"{high:.3g}" else f"from {low:.3g} to {high:.3g}"
+        notes.append(f"beta_predicted is for uniform friction (K = 0); here friction follows "
+                     f"the packing (K = {p.dilatancy:g}, phi_0 - phi_c {start}), outside that "
+                     "derivation: a difference measures the packing's effect")
+    return "; ".join(notes)
 
 
 def growth_reason(scene):

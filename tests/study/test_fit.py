@@ -477,3 +477,25 @@ def test_e2_is_withheld_where_layer_1_is_not_faster_than_the_plates():
     # g < 0: layer 1 at 5 m/s slows by 0.5 m/s over T = 1.25 s (kept), by 6.25 (not)
     assert theory.e2_prediction(scene(5.0, -0.4), seeds)[1] == ""
     assert "in 1 of 1 members" in theory.e2_prediction(scene(5.0, -5.0), seeds)[1]
+
+
+def test_growth_predictions_say_where_the_layers_or_mu_d_p_are_not_uniform():
+    """E4 and E9 rest on the flow's scale invariance (uniform layers and mu_d P): on a
+    tilted stack, whose weight loads the deeper interfaces, or with layers of several
+    densities, the prediction is kept as the reference and the note says what departs
+    from it, with the range; a uniform channel gets no note."""
+    import dvf
+    from dvf.study import theory
+
+    base = {"layers": 50, "width": 0.001, "density": 1500.0, "pressure": 100.0,
+            "mu_d": 0.3, "mu_s": 0.5, "profile": {"kind": "white", "mean": 5.0},
+            "run": {"t_end": 1.0, "samples": 2}}
+    assert theory.prediction_note(dvf.Scene.from_dict(base)) == ""
+    tilted = dvf.Scene.from_dict({**base, "tilt": 30.0})
+    note = theory.prediction_note(tilted)
+    lo, hi = tilted.mu_d[1] * tilted.pressure[1], tilted.mu_d[49] * tilted.pressure[49]
+    assert hi > 1.05 * lo  # the weight's load is not negligible here
+    assert f"mu_d P runs from {lo:.3g} to {hi:.3g} Pa (the weight loads" in note
+    assert theory.predictions(tilted, "extremal_plug_width")["beta_predicted"] == 2.0
+    dense = dvf.Scene.from_dict({**base, "density": [1500.0] * 25 + [3000.0] * 25})
+    assert "mass per area runs from 1.5 to 3 kg m-2" in theory.prediction_note(dense)
