@@ -44,7 +44,7 @@ keep_q)`` (the step's start, kept for a retry).
 
 import numpy as np
 
-from ...jit import jit, jit_inline
+from ...jit import jit, jit_inline, unmanaged
 from ._tv import tv_prox
 
 #: the step is solved when every slip equation holds to this, relative to the velocity
@@ -148,10 +148,15 @@ def _residual(q, y, system, active, v, sv, f, a, b):
     m, law, h = system
     cs, c2, us = law
     n = y.shape[0]
-    for i in range(max(a - 1, 0), min(b, n - 1) + 1):
-        v[i] = y[i] + h / m[i] * (q[i + 1] - q[i])
-        sv[i + 1] = max(abs(y[i]), abs(v[i]))
-    for j in range(max(a - 1, 0), min(b + 1, n) + 1):
+    lo = max(a - 1, 0)
+    hi = min(b, n - 1)
+    last = min(b + 1, n)
+    # one pass: layer i's velocity, then interface i (between layers i - 1 and i), which
+    # it completes; the interface past the last layer updated after it
+    for j in range(lo, last + 1):
+        if j <= hi:
+            v[j] = y[j] + h / m[j] * (q[j + 1] - q[j])
+            sv[j + 1] = max(abs(y[j]), abs(v[j]))
         if not active[j]:
             f[j] = 0.0
             continue
@@ -234,32 +239,34 @@ def _direction(a, b, system, active, q, f, work):
     m, law, h = system
     cs, c2, us = law
     kk, d, diag, sub, qt, other = work[1], work[3], work[4], work[5], work[6], work[11]
-    # the Hessian block: diag(g') + h D M^-1 D^T over the active interfaces
+    # the Hessian block diag(g') + h D M^-1 D^T over the active interfaces, eliminated as
+    # it is built (one pass): Thomas on a symmetric tridiagonal, sub[j] coupling j-1 and
+    # j; diag keeps the reciprocal of each pivot, so that the backward pass multiplies
+    # (one division an interface)
+    inv = 0.0
     for j in range(a, b + 1):
         if not active[j]:
-            diag[j] = 1.0
+            dj = 1.0
             sub[j] = 0.0
             d[j] = 0.0
-            continue
-        gp = _g_prime(abs(q[j]), cs[j], c2[j], us[j])
-        if other[j] != 0.0:
-            gp = 0.0 if abs(q[j]) > cs[j] else us[j] / (c2[j] - cs[j])
-        # between two rough plates the forces of a fully stuck stack are determined only
-        # up to a common shift (h D M^-1 D^T has the null vector 1, and the residual has no
-        # component along it): a tiny diagonal keeps the solve regular
-        diag[j] = max(gp, 1e-12 * kk[j]) + kk[j]
-        # coupling to interface j - 1 (through layer j - 1)
-        sub[j] = -h / m[j - 1] if (j > a and active[j - 1]) else 0.0
-        d[j] = -f[j]
-    # Thomas: symmetric tridiagonal, sub[j] couples j-1 and j; diag keeps the reciprocal
-    # of each pivot, so that the backward pass multiplies (one division an interface)
-    inv = 1.0 / diag[a]
-    diag[a] = inv
-    for j in range(a + 1, b + 1):
-        r = sub[j] * inv
-        inv = 1.0 / (diag[j] - r * sub[j])
+        else:
+            gp = _g_prime(abs(q[j]), cs[j], c2[j], us[j])
+            if other[j] != 0.0:
+                gp = 0.0 if abs(q[j]) > cs[j] else us[j] / (c2[j] - cs[j])
+            # between two rough plates the forces of a fully stuck stack are determined
+            # only up to a common shift (h D M^-1 D^T has the null vector 1, and the
+            # residual has no component along it): a tiny diagonal keeps the solve regular
+            dj = max(gp, 1e-12 * kk[j]) + kk[j]
+            # coupling to interface j - 1 (through layer j - 1)
+            sub[j] = -h / m[j - 1] if (j > a and active[j - 1]) else 0.0
+            d[j] = -f[j]
+        if j > a:
+            r = sub[j] * inv
+            inv = 1.0 / (dj - r * sub[j])
+            d[j] -= r * d[j - 1]
+        else:
+            inv = 1.0 / dj
         diag[j] = inv
-        d[j] -= r * d[j - 1]
     d[b] *= diag[b]
     for j in range(b - 1, a - 1, -1):
         d[j] = (d[j] - sub[j + 1] * d[j + 1]) * diag[j]
@@ -429,10 +436,17 @@ def mui_step(y, system, plates, q, v, scratch, spent):
     and up to :data:`SNAP_ITER` more while an unsolved force is just past its static bound,
     each followed by :func:`_snap` (a step solved within ``MAX_ITER`` never snaps).
     """
+    # views without a counted owner (the caller holds the arrays for the call): the
+    # blocks' Newton iterations pass them on and slice ``work`` many times a step, and
+    # counting references on each cost more than a small block's arithmetic
+    y, q, v = unmanaged(y), unmanaged(q), unmanaged(v)
     m, law, h = system
-    cs, c2, us = law
+    m = unmanaged(m)
+    cs, c2, us = unmanaged(law[0]), unmanaged(law[1]), unmanaged(law[2])
+    law = (cs, c2, us)
+    system = (m, law, h)
     rough_a, rough_b = plates
-    work, segs = scratch
+    work, segs = unmanaged(scratch[0]), unmanaged(scratch[1])
     n = y.shape[0]
     active, kk, sv, f = work[0], work[1], work[2], work[10]
     sv[0] = 0.0
