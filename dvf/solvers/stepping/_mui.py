@@ -75,10 +75,8 @@ N_WORK = 13
 @jit_inline
 def _slip(q, cs, c2, u):
     a = abs(q)
-    if a <= cs:
-        return 0.0
-    s = u * (a - cs) / (c2 - a)
-    return s if q > 0.0 else -s
+    s = u * max(a - cs, 0.0) / (c2 - a)  # 0 where stuck (no branch: stuck and sliding
+    return np.copysign(s, q)             # interfaces alternate unpredictably)
 
 
 @jit_inline
@@ -98,10 +96,9 @@ def _g_change(a, b, cs, c2, u):
 @jit_inline
 def _g_prime(a, cs, c2, u):
     """``g'`` at force size ``a``: 0 where stuck, the slip law's slope beyond ``cs``."""
-    if a <= cs:
-        return 0.0
     w = c2 - a
-    return u * (c2 - cs) / (w * w)
+    g = u * (c2 - cs) / (w * w)
+    return g if a > cs else 0.0
 
 
 @jit_inline
