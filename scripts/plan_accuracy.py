@@ -3,16 +3,15 @@
     python scripts/plan_accuracy.py [--quick] [--workers 2] [--keep FOLDER]
 
 For each sweep below, `dvf sweep` runs end to end in a fresh process, as a user
-would run it. Its one-line plan (printed before any work) gives the estimated
-compute seconds; the finished dataset gives the measured ones (the sum of the
-members' `wall_time`), and the clock gives the elapsed time of the whole command.
-Printed per sweep:
+would run it. Its one-line plan (printed before any work) gives the time the whole
+command takes ("about T in all": the time so far, that is dvf's start and the plan's
+calibration, then the workers' start and stop, the compute over them and the
+output's write); the clock gives the elapsed time of the whole command. Printed per
+sweep:
 
-- est / member: estimated compute seconds over the members' measured seconds
-  (the cost model alone: events per layer x ns per event);
-- (plan + est) / elapsed: the time the calibration took and the plan's elapsed
-  estimate (start-up, kernel loading, compute over the workers, the output's
-  write), over the command's elapsed time; the aim is within a factor of 1.5.
+- est/events: the work the plan's cost model expects over the work the members
+  did (events, or the stepping solvers' layer-steps);
+- printed s, elapsed s and printed/elapsed: the aim is within a factor of 1.5.
 
 The sweeps: the README's demo; the repository's graded and parabola sweeps; many
 one-member tasks of 50 layers (scheduling-bound); few members at 2 x 10^5
@@ -23,6 +22,7 @@ sweep and the repository's mu(I) incline sweep (steps, not events).
 
 import argparse
 import json
+import re
 import subprocess
 import sys
 import tempfile
@@ -160,22 +160,24 @@ def measure(name, text, folder, workers):
     src = folder / f"{name}.toml"
     src.write_text(text)
     out = folder / f"{name}.nc"
-    t0 = time.perf_counter()
-    pl = plan(sweep_mod.load_sweep(src), workers=workers)
-    planning = time.perf_counter() - t0
+    pl = plan(sweep_mod.load_sweep(src), workers=workers)  # the cost model's work
     t0 = time.perf_counter()
     res = subprocess.run([sys.executable, "-m", "dvf.cli", "sweep", str(src), "-o", str(out),
                           "--workers", str(workers)], capture_output=True, text=True)
     elapsed = time.perf_counter() - t0
     if res.returncode != 0:
         raise SystemExit(f"{name}: dvf sweep failed:\n{res.stderr}")
+    found = re.search(r"about ([0-9.e+]+) (s|min|h) in all", res.stderr)
+    if found is None:
+        raise SystemExit(f"{name}: no plan line in dvf sweep's output:\n{res.stderr}")
+    printed = float(found[1]) * {"s": 1, "min": 60, "h": 3600}[found[2]]
     with xr.open_dataset(out) as ds:
         events = float(ds["event_count"].sum())
         n = int(ds["event_count"].size)
         per_point = [json.loads(str(t))["layers"] for t in ds["scene"].values.ravel()]
         est_events = pl["events_per_layer"] * float(sum(per_point)) * ds.sizes["member"]
     return dict(members=n, est_events=est_events, events=events, plan=pl,
-                planning=planning, elapsed=elapsed)
+                printed=printed, elapsed=elapsed)
 
 
 def main():
@@ -188,19 +190,17 @@ def main():
         folder = args.keep or Path(tmp)
         folder.mkdir(parents=True, exist_ok=True)
         r = measure("fixed", TINY.format(members=1), folder, args.workers)
-        fixed = r["elapsed"] - r["planning"] - r["plan"]["wall_seconds"] + r["plan"]["start_seconds"]
-        print(f"start-up of a sweep (one member of 50 layers, end to end, less its plan and "
-              f"the rest of its estimate): {fixed:.3g} s; the plan assumes "
+        fixed = r["elapsed"] - r["printed"] + r["plan"]["start_seconds"]
+        print(f"the workers' start and stop (a sweep of one member of 50 layers, end to end, "
+              f"less the rest of its printed plan): {fixed:.3g} s; the plan assumes "
               f"{r['plan']['start_seconds']:.3g} s (dvf.study.plan.START_SECONDS)")
         print(f"{'sweep':16s} {'members':>8s} {'events':>9s} {'est/events':>10s} "
-              f"{'plan s':>7s} {'est s':>8s} {'elapsed s':>9s} {'(plan+est)/elapsed':>19s}")
+              f"{'printed s':>9s} {'elapsed s':>9s} {'printed/elapsed':>15s}")
         for name, text in cases(args.quick):
             r = measure(name, text, folder, args.workers)
-            est = r["plan"]["wall_seconds"]
             print(f"{name:16s} {r['members']:8d} {r['events']:9.3g} "
-                  f"{r['est_events'] / r['events']:10.2f} {r['planning']:7.2g} {est:8.3g} "
-                  f"{r['elapsed']:9.3g} {(r['planning'] + est) / r['elapsed']:19.2f}",
-                  flush=True)
+                  f"{r['est_events'] / r['events']:10.2f} {r['printed']:9.3g} "
+                  f"{r['elapsed']:9.3g} {r['printed'] / r['elapsed']:15.2f}", flush=True)
 
 
 if __name__ == "__main__":

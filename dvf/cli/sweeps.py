@@ -64,7 +64,8 @@ def sweep(sweep_file, overrides, output, workers, threads_per_worker, scheduler,
             return
         if dry_run:
             plan = plan_mod.plan(sw, workers=workers)
-            click.echo(plan_mod.format_plan(plan))
+            # (a run would spend what this command has so far again: start and plan)
+            click.echo(plan_mod.format_plan(plan, so_far=plan_mod.seconds_so_far()))
             plan_mod.check_plan(plan, path.parent, force)
             return
         client = _connect(scheduler, connect_timeout, worker_timeout) if scheduler else None
@@ -77,7 +78,7 @@ def sweep(sweep_file, overrides, output, workers, threads_per_worker, scheduler,
         lock.acquire()
     except InputError as err:
         fail_input(err)
-    info(quiet)(f"dvf: {plan_mod.format_plan(plan)}")
+    info(quiet)(f"dvf: {plan_mod.format_plan(plan, so_far=plan_mod.seconds_so_far())}")
     cluster = None
     try:
         try:

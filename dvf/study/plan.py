@@ -33,10 +33,26 @@ def _calibration_scene(sweep, p, layers):
         return None
 
 
-#: the start of a local cluster and its workers' loading of dvf and of cached kernels (s),
-#: which the plan cannot time without starting one (``scripts/plan_accuracy.py``
-#: measures it beside this figure)
-START_SECONDS = 2.0
+#: the start of a local cluster, its workers' loading of dvf and of cached kernels, and
+#: its shutdown at the end (s), which the plan cannot time without starting one
+#: (``scripts/plan_accuracy.py`` measures it beside this figure)
+START_SECONDS = 2.5
+
+
+def seconds_so_far():
+    """Seconds since this process started (its interpreter, imports and whatever ran
+    since), from the kernel's clock since boot (``/proc``: the process's start and the
+    uptime, to 10 ms), or 0 where the system does not say. A plan printed by a command
+    counts them: a user's wait starts when the command does."""
+    import os
+
+    try:
+        with open("/proc/self/stat") as f:  # the start is field 22, after the name's ")"
+            start = float(f.read().rsplit(")", 1)[1].split()[19]) / os.sysconf("SC_CLK_TCK")
+        with open("/proc/uptime") as f:
+            return max(float(f.read().split()[0]) - start, 0.0)
+    except (OSError, ValueError, IndexError):
+        return 0.0
 
 
 def plan(sweep, workers=2, calibrate=True, worker_memory=None, local=True):
@@ -81,7 +97,8 @@ def plan(sweep, workers=2, calibrate=True, worker_memory=None, local=True):
            "events_per_layer": np.nan, "seconds_per_event": np.nan, "seconds_per_task": np.nan,
            "seconds_per_member": np.nan, "event_cost_exponent": 0.0, "load_seconds": np.nan,
            "combine_seconds": np.nan, "seconds": np.nan, "wall_seconds": np.nan,
-           "workers": workers, "start_seconds": START_SECONDS if local else np.nan}
+           "workers": workers, "start_seconds": START_SECONDS if local else np.nan,
+           "local": local}
     if calibrate:
         try:
             out.update(_calibrate(sweep, tasks, workers, out_bytes))
@@ -170,19 +187,35 @@ def _calibrate(sweep, tasks, workers, plan_bytes):
             "seconds": seconds, "wall_seconds": load + seconds / max(workers, 1) + combine}
 
 
-def format_plan(pl):
-    """The plan in one line."""
+def total_seconds(pl, so_far):
+    """The elapsed time of the whole command the plan is printed by: ``so_far`` (seconds
+    since it started, :func:`seconds_so_far`: its start, imports and the plan's own
+    calibration, which loaded the kernels here) and what is still to come (the workers'
+    start and stop, the compute shared over them, the output's write)."""
+    return so_far + pl["wall_seconds"] - pl["load_seconds"]
+
+
+def format_plan(pl, so_far=None):
+    """The plan in one line (``so_far``: seconds the command has run, counted in the
+    total; None: the plan's own costs only, the kernels' loading here included)."""
     mib = 2.0**20
     unit = pl.get("work_unit", "events")
     line = (f"plan: {pl['points']} point(s), {pl['tasks']} task(s) of up to "
             f"{pl['members_per_task']} member(s), about {pl['task_bytes'] / mib:.3g} MiB per "
             f"task, output about {pl['output_bytes'] / mib:.3g} MiB before compression")
     if np.isfinite(pl["seconds"]):
-        line += (f", about {_duration(pl['wall_seconds'])} on {pl['workers']} worker(s) "
-                 f"({pl['start_seconds']:.2g} s to start them, {pl['load_seconds']:.2g} s to "
-                 f"load the kernels here, {pl['seconds']:.3g} s of compute, "
-                 f"{pl['combine_seconds']:.2g} s to write the output; calibrated here: {pl['events_per_layer']:.3g} {unit} "
-                 f"per layer, "
+        start = (f"{pl['start_seconds']:.2g} s to start and stop them" if pl["local"] else
+                 f"{pl['start_seconds']:.2g} s for them to load the kernels")
+        if so_far is None:
+            head = (f"about {_duration(pl['wall_seconds'])} on {pl['workers']} worker(s) "
+                    f"({pl['load_seconds']:.2g} s to load the kernels here, {start}, ")
+        else:
+            head = (f"about {_duration(total_seconds(pl, so_far))} in all on "
+                    f"{pl['workers']} worker(s) ({so_far:.2g} s so far: dvf's start and "
+                    f"this plan; then {start}, ")
+        line += (f", {head}{pl['seconds']:.3g} s of compute, "
+                 f"{pl['combine_seconds']:.2g} s to write the output; calibrated here: "
+                 f"{pl['events_per_layer']:.3g} {unit} per layer, "
                  f"{1e9 * pl['seconds_per_event']:.3g} ns per {unit.split()[-1].rstrip('s')}, "
                  f"{1e3 * pl['seconds_per_task']:.2g} ms per task)")
     return line

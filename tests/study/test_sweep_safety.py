@@ -6,6 +6,7 @@ and shows it refused or repaired.
 
 import json
 import os
+import re
 import socket
 import subprocess
 import sys
@@ -514,6 +515,30 @@ def test_dry_run_prints_the_plan_and_writes_nothing(tmp_path):
     assert f"plan: 4 point(s), {len(sw.tasks())} task(s) of up to 4 member(s)" in res.output
     assert "events per layer" in res.output and "ns per event" in res.output
     assert _files(tmp_path) == ["s.toml"]
+    # the time the whole command takes: so far (its start and the plan), then the rest
+    assert re.search(r"about [0-9.]+ s in all on 2 worker\(s\) \([0-9.]+ s so far: dvf's "
+                     r"start and this plan; then 2.5 s to start and stop them", res.output)
+
+
+def test_the_plan_counts_the_time_the_command_has_run():
+    """The printed total is the time so far plus what is to come, less the kernels'
+    loading, which the plan's calibration did here before the line is printed; the time
+    so far is this process's, from the kernel's clock (this test process has run for at
+    least the time since the test began)."""
+    pl = {"points": 1, "tasks": 1, "members_per_task": 1, "task_bytes": 1.0,
+          "output_bytes": 1.0, "seconds": 4.0, "wall_seconds": 10.0, "load_seconds": 1.5,
+          "start_seconds": 2.5, "local": True, "workers": 2, "combine_seconds": 0.5,
+          "events_per_layer": 1.0, "seconds_per_event": 1e-7, "seconds_per_task": 1e-3}
+    assert plan_mod.total_seconds(pl, 3.0) == 3.0 + 10.0 - 1.5
+    assert "about 12 s in all on 2 worker(s) (3 s so far" in plan_mod.format_plan(pl, 3.0)
+    assert "about 10 s on 2 worker(s) (1.5 s to load the kernels here" in \
+        plan_mod.format_plan(pl)
+    if not os.path.exists("/proc/uptime"):
+        pytest.skip("no /proc here: the time so far is 0")
+    so_far = plan_mod.seconds_so_far()
+    assert so_far >= 0.5  # pytest's own start and imports, at least
+    time.sleep(0.3)
+    assert plan_mod.seconds_so_far() - so_far >= 0.25
 
 
 def test_a_large_grid_shows_progress_while_it_is_validated(tmp_path):
