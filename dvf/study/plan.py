@@ -211,7 +211,7 @@ def format_plan(pl, so_far=None):
                     f"({pl['load_seconds']:.2g} s to load the kernels here, {start}, ")
         else:
             head = (f"about {_duration(total_seconds(pl, so_far))} in all on "
-                    f"{pl['workers']} worker(s) ({so_far:.2g} s so far: dvf's start and "
+                    f"{pl['workers']} worker(s) ({_duration(so_far)} so far: dvf's start and "
                     f"this plan; then {start}, ")
         line += (f", {head}{pl['seconds']:.3g} s of compute, "
                  f"{pl['combine_seconds']:.2g} s to write the output; calibrated here: "
@@ -223,8 +223,10 @@ def format_plan(pl, so_far=None):
 
 def _duration(seconds):
     """``seconds`` for a person: s, min or h."""
-    if seconds < 120:
+    if seconds < 10:
         return f"{seconds:.2g} s"
+    if seconds < 120:
+        return f"{seconds:.0f} s"  # (.2g would print 105 s as 1e+02 s)
     if seconds < 7200:
         return f"{seconds / 60:.3g} min"
     return f"{seconds / 3600:.3g} h"

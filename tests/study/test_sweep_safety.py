@@ -516,8 +516,10 @@ def test_dry_run_prints_the_plan_and_writes_nothing(tmp_path):
     assert "events per layer" in res.output and "ns per event" in res.output
     assert _files(tmp_path) == ["s.toml"]
     # the time the whole command takes: so far (its start and the plan), then the rest
-    assert re.search(r"about [0-9.]+ s in all on 2 worker\(s\) \([0-9.]+ s so far: dvf's "
-                     r"start and this plan; then 2.5 s to start and stop them", res.output)
+    # (here the command runs in the test's process: so far is that process's age)
+    assert re.search(r"about [0-9.]+ (s|min|h) in all on 2 worker\(s\) \([0-9.]+ (s|min|h) "
+                     r"so far: dvf's start and this plan; then 2.5 s to start and stop them",
+                     res.output)
 
 
 def test_the_plan_counts_the_time_the_command_has_run():
@@ -533,6 +535,8 @@ def test_the_plan_counts_the_time_the_command_has_run():
     assert "about 12 s in all on 2 worker(s) (3 s so far" in plan_mod.format_plan(pl, 3.0)
     assert "about 10 s on 2 worker(s) (1.5 s to load the kernels here" in \
         plan_mod.format_plan(pl)
+    assert [plan_mod._duration(x) for x in (3.456, 105.0, 130.0)] == ["3.5 s", "105 s",
+                                                                       "2.17 min"]
     if not os.path.exists("/proc/uptime"):
         pytest.skip("no /proc here: the time so far is 0")
     so_far = plan_mod.seconds_so_far()
