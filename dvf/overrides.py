@@ -87,10 +87,10 @@ def _refuse_repeats(pairs):
         parts = path(key)
         if parts[0] in ("grid", "zip") and len(parts) > 2:
             parts = [parts[0], ".".join(parts[1:])]
-        first = seen.setdefault(tuple(parts), raw)
-        if first is not raw:
-            raise InputError(key, f"set twice on the command line ({first} and {raw}): "
-                             "give it once")
+        if tuple(parts) in seen:
+            raise InputError(key, f"set twice on the command line ({seen[tuple(parts)]} and "
+                             f"{raw}): give it once")
+        seen[tuple(parts)] = raw
 
 
 def apply(table, pairs):

@@ -595,6 +595,8 @@ def test_an_override_given_twice_is_refused_and_a_list_may_hold_bare_words(tmp_p
         assert not bad.exists()
     with pytest.raises(dvf.InputError, match="set twice"):
         overrides.parse(['grid.profile.kind=[white]', 'grid."profile.kind"=[fbm]'])
+    with pytest.raises(dvf.InputError, match=r"set twice on the command line \(3 and 3\)"):
+        overrides.parse(["layers=3", "layers=3"])  # the same value twice too
     (key, value, text), = overrides.parse(["grid.profile.kind=[white, random_walk,0.5]"])
     assert value == ["white", "random_walk", 0.5]
     assert tomllib.loads(f"v = {text}")["v"] == value
