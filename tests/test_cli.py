@@ -602,3 +602,23 @@ def test_an_override_given_twice_is_refused_and_a_list_may_hold_bare_words(tmp_p
     assert tomllib.loads(f"v = {text}")["v"] == value
     assert overrides.parse(["k=[1,2]"])[0][1] == [1, 2]
     assert overrides.parse(["k=[a,]"])[0][1] == "[a,]"  # not a list: left to validation
+
+
+def test_a_bad_option_or_a_missing_argument_is_one_line_and_exit_2(tmp_path):
+    """Click's own refusals (an option's value out of its range, a missing argument, an
+    unknown option) read as dvf's: one line on stderr naming what is wrong, exit 2 and
+    nothing written; the console script's path, run as a user would."""
+    from pathlib import Path
+
+    script = Path(sys.executable).with_name("dvf")  # installed beside this interpreter
+    if not script.exists():
+        pytest.skip("the dvf console script is not installed beside this Python")
+    for args, line in ((["fit", "x.nc", "--resamples", "5"],
+                        "dvf: error: --resamples: 5 is not in the range x>=100."),
+                       (["fit"], "dvf: error: Missing argument 'DATASET'. (dvf fit -h for "
+                                 "help)"),
+                       (["fit", "x.nc", "--bogus"], "dvf: error: No such option '--bogus'. "
+                                                    "(dvf fit -h for help)")):
+        res = subprocess.run([script, *args], cwd=tmp_path, capture_output=True, text=True)
+        assert res.returncode == 2 and res.stderr == line + "\n" and res.stdout == "", res
+    assert list(tmp_path.iterdir()) == []

@@ -17,10 +17,26 @@ def entry():
         exit_now(130, "\n" + INTERRUPTED)
     except KeyboardInterrupt:
         exit_now(130, "\n" + INTERRUPTED)
+    except click.exceptions.UsageError as err:  # one line, as dvf's own input errors
+        click.echo(f"dvf: error: {usage_line(err)}", err=True)
+        sys.exit(err.exit_code)
     except click.exceptions.ClickException as err:
         err.show()
         sys.exit(err.exit_code)
     sys.exit(code if isinstance(code, int) else 0)
+
+
+def usage_line(err):
+    """Click's usage error in dvf's one-line form: ``--option: problem`` where an option's
+    value is bad, else click's message and where to look (click prints the usage, a
+    hint and the message on three lines)."""
+    param = getattr(err, "param", None)
+    where = err.ctx.command_path if err.ctx is not None else "dvf"
+    if isinstance(err, click.BadParameter) and param is not None \
+            and not isinstance(err, click.MissingParameter):
+        option = param.param_type_name == "option"
+        return f"{param.opts[0] if option else param.human_readable_name}: {err.message}"
+    return f"{err.format_message()} ({where} -h for help)"
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
