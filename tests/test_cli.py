@@ -607,7 +607,8 @@ def test_an_override_given_twice_is_refused_and_a_list_may_hold_bare_words(tmp_p
 def test_a_bad_option_or_a_missing_argument_is_one_line_and_exit_2(tmp_path):
     """Click's own refusals (an option's value out of its range, a missing argument, an
     unknown option) read as dvf's: one line on stderr naming what is wrong, exit 2 and
-    nothing written; the console script's path, run as a user would."""
+    nothing written; the console script's path, run as a user would. No command at all
+    still shows the help."""
     from pathlib import Path
 
     script = Path(sys.executable).with_name("dvf")  # installed beside this interpreter
@@ -621,4 +622,7 @@ def test_a_bad_option_or_a_missing_argument_is_one_line_and_exit_2(tmp_path):
                                                     "(dvf fit -h for help)")):
         res = subprocess.run([script, *args], cwd=tmp_path, capture_output=True, text=True)
         assert res.returncode == 2 and res.stderr == line + "\n" and res.stdout == "", res
+    bare = subprocess.run([script], cwd=tmp_path, capture_output=True, text=True)
+    assert bare.stdout.startswith("Usage: dvf") or bare.stderr.startswith("Usage: dvf"), bare
+    assert "dvf: error" not in bare.stdout + bare.stderr  # no command: the help, not an error
     assert list(tmp_path.iterdir()) == []

@@ -8,6 +8,10 @@ import click
 from .._version import __version__
 from .common import INTERRUPTED, exit_now
 
+#: click's "no command given: here is the help" (click 8.2 and later; a usage error too)
+NO_ARGS = getattr(click.exceptions, "NoArgsIsHelpError", ())
+
+
 def entry():
     """The console script (``dvf``): :func:`main`, with Ctrl-C at any phase one line and
     exit 130 (click would print ``Aborted!`` and exit 1)."""
@@ -18,7 +22,10 @@ def entry():
     except KeyboardInterrupt:
         exit_now(130, "\n" + INTERRUPTED)
     except click.exceptions.UsageError as err:  # one line, as dvf's own input errors
-        click.echo(f"dvf: error: {usage_line(err)}", err=True)
+        if isinstance(err, NO_ARGS):  # a group given no command: its help, as click shows it
+            err.show()
+        else:
+            click.echo(f"dvf: error: {usage_line(err)}", err=True)
         sys.exit(err.exit_code)
     except click.exceptions.ClickException as err:
         err.show()
