@@ -204,6 +204,15 @@ def _steps(table, count):
         yield int(spent[1]), checked
 
 
+def _solved_whole_at_first(table, count):
+    """Every one of ``count`` steps of ``table`` solved by the first solve (no retry),
+    each meeting the step's conditions, with stuck and slipping interfaces both among
+    those checked."""
+    done = list(_steps(table, count))
+    assert all(how == 0 for how, _ in done)  # these need no retry
+    assert sum(a for _, (a, b) in done) > 0 and sum(b for _, (a, b) in done) > 0
+
+
 def test_a_step_meets_its_defining_conditions_wherever_plugs_stick_and_slip():
     """Steps of a white-noise channel (plugs form, stick and break: the hard case of the
     block Newton solve) and of an incline from rest, each checked against the conditions
@@ -213,9 +222,7 @@ def test_a_step_meets_its_defining_conditions_wherever_plugs_stick_and_slip():
                "profile": {"kind": "white", "mean": 1.0, "amplitude": 0.1, "seed": 1},
                "run": {"t_end": 1.0, "samples": 2, "dt": 1e-3}}
     for table in (channel, incline(25.0, layers=3000)):
-        done = list(_steps(table, 30))
-        assert all(how == 0 for how, _ in done)  # these need no retry
-        assert sum(a for _, (a, b) in done) > 0 and sum(b for _, (a, b) in done) > 0
+        _solved_whole_at_first(table, 30)
 
 
 def test_a_step_that_does_not_solve_is_retried_and_then_meets_its_conditions():
@@ -265,9 +272,7 @@ def test_two_forces_at_their_bounds_that_trade_a_residual_are_put_on_them():
              "plate_a": "smooth", "plate_b": "rough", "tilt": 72.7148,
              "run": {"t_end": 0.2, "samples": 3, "dt": 0.00203226}}
     for table in (channel, slope):
-        done = list(_steps(table, 60))
-        assert all(how == 0 for how, _ in done)
-        assert sum(a for _, (a, b) in done) > 0 and sum(b for _, (a, b) in done) > 0
+        _solved_whole_at_first(table, 60)
     steep = {"layers": 1000, "width": 1e-3, "density": 1500.0, "pressure": 100.0,
              "mu_s": 0.5, "friction": {"law": "mu_of_i", "mu_2": 0.52, "i_0": 100.0},
              "profile": {"kind": "white", "mean": 1.0, "amplitude": 0.1, "seed": 2},
