@@ -30,8 +30,8 @@ import time
 import click
 
 #: the shortest span of recent progress the rate is measured over (s), and the share of
-#: the time measured so far that the rate is taken over (a second and a half, not one:
-#: a slow half second of the machine or the work then moves a first estimate less)
+#: the time measured so far that the rate is taken over (a second and a half, so that a
+#: slow half second of the machine or the work moves a first estimate little)
 WINDOW, SPAN = 1.5, 0.25
 #: the range allowed the exponent of the time taken against the work done (1: an even
 #: cost; below, a cost that falls as the work goes on, above, one that rises), so that a

@@ -433,9 +433,9 @@ def mui_step(y, system, plates, q, v, scratch, spent):
     and up to :data:`SNAP_ITER` more while an unsolved force is just past its static bound,
     each followed by :func:`_snap` (a step solved within ``MAX_ITER`` never snaps).
     """
-    # views without a counted owner (the caller holds the arrays for the call): the
-    # blocks' Newton iterations pass them on and slice ``work`` many times a step, and
-    # counting references on each cost more than a small block's arithmetic
+    # views without a counted owner (the caller holds the arrays for the call): every
+    # block's Newton iteration passes them on and slices ``work``, and with no owner
+    # those calls and slices update no reference counts
     y, q, v = unmanaged(y), unmanaged(q), unmanaged(v)
     m, law, h = system
     m = unmanaged(m)
