@@ -44,6 +44,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from dvf.cli.progress import WINDOW
+
 CHANNEL = """width = 0.001
 density = 1.0
 pressure = 1.0
@@ -226,7 +228,8 @@ def main():
             for p in procs:
                 os.killpg(p.pid, signal.SIGTERM)
     print("estimate of the time left / the time that followed, at the first estimate shown")
-    print("at or past each share of the bar (it shows one once 1.5 s of rate is measured)")
+    print(f"at or past each share of the bar (it shows one once {WINDOW:g} s of rate is "
+          "measured)")
     print(f"{'case':42s} {'wall (s)':>8s} {'10%':>6s} {'25%':>6s} {'50%':>6s} {'75%':>6s} "
           f"{'worst 10-90%':>13s} {'first shown':>12s}")
     def cell(x, width, form):
