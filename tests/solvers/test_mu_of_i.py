@@ -226,20 +226,21 @@ def test_a_step_meets_its_defining_conditions_wherever_plugs_stick_and_slip():
 
 
 def test_a_step_that_does_not_solve_is_retried_and_then_meets_its_conditions():
-    """A scene from a random search over steep slip laws (i_0 of 10^4, mu_2 - mu_s =
-    0.0013) with a step that the Newton solve from the last step's forces does not
-    finish, even putting forces on their bounds (:func:`_mui._snap`): it is solved from
-    the constant-friction step's forces (near the solution where mu(I) is close to
-    mu_s) and then meets the step's conditions. Every step solved whole is checked; the
-    run records its retries and the iterations of the failed attempt."""
-    channel = {"layers": 27, "width": 0.012857625354915532, "density": 49.409835311739585,
-               "pressure": 4.229923322804978, "mu_s": 0.391661,
-               "friction": {"law": "mu_of_i", "mu_2": 0.392979, "i_0": 15299.780405431797},
-               "profile": {"kind": "white", "mean": 0.6128878264432902,
-                           "amplitude": 0.02647372529595482, "seed": 890468},
-               "plate_a": "smooth", "plate_b": "rough", "tilt": 4.908176179489237,
-               "run": {"t_end": 0.2, "samples": 3, "dt": 0.0006581848123175097}}
-    done = list(_steps(channel, 60))
+    """A scene from a random search over steep slip laws (i_0 of 7264: mu(I) within 1e-4
+    of mu_s at an inertial number of 1) with a step that the Newton solve from its first
+    start does not finish, even putting forces on their bounds (:func:`_mui._snap`): it
+    is solved from the constant-friction step's forces at mu_s (near the solution where
+    mu(I) is close to mu_s) and then meets the step's conditions. Every step solved whole
+    is checked; the run records its retries and the iterations of the failed attempt."""
+    channel = {"layers": 27, "width": 0.0007449450680752195, "density": 2.3620838671585696,
+               "pressure": 0.0, "mu_s": 0.5069786868889112,
+               "friction": {"law": "mu_of_i", "mu_2": 1.232768536437523,
+                            "i_0": 7263.929990931056},
+               "profile": {"kind": "white", "mean": 0.24774483018761095,
+                           "amplitude": 0.32720426737693004, "seed": 439069075},
+               "plate_a": "smooth", "plate_b": "rough", "tilt": 61.24104270833673,
+               "run": {"t_end": 0.2, "samples": 3, "dt": 0.007843423972231025}}
+    done = list(_steps(channel, 26))  # the run's steps
     assert 1 in [how for how, _ in done]
     res = stepping.solve(dvf.Scene.from_dict(channel),
                          dvf.Scene.from_dict(channel).initial_velocities(1))
@@ -502,7 +503,7 @@ def test_a_step_on_the_chain_of_plugs_is_the_whole_step(table):
     broken = []  # where a plug broke on the first chain: the chains the step took
     for _ in range(60):
         breaks = _breaks_on_the_chain(sc, system, plates, v, q)
-        v_whole, q_whole = v.copy(), q.copy()
+        v_whole, q_whole, free = v.copy(), q.copy(), v + h * sc.gz
         assert _mui.mui_advance(v_whole, sc.gz, system, plates, q_whole, y, scratch, prox,
                                 keep, a)
         assert _plugs.mui_collapsed(v, sc.gz, system, plates, q, y, scratch, prox, keep, b,
@@ -529,7 +530,8 @@ def test_a_plug_that_creeps_at_its_edges_is_cut_there_and_the_whole_step_agrees(
     interfaces iterated than the whole step. The whole step's forces bear out the cut's
     depth: beside each edge of a creeping plug of 10 layers or more, the force's excess
     over mu_s P falls by the factor r of ``_plugs._depth`` (``r + 1/r = 2 + kappa``) a
-    layer, within 1%."""
+    layer, within 1%. That excess drives slips of a few times the solve's tolerance, so
+    it is read from the whole step's forces polished far inside it (:func:`_polished`)."""
     from dvf.solvers.stepping import _mui, _plugs
 
     h, n = 1e-3, 2000
@@ -548,7 +550,7 @@ def test_a_plug_that_creeps_at_its_edges_is_cut_there_and_the_whole_step_agrees(
     creeping, ratios = [], []
     for _ in range(300):
         found = _first_chain(sc, system, plates, v, q) or []
-        v_whole, q_whole = v.copy(), q.copy()
+        v_whole, q_whole, free = v.copy(), q.copy(), v + h * sc.gz
         assert _mui.mui_advance(v_whole, sc.gz, system, plates, q_whole, y, scratch, prox,
                                 keep, a)
         assert _plugs.mui_collapsed(v, sc.gz, system, plates, q, y, scratch, prox, keep, b,
@@ -557,9 +559,11 @@ def test_a_plug_that_creeps_at_its_edges_is_cut_there_and_the_whole_step_agrees(
         plugs = [(lo, hi) for kind, lo, hi in found if kind == "creep"]
         if plugs:
             creeping.append((red[-1][2], b[2] < a[2]))
+        if any(hi - lo >= 10 for lo, hi in plugs):
+            q_ref = _polished(free, q_whole, m, cs, c2, us, h)
         for lo, hi in plugs:
             if hi - lo >= 10:
-                excess = np.abs(q_whole[lo:hi + 1]) - cs[lo:hi + 1]
+                excess = np.abs(q_ref[lo:hi + 1]) - cs[lo:hi + 1]
                 kappa = us[lo + 1] / (c2[lo + 1] - cs[lo + 1]) * m[lo] / h
                 r = 1 + kappa / 2 - np.sqrt(kappa * (1 + kappa / 4))
                 ratios += [excess[1] / excess[0] / r, excess[-2] / excess[-1] / r]
@@ -594,7 +598,7 @@ def test_a_plug_over_its_bound_by_a_hair_on_a_later_chain_holds_as_the_whole_ste
     spent = np.zeros(3, np.int64)
     chains, same = np.zeros(_plugs.ROUNDS + 1, int), 0
     for _ in range(steps):
-        v_whole, q_whole = v.copy(), q.copy()
+        v_whole, q_whole, free = v.copy(), q.copy(), v + h * sc.gz
         assert _mui.mui_advance(v_whole, sc.gz, system, plates, q_whole, y, scratch, prox,
                                 keep, spent)
         assert _plugs.mui_collapsed(v, sc.gz, system, plates, q, y, scratch, prox, keep,
@@ -634,6 +638,35 @@ def _breaks_on_the_chain(sc, system, plates, v, q):
     """Whether some plug of the state ``(v, q)`` does not hold when the step is solved on
     its chain of clusters (:func:`_first_chain`)."""
     return bool(_first_chain(sc, system, plates, v, q))
+
+
+def _polished(y, q, m, cs, c2, us, h):
+    """The forces of the step from free velocities ``y`` solved far inside the solver's
+    tolerance, from its solution ``q``: Newton's method in numpy on the slip equations
+    ``g(q) = s(q)`` of every interface (a channel between rough plates, every interface
+    with friction), with the slip law's slope on the side of its kink each force is on,
+    one banded solve (scipy) an iteration, until the slip equations hold to 1e-4 of the
+    solver's tolerance (asserted)."""
+    from scipy.linalg import solve_banded
+
+    from dvf.solvers.stepping import _mui
+    q = q.copy()
+    n = y.size
+    k = h / np.r_[np.inf, m] + h / np.r_[m, np.inf]
+    band = np.zeros((3, n + 1))
+    band[0, 1:] = band[2, :-1] = -h / m  # interfaces i and i + 1 meet at layer i
+    for _ in range(20):
+        v = y + h / m * np.diff(q)
+        size = np.maximum(np.abs(y), np.abs(v))
+        scale = np.maximum(np.r_[0.0, size], np.r_[size, 0.0])
+        a = np.abs(q)
+        over = np.maximum(a - cs, 0.0)
+        f = np.sign(q) * us * over / (c2 - a) - np.r_[v[0], np.diff(v), -v[-1]]
+        if np.all(np.abs(f) <= 1e-4 * _mui.TOL * scale):
+            return q
+        band[1] = np.where(a > cs, us * (c2 - cs) / (c2 - a) ** 2, 0.0) + k
+        q += solve_banded((1, 1), band, -f)
+    raise AssertionError("the polishing Newton iteration did not converge")
 
 
 def _first_chain(sc, system, plates, v, q):

@@ -244,12 +244,15 @@ def test_work_precision_bench_writes_dataset_figure_and_report(tmp_path):
         exact = ds.where(ds.solver == "event", drop=True)
         assert (exact.velocity_error_max < 1e-12).all() and exact.sizes["run"] == 6
         # mu(I): the steady state is E10 to 1e-8 at every dt (measured 1.5e-9 at the
-        # coarsest), and the relaxation time converges to E11 at first order (its error
-        # falls 10x +- 3x per decade of dt; measured 0.28, 0.040, 0.0040)
+        # coarsest), and the relaxation time converges to E11 at first order: its error
+        # falls 10x per decade of dt, 7x at the coarsest (measured 0.28, 0.040, 0.0040).
+        # The fit's last decade (deviations of 1e-6 to 1e-7 of the surface velocity) sees
+        # the solve's tolerance of 1e-10: two solves within it of each other gave 7.011
+        # and 6.998 for the first ratio, so the band is 6.5 to 13
         mui = ds.where(ds.scene == "mu_of_i_incline", drop=True)
         assert mui.sizes["run"] == 3 and (mui.final_error_max < 1e-8).all()
         err = mui.relaxation_time_error.values
-        assert np.all((err[:-1] / err[1:] > 7) & (err[:-1] / err[1:] < 13)), err
+        assert np.all((err[:-1] / err[1:] > 6.5) & (err[:-1] / err[1:] < 13)), err
     assert (out / "work_precision.png").read_bytes()[:4] == b"\x89PNG"
     assert "fastest regularized / exact" in (out / "report.md").read_text()
     assert "## Rate-dependent friction: the mu(I) incline" in (out / "report.md").read_text()

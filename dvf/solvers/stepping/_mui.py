@@ -68,6 +68,9 @@ SPLIT_MAX = 64
 #: iterations a step may take past :data:`MAX_ITER` while it snaps forces just past their
 #: static bound back onto it (:func:`_snap`), and how far past (relative to mu_2 P)
 SNAP_ITER, SNAP_REACH = 20, 1e-8
+#: a step starts from the constant-friction step warm (:func:`_prox_start`) where the last
+#: step's forces leave more than this share of the interfaces to iterate at once
+WARM_SHARE = 0.05
 #: rows of the float work array of :func:`mui_step` (each N+2 long)
 N_WORK = 13
 
@@ -422,34 +425,15 @@ def _snap(a, b, y, system, active, q, v, f, work):
 
 
 @jit
-def mui_step(y, system, plates, q, v, scratch, spent):
-    """Solve one step: ``y`` the free velocities (``v_old + h g cos(tilt)``), ``m``
-    masses, per interface ``cs = mu_s P``, ``c2 = mu_2 P``, ``us = i_0 sqrt(P / rho)``.
-    ``q`` (length N+1) is the start (the last step's forces) and receives the forces;
-    ``v`` receives the velocities. ``work``: an (N_WORK, N+2) float array, ``segs`` a
-    (4, N+2) integer array; ``spent[2]`` (integers) gains the interfaces iterated, summed
-    over the iterations. Returns the Newton iterations used (the most any interface took
-    part in), or ``-1 - k`` after ``k`` iterations that did not solve it: :data:`MAX_ITER`,
-    and up to :data:`SNAP_ITER` more while an unsolved force is just past its static bound,
-    each followed by :func:`_snap` (a step solved within ``MAX_ITER`` never snaps).
-    """
-    # views without a counted owner (the caller holds the arrays for the call): every
-    # block's Newton iteration passes them on and slices ``work``, and with no owner
-    # those calls and slices update no reference counts
-    y, q, v = unmanaged(y), unmanaged(q), unmanaged(v)
+def _setup(y, system, plates, q, work):
+    """Per interface: whether it has friction (``work[0]``, 1 or 0), its diagonal of ``h D
+    M^-1 D^T`` (``work[1]``), and its start force in ``q`` kept strictly inside the box (0
+    where inactive; where it is 0, the static bound in the direction of the free slip)."""
     m, law, h = system
-    m = unmanaged(m)
-    cs, c2, us = unmanaged(law[0]), unmanaged(law[1]), unmanaged(law[2])
-    law = (cs, c2, us)
-    system = (m, law, h)
+    cs, c2, _ = law
     rough_a, rough_b = plates
-    work, segs = unmanaged(scratch[0]), unmanaged(scratch[1])
     n = y.shape[0]
-    active, kk, sv, f = work[0], work[1], work[2], work[10]
-    sv[0] = 0.0
-    sv[n + 1] = 0.0
-    for j in range(n + 2):
-        work[11, j] = 0.0  # no interface takes the other side's slope (:func:`_newton`)
+    active, kk = work[0], work[1]
     for j in range(n + 1):
         kk[j] = (h / m[j - 1] if j > 0 else 0.0) + (h / m[j] if j < n else 0.0)
         on = c2[j] > cs[j] and c2[j] > 0.0
@@ -468,15 +452,59 @@ def mui_step(y, system, plates, q, v, scratch, spent):
             q[j] = cs[j] if free > 0.0 else -cs[j] if free < 0.0 else 0.0
         lim = c2[j] * (1.0 - 1e-9)  # a start strictly inside the box
         q[j] = min(max(q[j], -lim), lim)
+
+
+@jit
+def mui_step(y, system, plates, q, v, scratch, spent, prox, warm):
+    """Solve one step: ``y`` the free velocities (``v_old + h g cos(tilt)``), ``m``
+    masses, per interface ``cs = mu_s P``, ``c2 = mu_2 P``, ``us = i_0 sqrt(P / rho)``.
+    ``q`` (length N+1) is the start (the last step's forces) and receives the forces;
+    ``v`` receives the velocities. ``work``: an (N_WORK, N+2) float array, ``segs`` a
+    (4, N+2) integer array; ``spent[2]`` (integers) gains the interfaces iterated, summed
+    over the iterations. ``warm``: where the start leaves more than :data:`WARM_SHARE` of
+    the interfaces to iterate, start instead from :func:`_prox_start` warm (``prox``: its
+    work arrays). Returns the Newton iterations used (the most any interface took part
+    in), or ``-1 - k`` after ``k`` iterations that did not solve it: :data:`MAX_ITER`,
+    and up to :data:`SNAP_ITER` more while an unsolved force is just past its static
+    bound, each followed by :func:`_snap` (a step solved within ``MAX_ITER`` never snaps).
+    """
+    # views without a counted owner (the caller holds the arrays for the call): every
+    # block's Newton iteration passes them on and slices ``work``, and with no owner
+    # those calls and slices update no reference counts
+    y, q, v = unmanaged(y), unmanaged(q), unmanaged(v)
+    m, law, h = system
+    m = unmanaged(m)
+    cs, c2, us = unmanaged(law[0]), unmanaged(law[1]), unmanaged(law[2])
+    law = (cs, c2, us)
+    system = (m, law, h)
+    work, segs = unmanaged(scratch[0]), unmanaged(scratch[1])
+    n = y.shape[0]
+    active, kk, sv, f = work[0], work[1], work[2], work[10]
+    sv[0] = 0.0
+    sv[n + 1] = 0.0
+    for j in range(n + 2):
+        work[11, j] = 0.0  # no interface takes the other side's slope (:func:`_newton`)
+    _setup(y, system, plates, q, work)
     _residual(q, y, system, active, v, sv, f, np.int64(0), n)  # int64: one copy
     cand = segs[:2]
     blocks = segs[2:]
     cand[0, 0] = -1  # every interface, none at the candidates' end points
     cand[1, 0] = n + 1
     ncand = np.int64(1)  # not a literal 1, which compiled _blocks a second time
+    nb = _blocks(q, f, sv, kk, law, active, cand, ncand, blocks)
+    if warm:
+        wide = 0
+        for k in range(nb):
+            wide += blocks[1, k] - blocks[0, k] + 1
+        if wide > WARM_SHARE * (n + 1):
+            _prox_start(y, system, plates, q, v, prox, True)
+            _setup(y, system, plates, q, work)
+            _residual(q, y, system, active, v, sv, f, np.int64(0), n)
+            nb = _blocks(q, f, sv, kk, law, active, cand, ncand, blocks)
     it = 0
     while True:
-        nb = _blocks(q, f, sv, kk, law, active, cand, ncand, blocks)
+        if it > 0:
+            nb = _blocks(q, f, sv, kk, law, active, cand, ncand, blocks)
         if nb == 0:
             break
         if it >= MAX_ITER and (it >= MAX_ITER + SNAP_ITER
@@ -524,20 +552,29 @@ def mui_step(y, system, plates, q, v, scratch, spent):
 
 
 @jit
-def _prox_start(y, system, plates, q, v, prox):
-    """Start forces from the exact constant-friction step at ``mu_s`` (into ``v``; ``lam``
-    and ``tv`` are :func:`._tv.tv_prox`'s weights and work arrays): its forces where it
-    sticks, summed from a plate whose force it fixes, and where it slides the mu(I) force
-    at its slip. That slip is at least the mu(I) step's (mu(I) >= mu_s), so the start is
-    on the sliding side of every kink it slides across; for a steep slip law (large
-    ``i_0``), where mu(I) is close to mu_s, it is close to the solution."""
+def _prox_start(y, system, plates, q, v, prox, warm):
+    """Start forces from an exact constant-friction step (into ``v``; ``lam`` and ``tv`` are
+    :func:`._tv.tv_prox`'s weights and work arrays): its forces where it sticks, summed
+    from a plate whose force it fixes, and where it slides the mu(I) force at its slip.
+
+    Its friction is ``mu_s P`` at every interface, or, ``warm``, the size of the force in
+    ``q`` (the last step's) where that is larger. At ``mu_s`` its slips are at least the
+    mu(I) step's (mu(I) >= mu_s), so the start is on the sliding side of every kink it
+    slides across; for a steep slip law (large ``i_0``), where mu(I) is close to mu_s, it
+    is close to the solution. Warm, each interface resists with about the force it had:
+    where plugs stick and break from one step to the next, that step's pattern of stuck
+    and sliding interfaces is nearer the solution's than the last step's forces are
+    (about half the Newton iterations on a white-noise channel, docs/model.md)."""
     m, law, h = system
     cs, c2, us = law
     rough_a, rough_b = plates
     lam, tv = prox
     n = y.shape[0]
+    # the plates' forces where the step slides there (those of the prox, its weights over h)
+    fa = max(cs[0], min(abs(q[0]), c2[0])) if warm else cs[0]
+    fb = max(cs[n], min(abs(q[n]), c2[n])) if warm else cs[n]
     for j in range(n + 1):
-        lam[j] = h * cs[j]
+        lam[j] = h * (max(cs[j], min(abs(q[j]), c2[j])) if warm else cs[j])
     if not rough_a:
         lam[0] = 0.0
     if not rough_b:
@@ -546,11 +583,11 @@ def _prox_start(y, system, plates, q, v, prox):
     tv_prox(y, m, lam, v, x, a, b, tm, tp)
     # momentum of layer i: m_i (v_i - y_i) = h (q_(i+1) - q_i)
     if not rough_a or v[0] != 0.0:
-        q[0] = 0.0 if not rough_a else (cs[0] if v[0] > 0.0 else -cs[0])
+        q[0] = 0.0 if not rough_a else (fa if v[0] > 0.0 else -fa)
         for i in range(n):
             q[i + 1] = q[i] + m[i] * (v[i] - y[i]) / h
     else:
-        q[n] = 0.0 if (not rough_b or v[n - 1] == 0.0) else (cs[n] if v[n - 1] < 0.0 else -cs[n])
+        q[n] = 0.0 if (not rough_b or v[n - 1] == 0.0) else (fb if v[n - 1] < 0.0 else -fb)
         for i in range(n - 1, -1, -1):
             q[i] = q[i + 1] - m[i] * (v[i] - y[i]) / h
     for j in range(n + 1):
@@ -564,19 +601,19 @@ def _prox_start(y, system, plates, q, v, prox):
 
 
 @jit
-def _attempt(y, system, plates, q, v, scratch, prox, spent):
-    """:func:`mui_step` from the forces in ``q``, and if that does not solve, once more
-    from :func:`_prox_start`. Adds the iterations spent to ``spent[0]``, and sets
-    ``spent[1]`` to at least 1 if the second start was needed. Whether it solved."""
-    _, law, _ = system
-    its = mui_step(y, system, plates, q, v, scratch, spent)
+def _attempt(y, system, plates, q, v, scratch, prox, spent, warm):
+    """:func:`mui_step` from the forces in ``q`` (``warm``: or from :func:`_prox_start` warm,
+    see :func:`mui_step`), and if that does not solve, once more from :func:`_prox_start` at
+    ``mu_s``. Adds the iterations spent to ``spent[0]``, and sets ``spent[1]`` to at least
+    1 if the second start was needed. Whether it solved."""
+    its = mui_step(y, system, plates, q, v, scratch, spent, prox, warm)
     if its >= 0:
         spent[0] += its
         return True
     spent[0] += -1 - its
     spent[1] = max(spent[1], 1)
-    _prox_start(y, system, plates, q, v, prox)
-    its = mui_step(y, system, plates, q, v, scratch, spent)
+    _prox_start(y, system, plates, q, v, prox, False)
+    its = mui_step(y, system, plates, q, v, scratch, spent, prox, False)
     spent[0] += its if its >= 0 else -1 - its
     return its >= 0
 
@@ -609,8 +646,8 @@ def mui_advance(v, gz, system, plates, q, y, scratch, prox, keep, spent):
         # no previous forces (a member's first step): the constant-friction step's make a
         # start nearer the solution than the static bounds (a stack from rest on a slope:
         # half the work of its first step)
-        _prox_start(y, system, plates, q, v, prox)
-    if _attempt(y, system, plates, q, v, scratch, prox, spent):
+        _prox_start(y, system, plates, q, v, prox, False)
+    if _attempt(y, system, plates, q, v, scratch, prox, spent, not fresh):
         return True
     spent[1] = 2
     k = 2
@@ -624,7 +661,7 @@ def mui_advance(v, gz, system, plates, q, y, scratch, prox, keep, spent):
         for _ in range(k):
             for i in range(n):
                 y[i] = v[i] + hk * gz
-            if not _attempt(y, (m, law, hk), plates, q, v, scratch, prox, spent):
+            if not _attempt(y, (m, law, hk), plates, q, v, scratch, prox, spent, False):
                 ok = False
                 break
         if ok:
