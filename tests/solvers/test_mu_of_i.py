@@ -503,7 +503,7 @@ def test_a_step_on_the_chain_of_plugs_is_the_whole_step(table):
     broken = []  # where a plug broke on the first chain: the chains the step took
     for _ in range(60):
         breaks = _breaks_on_the_chain(sc, system, plates, v, q)
-        v_whole, q_whole, free = v.copy(), q.copy(), v + h * sc.gz
+        v_whole, q_whole = v.copy(), q.copy()
         assert _mui.mui_advance(v_whole, sc.gz, system, plates, q_whole, y, scratch, prox,
                                 keep, a)
         assert _plugs.mui_collapsed(v, sc.gz, system, plates, q, y, scratch, prox, keep, b,
@@ -598,7 +598,7 @@ def test_a_plug_over_its_bound_by_a_hair_on_a_later_chain_holds_as_the_whole_ste
     spent = np.zeros(3, np.int64)
     chains, same = np.zeros(_plugs.ROUNDS + 1, int), 0
     for _ in range(steps):
-        v_whole, q_whole, free = v.copy(), q.copy(), v + h * sc.gz
+        v_whole, q_whole = v.copy(), q.copy()
         assert _mui.mui_advance(v_whole, sc.gz, system, plates, q_whole, y, scratch, prox,
                                 keep, spent)
         assert _plugs.mui_collapsed(v, sc.gz, system, plates, q, y, scratch, prox, keep,
