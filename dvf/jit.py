@@ -13,6 +13,9 @@ solver's file changes no other folder's stamp.
 
 import hashlib
 import os
+import signal
+import sys
+import threading
 from pathlib import Path
 
 from llvmlite import ir
@@ -100,10 +103,36 @@ def cached(dispatcher):
 
 def load(dispatcher, *args):
     """Make ``dispatcher`` ready for arguments like ``args`` (compiled, or loaded from the
-    cache) without running it, so that a timing that follows leaves the loading out."""
+    cache) without running it, so that a timing that follows leaves the loading out.
+
+    In the main thread, Ctrl-C while numba compiles is held until the compilation ends
+    and then raised as KeyboardInterrupt: numba cannot be stopped in the middle (an
+    interrupt raised inside its compiler can leave the kernel unusable, and the run ends
+    in "RuntimeError: no compiled object yet"). A second Ctrl-C raises at once."""
     from numba import typeof
 
-    dispatcher.compile(tuple(typeof(a) for a in args))
+    signature = tuple(typeof(a) for a in args)
+    previous = signal.getsignal(signal.SIGINT) \
+        if threading.current_thread() is threading.main_thread() else None
+    if not callable(previous):  # another thread, or Ctrl-C ignored or not Python's
+        dispatcher.compile(signature)
+        return
+    held = []
+
+    def hold(signum, frame):
+        if held:
+            raise KeyboardInterrupt
+        held.append(signum)
+        sys.stderr.write("\ndvf: stopping once the kernel being compiled is done (a minute at "
+                         "most; Ctrl-C again to stop now)\n")
+
+    signal.signal(signal.SIGINT, hold)
+    try:
+        dispatcher.compile(signature)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if held:
+        raise KeyboardInterrupt
 
 
 def jit(fn):

@@ -609,6 +609,31 @@ def test_ctrl_c_stops_a_stepping_run_within_a_second(tmp_path):
     assert not out.exists()
 
 
+def test_ctrl_c_while_the_kernels_compile_stops_once_they_are_compiled(tmp_path):
+    """Ctrl-C during the first compilation (an empty kernel cache): numba cannot be
+    stopped in the middle (interrupted, it can leave the kernel unusable: "RuntimeError:
+    no compiled object yet"), so dvf says it stops once the kernel is compiled and then
+    does: exit 130, no traceback, nothing written."""
+    import signal
+
+    scene = tmp_path / "s.toml"
+    scene.write_text(SCENE.replace("samples = 3", 'samples = 3\nsolver = "stepping"\ndt = 1e-10'))
+    out = tmp_path / "out.nc"
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    proc = subprocess.Popen([sys.executable, "-m", "dvf.cli", "run", str(scene), "-o",
+                             str(out)], stderr=subprocess.PIPE, text=True, env=env,
+                            start_new_session=True)
+    first = proc.stderr.readline()
+    assert "compiling the kernels" in first, first
+    time.sleep(2)  # into the compilation (a minute or so with an empty cache)
+    os.killpg(proc.pid, signal.SIGINT)
+    err = proc.communicate(timeout=300)[1]
+    assert proc.returncode == 130 and "Traceback" not in err, err
+    assert "stopping once the kernel being compiled is done" in err
+    assert err.rstrip().endswith("dvf: interrupted; nothing written"), err
+    assert not out.exists()
+
+
 # -- a lost manifest, a kill during the clean-up ------------------------------------------
 
 def _rerun(sw, out, client, **kw):
