@@ -70,7 +70,7 @@ SPLIT_MAX = 64
 SNAP_ITER, SNAP_REACH = 20, 1e-8
 #: a step starts from the constant-friction step warm (:func:`_prox_start`) where the last
 #: step's forces leave more than this share of the interfaces to iterate at once
-WARM_SHARE = 0.05
+WARM_SHARE = 0.15
 #: rows of the float work array of :func:`mui_step` (each N+2 long)
 N_WORK = 13
 
