@@ -131,11 +131,6 @@ def mui_collapsed(v, gz, system, plates, q, y, scratch, prox, keep, spent, red):
     if memo[0] > 0:  # plugs broke in the steps before: not yet
         memo[0] -= 1
         return mui_advance(v, gz, system, plates, q, y, scratch, prox, keep, spent)
-    k = 1
-    for i in range(1, n):  # the clusters, counted first (one compare a layer)
-        k += v[i] != v[i - 1]
-    if k > COLLAPSE_SHARE * n:
-        return mui_advance(v, gz, system, plates, q, y, scratch, prox, keep, spent)
     k = 0
     i = 0
     while i < n:  # the units of the first chain: the clusters
@@ -145,6 +140,8 @@ def mui_collapsed(v, gz, system, plates, q, y, scratch, prox, keep, spent, red):
             j += 1
         k += 1
         i = j
+        if k > COLLAPSE_SHARE * n:  # as many clusters as that: no collapse
+            return mui_advance(v, gz, system, plates, q, y, scratch, prox, keep, spent)
     start[k] = n
     for j in range(n + 1):
         q0[j] = q[j]
@@ -209,7 +206,10 @@ def mui_collapsed(v, gz, system, plates, q, y, scratch, prox, keep, spent, red):
                 j = i + 1
                 q[j] = q[i] + m[i] * accel
                 over = np.inf  # no friction inside, or a force at mu_2 P or beyond
-                if c2[j] > cs[j] and c2[j] > 0.0 and abs(q[j]) < c2[j]:
+                if abs(q[j]) <= cs[j] and c2[j] > cs[j]:
+                    over = 0.0  # within its static bound: no slip (the common case, and
+                    # no division)
+                elif c2[j] > cs[j] and c2[j] > 0.0 and abs(q[j]) < c2[j]:
                     slip = abs(_slip(q[j], cs[j], c2[j], us[j]))
                     over = 0.0 if slip <= tol else np.inf if tol == 0.0 else slip / tol
                 if over > 1.0:
