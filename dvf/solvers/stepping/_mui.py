@@ -621,8 +621,9 @@ def _attempt(y, system, plates, q, v, scratch, prox, spent, warm):
 @jit
 def mui_advance(v, gz, system, plates, q, y, scratch, prox, keep, spent):
     """One implicit step of size ``h`` in place: ``v`` the velocities (in: at the start, out:
-    at the end), ``q`` the forces (in: the last step's, the start of the solve; out:
-    this step's; all 0: none, and the solve starts from :func:`_prox_start`), ``gz`` the
+    at the end), ``q`` the forces (in: the last step's, the start of the solve, or of the
+    warm start where they leave much unsolved, see :func:`mui_step`; out: this step's;
+    all 0: none, and the solve starts from :func:`_prox_start` at mu_s), ``gz`` the
     body force per unit mass. A step :func:`_attempt` does not solve is retried from its
     start in 2, 4, ... :data:`SPLIT_MAX` equal substeps, each an :func:`_attempt`. ``spent[0]`` receives the Newton iterations spent (all attempts),
     ``spent[1]`` 0 if the first solve did it, 1 if the second start did, 2 if it took
