@@ -123,8 +123,8 @@ def load(dispatcher, *args):
         if held:
             raise KeyboardInterrupt
         held.append(signum)
-        sys.stderr.write("\ndvf: stopping once the kernel being compiled is done (a minute at "
-                         "most; Ctrl-C again to stop now)\n")
+        sys.stderr.write("\ndvf: stopping once the kernel being compiled is done (up to about "
+                         "a minute; Ctrl-C again to stop now)\n")
 
     signal.signal(signal.SIGINT, hold)
     try:
