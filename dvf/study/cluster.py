@@ -83,7 +83,9 @@ class _ctrl_c_deferred:
     """Ctrl-C ignored here while the cluster starts, so that the worker processes inherit
     the disposition (Ctrl-C then reaches this process alone, which ends them), yet not
     lost: a watcher process in the same process group catches the terminal's SIGINT and
-    tells this one (SIGUSR1), which raises KeyboardInterrupt as the block ends."""
+    tells this one (SIGUSR1), which raises KeyboardInterrupt at once, the cluster's start
+    abandoned (waiting for it took seconds on a loaded machine; the command line's
+    handler then ends the workers already started)."""
 
     def __enter__(self):
         import signal
@@ -109,6 +111,7 @@ class _ctrl_c_deferred:
 
     def _seen(self, *args):
         self.seen = True
+        raise KeyboardInterrupt  # at once: the cluster's start is abandoned, not awaited
 
     def __exit__(self, *exc):
         import signal
