@@ -427,8 +427,8 @@ def _snap(a, b, y, system, active, q, v, f, work):
 @jit
 def _setup(y, system, plates, q, work):
     """Per interface: whether it has friction (``work[0]``, 1 or 0), its diagonal of ``h D
-    M^-1 D^T`` (``work[1]``), and its start force in ``q`` kept strictly inside the box (0
-    where inactive; where it is 0, the static bound in the direction of the free slip)."""
+    M^-1 D^T`` (``work[1]``), and its start force in ``q`` kept strictly inside the box
+    (:func:`_start_inside`)."""
     m, law, h = system
     cs, c2, _ = law
     rough_a, rough_b = plates
@@ -442,7 +442,17 @@ def _setup(y, system, plates, q, work):
         elif j == n:
             on = on and rough_b
         active[j] = 1.0 if on else 0.0
-        if not on:
+    _start_inside(y, law, active, q)
+
+
+@jit
+def _start_inside(y, law, active, q):
+    """The start forces ``q`` kept strictly inside the box: 0 where inactive, and where 0,
+    the static bound in the direction of the free slip."""
+    cs, c2, _ = law
+    n = y.shape[0]
+    for j in range(n + 1):
+        if not active[j]:
             q[j] = 0.0
             continue
         if q[j] == 0.0:
@@ -498,7 +508,7 @@ def mui_step(y, system, plates, q, v, scratch, spent, prox, warm):
             wide += blocks[1, k] - blocks[0, k] + 1
         if wide > WARM_SHARE * (n + 1):
             _prox_start(y, system, plates, q, v, prox, True)
-            _setup(y, system, plates, q, work)
+            _start_inside(y, law, active, q)
             _residual(q, y, system, active, v, sv, f, np.int64(0), n)
             nb = _blocks(q, f, sv, kk, law, active, cand, ncand, blocks)
     it = 0
@@ -551,6 +561,13 @@ def mui_step(y, system, plates, q, v, scratch, spent, prox, warm):
     return it
 
 
+@jit_inline
+def _resisting(qj, cs, c2, warm):
+    """The friction an interface resists with in :func:`_prox_start`: ``mu_s P``, or, warm,
+    the size of its last force ``qj`` where that is larger (at most ``mu_2 P``)."""
+    return max(cs, min(abs(qj), c2)) if warm else cs
+
+
 @jit
 def _prox_start(y, system, plates, q, v, prox, warm):
     """Start forces from an exact constant-friction step (into ``v``; ``lam`` and ``tv`` are
@@ -571,10 +588,10 @@ def _prox_start(y, system, plates, q, v, prox, warm):
     lam, tv = prox
     n = y.shape[0]
     # the plates' forces where the step slides there (those of the prox, its weights over h)
-    fa = max(cs[0], min(abs(q[0]), c2[0])) if warm else cs[0]
-    fb = max(cs[n], min(abs(q[n]), c2[n])) if warm else cs[n]
+    fa = _resisting(q[0], cs[0], c2[0], warm)
+    fb = _resisting(q[n], cs[n], c2[n], warm)
     for j in range(n + 1):
-        lam[j] = h * (max(cs[j], min(abs(q[j]), c2[j])) if warm else cs[j])
+        lam[j] = h * _resisting(q[j], cs[j], c2[j], warm)
     if not rough_a:
         lam[0] = 0.0
     if not rough_b:
