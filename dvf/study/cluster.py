@@ -84,8 +84,8 @@ class _ctrl_c_deferred:
     the disposition (Ctrl-C then reaches this process alone, which ends them), yet not
     lost: a watcher process in the same process group catches the terminal's SIGINT and
     tells this one (SIGUSR1), which raises KeyboardInterrupt at once, the cluster's start
-    abandoned (waiting for it took seconds on a loaded machine; the command line's
-    handler then ends the workers already started)."""
+    abandoned (on a loaded machine the start takes seconds; the command line's handler
+    ends the workers already started)."""
 
     def __enter__(self):
         import signal

@@ -581,7 +581,7 @@ def _prox_start(y, system, plates, q, v, prox, warm):
     is close to the solution. Warm, each interface resists with about the force it had:
     where plugs stick and break from one step to the next, that step's pattern of stuck
     and sliding interfaces is nearer the solution's than the last step's forces are
-    (about half the Newton iterations on a white-noise channel, docs/model.md)."""
+    (docs/model.md, "Rate-dependent friction", measures it)."""
     m, law, h = system
     cs, c2, us = law
     rough_a, rough_b = plates
