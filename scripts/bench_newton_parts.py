@@ -3,9 +3,10 @@
 The white-noise channel of ``scripts/bench_mu_of_i.py`` is stepped whole K times (default
 30: it is still coarsening, its plugs breaking); then the next whole step is timed, and
 each part of an iteration (dvf/solvers/stepping/_mui.py) is timed alone on the whole
-stack at that state: the residual, the test of what is unsolved, the blocks, the Newton
-direction (the Hessian and its tridiagonal solve), E's change along it, the line search
-and a whole iteration. Each part is the fastest of 7 repeats, in ns per interface. The
+stack at that state: the residual (with the flags of what is unsolved), the test of what
+is unsolved, the blocks (from the flags), the Newton direction (the Hessian, its
+tridiagonal solve, the box and a bound on E's change), E's change along it, the line
+search and a whole iteration. Each part is the fastest of 7 repeats, in ns per interface. The
 whole step costs more per interface iterated than one iteration over the stack and its
 blocks: its later iterations go over many small blocks (2 REACH + 1 interfaces around
 each one unsolved), and line searches that backtrack evaluate E's change again; this
@@ -66,40 +67,36 @@ def main():
           f"{spent[2] / n:.2f} interfaces iterated a layer: "
           f"{whole / max(spent[2], 1) * 1e9:.1f} ns an interface iterated")
     # the step's start as mui_step sets it up: every interface of the stack one block
-    cs, c2, _ = law
     y[:] = v + DT * sc.gz
     active, kk, sv, f = work[0], work[1], work[2], work[10]
+    rows = (active, work[13], kk, work[14])
     qs = q.copy()
-    for j in range(n + 1):
-        kk[j] = (DT / m[j - 1] if j > 0 else 0.0) + (DT / m[j] if j < n else 0.0)
-        active[j] = 1.0 if c2[j] > cs[j] and c2[j] > 0.0 else 0.0
-        lim = c2[j] * (1.0 - 1e-9)
-        qs[j] = min(max(qs[j], -lim), lim)
+    _mui._setup(y, system, plates, qs, work)
     work[11] = 0.0
     vs = np.zeros(n)
     lo, hi = np.int64(0), np.int64(n)
     cand, blocks = segs[:2].copy(), segs[2:].copy()
     cand[0, 0], cand[1, 0] = -1, n + 1
-    _mui._residual(qs, y, system, active, vs, sv, f, lo, hi)
-    slope = _mui._direction(lo, hi, system, active, qs, f, work)
+    _mui._residual(qs, y, system, rows, vs, sv, f, lo, hi)
+    slope, bound = _mui._direction(lo, hi, system, active, qs, f, vs, work)
 
     def iteration():
         _mui._newton(lo, hi, y, system, active, qs.copy(), vs.copy(), f.copy(), work)
 
 
     parts = [
-        ("residual and velocities (_residual)",
-         lambda: _mui._residual(qs, y, system, active, vs, sv, f, lo, hi)),
+        ("residual, velocities and what is unsolved (_residual)",
+         lambda: _mui._residual(qs, y, system, rows, vs, sv, f, lo, hi)),
         ("what is unsolved (_unsolved)",
          lambda: _mui._unsolved(qs, f, sv, kk, law, active, lo, hi)),
         ("the blocks, from every interface (_blocks)",
-         lambda: _mui._blocks(qs, f, sv, kk, law, active, cand, np.int64(1), blocks)),
-        ("Newton direction: Hessian, tridiagonal solve, box (_direction)",
-         lambda: _mui._direction(lo, hi, system, active, qs, f, work)),
+         lambda: _mui._blocks(work[14], n, cand, np.int64(1), blocks)),
+        ("Newton direction: Hessian, solve, box, bound (_direction)",
+         lambda: _mui._direction(lo, hi, system, active, qs, f, vs, work)),
         ("E's change along it (_energy_change)",
-         lambda: _mui._energy_change(qs, work[3], 1.0, vs, system, active, lo, hi)),
+         lambda: _mui._energy_change(qs, work[3], 1.0, vs, system, work[13], active, lo, hi)),
         ("line search (_search)",
-         lambda: _mui._search(lo, hi, slope, y, system, active, qs, vs, f, work)),
+         lambda: _mui._search(lo, hi, slope, bound, y, system, active, qs, vs, f, work)),
         ("one iteration (_newton, with three array copies)", iteration),
     ]
     print("ns an interface, on the whole stack at that state:")

@@ -226,24 +226,25 @@ def test_a_step_meets_its_defining_conditions_wherever_plugs_stick_and_slip():
 
 
 def test_a_step_that_does_not_solve_is_retried_and_then_meets_its_conditions():
-    """A scene from a random search over steep slip laws (i_0 of 7264: mu(I) within 1e-4
-    of mu_s at an inertial number of 1) with a step that the Newton solve from its first
-    start does not finish, even putting forces on their bounds (:func:`_mui._snap`): it
-    is solved from the constant-friction step's forces at mu_s (near the solution where
-    mu(I) is close to mu_s) and then meets the step's conditions. Every step solved whole
-    is checked; the run records its retries and the iterations of the failed attempt."""
-    channel = {"layers": 27, "width": 0.0007449450680752195, "density": 2.3620838671585696,
-               "pressure": 0.0, "mu_s": 0.5069786868889112,
-               "friction": {"law": "mu_of_i", "mu_2": 1.232768536437523,
-                            "i_0": 7263.929990931056},
-               "profile": {"kind": "white", "mean": 0.24774483018761095,
-                           "amplitude": 0.32720426737693004, "seed": 439069075},
-               "plate_a": "smooth", "plate_b": "rough", "tilt": 61.24104270833673,
-               "run": {"t_end": 0.2, "samples": 3, "dt": 0.007843423972231025}}
-    done = list(_steps(channel, 26))  # the run's steps
+    """A scene from a random search over steep slip laws (mu_2 within 2.2e-5 of mu_s and
+    i_0 of 345: mu(I) within 1e-7 of mu_s at an inertial number of 1) with steps that the
+    Newton solve from its first start does not finish, even putting forces on their
+    bounds (:func:`_mui._snap`): they are solved from the constant-friction step's forces
+    at mu_s (near the solution where mu(I) is close to mu_s) and then meet the step's
+    conditions. Every step solved whole is checked; the run records its retries and the
+    iterations of the failed attempt."""
+    incline = {"layers": 75, "width": 0.011557366732965788, "density": 2.4151710633803267,
+               "pressure": 0.0, "mu_s": 0.499208971693725,
+               "friction": {"law": "mu_of_i", "mu_2": 0.4992313109889641,
+                            "i_0": 344.5780075177959},
+               "profile": {"kind": "white", "mean": 2.5098680943141143,
+                           "amplitude": 0.36584431911688475, "seed": 1069751231},
+               "plate_a": "smooth", "plate_b": "rough", "tilt": 76.74843618903428,
+               "run": {"t_end": 0.002, "samples": 3, "dt": 0.0005454448542246616}}
+    done = list(_steps(incline, 4))  # the run's steps
     assert 1 in [how for how, _ in done]
-    res = stepping.solve(dvf.Scene.from_dict(channel),
-                         dvf.Scene.from_dict(channel).initial_velocities(1))
+    res = stepping.solve(dvf.Scene.from_dict(incline),
+                         dvf.Scene.from_dict(incline).initial_velocities(1))
     assert res.extras["solve_retries"][0] >= 1
     assert res.extras["solve_iterations_max"][0] > stepping.MAX_ITER
 

@@ -72,7 +72,7 @@ SNAP_ITER, SNAP_REACH = 20, 1e-8
 #: step's forces leave more than this share of the interfaces to iterate at once
 WARM_SHARE = 0.15
 #: rows of the float work array of :func:`mui_step` (each N+2 long)
-N_WORK = 13
+N_WORK = 15
 
 
 @jit_inline
@@ -94,6 +94,13 @@ def _g_change(a, b, cs, c2, u):
     if b > cs:
         return u * (w * np.log(w / (c2 - b)) - (b - cs))
     return -u * (w * np.log(w / (c2 - a)) - (a - cs))
+
+
+@jit_inline
+def _g_bound(a, b, cs, c2, u):
+    """An upper bound on ``G(b) - G(a)`` for force sizes ``a, b < c2`` without a logarithm:
+    ``g(b) (b - a)``, G being convex."""
+    return u * max(b - cs, 0.0) / (c2 - b) * (b - a)
 
 
 @jit_inline
@@ -121,6 +128,23 @@ def _bad(fj, a, cs, c2, u, scale, k):
 
 
 @jit_inline
+def _open(fj, a, cs, c2, u, scale, k):
+    """:func:`_bad` over 1 (unsolved), without its divisions: both sides of its ratio
+    multiplied by the positive denominator of the slip law's slope."""
+    r = FORCE_ROUNDING * c2
+    ask = TOL * scale + r * k
+    e = abs(fj)
+    if cs < a < c2:
+        w = c2 - a
+        w2 = w * w
+        return e * w2 > ask * w2 + r * u * (c2 - cs)
+    if cs - r < a <= cs:
+        w = c2 - cs
+        return e * w > ask * w + r * u
+    return e > ask
+
+
+@jit_inline
 def _holds(on, qj, cs, c2, u, scale):
     """An interface is stuck: active (``on``), and the slip its force ``qj`` drives within
     the solve tolerance, :data:`TOL` of its velocity ``scale``."""
@@ -141,12 +165,16 @@ def _unsolved(q, f, sv, kk, law, active, a, b):
 
 
 @jit
-def _residual(q, y, system, active, v, sv, f, a, b):
+def _residual(q, y, system, rows, v, sv, f, a, b):
     """After a change of ``q`` at interfaces ``a..b``: the velocities ``v(q)`` of the
     layers they touch (and their sizes ``sv``, see :func:`_unsolved`) and the residual
-    ``f = g(q) - s(q)`` (0 where inactive) of every interface those layers touch."""
+    ``f = g(q) - s(q)`` (0 where inactive) of every interface those layers touch, and
+    there whether it is unsolved (:func:`_open`: 1, else 0) in ``rows = (active, hm, kk,
+    flag)``, unless ``flag`` is empty (``hm``: h over each layer's mass)."""
     m, law, h = system
     cs, c2, us = law
+    active, hm, kk, flag = rows
+    flagging = flag.shape[0] > 0
     n = y.shape[0]
     lo = max(a - 1, 0)
     hi = min(b, n - 1)
@@ -155,22 +183,28 @@ def _residual(q, y, system, active, v, sv, f, a, b):
     # it completes; the interface past the last layer updated after it
     for j in range(lo, last + 1):
         if j <= hi:
-            v[j] = y[j] + h / m[j] * (q[j + 1] - q[j])
+            v[j] = y[j] + hm[j] * (q[j + 1] - q[j])
             sv[j + 1] = max(abs(y[j]), abs(v[j]))
         if not active[j]:
             f[j] = 0.0
+            if flagging:
+                flag[j] = 0.0
             continue
         across = v[0] if j == 0 else -v[n - 1] if j == n else v[j] - v[j - 1]
-        f[j] = _slip(q[j], cs[j], c2[j], us[j]) - across
+        fj = _slip(q[j], cs[j], c2[j], us[j]) - across
+        f[j] = fj
+        if flagging:
+            scale = max(sv[j], sv[j + 1])
+            flag[j] = 1.0 if _open(fj, abs(q[j]), cs[j], c2[j], us[j], scale, kk[j]) else 0.0
 
 
 @jit
-def _energy_change(q, d, t, v, system, active, a, b):
+def _energy_change(q, d, t, v, system, hm, active, a, b):
     """``E(q + t d) - E(q)`` where ``d`` moves only interfaces ``a..b``, computed as a sum of
     small terms (E itself is large next to its changes near the solution, so differencing
-    two values of E would lose them); ``v`` are the velocities at ``q``. +inf outside the
-    box."""
-    m, law, h = system
+    two values of E would lose them); ``v`` are the velocities at ``q``, ``hm`` h over
+    each layer's mass. +inf outside the box."""
+    _, law, _ = system
     cs, c2, us = law
     n = v.shape[0]
     de = 0.0
@@ -185,12 +219,12 @@ def _energy_change(q, d, t, v, system, active, a, b):
         lo = d[i] if i >= a else 0.0
         hi = d[i + 1] if i + 1 <= b else 0.0
         dd = t * (hi - lo)  # m_i dv_i / h
-        de += dd * (v[i] + 0.5 * h / m[i] * dd)
+        de += dd * (v[i] + 0.5 * hm[i] * dd)
     return de
 
 
 @jit
-def _blocks(q, f, sv, kk, law, active, cand, ncand, out):
+def _blocks(flag, n, cand, ncand, out):
     """The blocks of the next iteration: every unsolved interface within the ``ncand``
     candidate ranges ``cand[0, k]..cand[1, k]`` (sorted, disjoint; the last blocks with
     one interface beyond each end) with :data:`REACH` interfaces on each side (more where
@@ -200,16 +234,13 @@ def _blocks(q, f, sv, kk, law, active, cand, ncand, out):
     static bound, with a reach that doubles. Blocks are separated by at least one frozen
     interface, so they are independent: written to ``out`` (sorted), their number
     returned."""
-    cs, c2, us = law
-    n = cs.shape[0] - 1
     count = 0
     hi_cur = -2
     for k in range(ncand):
         first = cand[0, k]
         last = cand[1, k]
         for j in range(max(first, 0), min(last, n) + 1):
-            if not active[j] or _bad(f[j], abs(q[j]), cs[j], c2[j], us[j],
-                                     max(sv[j], sv[j + 1]), kk[j]) <= 1.0:
+            if flag[j] == 0.0:
                 continue
             # just outside the last blocks (the candidates' end points): their change has
             # leaked out, as it does along a run of interfaces that slide at their static
@@ -232,13 +263,17 @@ def _blocks(q, f, sv, kk, law, active, cand, ncand, out):
 
 
 @jit
-def _direction(a, b, system, active, q, f, work):
+def _direction(a, b, system, active, q, f, v, work):
     """The Newton direction on interfaces ``a..b`` (the others frozen) into ``work[3]``;
-    returns its slope ``f . d``. Where ``work[11]`` is 1 an interface takes the slip law's
-    slope from the other side of its static bound (see :func:`_newton`)."""
-    m, law, h = system
+    returns its slope ``f . d`` and an upper bound on E's change along it at step length
+    1 (+inf where not worked out: the interface terms :func:`_g_bound`, the layer terms
+    exact, as in :func:`_energy_change`). Where ``work[11]`` is 1 an interface takes the
+    slip law's slope from the other side of its static bound (see :func:`_newton`); ``v``
+    are the velocities at ``q``."""
+    _, law, _ = system
     cs, c2, us = law
-    kk, d, diag, sub, qt, other = work[1], work[3], work[4], work[5], work[6], work[11]
+    kk, d, diag, sub, qt = work[1], work[3], work[4], work[5], work[6]
+    other, hm = work[11], work[13]
     # the Hessian block diag(g') + h D M^-1 D^T over the active interfaces, eliminated as
     # it is built (one pass): Thomas on a symmetric tridiagonal, sub[j] coupling j-1 and
     # j; diag keeps the reciprocal of each pivot, so that the backward pass multiplies
@@ -258,7 +293,7 @@ def _direction(a, b, system, active, q, f, work):
             # residual has no component along it): a tiny diagonal keeps the solve regular
             dj = max(gp, 1e-12 * kk[j]) + kk[j]
             # coupling to interface j - 1 (through layer j - 1)
-            sub[j] = -h / m[j - 1] if (j > a and active[j - 1]) else 0.0
+            sub[j] = -hm[j - 1] if (j > a and active[j - 1]) else 0.0
             d[j] = -f[j]
         if j > a:
             r = sub[j] * inv
@@ -267,33 +302,50 @@ def _direction(a, b, system, active, q, f, work):
         else:
             inv = 1.0 / dj
         diag[j] = inv
-    d[b] *= diag[b]
-    for j in range(b - 1, a - 1, -1):
-        d[j] = (d[j] - sub[j + 1] * d[j + 1]) * diag[j]
-    # each force moves at most BOX_STEP of its way to the box edge mu_2 P (a direction
-    # scaled so is used only while it still descends)
+    # backward, each force's step cut to at most BOX_STEP of its way to the box edge mu_2
+    # P (into d; the uncut step into qt: a cut direction is used only while it still
+    # descends), with the slopes of both and, for the cut one, the bound on E's change
+    # at step length 1, in the same pass (so that a full step costs no pass of its own)
+    n = v.shape[0]
     slope = 0.0
     cut = 0.0
-    for j in range(a, b + 1):
-        qt[j] = d[j]
+    bound = 0.0
+    nxt = 0.0  # the uncut step of interface j + 1
+    dn = 0.0  # the cut step of interface j + 1
+    for j in range(b, a - 1, -1):
+        dj = d[j] * diag[j] if j == b else (d[j] - sub[j + 1] * nxt) * diag[j]
+        nxt = dj
+        qt[j] = dj
+        cj = dj
         if active[j]:
-            lim = abs(q[j]) + BOX_STEP * (c2[j] - abs(q[j]))
-            x = q[j] + d[j]
+            aq = abs(q[j])
+            lim = aq + BOX_STEP * (c2[j] - aq)
+            x = q[j] + dj
             if abs(x) > lim:
-                qt[j] = (lim if x > 0.0 else -lim) - q[j]
-        slope += f[j] * d[j]
-        cut += f[j] * qt[j]
+                cj = (lim if x > 0.0 else -lim) - q[j]
+            bound += _g_bound(aq, abs(q[j] + cj), cs[j], c2[j], us[j])
+        d[j] = cj
+        slope += f[j] * dj
+        cut += f[j] * cj
+        if j < n:  # layer j, between interfaces j and j + 1
+            dd = (dn if j < b else 0.0) - cj  # m_j dv_j / h
+            bound += dd * (v[j] + 0.5 * hm[j] * dd)
+        dn = cj
+    if a > 0:  # layer a - 1, moved by interface a alone
+        bound += dn * (v[a - 1] + 0.5 * hm[a - 1] * dn)
     if cut < 0.0:
-        slope = cut
-        for j in range(a, b + 1):
-            d[j] = qt[j]
-    return slope
+        return cut, bound
+    for j in range(a, b + 1):
+        d[j] = qt[j]
+    return slope, np.inf
 
 
 @jit
-def _search(a, b, slope, y, system, active, q, v, f, work):
+def _search(a, b, slope, bound, y, system, active, q, v, f, work):
     """Backtracking line search on E along ``work[3]`` from 1, staying inside the box:
-    the step length and E's change there."""
+    the step length and E's change there. ``bound``: an upper bound on E's change at 1
+    (:func:`_direction`); where it meets the search's condition, so does E's change, and
+    the full step is taken without working E's change out (its logarithms)."""
     m, law, h = system
     n = y.shape[0]
     kk, sv, d = work[1], work[2], work[3]
@@ -304,9 +356,10 @@ def _search(a, b, slope, y, system, active, q, v, f, work):
     now = 0.0
     noise = 0.0
     t = 1.0
-    de = 0.0
+    if bound <= 1e-4 * slope:
+        return t, bound
     for _ in range(80):
-        de = _energy_change(q, d, t, v, system, active, a, b)
+        de = _energy_change(q, d, t, v, system, work[13], active, a, b)
         if de <= 1e-4 * t * slope:
             break
         if not measured:
@@ -325,7 +378,8 @@ def _search(a, b, slope, y, system, active, q, v, f, work):
             svt[min(b + 2, n + 1)] = sv[min(b + 2, n + 1)]
             for i in range(max(a - 2, 0), min(b + 1, n - 1) + 1):
                 vt[i] = v[i]
-            _residual(qt, y, system, active, vt, svt, ft, a, b)
+            trial = (active, work[13], kk, work[14, :0])  # no flags: a trial point
+            _residual(qt, y, system, trial, vt, svt, ft, a, b)
             if _unsolved(qt, ft, svt, kk, law, active, a - 1, b + 1) < now:
                 break
         t *= 0.5
@@ -347,8 +401,9 @@ def _newton(a, b, y, system, active, q, v, f, work):
     _, law, _ = system
     cs, _, _ = law
     d, other, saved = work[3], work[11], work[12]
-    slope = _direction(a, b, system, active, q, f, work)  # ``other`` is 0 outside a rescue
-    t, de = _search(a, b, slope, y, system, active, q, v, f, work)
+    # (``other`` is 0 outside a rescue)
+    slope, bound = _direction(a, b, system, active, q, f, v, work)
+    t, de = _search(a, b, slope, bound, y, system, active, q, v, f, work)
     if t < RESCUE:
         crossed = False
         for j in range(a, b + 1):
@@ -358,8 +413,8 @@ def _newton(a, b, y, system, active, q, v, f, work):
                 other[j] = 1.0
                 crossed = True
         if crossed:
-            slope2 = _direction(a, b, system, active, q, f, work)
-            t2, de2 = _search(a, b, slope2, y, system, active, q, v, f, work)
+            slope2, bound2 = _direction(a, b, system, active, q, f, v, work)
+            t2, de2 = _search(a, b, slope2, bound2, y, system, active, q, v, f, work)
             if slope2 < 0.0 and de2 < de:
                 t = t2
             else:
@@ -369,7 +424,7 @@ def _newton(a, b, y, system, active, q, v, f, work):
                 other[j] = 0.0
     for j in range(a, b + 1):
         q[j] += t * d[j]
-    _residual(q, y, system, active, v, work[2], f, a, b)
+    _residual(q, y, system, (active, work[13], work[1], work[14]), v, work[2], f, a, b)
 
 
 @jit_inline
@@ -418,10 +473,10 @@ def _snap(a, b, y, system, active, q, v, f, work):
         before = _bad(f[j], abs(q[j]), cs[j], c2[j], us[j], scale, kk[j])
         old = q[j]
         q[j] = cs[j] if old > 0.0 else -cs[j]
-        _residual(q, y, system, active, v, sv, f, j, j)
+        _residual(q, y, system, (active, work[13], kk, work[14]), v, sv, f, j, j)
         if _bad(f[j], cs[j], cs[j], c2[j], us[j], max(sv[j], sv[j + 1]), kk[j]) >= before:
             q[j] = old
-            _residual(q, y, system, active, v, sv, f, j, j)
+            _residual(q, y, system, (active, work[13], kk, work[14]), v, sv, f, j, j)
 
 
 @jit
@@ -433,9 +488,11 @@ def _setup(y, system, plates, q, work):
     cs, c2, _ = law
     rough_a, rough_b = plates
     n = y.shape[0]
-    active, kk = work[0], work[1]
+    active, kk, hm = work[0], work[1], work[13]
+    for i in range(n):
+        hm[i] = h / m[i]
     for j in range(n + 1):
-        kk[j] = (h / m[j - 1] if j > 0 else 0.0) + (h / m[j] if j < n else 0.0)
+        kk[j] = (hm[j - 1] if j > 0 else 0.0) + (hm[j] if j < n else 0.0)
         on = c2[j] > cs[j] and c2[j] > 0.0
         if j == 0:
             on = on and rough_a
@@ -489,19 +546,20 @@ def mui_step(y, system, plates, q, v, scratch, spent, prox, warm):
     system = (m, law, h)
     work, segs = unmanaged(scratch[0]), unmanaged(scratch[1])
     n = y.shape[0]
-    active, kk, sv, f = work[0], work[1], work[2], work[10]
+    active, kk, sv, f, hm, flag = work[0], work[1], work[2], work[10], work[13], work[14]
+    rows = (active, hm, kk, flag)
     sv[0] = 0.0
     sv[n + 1] = 0.0
     for j in range(n + 2):
         work[11, j] = 0.0  # no interface takes the other side's slope (:func:`_newton`)
     _setup(y, system, plates, q, work)
-    _residual(q, y, system, active, v, sv, f, np.int64(0), n)  # int64: one copy
+    _residual(q, y, system, rows, v, sv, f, np.int64(0), n)  # int64: one copy
     cand = segs[:2]
     blocks = segs[2:]
     cand[0, 0] = -1  # every interface, none at the candidates' end points
     cand[1, 0] = n + 1
     ncand = np.int64(1)  # not a literal 1, which compiled _blocks a second time
-    nb = _blocks(q, f, sv, kk, law, active, cand, ncand, blocks)
+    nb = _blocks(flag, n, cand, ncand, blocks)
     if warm:
         wide = 0
         for k in range(nb):
@@ -509,12 +567,12 @@ def mui_step(y, system, plates, q, v, scratch, spent, prox, warm):
         if wide > WARM_SHARE * (n + 1):
             _prox_start(y, system, plates, q, v, prox, True)
             _start_inside(y, law, active, q)
-            _residual(q, y, system, active, v, sv, f, np.int64(0), n)
-            nb = _blocks(q, f, sv, kk, law, active, cand, ncand, blocks)
+            _residual(q, y, system, rows, v, sv, f, np.int64(0), n)
+            nb = _blocks(flag, n, cand, ncand, blocks)
     it = 0
     while True:
         if it > 0:
-            nb = _blocks(q, f, sv, kk, law, active, cand, ncand, blocks)
+            nb = _blocks(flag, n, cand, ncand, blocks)
         if nb == 0:
             break
         if it >= MAX_ITER and (it >= MAX_ITER + SNAP_ITER
