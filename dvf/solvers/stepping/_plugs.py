@@ -14,10 +14,12 @@ of a stuck interface (:func:`._mui._holds`): the slip the force drives is within
 solve's tolerance of the plug's speed.
 
 Where some force inside a plug is beyond that, the plug breaks in the step: it is
-opened into its layers (their forces inside the last step's, its boundaries' the
-chain's) and the chain solved again, the plugs that held still one unit each, until
-every unit left holds. A step where plugs holding much of the stack break is solved
-whole.
+opened into its layers (each force inside its rebuilt one put within its static bound,
+its boundaries' the chain's) and the chain solved again, the plugs that held still one
+unit each, until every unit left holds. A later chain starts from these forces as they
+are, with no warm start (:func:`._mui.mui_step`): they solve the last chain but where
+plugs opened, so its Newton iterations stay near those plugs. A step where plugs
+holding much of the stack break is solved whole.
 
 Not every plug over its bound breaks: a plug that meets slowly slipping neighbours at
 both edges (creeping boundaries, slips of a few times the tolerance) has every rebuilt
@@ -46,7 +48,7 @@ exact: there, plugs over by a hair that broke do not all form again.
 import numpy as np
 
 from ...jit import jit
-from ._mui import TOL, _slip, mui_advance
+from ._mui import TOL, _attempt, _slip, mui_advance
 
 #: a step is collapsed when its clusters are at most this share of its layers (with
 #: more, the chain of clusters is nearly the chain of layers, and the collapse is a
@@ -87,6 +89,21 @@ def _depth(worst, m, u, cs, c2, h):
 
 
 @jit
+def _again(v, gz, system, plates, q, y, scratch, prox, spent):
+    """A later chain of a step, in place as :func:`._mui.mui_advance` but from its start
+    forces as they are (no warm start: they solve the last chain but where plugs
+    opened) and with no substeps (a chain that does not solve is left for the whole
+    step). Whether it solved."""
+    _, _, h = system
+    for i in range(v.shape[0]):
+        y[i] = v[i] + h * gz
+    spent[0] = 0
+    spent[1] = 0
+    spent[2] = 0
+    return _attempt(y, system, plates, q, v, scratch, prox, spent, False)
+
+
+@jit
 def plug_work(n, memo):
     """The work arrays of :func:`mui_collapsed` for a stack of ``n`` layers (``n = 0``:
     a constant-friction run's, empty), with ``memo`` (3 integers) its memory between
@@ -107,8 +124,9 @@ def mui_collapsed(v, gz, system, plates, q, y, scratch, prox, keep, spent, red):
     some plugs break they are opened into their layers (those that creep at both edges,
     on the first chain: the layers near their edges) and the chain solved again (at
     most :data:`ROUNDS` times); where the plugs that break hold many layers
-    (:data:`BREAK_SHARE`), or the chain does not solve, the step is solved whole, from
-    the rebuilt forces of the plugs that held and the last step's forces elsewhere, and
+    (:data:`BREAK_SHARE`), or a chain does not solve, the step is solved whole (from the
+    forces rebuilt inside the plugs, those of the plugs that broke put within their
+    static bounds; where a chain did not solve, from the last step's forces), and
     the collapse left out for a while after large breaks (``memo``: the steps still to
     leave out, the large breaks in a row, and the chains this step was solved on: 1 where
     the first held, up to :data:`ROUNDS` after plugs were opened, 0 where it was solved
@@ -176,9 +194,13 @@ def mui_collapsed(v, gz, system, plates, q, y, scratch, prox, keep, spent, red):
             rc2[c] = c2[at]
             rus[c] = us[at]
             rq[c] = q[at]
-        solved = mui_advance(rv[:k], gz, (rm[:k], (rcs[:k + 1], rc2[:k + 1], rus[:k + 1]), h),
-                             plates, rq[:k + 1], y[:k], scratch, (lam[:k + 1], tv),
-                             (keep_v[:k], keep_q[:k + 1]), rspent)
+        chain = (rm[:k], (rcs[:k + 1], rc2[:k + 1], rus[:k + 1]), h)
+        if chains == 1:
+            solved = mui_advance(rv[:k], gz, chain, plates, rq[:k + 1], y[:k], scratch,
+                                 (lam[:k + 1], tv), (keep_v[:k], keep_q[:k + 1]), rspent)
+        else:
+            solved = _again(rv[:k], gz, chain, plates, rq[:k + 1], y[:k], scratch,
+                            (lam[:k + 1], tv), rspent)
         spent[0] += rspent[0]
         spent[1] = max(spent[1], rspent[1])
         spent[2] += rspent[2]
@@ -202,15 +224,18 @@ def mui_collapsed(v, gz, system, plates, q, y, scratch, prox, keep, spent, red):
             first = -1  # the first and last interface inside over its bound, the most over
             last = -1
             worst = 0.0
+            qj = q[a]  # the force at each interface in turn, kept in a register (read
+            # back from q, each force would wait on the store of the one before)
             for i in range(a, b - 1):  # the interfaces inside the plug
                 j = i + 1
-                q[j] = q[i] + m[i] * accel
+                qj = qj + m[i] * accel
+                q[j] = qj
                 over = np.inf  # no friction inside, or a force at mu_2 P or beyond
-                if abs(q[j]) <= cs[j] and c2[j] > cs[j]:
+                if abs(qj) <= cs[j] and c2[j] > cs[j]:
                     over = 0.0  # within its static bound: no slip (the common case, and
                     # no division)
-                elif c2[j] > cs[j] and c2[j] > 0.0 and abs(q[j]) < c2[j]:
-                    slip = abs(_slip(q[j], cs[j], c2[j], us[j]))
+                elif c2[j] > cs[j] and c2[j] > 0.0 and abs(qj) < c2[j]:
+                    slip = abs(_slip(qj, cs[j], c2[j], us[j]))
                     over = 0.0 if slip <= tol else np.inf if tol == 0.0 else slip / tol
                 if over > 1.0:
                     if first < 0:
@@ -240,13 +265,14 @@ def mui_collapsed(v, gz, system, plates, q, y, scratch, prox, keep, spent, red):
                         after[kk] = s
                         kk += 1
                     continue
-            # it breaks: opened into its layers, from the last forces inside
+            # it breaks: opened into its layers, each force inside from its rebuilt one put
+            # within its static bound (where the rigid plug leaves it over, at the bound)
             broken += b - a
             for i in range(a, b):
                 after[kk] = i
                 kk += 1
             for i in range(a + 1, b):
-                q[i] = q0[i]
+                q[i] = min(max(q[i], -cs[i]), cs[i])
         q[n] = rq[k]
         if holds:
             for c in range(k):
