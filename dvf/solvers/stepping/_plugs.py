@@ -124,13 +124,11 @@ def mui_collapsed(v, gz, system, plates, q, y, scratch, prox, keep, spent, red):
     some plugs break they are opened into their layers (those that creep at both edges,
     on the first chain: the layers near their edges) and the chain solved again (at
     most :data:`ROUNDS` times); where the plugs that break hold many layers
-    (:data:`BREAK_SHARE`), or a chain does not solve, the step is solved whole (from the
-    forces rebuilt inside the plugs, those of the plugs that broke put within their
-    static bounds; where a chain did not solve, from the last step's forces), and
-    the collapse left out for a while after large breaks (``memo``: the steps still to
-    leave out, the large breaks in a row, and the chains this step was solved on: 1 where
-    the first held, up to :data:`ROUNDS` after plugs were opened, 0 where it was solved
-    whole). Whether it solved."""
+    (:data:`BREAK_SHARE`), or a chain does not solve, the step is solved whole from the
+    last step's forces, and the collapse left out for a while after large breaks
+    (``memo``: the steps still to leave out, the large breaks in a row, and the chains
+    this step was solved on: 1 where the first held, up to :data:`ROUNDS` after plugs
+    were opened, 0 where it was solved whole). Whether it solved."""
     m, law, h = system
     cs, c2, us = law
     rm, rv, rold, rcs, rc2, rus, rq, q0, start, after, rspent, units, memo = red
@@ -204,9 +202,7 @@ def mui_collapsed(v, gz, system, plates, q, y, scratch, prox, keep, spent, red):
         spent[0] += rspent[0]
         spent[1] = max(spent[1], rspent[1])
         spent[2] += rspent[2]
-        if not solved:  # the chain did not solve: the whole step, from the last forces
-            for j in range(n + 1):
-                q[j] = q0[j]
+        if not solved:  # the chain did not solve: the whole step
             broken = n
             break
         holds = True
@@ -289,6 +285,11 @@ def mui_collapsed(v, gz, system, plates, q, y, scratch, prox, keep, spent, red):
     if broken > BREAK_SHARE * n:  # much of the stack shears anew: collapse less often
         memo[1] = min(memo[1] + 1, 7)
         memo[0] = (1 << (memo[1] - 1)) - 1
+    # the whole step starts from the last step's forces: those the chains leave, with the
+    # plugs that broke at their static bounds inside, are a start the whole solve often
+    # does not finish from where the slip law is steep (mu(I) close to mu_s)
+    for j in range(n + 1):
+        q[j] = q0[j]
     done = mui_advance(v, gz, system, plates, q, y, scratch, prox, keep, rspent)
     spent[0] += rspent[0]
     spent[1] = max(spent[1], rspent[1])
