@@ -108,10 +108,11 @@ def plug_work(n, memo):
     """The work arrays of :func:`mui_collapsed` for a stack of ``n`` layers (``n = 0``:
     a constant-friction run's, empty), with ``memo`` (3 integers) its memory between
     steps. The units' memory between the chains of a step is indexed by a unit's first
-    layer: the step it was made in (a counter, the last array), its end, its mass, and
-    the velocity and boundary forces it last held with (NaN: not checked yet)."""
+    layer: the step it was made in (a counter, the seventh array), its end, its mass, and
+    the velocity and boundary forces it last held with (NaN: not checked yet); and per
+    interface, the step in which a plug around it broke (the last array)."""
     units = (np.zeros(n, np.int64), np.empty(n, np.int64), np.empty(n), np.empty(n),
-             np.empty(n), np.empty(n), np.zeros(1, np.int64))
+             np.empty(n), np.empty(n), np.zeros(1, np.int64), np.zeros(n + 1, np.int64))
     return (np.empty(n), np.empty(n), np.empty(n), np.empty(n + 1), np.empty(n + 1),
             np.empty(n + 1), np.empty(n + 1), np.empty(n + 1), np.empty(n + 1, np.int64),
             np.empty(n + 1, np.int64), np.zeros(3, np.int64), units, memo)
@@ -124,15 +125,16 @@ def mui_collapsed(v, gz, system, plates, q, y, scratch, prox, keep, spent, red):
     some plugs break they are opened into their layers (those that creep at both edges,
     on the first chain: the layers near their edges) and the chain solved again (at
     most :data:`ROUNDS` times); where the plugs that break hold many layers
-    (:data:`BREAK_SHARE`), or a chain does not solve, the step is solved whole from the
-    last step's forces, and the collapse left out for a while after large breaks
+    (:data:`BREAK_SHARE`), the step is solved whole from the forces the chains left
+    (inside the plugs that broke, the last step's), or where a chain does not solve,
+    from the last step's forces; and the collapse left out for a while after large breaks
     (``memo``: the steps still to leave out, the large breaks in a row, and the chains
     this step was solved on: 1 where the first held, up to :data:`ROUNDS` after plugs
     were opened, 0 where it was solved whole). Whether it solved."""
     m, law, h = system
     cs, c2, us = law
     rm, rv, rold, rcs, rc2, rus, rq, q0, start, after, rspent, units, memo = red
-    made, end, umass, uv, uql, uqr, stamp = units
+    made, end, umass, uv, uql, uqr, stamp, opened = units
     n = v.shape[0]
     memo[2] = 0
     fresh = True
@@ -202,7 +204,9 @@ def mui_collapsed(v, gz, system, plates, q, y, scratch, prox, keep, spent, red):
         spent[0] += rspent[0]
         spent[1] = max(spent[1], rspent[1])
         spent[2] += rspent[2]
-        if not solved:  # the chain did not solve: the whole step
+        if not solved:  # the chain did not solve: the whole step, from the last forces
+            for j in range(n + 1):
+                q[j] = q0[j]
             broken = n
             break
         holds = True
@@ -269,6 +273,7 @@ def mui_collapsed(v, gz, system, plates, q, y, scratch, prox, keep, spent, red):
                 kk += 1
             for i in range(a + 1, b):
                 q[i] = min(max(q[i], -cs[i]), cs[i])
+                opened[i] = now
         q[n] = rq[k]
         if holds:
             for c in range(k):
@@ -285,11 +290,13 @@ def mui_collapsed(v, gz, system, plates, q, y, scratch, prox, keep, spent, red):
     if broken > BREAK_SHARE * n:  # much of the stack shears anew: collapse less often
         memo[1] = min(memo[1] + 1, 7)
         memo[0] = (1 << (memo[1] - 1)) - 1
-    # the whole step starts from the last step's forces: those the chains leave, with the
-    # plugs that broke at their static bounds inside, are a start the whole solve often
-    # does not finish from where the slip law is steep (mu(I) close to mu_s)
+    # the whole step starts from the forces the chains leave, but inside the plugs that
+    # broke from the last step's: the chains' start there (at their static bounds where
+    # the rigid plug is over) is one the whole solve often does not finish from where
+    # the slip law is steep (mu(I) close to mu_s)
     for j in range(n + 1):
-        q[j] = q0[j]
+        if opened[j] == now:
+            q[j] = q0[j]
     done = mui_advance(v, gz, system, plates, q, y, scratch, prox, keep, rspent)
     spent[0] += rspent[0]
     spent[1] = max(spent[1], rspent[1])
