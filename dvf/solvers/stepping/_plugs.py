@@ -291,9 +291,9 @@ def mui_collapsed(v, gz, system, plates, q, y, scratch, prox, keep, spent, red):
         memo[1] = min(memo[1] + 1, 7)
         memo[0] = (1 << (memo[1] - 1)) - 1
     # the whole step starts from the forces the chains leave, but inside the plugs that
-    # broke from the last step's: the chains' start there (at their static bounds where
-    # the rigid plug is over) is one the whole solve often does not finish from where
-    # the slip law is steep (mu(I) close to mu_s)
+    # broke from the last step's: where the slip law is steep (mu(I) close to mu_s), the
+    # whole solve often does not finish from the chains' forces there (whose start put
+    # them at their static bounds where the rigid plug was over)
     for j in range(n + 1):
         if opened[j] == now:
             q[j] = q0[j]
