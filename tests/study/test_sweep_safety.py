@@ -819,6 +819,43 @@ def test_ctrl_c_at_every_phase_of_a_sweep_is_one_line_and_130(tmp_path, phase, a
         assert res.exit_code == 0, res.output  # and it resumes
 
 
+#: Ctrl-C delivered while the import system runs a weakref callback (as a module lock's
+#: does), where Python cannot raise it: the console script is started on ``--version``
+_LOST_CTRL_C = """
+import builtins, os, signal, sys, time, weakref
+import dvf_entry
+real = builtins.__import__
+def imp(name, *args, **kw):
+    if name == "dvf.cli":
+        class Lock:
+            pass
+        lock = Lock()
+        def callback(_):
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(20):
+                time.sleep(0.01)
+        ref = weakref.ref(lock, callback)
+        del lock
+    return real(name, *args, **kw)
+builtins.__import__ = imp
+sys.argv = ["dvf", "--version"]
+dvf_entry.main()
+"""
+
+
+def test_ctrl_c_that_lands_in_an_import_callback_still_stops_the_start():
+    """A Ctrl-C that lands in a callback of the import system is one Python cannot raise
+    (it prints it as ignored and the import goes on, so a sweep interrupted then would run
+    to its end with exit 0): the console script keeps it and stops with one line and 130
+    once the import ends."""
+    proc = subprocess.run([sys.executable, "-c", _LOST_CTRL_C], capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 130, proc.stderr
+    assert proc.stderr.strip().splitlines() == [
+        "dvf: interrupted while starting; nothing written"], proc.stderr
+    assert "version" not in proc.stdout
+
+
 def test_ctrl_c_in_a_fit_writes_nothing(tmp_path, client):
     sw, out, first = _done_sweep(tmp_path, client)
     code, took, err = _interrupt(["fit", out, "--resamples", 100000], tmp_path, delay=3.0)
