@@ -107,15 +107,61 @@ def _again(v, gz, system, plates, q, y, scratch, prox, spent):
 def plug_work(n, memo):
     """The work arrays of :func:`mui_collapsed` for a stack of ``n`` layers (``n = 0``:
     a constant-friction run's, empty), with ``memo`` (3 integers) its memory between
-    steps. The units' memory between the chains of a step is indexed by a unit's first
-    layer: the step it was made in (a counter, the seventh array), its end, its mass, and
-    the velocity and boundary forces it last held with (NaN: not checked yet); and per
-    interface, the step in which a plug around it broke (the last array)."""
-    units = (np.zeros(n, np.int64), np.empty(n, np.int64), np.empty(n), np.empty(n),
-             np.empty(n), np.empty(n), np.zeros(1, np.int64), np.zeros(n + 1, np.int64))
+    steps. The chain is kept by unit, in the order of the stack: its first layer, mass,
+    velocity at the step's start, the laws and forces at its left boundary, and the
+    velocity and boundary forces it last held with (NaN: not checked yet), so that a
+    later chain is built from the last one without a pass over the layers; and per
+    interface, the step in which a plug around it broke (``units``' fourth array, with
+    the step counter)."""
+    units = (np.empty(n), np.empty(n), np.empty(n), np.zeros(n + 1, np.int64),
+             np.zeros(1, np.int64))
     return (np.empty(n), np.empty(n), np.empty(n), np.empty(n + 1), np.empty(n + 1),
             np.empty(n + 1), np.empty(n + 1), np.empty(n + 1), np.empty(n + 1, np.int64),
             np.empty(n + 1, np.int64), np.zeros(3, np.int64), units, memo)
+
+
+@jit
+def _next_chain(k, kk, start, after, red_chain, law, q, m):
+    """The next chain in place from this one (``k`` units at ``start``) and the units it
+    is cut into (``kk`` at ``after``, each a unit of this chain or a part of one): a unit
+    kept as it is copies its entries, a part takes the laws and forces at its first layer
+    (the rebuilt or put-within-bound force there; the chain's own at the unit's first)
+    and its mass summed from the layers. From the last unit back, as no unit's new index
+    is below its old one."""
+    rm, rold, rcs, rc2, rus, rq, uv, uql, uqr = red_chain
+    cs, c2, us = law
+    rcs[kk] = rcs[k]
+    rc2[kk] = rc2[k]
+    rus[kk] = rus[k]
+    rq[kk] = rq[k]
+    c = k - 1
+    for p in range(kk - 1, -1, -1):
+        a = after[p]
+        b = after[p + 1]
+        while start[c] > a:
+            c -= 1
+        if a == start[c] and b == start[c + 1]:  # kept: its entries as they are
+            rm[p] = rm[c]
+            rold[p] = rold[c]
+            rcs[p] = rcs[c]
+            rc2[p] = rc2[c]
+            rus[p] = rus[c]
+            rq[p] = rq[c]
+            uv[p] = uv[c]
+            uql[p] = uql[c]
+            uqr[p] = uqr[c]
+            continue
+        # a part of unit c (read before it is written: p == c only for its first part)
+        rq[p] = rq[c] if a == start[c] else q[a]
+        rold[p] = rold[c]
+        rcs[p] = cs[a]
+        rc2[p] = c2[a]
+        rus[p] = us[a]
+        mass = 0.0
+        for i in range(a, b):
+            mass += m[i]
+        rm[p] = mass
+        uv[p] = np.nan
 
 
 @jit
@@ -134,7 +180,7 @@ def mui_collapsed(v, gz, system, plates, q, y, scratch, prox, keep, spent, red):
     m, law, h = system
     cs, c2, us = law
     rm, rv, rold, rcs, rc2, rus, rq, q0, start, after, rspent, units, memo = red
-    made, end, umass, uv, uql, uqr, stamp, opened = units
+    uv, uql, uqr, opened, stamp = units
     n = v.shape[0]
     memo[2] = 0
     fresh = True
@@ -151,16 +197,29 @@ def mui_collapsed(v, gz, system, plates, q, y, scratch, prox, keep, spent, red):
         return mui_advance(v, gz, system, plates, q, y, scratch, prox, keep, spent)
     k = 0
     i = 0
-    while i < n:  # the units of the first chain: the clusters
+    while i < n:  # the units of the first chain, the clusters, in one pass
         start[k] = i
+        mass = m[i]
         j = i + 1
         while j < n and v[j] == v[i]:
+            mass += m[j]
             j += 1
+        rm[k] = mass
+        rold[k] = v[i]
+        rcs[k] = cs[i]
+        rc2[k] = c2[i]
+        rus[k] = us[i]
+        rq[k] = q[i]
+        uv[k] = np.nan
         k += 1
         i = j
         if k > COLLAPSE_SHARE * n:  # as many clusters as that: no collapse
             return mui_advance(v, gz, system, plates, q, y, scratch, prox, keep, spent)
     start[k] = n
+    rcs[k] = cs[n]
+    rc2[k] = c2[n]
+    rus[k] = us[n]
+    rq[k] = q[n]
     for j in range(n + 1):
         q0[j] = q[j]
     lam, tv = prox
@@ -171,29 +230,10 @@ def mui_collapsed(v, gz, system, plates, q, y, scratch, prox, keep, spent, red):
     broken = 0  # layers in plugs that broke
     stamp[0] += 1
     now = stamp[0]
+    solved = True
     for chains in range(1, ROUNDS + 1):
-        for c in range(k):  # the chain: each unit one layer of its mass, at its velocity
-            a = start[c]
-            b = start[c + 1]
-            if made[a] == now and end[a] == b:  # a unit of the last chain: its mass known
-                mass = umass[a]
-            else:
-                mass = 0.0
-                for i in range(a, b):
-                    mass += m[i]
-                made[a] = now
-                end[a] = b
-                umass[a] = mass
-                uv[a] = np.nan
-            rm[c] = mass
-            rv[c] = v[a]
-            rold[c] = v[a]
-        for c in range(k + 1):  # its interfaces, from the forces known at each boundary
-            at = start[c]
-            rcs[c] = cs[at]
-            rc2[c] = c2[at]
-            rus[c] = us[at]
-            rq[c] = q[at]
+        for c in range(k):  # each unit one layer of its mass, from its velocity
+            rv[c] = rold[c]
         chain = (rm[:k], (rcs[:k + 1], rc2[:k + 1], rus[:k + 1]), h)
         if chains == 1:
             solved = mui_advance(rv[:k], gz, chain, plates, rq[:k + 1], y[:k], scratch,
@@ -214,8 +254,7 @@ def mui_collapsed(v, gz, system, plates, q, y, scratch, prox, keep, spent, red):
         for c in range(k):
             a = start[c]
             b = start[c + 1]
-            q[a] = rq[c]
-            if uv[a] == rv[c] and uql[a] == rq[c] and uqr[a] == rq[c + 1]:
+            if uv[c] == rv[c] and uql[c] == rq[c] and uqr[c] == rq[c + 1]:
                 after[kk] = a  # it held on the last chain as it moves now: inside unchanged
                 kk += 1
                 continue
@@ -224,7 +263,7 @@ def mui_collapsed(v, gz, system, plates, q, y, scratch, prox, keep, spent, red):
             first = -1  # the first and last interface inside over its bound, the most over
             last = -1
             worst = 0.0
-            qj = q[a]  # the force at each interface in turn, kept in a register (read
+            qj = rq[c]  # the force at each interface in turn, kept in a register (read
             # back from q, each force would wait on the store of the one before)
             for i in range(a, b - 1):  # the interfaces inside the plug
                 j = i + 1
@@ -247,9 +286,9 @@ def mui_collapsed(v, gz, system, plates, q, y, scratch, prox, keep, spent, red):
             if first < 0 or (chains > 1 and worst <= HAIR):
                 after[kk] = a
                 kk += 1
-                uv[a] = rv[c]
-                uql[a] = rq[c]
-                uqr[a] = rq[c + 1]
+                uv[c] = rv[c]
+                uql[c] = rq[c]
+                uqr[c] = rq[c + 1]
                 continue
             holds = False
             if worst <= CREEP and chains == 1 and first == a + 1 and last == b - 1:
@@ -274,19 +313,25 @@ def mui_collapsed(v, gz, system, plates, q, y, scratch, prox, keep, spent, red):
             for i in range(a + 1, b):
                 q[i] = min(max(q[i], -cs[i]), cs[i])
                 opened[i] = now
-        q[n] = rq[k]
         if holds:
-            for c in range(k):
+            for c in range(k):  # the plugs' velocities and the forces at their boundaries
+                q[start[c]] = rq[c]
                 for i in range(start[c], start[c + 1]):
                     v[i] = rv[c]
+            q[n] = rq[k]
             memo[1] = 0
             memo[2] = chains
             return True
         if broken > BREAK_SHARE * n:
             break
         after[kk] = n
+        _next_chain(k, kk, start, after, (rm, rold, rcs, rc2, rus, rq, uv, uql, uqr),
+                    law, q, m)
         start, after = after, start
         k = kk
+    if solved:  # the forces at the boundaries of the last chain's units
+        for c in range(k + 1):
+            q[start[c]] = rq[c]
     if broken > BREAK_SHARE * n:  # much of the stack shears anew: collapse less often
         memo[1] = min(memo[1] + 1, 7)
         memo[0] = (1 << (memo[1] - 1)) - 1
