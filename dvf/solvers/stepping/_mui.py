@@ -403,7 +403,10 @@ def _newton(a, b, y, system, active, q, v, f, work):
     d, other, saved = work[3], work[11], work[12]
     # (``other`` is 0 outside a rescue)
     slope, bound = _direction(a, b, system, active, q, f, v, work)
-    t, de = _search(a, b, slope, bound, y, system, active, q, v, f, work)
+    # the full step, where the bound says so, without the call (most blocks are a dozen
+    # interfaces, whose arithmetic costs about what a call does)
+    t, de = (1.0, bound) if bound <= 1e-4 * slope else \
+        _search(a, b, slope, bound, y, system, active, q, v, f, work)
     if t < RESCUE:
         crossed = False
         for j in range(a, b + 1):
