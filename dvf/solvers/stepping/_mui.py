@@ -134,14 +134,15 @@ def _open(fj, a, cs, c2, u, scale, k):
     r = FORCE_ROUNDING * c2
     ask = TOL * scale + r * k
     e = abs(fj)
-    if cs < a < c2:
-        w = c2 - a
-        w2 = w * w
-        return e * w2 > ask * w2 + r * u * (c2 - cs)
-    if cs - r < a <= cs:
-        w = c2 - cs
-        return e * w > ask * w + r * u
-    return e > ask
+    # one comparison, its factors chosen by the case (no branch: stuck and sliding
+    # interfaces alternate unpredictably): sliding, ``w = (c2 - a)^2`` and the slope's
+    # numerator; just below the kink, ``w = c2 - cs`` and 1; stuck, 1 and 0 (``e > ask``)
+    sliding = cs < a < c2
+    near = cs - r < a <= cs
+    wk = c2 - cs
+    w = (c2 - a) * (c2 - a) if sliding else wk if near else 1.0
+    g = wk if sliding else 1.0 if near else 0.0
+    return e * w > ask * w + r * u * g
 
 
 @jit_inline
