@@ -322,8 +322,8 @@ def _direction(a, b, system, active, q, f, v, work):
             aq = abs(q[j])
             lim = aq + BOX_STEP * (c2[j] - aq)
             x = q[j] + dj
-            if abs(x) > lim:
-                cj = (lim if x > 0.0 else -lim) - q[j]
+            # (a select, not a branch: far from the solution cut and uncut steps mix)
+            cj = np.copysign(lim, x) - q[j] if abs(x) > lim else dj
             bound += _g_bound(aq, abs(q[j] + cj), cs[j], c2[j], us[j])
         d[j] = cj
         slope += f[j] * dj
