@@ -461,6 +461,99 @@ def test_friction_keys_sweep_like_any_scene_key(tmp_path):
         assert sc.i_0[-1] == i_0 and sc.mu_2[-1] == mu_2
 
 
+def _direction_by_lapack(a, b, system, q, f, v, work):
+    """The Newton direction of :func:`dvf.solvers.stepping._mui._direction` on interfaces
+    ``a..b``, from its definition (docs/model.md, "Rate-dependent friction"): the
+    tridiagonal Hessian block ``diag(g') + h D M^-1 D^T`` (the others frozen) solved by
+    LAPACK's banded solver, each step cut to the box, and the descent test, slope and
+    bound on E's change at step length 1 written out term by term."""
+    from scipy.linalg import solve_banded
+
+    from dvf.solvers.stepping import _mui
+
+    m, (cs, c2, us), h = system
+    n = v.shape[0]
+    active, kk, other, hm = work[0], work[1], work[11], work[13]
+    idx = np.arange(a, b + 1)
+    diag, off, rhs = np.ones(idx.size), np.zeros(idx.size), np.zeros(idx.size)
+    for i, j in enumerate(idx):
+        if active[j]:
+            aq = abs(q[j])
+            gp = us[j] * (c2[j] - cs[j]) / (c2[j] - aq) ** 2 if aq > cs[j] else 0.0
+            if other[j]:
+                gp = 0.0 if aq > cs[j] else us[j] / (c2[j] - cs[j])
+            diag[i] = max(gp, 1e-12 * kk[j]) + kk[j]
+            rhs[i] = -f[j]
+            off[i] = -hm[j - 1] if i > 0 and active[j - 1] else 0.0
+    x = solve_banded((1, 1), np.array([np.r_[0.0, off[1:]], diag, np.r_[off[1:], 0.0]]), rhs)
+    cut = x.copy()
+    for i, j in enumerate(idx):
+        lim = abs(q[j]) + _mui.BOX_STEP * (c2[j] - abs(q[j]))
+        if active[j] and abs(q[j] + x[i]) > lim:
+            cut[i] = math.copysign(lim, q[j] + x[i]) - q[j]
+    if f[idx] @ cut >= 0.0:  # the cut step does not descend: the uncut one, no bound
+        return x, f[idx] @ x, np.inf
+    bound = 0.0
+    for i, j in enumerate(idx):
+        if active[j]:
+            new = abs(q[j] + cut[i])
+            bound += us[j] * max(new - cs[j], 0.0) / (c2[j] - new) * (new - abs(q[j]))
+    step = np.zeros(n + 1)
+    step[idx] = cut
+    for i in range(max(a - 1, 0), min(b, n - 1) + 1):  # layer i, between i and i + 1
+        dd = step[i + 1] - step[i]
+        bound += dd * (v[i] + 0.5 * hm[i] * dd)
+    return cut, f[idx] @ cut, bound
+
+
+def test_the_newton_direction_is_the_banded_solve_of_its_system():
+    """dvf.solvers.stepping._mui._direction against :func:`_direction_by_lapack` on 120
+    random blocks (3 to 300 interfaces, forces anywhere in the box, some interfaces
+    without rate friction, plates rough or smooth, some interfaces taking the other
+    side's slope as in a rescue): the direction within 1e-10 of its largest component,
+    its slope within 1e-9, the bound within 1e-9 of the sum of its terms' sizes, and
+    the same choice between the cut and the uncut step."""
+    from dvf.solvers.stepping import _mui
+
+    rng = np.random.default_rng(7)
+    cut_taken = uncut_taken = 0
+    for trial in range(120):
+        n = int(rng.integers(5, 320))
+        m = rng.uniform(0.5, 2.0, n)
+        cs = rng.uniform(0.4, 0.6, n + 1)
+        c2 = cs + rng.uniform(0.01, 0.5, n + 1)
+        if trial % 3 == 0:
+            plain = rng.integers(0, n + 1, n // 10 + 1)
+            c2[plain] = cs[plain]  # constant friction there: no unknown
+        us = rng.uniform(0.1, 10.0, n + 1)
+        system = (m, (cs, c2, us), 10.0 ** rng.uniform(-4, -1))
+        work = np.zeros((_mui.N_WORK, n + 2))
+        y = rng.normal(0.0, 1.0, n)
+        q = rng.uniform(-1.0, 1.0, n + 1) * c2 * 0.99
+        _mui._setup(y, system, (bool(trial % 2), trial % 4 < 2), q, work)
+        if trial % 5 == 0:
+            work[11, rng.integers(0, n + 1, n // 8 + 1)] = 1.0
+        v, sv = np.zeros(n), np.zeros(n + 2)
+        f = work[10]
+        _mui._residual(q, y, system, (work[0], work[13], work[1], work[14]), v, sv, f,
+                       np.int64(0), np.int64(n))
+        a = int(rng.integers(0, n - 2))
+        b = int(rng.integers(a + 2, min(a + 300, n) + 1))
+        want, slope_want, bound_want = _direction_by_lapack(a, b, system, q, f, v, work)
+        slope, bound = _mui._direction(np.int64(a), np.int64(b), system, work[0], q, f, v,
+                                       work)
+        got = work[3, a:b + 1]
+        assert np.abs(got - want).max() <= 1e-10 * max(np.abs(want).max(), 1e-300), trial
+        assert abs(slope - slope_want) <= 1e-9 * abs(f[a:b + 1] @ np.abs(want)), trial
+        if np.isinf(bound_want):
+            uncut_taken += 1
+            assert np.isinf(bound), trial
+        else:
+            cut_taken += 1
+            assert abs(bound - bound_want) <= 1e-9 * (abs(bound_want) + abs(slope_want)), trial
+    assert cut_taken >= 40 and uncut_taken >= 1, (cut_taken, uncut_taken)
+
+
 def _step_arrays(sc, h):
     n = sc.layers
     from dvf.solvers.stepping import _mui, _plugs
