@@ -106,26 +106,57 @@ class Progress:
 INTERRUPTED = "dvf: interrupted; nothing half-written (rerun the same command)"
 
 
+#: :func:`exit_now` looks for children at most this many times, until a look after the
+#: first finds none new
+KILL_LOOKS = 5
+
+
 def exit_now(code, line=None):
-    """End this process at once (Ctrl-C): ``line`` on stderr, this process's children (a
-    local cluster's workers) killed, no teardown (dask's would print and take seconds);
-    what is on disk is whole (atomic writes, a journal whose torn end is cut off)."""
+    """End this process at once (Ctrl-C): this process's children (a local cluster's
+    workers) killed, then ``line`` on stderr, no teardown (dask's would print and take
+    seconds); what is on disk is whole (atomic writes, a journal whose torn end is cut
+    off). This process's other threads still run meanwhile: a Ctrl-C during the
+    cluster's start lands while one of them starts workers (and starts again what is
+    killed, as multiprocessing's resource tracker), and a worker started just before the
+    exit, which then cannot read its start from this process, printed a traceback under
+    the line. So standard output and error are first pointed at /dev/null, which
+    whatever starts from then on inherits and whatever this process still prints goes
+    to, the children are looked for again until a look finds none new, and the line
+    goes to the error stream as it was."""
     import logging
 
     logging.disable(logging.CRITICAL)
-    if line:
-        click.echo(line, err=True)
+    err = None
+    try:
+        sys.stderr.flush()
+        sys.stdout.flush()
+        err = os.dup(2)
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, 1)
+        os.dup2(null, 2)
+    except (OSError, ValueError):
+        pass
     try:
         import psutil
 
-        for child in psutil.Process().children(recursive=True):
-            try:
-                child.kill()
-            except psutil.Error:
-                pass
+        me = psutil.Process()
+        killed = set()
+        for look in range(KILL_LOOKS):
+            new = [c for c in me.children(recursive=True) if c.pid not in killed]
+            if not new and look > 0:
+                break
+            for child in new:
+                killed.add(child.pid)
+                try:
+                    child.kill()
+                except psutil.Error:
+                    pass
     finally:
-        sys.stderr.flush()
-        sys.stdout.flush()
+        if line:
+            try:
+                os.write(err if err is not None else 2, (line + "\n").encode())
+            except OSError:
+                pass
         os._exit(code)
 
 

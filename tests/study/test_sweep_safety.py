@@ -856,6 +856,37 @@ def test_ctrl_c_that_lands_in_an_import_callback_still_stops_the_start():
     assert "version" not in proc.stdout
 
 
+#: a worker process that starts just after exit_now's first look for children (as one a
+#: cluster's thread starts while Ctrl-C ends the process) and would print under its line
+_LATE_WORKER = """
+import subprocess, sys
+import psutil
+from dvf.cli import common
+real = psutil.Process.children
+started = []
+def children(self, recursive=False):
+    got = real(self, recursive=recursive)
+    if not started:
+        started.append(subprocess.Popen([sys.executable, "-c",
+            "import sys, time; time.sleep(1.0); sys.stderr.write('late worker')"]))
+    return got
+psutil.Process.children = children
+common.exit_now(130, "dvf: interrupted")
+"""
+
+
+def test_ctrl_c_kills_a_worker_that_starts_while_the_process_ends():
+    """dvf.cli.common.exit_now points standard output and error at /dev/null before it
+    kills this process's children, and looks for them again until none comes: a worker
+    that starts between its first look and the exit prints nothing under the one line
+    (.ci/run saw a worker's "EOFError: Ran out of input" there after a Ctrl-C during the
+    local cluster's start). Fails on the build that printed the line and looked once."""
+    proc = subprocess.run([sys.executable, "-c", _LATE_WORKER], capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 130, proc.stderr
+    assert proc.stderr.strip().splitlines() == ["dvf: interrupted"], proc.stderr
+
+
 def test_ctrl_c_in_a_fit_writes_nothing(tmp_path, client):
     sw, out, first = _done_sweep(tmp_path, client)
     code, took, err = _interrupt(["fit", out, "--resamples", 100000], tmp_path, delay=3.0)
