@@ -119,10 +119,10 @@ def exit_now(code, line=None):
     cluster's start lands while one of them starts workers (and starts again what is
     killed, as multiprocessing's resource tracker), and a worker started just before the
     exit, which then cannot read its start from this process, printed a traceback under
-    the line. So standard output and error are first pointed at /dev/null, which
-    whatever starts from then on inherits and whatever this process still prints goes
-    to, the children are looked for again until a look finds none new, and the line
-    goes to the error stream as it was."""
+    the line. So standard output and error first go to /dev/null (inherited by whatever
+    starts from then on, and taking whatever this process still prints), the children
+    are looked for again until a look after the first finds none new, and the line goes
+    to the error stream as it was."""
     import logging
 
     logging.disable(logging.CRITICAL)
