@@ -118,8 +118,8 @@ def exit_now(code, line=None):
     off). This process's other threads still run meanwhile: a Ctrl-C during the
     cluster's start lands while one of them starts workers (and starts again what is
     killed, as multiprocessing's resource tracker), and a worker started just before the
-    exit, which then cannot read its start from this process, printed a traceback under
-    the line. So standard output and error first go to /dev/null (inherited by whatever
+    exit cannot read its start from this process and prints a traceback under the
+    line. So standard output and error first go to /dev/null (inherited by whatever
     starts from then on, and taking whatever this process still prints), the children
     are looked for again until a look after the first finds none new, and the line goes
     to the error stream as it was."""

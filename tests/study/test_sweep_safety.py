@@ -868,23 +868,37 @@ def children(self, recursive=False):
     got = real(self, recursive=recursive)
     if not started:
         started.append(subprocess.Popen([sys.executable, "-c",
-            "import sys, time; time.sleep(1.0); sys.stderr.write('late worker')"]))
+            "import sys, time; time.sleep(30); sys.stderr.write('late worker')"]))
+        with open(sys.argv[1], "w") as f:  # (this process's output is /dev/null by now)
+            f.write(str(started[0].pid))
     return got
 psutil.Process.children = children
 common.exit_now(130, "dvf: interrupted")
 """
 
 
-def test_ctrl_c_kills_a_worker_that_starts_while_the_process_ends():
+def test_ctrl_c_kills_a_worker_that_starts_while_the_process_ends(tmp_path):
     """dvf.cli.common.exit_now points standard output and error at /dev/null before it
     kills this process's children, and looks for them again until none comes: a worker
-    that starts between its first look and the exit prints nothing under the one line
-    (.ci/run saw a worker's "EOFError: Ran out of input" there after a Ctrl-C during the
-    local cluster's start). Fails on the build that printed the line and looked once."""
-    proc = subprocess.run([sys.executable, "-c", _LATE_WORKER], capture_output=True,
-                          text=True, timeout=120)
-    assert proc.returncode == 130, proc.stderr
-    assert proc.stderr.strip().splitlines() == ["dvf: interrupted"], proc.stderr
+    that starts between its first look and the exit (as a local cluster's workers do
+    while a Ctrl-C lands in its start, whose orphans print "EOFError: Ran out of input")
+    prints nothing under the one line and is not left running."""
+    import psutil
+
+    pid_file = tmp_path / "late.pid"
+    proc = subprocess.run([sys.executable, "-c", _LATE_WORKER, str(pid_file)],
+                          capture_output=True, text=True, timeout=60)
+    late = int(pid_file.read_text())
+    try:
+        assert proc.returncode == 130, proc.stderr
+        assert proc.stderr.strip().splitlines() == ["dvf: interrupted"], proc.stderr
+        gone = time.time() + 10
+        while psutil.pid_exists(late) and psutil.Process(late).status() != "zombie":
+            assert time.time() < gone, "the late worker is still running"
+            time.sleep(0.05)
+    finally:
+        if psutil.pid_exists(late):
+            psutil.Process(late).kill()
 
 
 def test_ctrl_c_in_a_fit_writes_nothing(tmp_path, client):
