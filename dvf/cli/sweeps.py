@@ -146,6 +146,39 @@ def _worker_memory(client):
     return min(limits) if limits else None
 
 
+#: seconds a refused connection to --scheduler is tried again (a scheduler just starting)
+#: before dvf says nothing listens there; dask's own client would wait --connect-timeout
+REFUSED_RETRY = 3.0
+
+
+def _listening(address, host, within):
+    """An InputError naming --scheduler where nothing can listen at ``address``: its host
+    does not resolve, its port is not a port, or every TCP connection to it is refused
+    for ``within`` seconds. Anything else (a connection, or one that times out) is left
+    to dask's client and --connect-timeout."""
+    import socket
+    import time
+
+    port = address.rsplit(":", 1)[-1] if address.count(":") >= 2 else ""
+    if not port.isdigit() or not 0 < int(port) < 65536:
+        raise InputError("--scheduler", f"{address} has no port (tcp://HOST:PORT)")
+    until = time.monotonic() + within
+    while True:
+        try:
+            with socket.create_connection((host, int(port)), timeout=within):
+                return
+        except socket.gaierror as err:
+            raise InputError("--scheduler", f"cannot resolve {host!r} in {address} "
+                             f"({err.strerror})") from None
+        except ConnectionRefusedError:
+            if time.monotonic() >= until:
+                raise InputError("--scheduler", f"nothing listens at {address} (connection "
+                                 f"refused for {within:g} s)") from None
+            time.sleep(0.25)
+        except OSError:  # timed out, or no route: dask's client says what it finds
+            return
+
+
 def _connect(address, connect_timeout=30.0, worker_timeout=60.0):
     """A client of the dask scheduler at ``address``, or an InputError naming --scheduler."""
     from dask.distributed import Client
@@ -155,9 +188,6 @@ def _connect(address, connect_timeout=30.0, worker_timeout=60.0):
         raise InputError("--scheduler", f"{address!r} is not a dask scheduler address "
                          "(tcp://HOST:PORT or tls://HOST:PORT)")
     host = address.split("://", 1)[1].rsplit(":", 1)[0].strip("[]")
-    if scheme == "tcp" and not (host.startswith("127.") or host in ("localhost", "::1")):
-        click.echo(f"dvf: warning: {address} is not encrypted (dask sends pickled Python): "
-                   "use tls:// with dask's security settings across machines", err=True)
     if scheme == "tls":
         from distributed.security import Security
 
@@ -165,6 +195,10 @@ def _connect(address, connect_timeout=30.0, worker_timeout=60.0):
         if not (sec.tls_ca_file and sec.tls_client_cert):
             raise InputError("--scheduler", f"{address} needs dask's TLS settings "
                              "(distributed.comm.tls.ca-file, .client.cert, .client.key)")
+    _listening(address, host, min(REFUSED_RETRY, connect_timeout))
+    if scheme == "tcp" and not (host.startswith("127.") or host in ("localhost", "::1")):
+        click.echo(f"dvf: warning: {address} is not encrypted (dask sends pickled Python): "
+                   "use tls:// with dask's security settings across machines", err=True)
     import threading
 
     made = {}

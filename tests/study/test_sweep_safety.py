@@ -406,6 +406,54 @@ def test_bad_scheduler_exits_2_and_writes_nothing(tmp_path, address):
     assert _files(tmp_path) == ["s.toml"]
 
 
+@pytest.mark.parametrize("address", ["tcp://nosuchhost.invalid:8786", "tcp://127.0.0.1",
+                                     "tcp://127.0.0.1:99999", "tls://[::1]"])
+def test_a_scheduler_nobody_can_listen_at_exits_2_at_once(tmp_path, address):
+    """A host that does not resolve or an address without a port is refused before dask's
+    client waits --connect-timeout (30 s) for it; a refused port after a few seconds."""
+    path = tmp_path / "s.toml"
+    path.write_text(SWEEP)
+    t0 = time.monotonic()
+    res = _cli("sweep", path, "-o", tmp_path / "out.nc", "--scheduler", address)
+    assert res.exit_code == 2, res.output
+    assert "--scheduler" in res.stderr and len(res.stderr.strip().splitlines()) == 1
+    assert time.monotonic() - t0 < 20.0
+    assert _files(tmp_path) == ["s.toml"]
+
+
+def test_a_refused_scheduler_is_tried_again_while_it_starts():
+    """dvf.cli.sweeps._listening: a port that starts listening a second after the first try
+    is found; one that refuses throughout is given up after the time allowed."""
+    import socket
+    import threading
+
+    from dvf.cli.sweeps import _listening
+    from dvf.errors import InputError
+
+    port = _free_port()
+    sock = socket.socket()
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+
+    def later():
+        time.sleep(1.0)
+        sock.bind(("127.0.0.1", port))
+        sock.listen(1)
+
+    thread = threading.Thread(target=later, daemon=True)
+    thread.start()
+    try:
+        t0 = time.monotonic()
+        _listening(f"tcp://127.0.0.1:{port}", "127.0.0.1", 5.0)
+        assert 0.9 < time.monotonic() - t0 < 5.0
+    finally:
+        thread.join()
+        sock.close()
+    t0 = time.monotonic()
+    with pytest.raises(InputError, match="refused"):
+        _listening(f"tcp://127.0.0.1:{port}", "127.0.0.1", 1.0)
+    assert 1.0 <= time.monotonic() - t0 < 3.0
+
+
 @pytest.mark.parametrize("manifest", ["", "{broken", "[1, 2]", "folder"])
 def test_status_with_a_broken_manifest_exits_2(tmp_path, manifest):
     folder = sweep_mod.parts_dir(tmp_path / "out.nc")
