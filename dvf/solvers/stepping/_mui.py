@@ -31,8 +31,12 @@ flat in N on white noise, docs/model.md), while the count of iterations, set by 
 hardest region, grows with N. A step that does not solve is retried
 (:func:`mui_advance`).
 
-The hot loops read arrays directly and call scalar helpers only (numba's reference
-counting on array arguments of inlined helpers cost several times the arithmetic).
+The hot loops read arrays directly and call scalar helpers only. A block's Newton
+iteration (:func:`_newton`, with its direction :func:`_direction`) is inlined into
+:func:`mui_step`'s loop: numba passes each array as its whole descriptor, some 70
+words a call, and most blocks are a dozen interfaces. Inlined array arguments cost
+numba's reference counting on each, which the views without owners there make a test
+of a null pointer.
 
 Arguments travel packed by role, as in the event kernel (no function takes more
 than 10): ``system = (m, law, h)`` (masses, the friction law ``law = (cs, c2, us)``:
@@ -263,7 +267,7 @@ def _blocks(flag, n, cand, ncand, out):
     return count
 
 
-@jit
+@jit_inline
 def _direction(a, b, system, active, q, f, v, work):
     """The Newton direction on interfaces ``a..b`` (the others frozen) into ``work[3]``;
     returns its slope ``f . d`` and an upper bound on E's change along it at step length
@@ -387,7 +391,7 @@ def _search(a, b, slope, bound, y, system, active, q, v, f, work):
     return t, de
 
 
-@jit
+@jit_inline
 def _newton(a, b, y, system, active, q, v, f, work):
     """One damped Newton iteration on interfaces ``a..b`` with the others frozen; updates
     ``q`` there and ``v``, ``f`` where they change (:func:`_residual`).
