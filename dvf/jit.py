@@ -138,8 +138,9 @@ def load(dispatcher, *args):
 def jit(fn):
     """A kernel function called, not inlined. It is compiled once per distinct argument
     types: a literal ``0`` or an int32 index where another call passes an int64 makes a
-    second copy, so calls between kernel functions pass ``np.int64`` indices
-    (``scripts/bench_compile.py`` lists what compiles more than once)."""
+    second copy, as does a literal ``True`` or ``False`` (each its own type) where another
+    passes a bool, so calls between kernel functions pass ``np.int64`` indices and
+    ``np.bool_`` flags (``scripts/bench_compile.py`` lists what compiles more than once)."""
     return njit(**JIT)(fn)
 
 

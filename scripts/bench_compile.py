@@ -6,9 +6,13 @@ Runs one small solve of the solver in a fresh process with an empty numba cache
 (a temporary ``NUMBA_CACHE_DIR``), so everything compiles, and records numba's
 compile events. Prints the time of that first solve, the functions that took
 longest (inclusive: a function's time contains its callees' compilation), and
-every function compiled for more than one set of argument types. A second copy
-usually means a call passes a literal or an int32 where another passes an int64
-(see ``dvf/jit.py``); each copy costs its full compile time again.
+every function compiled for more than one set of argument types (counted from
+the copies each holds once the solve is done). A second copy
+usually means a call passes a literal or an int32 where another passes an int64,
+or a literal True or False where another passes a bool (see ``dvf/jit.py``); each
+copy costs its full compile time again. To time another build's copy, run this from
+outside the repository with PYTHONPATH at that copy (inside, the child process
+imports the checkout's own dvf first).
 The exact solver's first solve took 108 s before such copies were removed and
 73 s after (2026-12-17, 2-core build machine).
 """
@@ -48,6 +52,17 @@ for ts, e in rec.buffer:  # a compilation nested in one of the same function cou
         start = stack.pop()
         if not stack:
             spent[name] += ts - start
+# the copies each function holds once the solve is done (counting its compile events
+# above missed some)
+import importlib, pkgutil, dvf
+for info in pkgutil.walk_packages(dvf.__path__, "dvf."):
+    if info.name.endswith("__main__"):
+        continue
+    module = importlib.import_module(info.name)
+    for attr in vars(module).values():
+        if hasattr(attr, "overloads") and hasattr(attr, "py_func"):
+            name = attr.py_func.__module__ + "." + attr.py_func.__qualname__
+            copies[name] = max(copies[name], len(attr.overloads))
 print(json.dumps({"total": total, "spent": spent, "copies": copies}))
 """
 

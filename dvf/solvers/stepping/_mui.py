@@ -573,7 +573,7 @@ def mui_step(y, system, plates, q, v, scratch, spent, prox, warm):
         for k in range(nb):
             wide += blocks[1, k] - blocks[0, k] + 1
         if wide > WARM_SHARE * (n + 1):
-            _prox_start(y, system, plates, q, v, prox, True)
+            _prox_start(y, system, plates, q, v, prox, np.bool_(True))
             _start_inside(y, law, active, q)
             _residual(q, y, system, rows, v, sv, f, np.int64(0), n)
             nb = _blocks(flag, n, cand, ncand, blocks)
@@ -695,8 +695,9 @@ def _attempt(y, system, plates, q, v, scratch, prox, spent, warm):
         return True
     spent[0] += -1 - its
     spent[1] = max(spent[1], 1)
-    _prox_start(y, system, plates, q, v, prox, False)
-    its = mui_step(y, system, plates, q, v, scratch, spent, prox, False)
+    _prox_start(y, system, plates, q, v, prox, np.bool_(False))
+    # (np.bool_: a bool, as the call above passes; a literal False compiled a second copy)
+    its = mui_step(y, system, plates, q, v, scratch, spent, prox, np.bool_(False))
     spent[0] += its if its >= 0 else -1 - its
     return its >= 0
 
@@ -730,7 +731,7 @@ def mui_advance(v, gz, system, plates, q, y, scratch, prox, keep, spent):
         # no previous forces (a member's first step): the constant-friction step's make a
         # start nearer the solution than the static bounds (a stack from rest on a slope:
         # half the work of its first step)
-        _prox_start(y, system, plates, q, v, prox, False)
+        _prox_start(y, system, plates, q, v, prox, np.bool_(False))
     if _attempt(y, system, plates, q, v, scratch, prox, spent, not fresh):
         return True
     spent[1] = 2
@@ -745,7 +746,7 @@ def mui_advance(v, gz, system, plates, q, y, scratch, prox, keep, spent):
         for _ in range(k):
             for i in range(n):
                 y[i] = v[i] + hk * gz
-            if not _attempt(y, (m, law, hk), plates, q, v, scratch, prox, spent, False):
+            if not _attempt(y, (m, law, hk), plates, q, v, scratch, prox, spent, np.bool_(False)):
                 ok = False
                 break
         if ok:

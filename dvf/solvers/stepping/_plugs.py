@@ -100,7 +100,7 @@ def _again(v, gz, system, plates, q, y, scratch, prox, spent):
     spent[0] = 0
     spent[1] = 0
     spent[2] = 0
-    return _attempt(y, system, plates, q, v, scratch, prox, spent, False)
+    return _attempt(y, system, plates, q, v, scratch, prox, spent, np.bool_(False))
 
 
 @jit
@@ -325,7 +325,7 @@ def mui_collapsed(v, gz, system, plates, q, y, scratch, prox, keep, spent, red):
         if broken > BREAK_SHARE * n:
             break
         after[kk] = n
-        _next_chain(k, kk, start, after, (rm, rold, rcs, rc2, rus, rq, uv, uql, uqr),
+        _next_chain(np.int64(k), np.int64(kk), start, after, (rm, rold, rcs, rc2, rus, rq, uv, uql, uqr),
                     law, q, m)
         start, after = after, start
         k = kk
