@@ -746,7 +746,8 @@ def mui_advance(v, gz, system, plates, q, y, scratch, prox, keep, spent):
         for _ in range(k):
             for i in range(n):
                 y[i] = v[i] + hk * gz
-            if not _attempt(y, (m, law, hk), plates, q, v, scratch, prox, spent, np.bool_(False)):
+            if not _attempt(y, (m, law, hk), plates, q, v, scratch, prox, spent,
+                            np.bool_(False)):
                 ok = False
                 break
         if ok:

@@ -325,8 +325,8 @@ def mui_collapsed(v, gz, system, plates, q, y, scratch, prox, keep, spent, red):
         if broken > BREAK_SHARE * n:
             break
         after[kk] = n
-        _next_chain(np.int64(k), np.int64(kk), start, after, (rm, rold, rcs, rc2, rus, rq, uv, uql, uqr),
-                    law, q, m)
+        _next_chain(np.int64(k), np.int64(kk), start, after,
+                    (rm, rold, rcs, rc2, rus, rq, uv, uql, uqr), law, q, m)
         start, after = after, start
         k = kk
     if solved:  # the forces at the boundaries of the last chain's units
