@@ -161,7 +161,8 @@ def _listening(address, host, within):
 
     port = address.rsplit(":", 1)[-1] if address.count(":") >= 2 else ""
     if not port.isdigit() or not 0 < int(port) < 65536:
-        raise InputError("--scheduler", f"{address} has no port (tcp://HOST:PORT)")
+        raise InputError("--scheduler", f"{address} names no port (tcp://HOST:PORT, a PORT "
+                         "from 1 to 65535)")
     until = time.monotonic() + within
     while True:
         try:

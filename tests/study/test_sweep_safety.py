@@ -409,8 +409,9 @@ def test_bad_scheduler_exits_2_and_writes_nothing(tmp_path, address):
 @pytest.mark.parametrize("address", ["tcp://nosuchhost.invalid:8786", "tcp://127.0.0.1",
                                      "tcp://127.0.0.1:99999", "tls://[::1]"])
 def test_a_scheduler_nobody_can_listen_at_exits_2_at_once(tmp_path, address):
-    """A host that does not resolve or an address without a port is refused before dask's
-    client waits --connect-timeout (30 s) for it; a refused port after a few seconds."""
+    """A host that does not resolve, an address without a port or with one out of range,
+    and a tls:// address without dask's TLS settings are refused at once, not after dask's
+    client has waited --connect-timeout (30 s) for them."""
     path = tmp_path / "s.toml"
     path.write_text(SWEEP)
     t0 = time.monotonic()
@@ -1046,7 +1047,9 @@ def test_a_scheduler_without_workers_and_one_that_loses_them_exit_2(tmp_path):
             "layers = [40, 80]", "layers = [2000, 4000]"))
         run = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
         out = tmp_path / "out.nc"
-        deadline = time.time() + 60
+        # until a task is journaled: with no kernel cache the worker compiles them first
+        # (a minute or more on the 2-core build machine)
+        deadline = time.time() + 300
         while time.time() < deadline and not (sweep_mod.parts_dir(out).exists()
                                               and _book(out).scan()[0]):
             time.sleep(0.2)
