@@ -151,22 +151,18 @@ def _worker_memory(client):
 REFUSED_RETRY = 3.0
 
 
-def _listening(address, host, within):
-    """An InputError naming --scheduler where nothing can listen at ``address``: its host
-    does not resolve, its port is not a port, or every TCP connection to it is refused
-    for ``within`` seconds. Anything else (a connection, or one that times out) is left
-    to dask's client and --connect-timeout."""
+def _listening(address, host, port, within):
+    """An InputError naming --scheduler where nothing can listen at ``address`` (``host``,
+    ``port``): its host does not resolve, or every TCP connection to it is refused for
+    ``within`` seconds. Anything else (a connection, or one that times out) is left to
+    dask's client and --connect-timeout."""
     import socket
     import time
 
-    port = address.rsplit(":", 1)[-1] if address.count(":") >= 2 else ""
-    if not port.isdigit() or not 0 < int(port) < 65536:
-        raise InputError("--scheduler", f"{address} names no port (tcp://HOST:PORT, a PORT "
-                         "from 1 to 65535)")
     until = time.monotonic() + within
     while True:
         try:
-            with socket.create_connection((host, int(port)), timeout=within):
+            with socket.create_connection((host, port), timeout=within):
                 return
         except socket.gaierror as err:
             raise InputError("--scheduler", f"cannot resolve {host!r} in {address} "
@@ -188,7 +184,6 @@ def _connect(address, connect_timeout=30.0, worker_timeout=60.0):
     if scheme not in ("tcp", "tls"):
         raise InputError("--scheduler", f"{address!r} is not a dask scheduler address "
                          "(tcp://HOST:PORT or tls://HOST:PORT)")
-    host = address.split("://", 1)[1].rsplit(":", 1)[0].strip("[]")
     if scheme == "tls":
         from distributed.security import Security
 
@@ -196,7 +191,16 @@ def _connect(address, connect_timeout=30.0, worker_timeout=60.0):
         if not (sec.tls_ca_file and sec.tls_client_cert):
             raise InputError("--scheduler", f"{address} needs dask's TLS settings "
                              "(distributed.comm.tls.ca-file, .client.cert, .client.key)")
-    _listening(address, host, min(REFUSED_RETRY, connect_timeout))
+    from distributed.comm.addressing import parse_host_port
+
+    try:
+        host, port = parse_host_port(address.split("://", 1)[1])
+    except ValueError:
+        port = 0
+    if not 0 < port < 65536:
+        raise InputError("--scheduler", f"{address} names no port (tcp://HOST:PORT, a PORT "
+                         "from 1 to 65535)")
+    _listening(address, host, port, min(REFUSED_RETRY, connect_timeout))
     if scheme == "tcp" and not (host.startswith("127.") or host in ("localhost", "::1")):
         click.echo(f"dvf: warning: {address} is not encrypted (dask sends pickled Python): "
                    "use tls:// with dask's security settings across machines", err=True)

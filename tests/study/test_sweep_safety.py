@@ -444,14 +444,14 @@ def test_a_refused_scheduler_is_tried_again_while_it_starts():
     thread.start()
     try:
         t0 = time.monotonic()
-        _listening(f"tcp://127.0.0.1:{port}", "127.0.0.1", 5.0)
+        _listening(f"tcp://127.0.0.1:{port}", "127.0.0.1", port, 5.0)
         assert 0.9 < time.monotonic() - t0 < 5.0
     finally:
         thread.join()
         sock.close()
     t0 = time.monotonic()
     with pytest.raises(InputError, match="refused"):
-        _listening(f"tcp://127.0.0.1:{port}", "127.0.0.1", 1.0)
+        _listening(f"tcp://127.0.0.1:{port}", "127.0.0.1", port, 1.0)
     assert 1.0 <= time.monotonic() - t0 < 3.0
 
 

@@ -696,7 +696,8 @@ def _attempt(y, system, plates, q, v, scratch, prox, spent, warm):
     spent[0] += -1 - its
     spent[1] = max(spent[1], 1)
     _prox_start(y, system, plates, q, v, prox, np.bool_(False))
-    # (np.bool_: a bool, as the call above passes; a literal False compiled a second copy)
+    # (np.bool_: a bool, as the call above passes; a literal False is a type of its own
+    # and would compile a second copy)
     its = mui_step(y, system, plates, q, v, scratch, spent, prox, np.bool_(False))
     spent[0] += its if its >= 0 else -1 - its
     return its >= 0
